@@ -1,0 +1,132 @@
+"""The NSBC / IBC controller core (paper Eq. 8, 14): ``u = K_r r'' + K_sigma sigma'' (+ K_e e'')``.
+
+Timing protocol (the same offline and in the ROS graph): the plant publishes its state for step k at the end of
+step k; the controller answers with the command the plant applies during step ``k + transport_steps`` (1: one
+hop). Commands are indexed by the step at which they are applied, so the model delay is the table's own delay
+``tau_bar`` (4 ms); measured from the step whose state the controller answers, the feed-forward is advanced by
+``tau_bar + transport_steps * dt`` - the graph's transport delay is part of the total delay the model accounts for.
+
+IBC is the same controller with K_sigma = 0 (and no K_e).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from nsbc_controller.errors import ModelParameterError
+from nsbc_controller.feedback import PAPER_FEEDBACK_BAND_HZ, error_feedback, nonlinear_signal_feedback
+from nsbc_controller.feedforward import DEFAULT_HIGHPASS_HZ, prepare_feedforward
+from nsbc_controller.filters import DiscreteFilter
+from nsbc_controller.linear_model import DiscreteAccelerationModel
+
+CONTROLLERS = ('ibc', 'nsbc')
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Design choices of the controller (defaults: the paper's)."""
+
+    kind: str = 'nsbc'                                            # 'ibc' or 'nsbc'
+    model_delay: float = 0.004                                    # tau_bar [s]
+    transport_steps: int = 1                                      # steps from a state to its command
+    feedback_band_hz: tuple[float, float] = PAPER_FEEDBACK_BAND_HZ
+    error_gain: float = 0.0                                       # K_e gain; 0 = no error feedback
+    highpass_hz: float = DEFAULT_HIGHPASS_HZ                      # feed-forward baseline treatment
+
+    def validate(self, dt: float) -> None:
+        """Raise ModelParameterError for a setting outside its range."""
+        if self.kind not in CONTROLLERS:
+            raise ModelParameterError(f'controller must be one of {CONTROLLERS}, got {self.kind!r}')
+        if self.model_delay < 0.0 or abs(round(self.model_delay / dt) * dt - self.model_delay) > 1e-9:
+            raise ModelParameterError(f'model delay must be a whole number >= 0 of {dt} s steps, '
+                                      f'got {self.model_delay}')
+        if self.transport_steps < 1:
+            raise ModelParameterError(f'transport_steps must be >= 1, got {self.transport_steps}')
+        if self.error_gain < 0.0:
+            raise ModelParameterError(f'error_gain must be >= 0, got {self.error_gain}')
+
+
+@dataclass
+class CommandParts:
+    """One answer of the controller."""
+
+    command: float                 # u for step k + transport_steps [m]
+    feedforward: float             # K_r r'' part [m]
+    feedback: float                # K_sigma sigma'' (+ K_e e'') part [m]
+    reference_acceleration: float  # r''[k] [m/s^2]
+    model_acceleration: float      # ybar0''[k] [m/s^2]
+    nonlinear_signal: float        # sigma''[k] = y0''[k] - ybar0''[k] [m/s^2]
+
+
+class SignalBasedController:
+    """NSBC (or IBC) for one prepared reference.
+
+    Parameters
+    ----------
+    reference : array_like
+        Reference acceleration r'' per step [m/s^2].
+    model : DiscreteAccelerationModel
+        The controller's linear model G0a(z).
+    settings : ControllerSettings
+        Kind, delays, bands.
+    """
+
+    def __init__(self, reference: ArrayLike, model: DiscreteAccelerationModel,
+                 settings: ControllerSettings = ControllerSettings()) -> None:
+        settings.validate(model.dt)
+        self.settings = settings
+        self.model = model
+        self.reference = np.asarray(reference, dtype=float)
+        nd = int(round(settings.model_delay / model.dt))
+        self.model_delay_steps = nd
+        self.feedforward = prepare_feedforward(self.reference, model, nd, settings.highpass_hz)
+        self._ff = self.feedforward.tolist()
+        self._ref = self.reference.tolist()
+        self._model = DiscreteFilter(model.b, model.a)
+        self._k_sigma = (nonlinear_signal_feedback(model, settings.feedback_band_hz)
+                         if settings.kind == 'nsbc' else None)
+        self._k_e = (error_feedback(model, settings.error_gain, settings.feedback_band_hz)
+                     if settings.error_gain > 0.0 else None)
+        self.reset()
+
+    @property
+    def steps(self) -> int:
+        """Number of steps of the reference."""
+        return len(self._ref)
+
+    def reset(self) -> None:
+        """Back to the state before the run: every applied command so far is 0."""
+        self._model.reset()
+        if self._k_sigma is not None:
+            self._k_sigma.reset()
+        if self._k_e is not None:
+            self._k_e.reset()
+        # Commands applied at steps k - nd .. k + transport - 1, oldest first (all 0 before the run).
+        self._applied: deque[float] = deque([0.0] * (self.model_delay_steps + self.settings.transport_steps))
+
+    def initial_commands(self) -> list[float]:
+        """Commands for steps 0 .. transport_steps - 1, applied before any state has been answered (zeros)."""
+        return [0.0] * self.settings.transport_steps
+
+    def update(self, step: int, measured_acceleration: float) -> CommandParts:
+        """Answer the state of ``step``: return the command for ``step + transport_steps``.
+
+        Must be called for every step in order (0, 1, 2, ...).
+        """
+        applied = self._applied
+        model_acc = self._model.step(applied.popleft())       # ybar0''[k], input u[k - nd]
+        sigma = measured_acceleration - model_acc
+        ref = self._ref[step] if step < len(self._ref) else 0.0
+        feedback = self._k_sigma.step(sigma) if self._k_sigma is not None else 0.0
+        if self._k_e is not None:
+            feedback += self._k_e.step(ref - measured_acceleration)
+        target = step + self.settings.transport_steps
+        ff = self._ff[target] if target < len(self._ff) else 0.0
+        command = ff + feedback
+        applied.append(command)
+        return CommandParts(command=command, feedforward=ff, feedback=feedback, reference_acceleration=ref,
+                            model_acceleration=model_acc, nonlinear_signal=sigma)

@@ -1,0 +1,216 @@
+"""Ground-motion records: reading, unit conversion, resampling to the control rate, scaling, windowing.
+
+Formats
+-------
+PEER AT2
+    Four header lines, the fourth ``NPTS = n, DT = dt SEC``, then values (in g unless ``units`` says otherwise).
+Two-column text / CSV
+    ``time, acceleration`` per line, separated by commas, semicolons or white space; ``#`` starts a comment; an
+    optional non-numeric header line. Time must increase uniformly.
+
+Resampling uses ``scipy.signal.resample_poly`` (polyphase FIR with a Kaiser window): an anti-aliased (and
+anti-imaging) rational-rate conversion, so a 50 Hz record becomes a 1 kHz reference without the staircase of a
+hold or the kinks of linear interpolation.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, replace
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.signal import resample_poly, sosfiltfilt, butter
+
+from nsbc_controller.errors import RecordError
+
+G = 9.80665
+UNITS = {'g': G, 'gal': 0.01, 'm/s2': 1.0}
+
+
+@dataclass(frozen=True)
+class GroundMotion:
+    """A reference acceleration sampled uniformly, in m/s^2."""
+
+    acceleration: NDArray[np.float64]
+    dt: float
+    name: str
+    source: str
+
+    @property
+    def duration(self) -> float:
+        """Length [s]."""
+        return self.acceleration.size * self.dt
+
+    @property
+    def pga(self) -> float:
+        """Peak absolute acceleration [m/s^2]."""
+        return float(np.max(np.abs(self.acceleration))) if self.acceleration.size else 0.0
+
+
+def _units_factor(units: str, path: str) -> float:
+    try:
+        return UNITS[units]
+    except KeyError:
+        raise RecordError(f'{path}: unknown units {units!r}; allowed: {", ".join(UNITS)}') from None
+
+
+def read_at2(path: str | Path, units: str = 'g') -> GroundMotion:
+    """Read a PEER AT2 file (values in ``units``, g by default)."""
+    p = Path(path)
+    factor = _units_factor(units, str(p))
+    lines = _read_lines(p)
+    if len(lines) < 5:
+        raise RecordError(f'{p}: an AT2 file needs 4 header lines and data, found {len(lines)} lines')
+    header = lines[3]
+    m = re.search(r'NPTS\s*=\s*(\d+)\s*,?\s*DT\s*=\s*([0-9.Ee+-]+)', header, re.IGNORECASE)
+    if m is None:
+        raise RecordError(f'{p}:4: expected "NPTS = n, DT = dt SEC", got {header.strip()!r}')
+    npts, dt = int(m.group(1)), float(m.group(2))
+    if not dt > 0.0:
+        raise RecordError(f'{p}:4: DT must be > 0 s, got {dt}')
+    values: list[float] = []
+    for number, line in enumerate(lines[4:], start=5):
+        for token in line.split():
+            try:
+                v = float(token)
+            except ValueError:
+                raise RecordError(f'{p}:{number}: not a number: {token!r}') from None
+            if not math.isfinite(v):
+                raise RecordError(f'{p}:{number}: non-finite value {token!r}')
+            values.append(v)
+    if len(values) != npts:
+        raise RecordError(f'{p}: header says NPTS = {npts} but the file holds {len(values)} values')
+    if npts == 0:
+        raise RecordError(f'{p}: the record is empty (NPTS = 0)')
+    return GroundMotion(np.asarray(values) * factor, dt, p.stem, str(p))
+
+
+def read_two_column(path: str | Path, units: str = 'm/s2') -> GroundMotion:
+    """Read ``time, acceleration`` rows (text or CSV, ``#`` comments, optional header line)."""
+    p = Path(path)
+    factor = _units_factor(units, str(p))
+    times: list[float] = []
+    values: list[float] = []
+    for number, raw in enumerate(_read_lines(p), start=1):
+        line = raw.split('#', 1)[0].strip()
+        if not line:
+            continue
+        tokens = [t for t in re.split(r'[,;\s]+', line) if t]
+        if len(tokens) != 2:
+            raise RecordError(f'{p}:{number}: expected 2 columns (time, acceleration), got {len(tokens)}')
+        try:
+            t, v = float(tokens[0]), float(tokens[1])
+        except ValueError:
+            if not times and not values:
+                continue                      # a header line such as "time,acc"
+            raise RecordError(f'{p}:{number}: not a number in {line!r}') from None
+        if not (math.isfinite(t) and math.isfinite(v)):
+            raise RecordError(f'{p}:{number}: non-finite value in {line!r}')
+        if times and t <= times[-1]:
+            raise RecordError(f'{p}:{number}: time {t} does not increase (previous {times[-1]})')
+        times.append(t)
+        values.append(v)
+    if len(values) < 2:
+        raise RecordError(f'{p}: needs at least 2 samples, found {len(values)}')
+    steps = np.diff(times)
+    dt = float(np.median(steps))
+    bad = np.flatnonzero(np.abs(steps - dt) > 1e-6 * max(dt, 1e-12) + 1e-9)
+    if bad.size:
+        raise RecordError(f'{p}: time step is not uniform (sample {bad[0] + 2} steps by {steps[bad[0]]:g} s, '
+                          f'the record by {dt:g} s)')
+    return GroundMotion(np.asarray(values) * factor, dt, p.stem, str(p))
+
+
+def _read_lines(p: Path) -> list[str]:
+    try:
+        text = p.read_text(encoding='utf-8', errors='replace')
+    except FileNotFoundError:
+        raise RecordError(f'{p}: record file not found') from None
+    except IsADirectoryError:
+        raise RecordError(f'{p}: is a directory, not a record file') from None
+    except OSError as err:
+        raise RecordError(f'{p}: cannot read: {err}') from err
+    lines = text.splitlines()
+    if not any(line.strip() for line in lines):
+        raise RecordError(f'{p}: the file is empty')
+    return lines
+
+
+def read_record(path: str | Path, units: str | None = None) -> GroundMotion:
+    """Read a record by its extension: ``.at2`` as PEER AT2 (default g), anything else as two columns (m/s^2)."""
+    p = Path(path)
+    if p.suffix.lower() == '.at2':
+        return read_at2(p, units or 'g')
+    return read_two_column(p, units or 'm/s2')
+
+
+def resample(motion: GroundMotion, dt: float) -> GroundMotion:
+    """Resample to ``dt`` with an anti-aliased polyphase filter (no-op when already at ``dt``)."""
+    ratio = Fraction(motion.dt / dt).limit_denominator(1000)
+    if abs(float(ratio) - motion.dt / dt) > 1e-9 * motion.dt / dt:
+        raise RecordError(f'{motion.source}: sampling interval {motion.dt} s is not a simple ratio of {dt} s')
+    if ratio == 1:
+        return replace(motion, dt=dt)
+    up, down = ratio.numerator, ratio.denominator
+    acc = resample_poly(motion.acceleration, up, down)
+    return replace(motion, acceleration=np.asarray(acc, dtype=float), dt=dt)
+
+
+def prepare_reference(motion: GroundMotion, dt: float = 0.001, amplitude: float = 1.0,
+                      window: tuple[float, float] | None = None) -> GroundMotion:
+    """The reference a controller realises: resampled to ``dt``, scaled by ``amplitude``, cut to ``window``.
+
+    Parameters
+    ----------
+    motion : GroundMotion
+        The record as read.
+    dt : float
+        Control period [s].
+    amplitude : float
+        Scale factor (1.0 = 100 %), in (0, 10].
+    window : (float, float), optional
+        Start and end time [s] inside the record.
+    """
+    if not 0.0 < amplitude <= 10.0:
+        raise RecordError(f'{motion.source}: amplitude must be in (0, 10] (1.0 = 100 %), got {amplitude}')
+    out = resample(motion, dt)
+    acc = out.acceleration * amplitude
+    if window is not None:
+        t0, t1 = window
+        if not 0.0 <= t0 < t1:
+            raise RecordError(f'{motion.source}: window must satisfy 0 <= T0 < T1, got {window}')
+        if t0 >= out.duration:
+            raise RecordError(f'{motion.source}: window starts at {t0} s but the record lasts {out.duration:.3f} s')
+        i0, i1 = int(round(t0 / dt)), min(int(round(t1 / dt)), acc.size)
+        acc = acc[i0:i1]
+    return replace(out, acceleration=np.ascontiguousarray(acc))
+
+
+def synthetic_motion(duration: float = 40.0, dt: float = 0.001, pga: float = 8.18, seed: int = 1995,
+                     dominant_hz: float = 1.5, damping: float = 0.6) -> GroundMotion:
+    """Built-in seeded synthetic ground motion, the default when no record is given.
+
+    White noise through a Kanai-Tajimi ground filter (``dominant_hz``, ``damping``), shaped by a
+    Jennings-type envelope (2 s rise, strong phase from 2 to 10 s, exponential decay), high-passed at 0.1 Hz
+    (zero phase) so velocity and displacement return to zero, scaled to ``pga`` (default: the 8.18 m/s^2 of
+    JMA Kobe NS).
+    """
+    if not (duration > 1.0 and dt > 0.0 and pga > 0.0):
+        raise RecordError('synthetic motion needs duration > 1 s, dt > 0 and pga > 0')
+    rng = np.random.default_rng(seed)
+    n = int(round(duration / dt))
+    t = np.arange(n) * dt
+    wg = 2.0 * math.pi * dominant_hz
+    from scipy.signal import bilinear, lfilter
+    b, a = bilinear([2.0 * damping * wg, wg**2], [1.0, 2.0 * damping * wg, wg**2], fs=1.0 / dt)
+    acc = lfilter(b, a, rng.standard_normal(n))
+    envelope = np.where(t < 2.0, (t / 2.0) ** 2, np.where(t < 10.0, 1.0, np.exp(-0.25 * (t - 10.0))))
+    acc = acc * envelope
+    sos = butter(2, 0.1, btype='highpass', fs=1.0 / dt, output='sos')
+    acc = sosfiltfilt(sos, acc)
+    acc *= pga / np.max(np.abs(acc))
+    return GroundMotion(acc, dt, f'synthetic-seed{seed}', f'built-in synthetic motion (seed {seed})')

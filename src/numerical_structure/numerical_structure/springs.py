@@ -1,0 +1,168 @@
+"""Restoring-force laws f_k(delta) of the structure (paper Eq. 11).
+
+A spring is a stateful object driven by the drift ``delta = y1 - y0``. Every law here is written as
+
+    f_k = k1 * delta + q,
+
+with ``k1`` the initial (elastic) stiffness and ``q`` the *excess* force, zero while the spring has never yielded.
+Integrators keep ``k1 * delta`` in their linear (exactly discretised) part and add ``q`` as a force that is
+constant while the spring stays elastic, so elastic steps are integrated exactly and only steps in which an
+element yields need sub-steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+from numerical_structure.errors import StructureParameterError
+
+
+class RestoringForce(Protocol):
+    """Interface of a restoring-force law. ``update`` commits; the other methods do not change the state."""
+
+    @property
+    def stiffness(self) -> float:
+        """Initial tangent stiffness k1 [N/m]."""
+        ...
+
+    def excess(self) -> float:
+        """Current ``f_k - k1 * delta`` [N]."""
+        ...
+
+    def stays_elastic(self, delta: float) -> bool:
+        """True when moving to ``delta`` yields no element (so ``excess`` would not change)."""
+        ...
+
+    def update(self, delta: float) -> float:
+        """Move to drift ``delta`` [m], commit the internal state and return f_k [N]."""
+        ...
+
+    def reset(self) -> None:
+        """Return to the virgin, unloaded state."""
+        ...
+
+
+class LinearSpring:
+    """Linear spring ``f_k = k1 * delta``."""
+
+    def __init__(self, stiffness: float) -> None:
+        if not stiffness > 0.0:
+            raise StructureParameterError(f'stiffness k1 must be > 0 N/m, got {stiffness}')
+        self._k = float(stiffness)
+
+    @property
+    def stiffness(self) -> float:
+        return self._k
+
+    def excess(self) -> float:
+        return 0.0
+
+    def stays_elastic(self, delta: float) -> bool:
+        return True
+
+    def update(self, delta: float) -> float:
+        return self._k * delta
+
+    def reset(self) -> None:
+        pass
+
+
+class ParallelElastoPlasticSpring:
+    """Linear spring in parallel with elastic-perfectly-plastic elements (an Iwan-type model).
+
+    ``f_k = k_lin * delta + sum_l w_l * z_l`` where each ``z_l`` follows delta with slope one until it reaches
+    ``+-limit_l`` and then stays there until delta reverses (paper Eq. 11, the chi-function rate law, integrated
+    exactly for a monotone increment by clipping).
+
+    Parameters
+    ----------
+    linear_stiffness : float
+        Stiffness of the branch that never yields, k_lin >= 0 [N/m].
+    elements : sequence of (weight, limit)
+        Stiffness w_l > 0 [N/m] and elastic limit limit_l > 0 [m] of each elastic-perfectly-plastic element.
+    """
+
+    def __init__(self, linear_stiffness: float, elements: list[tuple[float, float]]) -> None:
+        if linear_stiffness < 0.0:
+            raise StructureParameterError(f'linear stiffness must be >= 0 N/m, got {linear_stiffness}')
+        for weight, limit in elements:
+            if not weight > 0.0 or not limit > 0.0:
+                raise StructureParameterError(
+                    f'each element needs weight > 0 N/m and limit > 0 m, got ({weight}, {limit})')
+        self._k_lin = float(linear_stiffness)
+        self._weights = tuple(float(w) for w, _ in elements)
+        self._limits = tuple(float(lim) for _, lim in elements)
+        self._k1 = self._k_lin + sum(self._weights)
+        if not self._k1 > 0.0:
+            raise StructureParameterError('the spring has no stiffness')
+        self._z = [0.0] * len(self._weights)
+        self._delta = 0.0
+
+    @property
+    def stiffness(self) -> float:
+        return self._k1
+
+    @property
+    def internal_variables(self) -> tuple[float, ...]:
+        """The element displacements z_l [m]."""
+        return tuple(self._z)
+
+    def excess(self) -> float:
+        d = self._delta
+        return sum(w * (z - d) for w, z in zip(self._weights, self._z))
+
+    def stays_elastic(self, delta: float) -> bool:
+        inc = delta - self._delta
+        return all(-lim <= z + inc <= lim for z, lim in zip(self._z, self._limits))
+
+    def update(self, delta: float) -> float:
+        inc = delta - self._delta
+        z = self._z
+        force = self._k_lin * delta
+        for i, (w, lim) in enumerate(zip(self._weights, self._limits)):
+            zi = z[i] + inc
+            if zi > lim:
+                zi = lim
+            elif zi < -lim:
+                zi = -lim
+            z[i] = zi
+            force += w * zi
+        self._delta = delta
+        return force
+
+    def reset(self) -> None:
+        self._z = [0.0] * len(self._weights)
+        self._delta = 0.0
+
+
+@dataclass(frozen=True)
+class TrilinearParameters:
+    """Parameters of the nonlinear spring of paper Eq. 11 (defaults: paper Section 3.1)."""
+
+    k1: float = 37.18e3          # initial stiffness [N/m]
+    delta11: float = 0.03        # first elastic limit [m]
+    delta12: float = 0.045       # second elastic limit, 1.5 * delta11 [m]
+    r11: float = 0.5             # stiffness ratio after the first limit [-]
+    r12: float = 0.05            # stiffness ratio after the second limit [-]
+
+    def validate(self) -> None:
+        """Raise StructureParameterError unless 0 < delta11 < delta12 and 1 > r11 > r12 >= 0."""
+        if not self.k1 > 0.0:
+            raise StructureParameterError(f'k1 must be > 0 N/m, got {self.k1}')
+        if not 0.0 < self.delta11 < self.delta12:
+            raise StructureParameterError(
+                f'elastic limits must satisfy 0 < delta11 < delta12, got {self.delta11}, {self.delta12}')
+        if not 1.0 > self.r11 > self.r12 >= 0.0:
+            raise StructureParameterError(
+                f'stiffness ratios must satisfy 1 > r11 > r12 >= 0, got r11={self.r11}, r12={self.r12}')
+
+
+def trilinear_spring(p: TrilinearParameters) -> ParallelElastoPlasticSpring:
+    """The spring of paper Eq. 11: ``r12 k1 d + (1 - r11) k1 z11 + (r11 - r12) k1 z12``.
+
+    Its backbone has slopes k1, r11 k1 and r12 k1, with corners at delta11 and delta12; it unloads with k1.
+    """
+    p.validate()
+    return ParallelElastoPlasticSpring(
+        p.r12 * p.k1, [((1.0 - p.r11) * p.k1, p.delta11), ((p.r11 - p.r12) * p.k1, p.delta12)])

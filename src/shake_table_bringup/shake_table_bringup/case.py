@@ -1,0 +1,98 @@
+"""One experiment case: what is shaken, by which controller, on which table, with which reference.
+
+A case is the single description shared by the offline simulation, the ROS graph and the campaigns, so the same
+case gives the same physics wherever it runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+from nsbc_controller.controller import CONTROLLERS, ControllerSettings
+from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
+from nsbc_controller.records import GroundMotion, prepare_reference, read_record, synthetic_motion
+from numerical_structure.sdof import StructureParameters
+from shake_table_bringup.errors import CaseError
+from table_plant.models import PAPER_NOISE, SensorNoise, TableParameters
+
+MODES = ('mounted', 'nde')
+STRUCTURES = ('linear', 'nonlinear')
+DT = 0.001
+
+
+@dataclass(frozen=True)
+class Case:
+    """Everything that decides a run.
+
+    ``mode``: ``mounted`` = the structure is part of the plant (numerical simulation, Eq. 3; actual-structure
+    case); ``nde`` = bare table disturbed by a numerical structure through ``u_d = f_d / k0b`` (Eq. 5).
+    """
+
+    record: str | None = None              # path; None = built-in synthetic motion
+    units: str | None = None               # g | gal | m/s2; None = the format's default
+    amplitude: float = 1.0
+    window: tuple[float, float] | None = None
+    structure: str = 'nonlinear'
+    controller: str = 'nsbc'
+    mode: str = 'mounted'
+    noise: SensorNoise | None = PAPER_NOISE
+    table: TableParameters = field(default_factory=TableParameters)
+    structure_params: StructureParameters = field(default_factory=StructureParameters)
+    model: PhysicalModel | None = None     # None = the initial parameters exactly known (paper Section 3.1)
+    model_tf: tuple[tuple[float, ...], tuple[float, ...]] | None = None   # identified G0d(s) (num, den)
+    settings: ControllerSettings = field(default_factory=ControllerSettings)
+    velocity_switching_hz: float = 1.0
+    stroke: float = 0.3
+    substeps: int = 10
+
+    def validate(self) -> None:
+        """Raise CaseError naming the option and its allowed values."""
+        if self.structure not in STRUCTURES:
+            raise CaseError(f'structure must be one of {STRUCTURES}, got {self.structure!r}')
+        if self.controller not in CONTROLLERS:
+            raise CaseError(f'controller must be one of {CONTROLLERS}, got {self.controller!r}')
+        if self.mode not in MODES:
+            raise CaseError(f'mode must be one of {MODES}, got {self.mode!r}')
+        if not 0.0 < self.amplitude <= 10.0:
+            raise CaseError(f'amplitude must be in (0, 10] (1.0 = 100 %), got {self.amplitude}')
+        if self.substeps < 1:
+            raise CaseError(f'substeps must be >= 1, got {self.substeps}')
+
+    @property
+    def structure_model(self) -> StructureParameters:
+        """The structure as simulated (linear or Eq. 11)."""
+        return replace(self.structure_params, nonlinear=self.structure == 'nonlinear')
+
+    @property
+    def controller_settings(self) -> ControllerSettings:
+        """Controller settings with the case's controller kind."""
+        return replace(self.settings, kind=self.controller)
+
+    def linear_model(self) -> DiscreteAccelerationModel:
+        """The controller's linear model: identified TF if given, else Eq. 13 from (initial) parameters."""
+        if self.model_tf is not None:
+            return DiscreteAccelerationModel(self.model_tf[0], self.model_tf[1], DT)
+        if self.model is not None:
+            return DiscreteAccelerationModel.from_physical(self.model, DT)
+        s = self.structure_params
+        t = self.table
+        return DiscreteAccelerationModel.from_physical(
+            PhysicalModel(m0=t.m0, c0=t.c0, k0=t.k0, m1=s.m1, c1=s.c1, k1=s.k1), DT)
+
+    def ground_motion(self) -> GroundMotion:
+        """The reference record as read (before resampling/scaling/windowing)."""
+        if self.record is None:
+            return synthetic_motion(dt=DT)
+        return read_record(Path(self.record), self.units)
+
+    def reference(self) -> GroundMotion:
+        """Reference acceleration at 1 kHz, scaled and windowed."""
+        return prepare_reference(self.ground_motion(), DT, self.amplitude, self.window)
+
+    def describe(self) -> dict:
+        """JSON-ready settings of the case."""
+        d = asdict(self)
+        d['window'] = list(self.window) if self.window else None
+        d['record'] = self.record or 'built-in synthetic'
+        return d

@@ -1,0 +1,11 @@
+"""Exceptions of the shake_table_bringup package."""
+
+from __future__ import annotations
+
+
+class BringupError(Exception):
+    """Base class of the errors raised by the bring-up package."""
+
+
+class CaseError(BringupError, ValueError):
+    """A case (command-line options or parameter file) is not valid."""

@@ -1,0 +1,22 @@
+"""Exceptions of the table_plant package."""
+
+from __future__ import annotations
+
+
+class TablePlantError(Exception):
+    """Base class of the errors raised by the table_plant package."""
+
+
+class TableParameterError(TablePlantError, ValueError):
+    """A table parameter is outside its physical range."""
+
+
+class StrokeLimitError(TablePlantError):
+    """The table displacement left the stroke of the actuator."""
+
+    def __init__(self, step: int, displacement: float, stroke: float) -> None:
+        super().__init__(f'table displacement {displacement:+.4f} m at step {step} exceeds the stroke '
+                         f'limit +-{stroke:.4f} m')
+        self.step = step
+        self.displacement = displacement
+        self.stroke = stroke

@@ -1,0 +1,294 @@
+"""Table models (paper Eq. 1-5) behind one ``step(command, disturbance)`` per control period.
+
+Fidelity levels (``TableParameters.fidelity``):
+
+``equivalent``
+    The identified closed displacement loop as a mass-spring-damper, ``m0 y0'' + c0 y0' + k0 y0 = k0 w``
+    (Eq. 2). A mounted structure adds its force ``f_d`` on the right (Eq. 3).
+``inner-loop``
+    An actuator/table plant ``m0 y0'' + ca y0' + ka y0 = ga v + f_d`` under the paper's inner PID
+    ``C_i(s) = (0.25 s^2 + 5.2 s + 20) / (0.01 s^2 + s)`` acting on the displacement error filtered by
+    ``50 2pi / (s + 50 2pi)`` (Section 4). ``ga, ca, ka`` were fitted so that the closed loop approximates Eq. 16
+    (see ``INNER_LOOP_ACTUATOR``). A mounted structure's force acts on the table mass, while an NDE disturbance
+    enters through the loop's reference: the difference the paper gives for Table 2 vs Table 3.
+
+In both, what enters the loop, ``w = u + u_d``, passes a pure delay ``tau`` (a whole number of steps).
+
+Sensor convention (DESIGN.md, "measured acceleration and the 1 ms hold"): the input is held over each step, so
+the acceleration jumps at every step boundary. The simulated accelerometer reports the *average acceleration over
+the step*, ``(v_end - v_start) / dt``, which is what a band-limited sensor path sampled once per step sees and
+which ``nsbc_controller.linear_model`` uses for its model and inverse. The displacement is the end-of-step value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from numerical_structure.integrator import HoldIntegrator
+from numerical_structure.sdof import StructureParameters
+from table_plant.errors import StrokeLimitError, TableParameterError
+
+FIDELITIES = ('equivalent', 'inner-loop')
+
+#: Actuator of the inner-loop level: gain ga [N per unit controller output], damping ca [N s/m], stiffness
+#: ka [N/m] for a 200 kg table; least-squares fit of the closed loop to Eq. 16 over 0.1-50 Hz (magnitude within
+#: ~10 % up to 20 Hz). The residual is real model error that identification (sysid) is there to measure.
+INNER_LOOP_ACTUATOR = {'ga': 14888.66, 'ca': 5990.43, 'ka': 16681.89}
+
+
+@dataclass(frozen=True)
+class TableParameters:
+    """Equivalent table of the displacement-controlled closed loop (defaults: bare table, Eq. 16).
+
+    Attributes
+    ----------
+    m0 : float
+        Table mass (with rigs) [kg].
+    c0 : float
+        Equivalent damping [N s/m].
+    k0 : float
+        Equivalent stiffness [N/m].
+    delay : float
+        Pure delay tau on what enters the loop [s]; a whole number of ``dt``.
+    fidelity : str
+        ``equivalent`` or ``inner-loop``.
+    """
+
+    m0: float = 200.0
+    c0: float = 19.8e3
+    k0: float = 313.38e3
+    delay: float = 0.004
+    fidelity: str = 'equivalent'
+
+    def validate(self, dt: float) -> None:
+        """Raise TableParameterError for a non-physical parameter."""
+        if not self.m0 > 0.0:
+            raise TableParameterError(f'table mass m0 must be > 0 kg, got {self.m0}')
+        if not self.c0 >= 0.0:
+            raise TableParameterError(f'table damping c0 must be >= 0 N s/m, got {self.c0}')
+        if not self.k0 > 0.0:
+            raise TableParameterError(f'table stiffness k0 must be > 0 N/m, got {self.k0}')
+        if self.fidelity not in FIDELITIES:
+            raise TableParameterError(f'fidelity must be one of {FIDELITIES}, got {self.fidelity!r}')
+        delay_steps(self.delay, dt)
+
+    @property
+    def natural_frequency_hz(self) -> float:
+        """omega_0b / 2 pi [Hz]."""
+        return math.sqrt(self.k0 / self.m0) / (2.0 * math.pi)
+
+    @property
+    def damping_ratio(self) -> float:
+        """zeta_0b [-]."""
+        return self.c0 / (2.0 * math.sqrt(self.k0 * self.m0))
+
+
+#: The table carrying the steel structure of paper Section 4.2 (parameters behind Eq. 17).
+ACTUAL_TABLE = TableParameters(m0=250.0, c0=4.15e3, k0=69.09e3)
+#: The steel structure of paper Section 4.2.
+ACTUAL_STRUCTURE = StructureParameters(m1=200.0, c1=120.0, k1=43.0e3)
+
+
+def delay_steps(delay: float, dt: float) -> int:
+    """Number of steps of a pure delay; raise TableParameterError unless it is a whole number >= 0."""
+    if delay < 0.0:
+        raise TableParameterError(f'delay must be >= 0 s, got {delay}')
+    n = round(delay / dt)
+    if abs(n * dt - delay) > 1e-9:
+        raise TableParameterError(f'delay {delay} s is not a whole number of steps of {dt} s')
+    return int(n)
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """White Gaussian measurement noise, seeded (standard deviations; 0 disables a channel)."""
+
+    displacement_std: float = 0.0     # [m]
+    acceleration_std: float = 0.0     # [m/s^2]
+    seed: int = 0
+
+    def validate(self) -> None:
+        """Raise TableParameterError for negative standard deviations."""
+        if self.displacement_std < 0.0 or self.acceleration_std < 0.0:
+            raise TableParameterError('noise standard deviations must be >= 0')
+
+
+#: Noise of the paper-style numerical simulation (docs/reproduction.md explains the choice).
+PAPER_NOISE = SensorNoise(displacement_std=1.0e-5, acceleration_std=0.02, seed=1)
+
+
+@dataclass
+class TableOutput:
+    """Result of one step."""
+
+    displacement: float          # measured y0 at the end of the step [m]
+    acceleration: float          # measured mean y0'' over the step [m/s^2]
+    true_displacement: float     # noise-free y0 [m]
+    true_acceleration: float     # noise-free mean y0'' [m/s^2]
+    velocity: float              # true y0' at the end of the step [m/s] (not a measurement)
+    structure_force: float       # f_d of a mounted structure at the end of the step [N]
+    drift: float                 # drift of a mounted structure [m]
+    restoring_force: float       # f_k of a mounted structure [N]
+
+
+class _NoiseSource:
+    """Draws seeded noise in blocks, so the per-step cost is an index."""
+
+    _BLOCK = 4096
+
+    def __init__(self, noise: SensorNoise) -> None:
+        self._noise = noise
+        self._rng = np.random.default_rng(noise.seed)
+        self._i = self._BLOCK
+        self._d: list[float] = []
+        self._a: list[float] = []
+        self.enabled = noise.displacement_std > 0.0 or noise.acceleration_std > 0.0
+
+    def next(self) -> tuple[float, float]:
+        if self._i >= self._BLOCK:
+            block = self._rng.standard_normal((2, self._BLOCK))
+            self._d = (block[0] * self._noise.displacement_std).tolist()
+            self._a = (block[1] * self._noise.acceleration_std).tolist()
+            self._i = 0
+        i = self._i
+        self._i += 1
+        return self._d[i], self._a[i]
+
+
+def _state_space(table: TableParameters, structure: StructureParameters | None):
+    """Continuous (A, B, e, c_delta) with x = [y0, v0, (y1, v1), (controller states)] and u = [w]."""
+    m0, c0, k0 = table.m0, table.c0, table.k0
+    if table.fidelity == 'equivalent':
+        # m0 y0'' + c0 y0' + k0 y0 = k0 w (+ f_d)
+        a = np.array([[0.0, 1.0], [-k0 / m0, -c0 / m0]])
+        b = np.array([[0.0], [k0 / m0]])
+    else:
+        ga, ca, ka = (INNER_LOOP_ACTUATOR[key] for key in ('ga', 'ca', 'ka'))
+        # Controller C_i(s) L(s) from the error e = w - y0, as a state space (xc), output v drives the actuator.
+        num = np.polymul([0.25, 5.2, 20.0], [50.0 * 2.0 * np.pi])
+        den = np.polymul([0.01, 1.0, 0.0], [1.0, 50.0 * 2.0 * np.pi])
+        from scipy.signal import tf2ss
+        ac, bc, cc, dc = tf2ss(num, den)
+        nc = ac.shape[0]
+        a = np.zeros((2 + nc, 2 + nc))
+        b = np.zeros((2 + nc, 1))
+        a[0, 1] = 1.0
+        # m0 y0'' = -ca v0 - ka y0 + ga (cc xc + dc (w - y0))
+        a[1, 0] = (-ka - ga * dc[0, 0]) / m0
+        a[1, 1] = -ca / m0
+        a[1, 2:] = ga * cc[0] / m0
+        b[1, 0] = ga * dc[0, 0] / m0
+        a[2:, 2:] = ac
+        a[2:, 0] = -bc[:, 0]
+        b[2:, 0] = bc[:, 0]
+    n = a.shape[0]
+    if structure is None:
+        return a, b, None, None
+    # Insert (y1, v1) after (y0, v0); the structure force f_d acts on the table mass.
+    m1, c1, k1 = structure.m1, structure.c1, structure.k1
+    big = np.zeros((n + 2, n + 2))
+    idx = [0, 1] + list(range(4, n + 2))
+    big[np.ix_(idx, idx)] = a
+    bb = np.zeros((n + 2, 1))
+    bb[idx, 0] = b[:, 0]
+    # f_d = c1 (v1 - v0) + k1 (y1 - y0) + q
+    big[1, 0] += -k1 / m0
+    big[1, 1] += -c1 / m0
+    big[1, 2] += k1 / m0
+    big[1, 3] += c1 / m0
+    big[2, 3] = 1.0
+    big[3, 0] = k1 / m1
+    big[3, 1] = c1 / m1
+    big[3, 2] = -k1 / m1
+    big[3, 3] = -c1 / m1
+    e = np.zeros(n + 2)
+    e[1] = 1.0 / m0
+    e[3] = -1.0 / m1
+    c_delta = np.zeros(n + 2)
+    c_delta[0] = -1.0
+    c_delta[2] = 1.0
+    return big, bb, e, c_delta
+
+
+class TablePlant:
+    """The table (optionally carrying a structure) advanced one control period per :meth:`step`.
+
+    Parameters
+    ----------
+    table : TableParameters
+        Equivalent table and fidelity level.
+    dt : float
+        Control period [s] (1 ms).
+    structure : StructureParameters, optional
+        A structure mounted on the table (Eq. 3); without it the table is bare (Eq. 5, NDE).
+    noise : SensorNoise
+        Measurement noise.
+    stroke : float
+        Stroke limit [m]: a step ending beyond it raises :class:`StrokeLimitError`.
+    substeps : int
+        Sub-steps of a step in which the mounted structure's spring yields.
+    """
+
+    def __init__(self, table: TableParameters, dt: float = 0.001, structure: StructureParameters | None = None,
+                 noise: SensorNoise = SensorNoise(), stroke: float = 0.3, substeps: int = 10) -> None:
+        table.validate(dt)
+        noise.validate()
+        if not stroke > 0.0:
+            raise TableParameterError(f'stroke must be > 0 m, got {stroke}')
+        self.table = table
+        self.structure = structure
+        self.dt = dt
+        self.stroke = stroke
+        a, b, e, c_delta = _state_space(table, structure)
+        spring = structure.make_spring() if structure is not None else None
+        self._spring = spring
+        self._integrator = HoldIntegrator(a, b, dt, spring=spring, e=e, c_delta=c_delta, substeps=substeps)
+        self._nd = delay_steps(table.delay, dt)
+        self._line: deque[float] = deque([0.0] * self._nd)
+        self._noise = _NoiseSource(noise)
+        self.step_index = 0
+
+    @property
+    def yielded_steps(self) -> int:
+        """Steps in which the mounted spring yielded."""
+        return self._integrator.yielded_steps
+
+    def step(self, command: float, disturbance: float = 0.0) -> TableOutput:
+        """Advance one period with ``command`` u and NDE ``disturbance`` u_d [m] entering the (delayed) loop.
+
+        Returns
+        -------
+        TableOutput
+            Measured and true signals at the end of the step.
+
+        Raises
+        ------
+        StrokeLimitError
+            The displacement at the end of the step is beyond ``stroke``.
+        """
+        line = self._line
+        line.append(command + disturbance)
+        w = line.popleft()
+        integ = self._integrator
+        v_start = integ.x[1]
+        x = integ.step((w,))
+        y0 = x[0]
+        acc = (x[1] - v_start) / self.dt
+        k = self.step_index
+        self.step_index = k + 1
+        if not -self.stroke <= y0 <= self.stroke:
+            raise StrokeLimitError(k, y0, self.stroke)
+        fd = drift = fk = 0.0
+        if self.structure is not None:
+            drift = x[2] - y0
+            spring = self._spring
+            fk = spring.stiffness * drift + spring.excess()
+            fd = self.structure.c1 * (x[3] - x[1]) + fk
+        nd, na = self._noise.next() if self._noise.enabled else (0.0, 0.0)
+        return TableOutput(displacement=y0 + nd, acceleration=acc + na, true_displacement=y0,
+                           true_acceleration=acc, velocity=x[1], structure_force=fd, drift=drift,
+                           restoring_force=fk)
