@@ -9,7 +9,8 @@ with ``W`` the squared magnitude of a Butterworth high-pass (a zero-phase baseli
 filtering the reference forward and backward; order 2, corner ``highpass_hz``), which removes the DC and the
 drift the double integration would otherwise give. The reference is zero-padded by ``padding`` seconds so the
 slowly decaying response of the inverse (the structure's lightly damped zeros become poles of ``G0a^-1``) does
-not wrap around. Finally the command is advanced by the model delay: ``u[j] = U[j + advance]``.
+not wrap around. The command is advanced by the model delay, ``u[j] = U[j + advance]``, and brought to rest at
+step 0 by a slow start correction (:func:`start_correction`).
 """
 
 from __future__ import annotations
@@ -70,5 +71,22 @@ def prepare_feedforward(reference: ArrayLike, model: DiscreteAccelerationModel, 
     out = np.zeros_like(spectrum)
     nz = freqs > 0.0
     out[nz] = spectrum[nz] * w[nz] / h[nz]
-    u = np.fft.irfft(out, n_fft)
-    return u[advance_steps:advance_steps + r.size].copy()
+    u = np.fft.irfft(out, n_fft)[advance_steps:advance_steps + r.size].copy()
+    return u - start_correction(u, model.dt, highpass_hz)
+
+
+def start_correction(u: NDArray[np.float64], dt: float, corner_hz: float) -> NDArray[np.float64]:
+    """Slow transient that brings a zero-phase command to rest at the start of the run.
+
+    The zero-phase high-pass spreads the reference's low frequencies slightly backwards in time, so the command
+    computed for step 0 is not exactly at rest, while the table is. Subtracting
+    ``g(t) = (u0 + (u0' + lam u0) t) exp(-lam t)``, ``lam = 2 pi corner_hz`` (``g(0) = u0``, ``g'(0) = u0'``)
+    starts the command at rest; its acceleration is of order ``lam^2 u0``, far below the reference.
+    """
+    if u.size < 2:
+        return np.zeros_like(u)
+    lam = 2.0 * np.pi * corner_hz
+    t = np.arange(u.size) * dt
+    u0 = u[0]
+    slope = (u[1] - u[0]) / dt
+    return (u0 + (slope + lam * u0) * t) * np.exp(-lam * t)

@@ -160,8 +160,11 @@ def resample(motion: GroundMotion, dt: float) -> GroundMotion:
     return replace(motion, acceleration=np.asarray(acc, dtype=float), dt=dt)
 
 
+WINDOW_TAPER_S = 1.0
+
+
 def prepare_reference(motion: GroundMotion, dt: float = 0.001, amplitude: float = 1.0,
-                      window: tuple[float, float] | None = None) -> GroundMotion:
+                      window: tuple[float, float] | None = None, taper: float = WINDOW_TAPER_S) -> GroundMotion:
     """The reference a controller realises: resampled to ``dt``, scaled by ``amplitude``, cut to ``window``.
 
     Parameters
@@ -174,6 +177,10 @@ def prepare_reference(motion: GroundMotion, dt: float = 0.001, amplitude: float 
         Scale factor (1.0 = 100 %), in (0, 10].
     window : (float, float), optional
         Start and end time [s] inside the record.
+    taper : float
+        Length [s] of the half-cosine taper applied where the window cuts into the record, so a window that
+        ends in strong shaking does not ask the table for a step in velocity (and a large displacement drift).
+        The tapered signal is the reference that is realised and scored.
     """
     if not 0.0 < amplitude <= 10.0:
         raise RecordError(f'{motion.source}: amplitude must be in (0, 10] (1.0 = 100 %), got {amplitude}')
@@ -186,27 +193,38 @@ def prepare_reference(motion: GroundMotion, dt: float = 0.001, amplitude: float 
         if t0 >= out.duration:
             raise RecordError(f'{motion.source}: window starts at {t0} s but the record lasts {out.duration:.3f} s')
         i0, i1 = int(round(t0 / dt)), min(int(round(t1 / dt)), acc.size)
-        acc = acc[i0:i1]
+        full = acc.size
+        acc = acc[i0:i1].copy()
+        m = min(int(round(taper / dt)), acc.size // 2)
+        if m > 0:
+            ramp = 0.5 * (1.0 - np.cos(np.pi * (np.arange(m) + 0.5) / m))
+            if i0 > 0:
+                acc[:m] *= ramp
+            if i1 < full:
+                acc[-m:] *= ramp[::-1]
     return replace(out, acceleration=np.ascontiguousarray(acc))
 
 
 def synthetic_motion(duration: float = 40.0, dt: float = 0.001, pga: float = 8.18, seed: int = 1995,
-                     dominant_hz: float = 1.5, damping: float = 0.6) -> GroundMotion:
+                     dominant_hz: float = 2.0, damping: float = 0.6, corner_hz: float = 0.7) -> GroundMotion:
     """Built-in seeded synthetic ground motion, the default when no record is given.
 
-    White noise through a Kanai-Tajimi ground filter (``dominant_hz``, ``damping``), shaped by a
+    White noise through a Clough-Penzien ground filter (Kanai-Tajimi ``dominant_hz``, ``damping``, with a
+    second-order high-pass at ``corner_hz`` so the displacement stays within a table's stroke), shaped by a
     Jennings-type envelope (2 s rise, strong phase from 2 to 10 s, exponential decay), high-passed at 0.1 Hz
-    (zero phase) so velocity and displacement return to zero, scaled to ``pga`` (default: the 8.18 m/s^2 of
-    JMA Kobe NS).
+    (zero phase) so velocity and displacement return to zero, and scaled to ``pga`` (default: the 8.18 m/s^2
+    of JMA Kobe NS). The table displacement it asks for is of the order of Kobe's (~0.2 m at 100 %).
     """
     if not (duration > 1.0 and dt > 0.0 and pga > 0.0):
         raise RecordError('synthetic motion needs duration > 1 s, dt > 0 and pga > 0')
+    from scipy.signal import bilinear, lfilter
     rng = np.random.default_rng(seed)
     n = int(round(duration / dt))
     t = np.arange(n) * dt
     wg = 2.0 * math.pi * dominant_hz
-    from scipy.signal import bilinear, lfilter
-    b, a = bilinear([2.0 * damping * wg, wg**2], [1.0, 2.0 * damping * wg, wg**2], fs=1.0 / dt)
+    wf = 2.0 * math.pi * corner_hz
+    b, a = bilinear(np.polymul([2.0 * damping * wg, wg**2], [1.0, 0.0, 0.0]),
+                    np.polymul([1.0, 2.0 * damping * wg, wg**2], [1.0, 2.0 * 0.7 * wf, wf**2]), fs=1.0 / dt)
     acc = lfilter(b, a, rng.standard_normal(n))
     envelope = np.where(t < 2.0, (t / 2.0) ** 2, np.where(t < 10.0, 1.0, np.exp(-0.25 * (t - 10.0))))
     acc = acc * envelope

@@ -93,16 +93,30 @@ class HoldIntegrator:
         """Drift ``c_delta . x + d_delta . u`` for the current state."""
         return sum(map(mul, self._c, self.x)) + sum(map(mul, self._d, u))
 
-    def step(self, u: Sequence[float]) -> list[float]:
-        """Advance one step ``dt`` with the inputs ``u`` held; return the new state (also in ``self.x``)."""
+    def step(self, u: Sequence[float], u_start: Sequence[float] | None = None) -> list[float]:
+        """Advance one step ``dt``; return the new state (also in ``self.x``).
+
+        Parameters
+        ----------
+        u : sequence of float
+            Inputs at the end of the step, held over the step when ``u_start`` is None.
+        u_start : sequence of float, optional
+            Inputs at the start of the step: the inputs then ramp linearly from ``u_start`` to ``u``. A step
+            is integrated with its mid-step inputs and sub-steps with theirs; the drift always uses the inputs
+            at the instant it is evaluated, so sub-steps converge.
+        """
+        if u_start is None:
+            u_mid = list(u)
+        else:
+            u_mid = [0.5 * (a + b) for a, b in zip(u_start, u)]
         spring = self.spring
         if spring is None:
-            v = self.x + list(u)
+            v = self.x + u_mid
             v.append(0.0)
             self.x = [sum(map(mul, row, v)) for row in self._full]
             return self.x
         q = spring.excess()
-        v = self.x + list(u)
+        v = self.x + u_mid
         v.append(q)
         x_new = [sum(map(mul, row, v)) for row in self._full]
         delta = sum(map(mul, self._c, x_new)) + sum(map(mul, self._d, u))
@@ -112,13 +126,17 @@ class HoldIntegrator:
             return x_new
         self.yielded_steps += 1
         x = self.x
-        ulist = list(u)
-        du = sum(map(mul, self._d, u))
-        for _ in range(self.substeps):
-            v = x + ulist
+        n = self.substeps
+        start = list(u) if u_start is None else list(u_start)
+        end = list(u)
+        for i in range(n):
+            mid_w = (i + 0.5) / n
+            end_w = (i + 1.0) / n
+            v = x + [a + mid_w * (b - a) for a, b in zip(start, end)]
             v.append(q)
             x = [sum(map(mul, row, v)) for row in self._sub]
-            spring.update(sum(map(mul, self._c, x)) + du)
+            u_i = [a + end_w * (b - a) for a, b in zip(start, end)]
+            spring.update(sum(map(mul, self._c, x)) + sum(map(mul, self._d, u_i)))
             q = spring.excess()
         self.x = x
         return x

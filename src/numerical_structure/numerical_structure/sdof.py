@@ -100,8 +100,7 @@ class StructureModel(Protocol):
 class SDOFStructure:
     """SDOF structure of :class:`StructureParameters`, integrated by :class:`HoldIntegrator`.
 
-    The table motion is taken as linear between the previous and the current samples: the dynamics are driven
-    by the mid-step table displacement and velocity, the drift uses the end-of-step displacement.
+    The table motion is taken as linear between the previous and the current samples (first-order hold).
 
     Parameters
     ----------
@@ -118,11 +117,11 @@ class SDOFStructure:
         self.params = params
         m1, c1, k1 = params.m1, params.c1, params.k1
         self._spring = params.make_spring()
-        # x = [y1, v1]; u = [y0_mid, v0_mid, y0_end]
+        # x = [y1, v1]; u = [y0, v0], ramping linearly over each step
         a = [[0.0, 1.0], [-k1 / m1, -c1 / m1]]
-        b = [[0.0, 0.0, 0.0], [k1 / m1, c1 / m1, 0.0]]
+        b = [[0.0, 0.0], [k1 / m1, c1 / m1]]
         self._integrator = HoldIntegrator(a, b, dt, spring=self._spring, e=[0.0, -1.0 / m1],
-                                          c_delta=[1.0, 0.0], d_delta=[0.0, 0.0, -1.0], substeps=substeps)
+                                          c_delta=[1.0, 0.0], d_delta=[-1.0, 0.0], substeps=substeps)
         self._y0 = 0.0
         self._v0 = 0.0
 
@@ -141,9 +140,8 @@ class SDOFStructure:
         self._v0 = 0.0
 
     def step(self, table_displacement: float, table_velocity: float) -> StructureResponse:
-        y0_mid = 0.5 * (self._y0 + table_displacement)
-        v0_mid = 0.5 * (self._v0 + table_velocity)
-        y1, v1 = self._integrator.step((y0_mid, v0_mid, table_displacement))
+        y1, v1 = self._integrator.step((table_displacement, table_velocity),
+                                       (self._y0, self._v0))
         self._y0 = table_displacement
         self._v0 = table_velocity
         drift = y1 - table_displacement

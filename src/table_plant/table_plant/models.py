@@ -118,7 +118,7 @@ class SensorNoise:
 
 
 #: Noise of the paper-style numerical simulation (docs/reproduction.md explains the choice).
-PAPER_NOISE = SensorNoise(displacement_std=1.0e-5, acceleration_std=0.02, seed=1)
+PAPER_NOISE = SensorNoise(displacement_std=1.0e-5, acceleration_std=0.027, seed=1)
 
 
 @dataclass

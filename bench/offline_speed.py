@@ -1,0 +1,70 @@
+"""Benchmark (not a test): wall time and real-time factor of the offline simulation.
+
+    scripts/bench bench/offline_speed.py [--repeat N] [--profile]
+
+Runs the 40 s nonlinear NSBC case (JMA Kobe NS when ../shared has it, else the built-in synthetic motion) and
+the other Table 1 kinds side by side in one process, and prints median wall times and real-time factors. With
+--profile it also prints where the time goes (cProfile, top functions by own time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import json
+import platform
+import pstats
+import statistics
+import time
+from pathlib import Path
+
+from shake_table_bringup.case import Case
+from shake_table_bringup.simulation import simulate
+
+KOBE = Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'records' / 'kobe_jma_1995' / 'RSN1106_KOBE_KJM000.AT2'
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--repeat', type=int, default=5, help='runs per case (median reported)')
+    parser.add_argument('--profile', action='store_true', help='profile the nonlinear NSBC case once')
+    args = parser.parse_args()
+    record = str(KOBE) if KOBE.is_file() else None
+    kinds = [('nonlinear', 'nsbc'), ('nonlinear', 'ibc'), ('linear', 'ibc')]
+    results = {}
+    for structure, controller in kinds:
+        case = Case(record=record, amplitude=1.0, structure=structure, controller=controller, window=(0.0, 40.0))
+        walls, sims = [], []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            r = simulate(case)
+            walls.append(time.perf_counter() - t0)
+            sims.append(r.wall_time)
+        duration = r.steps * 0.001
+        key = f'{structure} {controller}'
+        results[key] = {
+            'experiment_s': duration,
+            'median_total_wall_s': statistics.median(walls),
+            'median_loop_wall_s': statistics.median(sims),
+            'real_time_factor_total': duration / statistics.median(walls),
+            'real_time_factor_loop': duration / statistics.median(sims),
+            'yielded_steps': r.yielded_steps,
+        }
+    print(f'machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, '
+          f'record: {"JMA Kobe NS 0-40 s" if record else "built-in synthetic 40 s"}, 100 %')
+    print(f'{"case":16s} {"total [s]":>10s} {"loop [s]":>9s} {"RTF total":>10s} {"RTF loop":>9s} {"yield steps":>12s}')
+    for key, v in results.items():
+        print(f'{key:16s} {v["median_total_wall_s"]:10.3f} {v["median_loop_wall_s"]:9.3f} '
+              f'{v["real_time_factor_total"]:10.0f} {v["real_time_factor_loop"]:9.0f} {v["yielded_steps"]:12d}')
+    print(json.dumps(results))
+    if args.profile:
+        case = Case(record=record, amplitude=1.0, structure='nonlinear', controller='nsbc', window=(0.0, 40.0))
+        prof = cProfile.Profile()
+        prof.enable()
+        simulate(case)
+        prof.disable()
+        pstats.Stats(prof).sort_stats('tottime').print_stats(12)
+
+
+if __name__ == '__main__':
+    main()

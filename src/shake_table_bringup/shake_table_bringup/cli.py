@@ -1,0 +1,147 @@
+"""The ``shake-table`` command.
+
+    shake-table simulate ...    offline numerical simulation of one case (paper Section 3, Table 1)
+    shake-table run ...         the NDE ROS 2 graph at 1 kHz, recorded to a rosbag2 bag (paper Section 4.1)
+
+Run ``shake-table <command> --help`` for the options of each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+
+from nsbc_controller.errors import ControllerError
+from numerical_structure.errors import StructureError
+from shake_table_bringup.case import Case, CONTROLLERS, MODES, STRUCTURES
+from shake_table_bringup.errors import BringupError
+from table_plant.errors import TablePlantError
+from table_plant.models import PAPER_NOISE, SensorNoise
+
+USER_ERRORS = (BringupError, ControllerError, StructureError, TablePlantError)
+
+
+def _case_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--record', metavar='FILE',
+                   help='ground-motion record: PEER .AT2 (g) or two-column time,acceleration text/CSV (m/s2); '
+                        'default: the built-in seeded synthetic motion (40 s, PGA 8.18 m/s2)')
+    p.add_argument('--units', choices=('g', 'gal', 'm/s2'),
+                   help='units of the record values (default: g for .AT2, m/s2 otherwise)')
+    p.add_argument('--amplitude', type=float, default=1.0, metavar='A',
+                   help='scale of the record, 1.0 = 100 %% (default 1.0)')
+    p.add_argument('--window', type=float, nargs=2, metavar=('T0', 'T1'),
+                   help='use only T0..T1 seconds of the record (default: all of it)')
+    p.add_argument('--structure', choices=STRUCTURES, default='nonlinear',
+                   help='structure on the table: linear, or the Eq. 11 trilinear spring (default nonlinear)')
+    p.add_argument('--controller', choices=CONTROLLERS, default='nsbc',
+                   help='ibc (feed-forward only) or nsbc (plus nonlinear-signal feedback) (default nsbc)')
+    noise = p.add_mutually_exclusive_group()
+    noise.add_argument('--noise-seed', type=int, metavar='N',
+                       help=f'seed of the measurement noise (default {PAPER_NOISE.seed}; noise std '
+                            f'{PAPER_NOISE.displacement_std * 1e3:g} mm, {PAPER_NOISE.acceleration_std:g} m/s2)')
+    noise.add_argument('--no-noise', action='store_true', help='no measurement noise')
+
+
+def _case_from(args: argparse.Namespace, mode: str) -> Case:
+    if args.no_noise:
+        noise: SensorNoise | None = None
+    elif args.noise_seed is not None:
+        noise = SensorNoise(PAPER_NOISE.displacement_std, PAPER_NOISE.acceleration_std, args.noise_seed)
+    else:
+        noise = PAPER_NOISE
+    return Case(record=args.record, units=args.units, amplitude=args.amplitude,
+                window=tuple(args.window) if args.window else None, structure=args.structure,
+                controller=args.controller, mode=mode, noise=noise)
+
+
+def _progress(enabled: bool):
+    if not enabled:
+        return None
+
+    def report(step: int, total: int) -> None:
+        pct = 100.0 * step / total
+        print(f'\r  simulating {step / 1000:6.1f} s of {total / 1000:.1f} s ({pct:3.0f} %)', end='',
+              file=sys.stderr, flush=True)
+    return report
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Offline simulation of one case."""
+    from shake_table_bringup.simulation import simulate
+    case = _case_from(args, args.mode)
+    show = not args.json and sys.stderr.isatty()
+    result = simulate(case, _progress(show))
+    if show:
+        print(file=sys.stderr)
+    summary = result.summary()
+    if args.json:
+        print(json.dumps(summary, default=_json_default))
+    else:
+        print(format_summary(summary))
+    return 0 if result.status == 'finished' else 3
+
+
+def _json_default(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if hasattr(obj, 'tolist'):
+        return obj.tolist()
+    return str(obj)
+
+
+def format_summary(s: dict) -> str:
+    """Readable summary of a run."""
+    st = s['settings']
+    lines = [
+        f"case      {st['mode']}: {st['structure']} structure, {st['controller'].upper()}, "
+        f"amplitude {100 * st['amplitude']:g} %, record {st['record']}",
+        f"scores    S_f = {s['S_f']:.2f} %   S_t = {s['S_t']:.2f} %   ({s['steps']} steps, "
+        f"{s['duration_s']:.1f} s)",
+        f"peaks     table {s['peak_table_displacement'] * 1e3:.1f} mm, command {s['peak_command'] * 1e3:.1f} mm, "
+        f"drift {s['peak_drift'] * 1e3:.1f} mm, reference {s['peak_reference_acceleration']:.2f} m/s2",
+        f"status    {s['status']}{(': ' + s['reason']) if s['reason'] else ''}",
+    ]
+    if s.get('wall_time_s'):
+        lines.append(f"speed     {s['wall_time_s']:.2f} s wall, {s['real_time_factor']:.0f}x real time")
+    return '\n'.join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the shake-table command."""
+    parser = argparse.ArgumentParser(
+        prog='shake-table',
+        description='Numerically disturbed shake table experiments (Enokida, Ikago & Kajiwara 2022): offline '
+                    'simulation, the ROS 2 NDE graph at 1 kHz, and analysis.')
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    p = sub.add_parser('simulate', help='offline numerical simulation of one case (Table 1)',
+                       description='Simulate table + structure + controller offline (paper Section 3) and print '
+                                   'S_t and S_f (Eq. 12). Example (Table 1, 80 %% nonlinear NSBC): '
+                                   'shake-table simulate --record KJM000.AT2 --amplitude 0.8 --window 0 40')
+    _case_options(p)
+    p.add_argument('--mode', choices=MODES, default='mounted',
+                   help='mounted: structure on the table (numerical simulation, default); nde: bare table '
+                        'disturbed by the numerical structure, with the graph\'s timing')
+    p.add_argument('--json', action='store_true', help='print exactly one JSON object on stdout')
+    p.set_defaults(func=cmd_simulate)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except USER_ERRORS as err:
+        print(f'shake-table {args.command}: error: {err}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'shake-table {args.command}: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""End-to-end tests of the README's commands (scripts/shake-table, scripts/run-node)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT
+from shake_table_bringup.cli import main
+
+
+def test_simulate_json_prints_one_object(capsys):
+    assert main(['simulate', '--window', '0', '10', '--json']) == 0
+    out = capsys.readouterr().out
+    data = json.loads(out)                                  # exactly one JSON document
+    for key in ('S_t', 'S_f', 'peak_drift', 'peak_table_displacement', 'peak_command', 'settings'):
+        assert key in data
+    assert data['settings']['record'] == 'built-in synthetic'
+    assert 0.0 < data['S_t'] <= 100.0
+
+
+def test_simulate_human_summary(capsys):
+    assert main(['simulate', '--window', '0', '5', '--controller', 'ibc', '--structure', 'linear',
+                 '--no-noise']) == 0
+    out = capsys.readouterr().out
+    assert 'S_f =' in out and 'S_t =' in out and 'IBC' in out
+
+
+def test_simulate_bad_record_is_a_clear_error(tmp_path, capsys):
+    bad = tmp_path / 'bad.csv'
+    bad.write_text('0 1\n0.01 nan\n')
+    assert main(['simulate', '--record', str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert 'bad.csv:2: non-finite' in err
+
+
+def test_script_simulate_with_kobe(kobe_ns):
+    """The README command itself, through scripts/shake-table (bootstrap is a no-op by now)."""
+    proc = subprocess.run([str(ROOT / 'scripts' / 'shake-table'), 'simulate', '--record', str(kobe_ns),
+                           '--amplitude', '0.5', '--window', '0', '20', '--json'],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data['S_t'] > 95.0
+
+
+def test_help_explains_commands():
+    proc = subprocess.run([sys.executable, '-m', 'shake_table_bringup.cli', 'simulate', '--help'],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0
+    assert '--record' in proc.stdout and '--amplitude' in proc.stdout

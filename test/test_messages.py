@@ -1,0 +1,96 @@
+"""Every message of shake_table_msgs through rclpy in-process, and through a rosbag2 bag with rosbags."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from metrics.bag import MESSAGE_TYPES, MSG_PACKAGE, project_typestore
+
+rclpy = pytest.importorskip('rclpy')
+msgs = pytest.importorskip('shake_table_msgs.msg')
+
+SAMPLES = {
+    'TableState': dict(step=7, displacement=0.012, acceleration=-3.5, command=0.011, disturbance=0.001,
+                       structure_force=0.0, late_answers=0),
+    'ControllerCommand': dict(step=7, command=0.02, reference_acceleration=1.5, feedforward=0.019,
+                              feedback=0.001, model_acceleration=1.4, nonlinear_signal=0.1),
+    'StructureDisturbance': dict(step=7, disturbance=0.001, force=313.0, drift=0.03, restoring_force=1115.4,
+                                 table_velocity=0.2),
+    'ExperimentStatus': dict(state=2, reason='reference exhausted', step=40000, total_steps=40000),
+    'Score': dict(s_t=99.5, s_f=99.9, samples=40000, controller='nsbc'),
+}
+
+
+def build(name: str):
+    msg = getattr(msgs, name)()
+    for field, value in SAMPLES[name].items():
+        setattr(msg, field, value)
+    return msg
+
+
+def test_required_field_names_exist():
+    # Tools outside the project read bags by these names.
+    assert {'step', 'displacement', 'acceleration'} <= set(msgs.TableState.get_fields_and_field_types())
+    assert {'step', 'command', 'reference_acceleration'} <= set(
+        msgs.ControllerCommand.get_fields_and_field_types())
+    assert {'step', 'disturbance', 'force', 'drift', 'restoring_force'} <= set(
+        msgs.StructureDisturbance.get_fields_and_field_types())
+    for name in ('TableState', 'ControllerCommand', 'StructureDisturbance'):
+        assert getattr(msgs, name).get_fields_and_field_types()['step'] == 'uint64'
+    assert msgs.ExperimentStatus.FINISHED != msgs.ExperimentStatus.ABORTED
+
+
+@pytest.mark.parametrize('name', MESSAGE_TYPES)
+def test_publish_and_receive_in_process(rclpy_context, name):
+    from rclpy.executors import SingleThreadedExecutor
+    node = rclpy.create_node(f'msg_test_{name.lower()}', context=rclpy_context)
+    got = []
+    cls = getattr(msgs, name)
+    node.create_subscription(cls, f'/test/{name.lower()}', got.append, 10)
+    pub = node.create_publisher(cls, f'/test/{name.lower()}', 10)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    deadline = time.monotonic() + 10.0
+    while not got and time.monotonic() < deadline:
+        pub.publish(build(name))
+        executor.spin_once(timeout_sec=0.05)
+    executor.shutdown()
+    node.destroy_node()
+    assert got, f'{name} was not received within 10 s'
+    for field, value in SAMPLES[name].items():
+        assert getattr(got[0], field) == pytest.approx(value)
+
+
+def test_typestore_registers_every_message():
+    store = project_typestore()
+    for name in MESSAGE_TYPES:
+        assert f'{MSG_PACKAGE}/msg/{name}' in store.types
+
+
+def test_bag_round_trip_of_every_message(tmp_path):
+    from rosbags.rosbag2 import Reader, Writer
+    store = project_typestore()
+    bag = tmp_path / 'bag'
+    written = {}
+    with Writer(bag, version=9) as writer:
+        for i, name in enumerate(MESSAGE_TYPES):
+            typename = f'{MSG_PACKAGE}/msg/{name}'
+            conn = writer.add_connection(f'/test/{name}', typename, typestore=store)
+            cls = store.types[typename]
+            fields = dict(SAMPLES[name])
+            header_cls = store.types['std_msgs/msg/Header']
+            stamp_cls = store.types['builtin_interfaces/msg/Time']
+            msg = cls(header=header_cls(stamp=stamp_cls(sec=1, nanosec=i), frame_id='table'), **fields)
+            writer.write(conn, 1_000_000_000 + i, store.serialize_cdr(msg, typename))
+            written[name] = fields
+    with Reader(bag) as reader:
+        seen = {}
+        for conn, _, raw in reader.messages():
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            seen[conn.msgtype.rsplit('/', 1)[-1]] = msg
+    assert set(seen) == set(MESSAGE_TYPES)
+    for name, fields in written.items():
+        for field, value in fields.items():
+            assert getattr(seen[name], field) == pytest.approx(value)

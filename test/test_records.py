@@ -1,0 +1,105 @@
+"""Ground-motion readers, resampling and the synthetic default; bad files give clear messages."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nsbc_controller.errors import RecordError
+from nsbc_controller.records import (G, prepare_reference, read_at2, read_record, read_two_column, resample,
+                                     synthetic_motion, GroundMotion)
+
+AT2_HEADER = 'PEER NGA STRONG MOTION DATABASE RECORD\nTest, 1/1/2000\nACCELERATION TIME SERIES IN UNITS OF G\n'
+
+
+def write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_kobe_record_reads_with_documented_pga(kobe_ns):
+    m = read_at2(kobe_ns)
+    assert m.acceleration.size == 7500
+    assert m.dt == pytest.approx(0.02)
+    assert m.pga == pytest.approx(8.181, abs=0.01)
+    assert int(np.argmax(np.abs(m.acceleration))) * m.dt == pytest.approx(8.52, abs=0.03)
+
+
+def test_small_at2_in_gal(tmp_path):
+    p = write(tmp_path, 'x.at2', AT2_HEADER + 'NPTS=    4, DT=   .0100 SEC\n 1.0 2.0 3.0\n 4.0\n')
+    m = read_record(p, 'gal')
+    np.testing.assert_allclose(m.acceleration, [0.01, 0.02, 0.03, 0.04])
+    assert m.dt == pytest.approx(0.01)
+
+
+def test_two_column_with_comments_and_header(tmp_path):
+    p = write(tmp_path, 'x.csv', '# my record\ntime,acc\n0.0, 0.1\n0.005, 0.2 # peak\n\n0.010, -0.1\n')
+    m = read_two_column(p, 'g')
+    np.testing.assert_allclose(m.acceleration, np.array([0.1, 0.2, -0.1]) * G)
+    assert m.dt == pytest.approx(0.005)
+
+
+@pytest.mark.parametrize('name,text,match', [
+    ('missing.at2', None, 'not found'),
+    ('empty.at2', '', 'empty'),
+    ('npts.at2', AT2_HEADER + 'NPTS= 5, DT= .01 SEC\n1 2 3\n', 'NPTS = 5 but the file holds 3'),
+    ('header.at2', AT2_HEADER + 'no npts here\n1 2 3\n', r':4: expected "NPTS'),
+    ('nan.at2', AT2_HEADER + 'NPTS= 3, DT= .01 SEC\n1 nan 3\n', ':5: non-finite'),
+    ('word.at2', AT2_HEADER + 'NPTS= 3, DT= .01 SEC\n1 x 3\n', ":5: not a number: 'x'"),
+    ('dt0.at2', AT2_HEADER + 'NPTS= 1, DT= 0 SEC\n1\n', 'DT must be > 0'),
+    ('back.csv', '0 1\n0.01 2\n0.005 3\n', ':3: time 0.005 does not increase'),
+    ('uneven.csv', '0 1\n0.01 2\n0.03 3\n0.04 1\n', 'not uniform'),
+    ('cols.csv', '0 1 2\n', ':1: expected 2 columns'),
+    ('nancsv.csv', '0 1\n0.01 nan\n', ':2: non-finite'),
+    ('one.csv', '0 1\n', 'at least 2 samples'),
+], ids=lambda v: v if isinstance(v, str) and '.' in v and '\n' not in v else None)
+def test_bad_records_name_file_and_line(tmp_path, name, text, match):
+    p = tmp_path / name
+    if text is not None:
+        p.write_text(text)
+    with pytest.raises(RecordError, match=match) as info:
+        read_record(p)
+    assert name in str(info.value)
+
+
+def test_unknown_units(tmp_path):
+    p = write(tmp_path, 'u.csv', '0 1\n0.01 2\n')
+    with pytest.raises(RecordError, match="unknown units 'furlongs'"):
+        read_record(p, 'furlongs')
+
+
+def test_resampling_is_anti_aliased_and_keeps_a_sine():
+    t = np.arange(0, 10, 0.02)
+    m = GroundMotion(np.sin(2 * np.pi * 1.0 * t), 0.02, 's', 's')
+    r = resample(m, 0.001)
+    assert r.acceleration.size == 10000
+    tt = np.arange(r.acceleration.size) * 0.001
+    inner = slice(1000, 9000)
+    np.testing.assert_allclose(r.acceleration[inner], np.sin(2 * np.pi * tt[inner]), atol=2e-3)
+
+
+def test_prepare_reference_scales_and_windows():
+    m = synthetic_motion(duration=10.0, dt=0.005)
+    r = prepare_reference(m, 0.001, amplitude=0.5, window=(1.0, 3.0))
+    assert r.acceleration.size == 2000
+    assert r.dt == 0.001
+
+
+@pytest.mark.parametrize('kw,match', [
+    ({'amplitude': 0.0}, 'amplitude must be in'),
+    ({'window': (5.0, 2.0)}, 'window must satisfy'),
+    ({'window': (50.0, 60.0)}, 'window starts at 50'),
+], ids=['amplitude', 'window-order', 'window-outside'])
+def test_bad_reference_options(kw, match):
+    with pytest.raises(RecordError, match=match):
+        prepare_reference(synthetic_motion(duration=10.0), **kw)
+
+
+def test_synthetic_motion_is_seeded_and_kobe_like():
+    a = synthetic_motion()
+    b = synthetic_motion()
+    np.testing.assert_array_equal(a.acceleration, b.acceleration)
+    assert a.pga == pytest.approx(8.18)
+    assert a.duration == pytest.approx(40.0)
+    assert not np.array_equal(a.acceleration, synthetic_motion(seed=2).acceleration)

@@ -1,0 +1,42 @@
+"""scripts/run-node starts each package's node executable, which logs and exits 0 on SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+
+import pytest
+
+from conftest import ROOT
+
+NODES = [('table_plant', 'table_plant'), ('numerical_structure', 'numerical_structure'),
+         ('nsbc_controller', 'nsbc_controller'), ('metrics', 'scorer'), ('metrics', 'recorder')]
+
+
+@pytest.mark.parametrize('pkg,exe', NODES, ids=[f'{p}-{e}' for p, e in NODES])
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_node_starts_logs_and_exits_cleanly(pkg, exe, sig):
+    proc = subprocess.Popen([str(ROOT / 'scripts' / 'run-node'), pkg, exe], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 60.0
+    lines = []
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if 'ready' in line:
+            break
+    assert any('ready' in line for line in lines), ''.join(lines)
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, ''.join(lines) + out
+    assert 'shutting down' in out
+
+
+def test_unknown_executable_is_a_clear_error():
+    proc = subprocess.run([str(ROOT / 'scripts' / 'run-node'), 'metrics', 'nope'], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "no executable 'nope' in package 'metrics'" in proc.stderr
