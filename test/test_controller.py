@@ -134,3 +134,15 @@ def test_bad_models_raise(num, den, match):
 def test_bad_feedback_band_raises(model):
     with pytest.raises(ModelParameterError, match='Nyquist'):
         nonlinear_signal_feedback(model, (0.2, 600.0))
+
+
+def test_error_feedback_reduces_the_error_of_ibc(model):
+    """K_e (Eq. 8, 10) acting on e'' = r'' - y0'' lowers the error an unmodelled signal leaves under IBC."""
+    ref = synthetic_motion(duration=20.0, dt=DT).acceleration
+    t = np.arange(ref.size) * DT
+    n = 1.0 * np.sin(2 * np.pi * 1.3 * t) * np.minimum(1.0, t / 3.0)
+    errs = []
+    for gain in (0.0, 0.5):
+        out = _run_loop(model, ControllerSettings(kind='ibc', error_gain=gain), n, ref)
+        errs.append(np.sqrt(np.sum((out - ref) ** 2) / np.sum(ref**2)))
+    assert errs[1] < 0.8 * errs[0]

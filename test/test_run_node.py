@@ -40,3 +40,20 @@ def test_unknown_executable_is_a_clear_error():
                           text=True, timeout=60)
     assert proc.returncode == 2
     assert "no executable 'nope' in package 'metrics'" in proc.stderr
+
+
+def test_paper_parameter_file_is_accepted():
+    cfg = ROOT / 'src' / 'shake_table_bringup' / 'config' / 'nde_paper.yaml'
+    proc = subprocess.Popen([str(ROOT / 'scripts' / 'run-node'), 'numerical_structure', 'numerical_structure',
+                             '--ros-args', '--params-file', str(cfg)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    line = ''
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline and 'ready' not in line:
+        line = proc.stdout.readline()
+        if not line:
+            break
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0
+    assert 'nonlinear SDOF, m1=200 kg' in line, line + out

@@ -90,3 +90,21 @@ def test_inner_loop_fidelity_tracks_a_slow_command():
 def test_bad_table_parameters(kw, match):
     with pytest.raises(TableParameterError, match=match):
         TablePlant(TableParameters(**kw), DT)
+
+
+def test_mounted_yielding_structure_converges_with_substeps():
+    """The plant with the Eq. 11 structure mounted: 10 sub-steps per yielding step are converged."""
+    t = np.arange(6000) * DT
+    u = 0.12 * np.sin(2 * np.pi * 1.5 * t) * np.minimum(1.0, t / 2.0)
+    s = StructureParameters(nonlinear=True)
+
+    def drift(substeps):
+        plant = TablePlant(TableParameters(), DT, structure=s, substeps=substeps)
+        return np.array([plant.step(x).drift for x in u])
+
+    d = {n: drift(n) for n in (1, 5, 10, 80)}
+    scale = np.max(np.abs(d[80]))
+    errs = [np.max(np.abs(d[n] - d[80])) / scale for n in (1, 5, 10)]
+    assert scale > 0.045                                     # past the second elastic limit
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[2] < 5e-3
