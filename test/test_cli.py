@@ -52,3 +52,15 @@ def test_help_explains_commands():
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0
     assert '--record' in proc.stdout and '--amplitude' in proc.stdout
+
+
+@pytest.mark.parametrize('controller', ['ibc', 'nsbc'])
+def test_nde_mode_matches_mounted_on_the_equivalent_table(controller):
+    """Eq. 5 with u_d = f_d / k0b is Eq. 3 for the equivalent table: the offline NDE (structure fed back
+    through the delayed loop, velocity from Eq. 6 fusion) lands close to the mounted simulation."""
+    from shake_table_bringup.case import Case
+    from shake_table_bringup.simulation import simulate
+    scores = {mode: simulate(Case(controller=controller, mode=mode, window=(0.0, 20.0))).scores
+              for mode in ('mounted', 'nde')}
+    assert abs(scores['nde'].s_t - scores['mounted'].s_t) < 1.0
+    assert scores['nde'].s_t != scores['mounted'].s_t          # the two paths are really different code

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import resample_poly, sosfiltfilt, butter
+from scipy.signal import bilinear, butter, lfilter, resample_poly, sosfiltfilt
 
 from nsbc_controller.errors import RecordError
 
@@ -217,7 +217,6 @@ def synthetic_motion(duration: float = 40.0, dt: float = 0.001, pga: float = 8.1
     """
     if not (duration > 1.0 and dt > 0.0 and pga > 0.0):
         raise RecordError('synthetic motion needs duration > 1 s, dt > 0 and pga > 0')
-    from scipy.signal import bilinear, lfilter
     rng = np.random.default_rng(seed)
     n = int(round(duration / dt))
     t = np.arange(n) * dt

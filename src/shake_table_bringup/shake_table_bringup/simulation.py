@@ -19,7 +19,9 @@ from numerical_structure.sdof import SDOFStructure
 from numerical_structure.velocity import VelocityFusion
 from shake_table_bringup.case import DT, Case
 from table_plant.errors import StrokeLimitError
-from table_plant.models import TablePlant
+from table_plant.models import SensorNoise, TablePlant
+
+_NO_NOISE = SensorNoise()
 
 
 @dataclass
@@ -87,9 +89,6 @@ def build_controller(case: Case, reference: np.ndarray) -> SignalBasedController
     """The case's controller with its feed-forward prepared for ``reference``."""
     return SignalBasedController(reference, case.linear_model(), case.controller_settings)
 
-
-from table_plant.models import SensorNoise  # noqa: E402  (kept next to its only use)
-_NO_NOISE = SensorNoise()
 
 
 def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> SimulationResult:

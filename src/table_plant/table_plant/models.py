@@ -27,6 +27,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import tf2ss
 
 from numerical_structure.integrator import HoldIntegrator
 from numerical_structure.sdof import StructureParameters
@@ -171,7 +172,6 @@ def _state_space(table: TableParameters, structure: StructureParameters | None):
         # Controller C_i(s) L(s) from the error e = w - y0, as a state space (xc), output v drives the actuator.
         num = np.polymul([0.25, 5.2, 20.0], [50.0 * 2.0 * np.pi])
         den = np.polymul([0.01, 1.0, 0.0], [1.0, 50.0 * 2.0 * np.pi])
-        from scipy.signal import tf2ss
         ac, bc, cc, dc = tf2ss(num, den)
         nc = ac.shape[0]
         a = np.zeros((2 + nc, 2 + nc))
