@@ -13,9 +13,10 @@ msgs = pytest.importorskip('shake_table_msgs.msg')
 
 SAMPLES = {
     'TableState': dict(step=7, displacement=0.012, acceleration=-3.5, command=0.011, disturbance=0.001,
-                       structure_force=0.0, late_answers=0),
+                       structure_force=0.0, structure_drift=0.0, structure_restoring_force=0.0, late_answers=0),
     'ControllerCommand': dict(step=7, command=0.02, reference_acceleration=1.5, feedforward=0.019,
-                              feedback=0.001, model_acceleration=1.4, nonlinear_signal=0.1),
+                              feedback=0.001, model_acceleration=1.4, nonlinear_signal=0.1,
+                              next_feedforward=0.021, measured_acceleration=1.5),
     'StructureDisturbance': dict(step=7, disturbance=0.001, force=313.0, drift=0.03, restoring_force=1115.4,
                                  table_velocity=0.2),
     'ExperimentStatus': dict(state=2, reason='reference exhausted', step=40000, total_steps=40000),

@@ -16,8 +16,9 @@ NODES = [('table_plant', 'table_plant'), ('numerical_structure', 'numerical_stru
 
 @pytest.mark.parametrize('pkg,exe', NODES, ids=[f'{p}-{e}' for p, e in NODES])
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_node_starts_logs_and_exits_cleanly(pkg, exe, sig):
-    proc = subprocess.Popen([str(ROOT / 'scripts' / 'run-node'), pkg, exe], stdout=subprocess.PIPE,
+def test_node_starts_logs_and_exits_cleanly(pkg, exe, sig, tmp_path):
+    proc = subprocess.Popen([str(ROOT / 'scripts' / 'run-node'), pkg, exe, '--ros-args', '-p',
+                             f'bag_path:={tmp_path / "bag"}'], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     deadline = time.monotonic() + 60.0
     lines = []

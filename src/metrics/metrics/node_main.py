@@ -1,4 +1,9 @@
-"""One ``main()`` for every node of the project: init, spin until SIGINT/SIGTERM, clean shutdown, exit 0."""
+"""One ``main()`` for every node of the project, and the spin loop shared with the composed launcher.
+
+A node that ends by itself (the experiment finished) sets ``node.done = True`` and ``node.exit_code``; the loop
+then returns. SIGINT and SIGTERM set a flag that the loop polls, so a signal never interrupts a callback
+half-way, and every node is destroyed (recorder: bag finalised) before the process exits.
+"""
 
 from __future__ import annotations
 
@@ -7,13 +12,15 @@ import sys
 from collections.abc import Callable, Sequence
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 
 class StopFlag:
-    """Set by SIGINT/SIGTERM; the spin loop polls it, so a signal never interrupts a callback half-way."""
+    """Set by SIGINT/SIGTERM; the spin loop polls it."""
 
     def __init__(self) -> None:
         self.signal_name = ''
@@ -24,34 +31,80 @@ class StopFlag:
     def __call__(self, signum: int, _frame) -> None:
         self.signal_name = signal.Signals(signum).name
 
+    def install(self) -> None:
+        """Handle SIGINT and SIGTERM with this flag."""
+        signal.signal(signal.SIGINT, self)
+        signal.signal(signal.SIGTERM, self)
+
+
+def finish_when_acked(node: Node, publishers, timeout: float = 5.0) -> None:
+    """Mark ``node`` done once every subscriber has acknowledged what ``publishers`` sent (reliable QoS).
+
+    A process that exits right after the end would otherwise take its unacknowledged samples with it, and a
+    subscriber that lags (the recorder) would lose the tail of the run.
+    """
+    for pub in publishers:
+        if not pub.wait_for_all_acked(Duration(seconds=timeout)):
+            node.get_logger().warning(f'{pub.topic_name}: not all samples acknowledged within {timeout:g} s')
+    node.done = True
+
+
+def make_executor(context=None):
+    """The executor of every node: ``EventsExecutor`` holds 1 kHz here where SingleThreadedExecutor does not
+    (DESIGN.md section 4); it is driven by a ``spin_once`` loop, which was verified to shut down cleanly."""
+    return EventsExecutor(context=context) if context is not None else EventsExecutor()
+
+
+def spin_nodes(nodes: Sequence[Node], executor, stop: StopFlag, context=None) -> None:
+    """Spin until every node is done, the flag is set or the context shuts down.
+
+    A node with a ``drive(executor, stop, context)`` method (the plant's wall clock) runs its own loop, which
+    spins the executor - and with it every other node of the process - between its deadlines.
+    """
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        for node in nodes:
+            if hasattr(node, 'drive'):
+                node.drive(executor, stop, context)
+        while rclpy.ok(context=context) and not stop and not all(getattr(n, 'done', False) for n in nodes):
+            executor.spin_once(timeout_sec=0.05)
+    except ExternalShutdownException:
+        pass
+
+
+def close_nodes(nodes: Sequence[Node], executor, stop: StopFlag) -> None:
+    """Log, remove and destroy the nodes (their ``destroy_node`` finalises what they own)."""
+    for node in nodes:
+        node.get_logger().info(f'shutting down ({stop.signal_name or "done"})')
+        executor.remove_node(node)
+        node.destroy_node()
+    executor.shutdown()
+
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Create the node from ``factory`` and spin it until it is signalled or shuts itself down.
-
-    SIGTERM is treated like SIGINT, so ``kill`` ends a node as cleanly as Ctrl-C. Returns the exit status (0
-    after a normal or interrupted run).
-    """
+    """Create the node from ``factory``, spin it until it is done or signalled, and return its exit status."""
     # rclpy's own handler would invalidate the context before we can log and clean up; we handle both signals.
     rclpy.init(args=list(args) if args is not None else sys.argv,
                signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()
-    signal.signal(signal.SIGINT, stop)
-    signal.signal(signal.SIGTERM, stop)
+    stop.install()
     node = None
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
+    code = 0
     try:
         node = factory()
-        executor.add_node(node)
-        while rclpy.ok() and not stop:
-            executor.spin_once(timeout_sec=0.05)
-    except ExternalShutdownException:
-        pass
+        spin_nodes([node], executor, stop)
+        code = int(getattr(node, 'exit_code', 0))
+    except (ValueError, RuntimeError) as err:
+        # Parameter validation and pre-flight errors: one clear line, non-zero exit.
+        print(f'{getattr(factory, "__name__", "node")}: error: {err}', file=sys.stderr)
+        code = 2
     finally:
         if node is not None:
-            node.get_logger().info(f'shutting down ({stop.signal_name or "done"})')
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown()
+            close_nodes([node], executor, stop)
+        else:
+            executor.shutdown()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+    return code

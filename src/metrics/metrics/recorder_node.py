@@ -1,32 +1,110 @@
-"""The recorder node: writes the run's topics to a rosbag2 bag with rosbags.
+"""The recorder node: writes every topic of the run to a rosbag2 bag with rosbags.
 
-Foundation stage: parameters are declared and the typestore is built from the project's .msg files (so a
-broken message definition fails at start); writing lands with the node-graph work.
+Messages are taken as serialized CDR (``raw=True`` subscriptions) and written as they are, so recording costs
+no deserialisation. Storage is MCAP: written in chunks, so a recorder killed hard leaves a bag whose completed
+chunks can be recovered, where sqlite3 through rosbags keeps nothing until it is closed (DESIGN.md section 4).
+The bag is finalised (metadata.yaml written) at the end of the run and on SIGINT/SIGTERM. At the end, the node
+waits until every per-step topic holds every step of the run and the score has arrived, or ``drain_timeout``.
 """
 
 from __future__ import annotations
 
 import sys
+import time
+from pathlib import Path
 
 from rclpy.node import Node
+from rosbags.rosbag2 import StoragePlugin, Writer
 
-from metrics.bag import MESSAGE_TYPES, project_typestore
+from metrics.bag import MSG_PACKAGE, project_typestore
+from metrics.graph import (DIAGNOSTICS_TOPIC, SCORE_TOPIC, STATUS_TOPIC, STEP_TOPICS, latched_qos, step_qos)
 from metrics.node_main import run_node
 from metrics.parameters import declare
+from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, Score, StructureDisturbance, TableState
+
+_CLASSES = {'TableState': TableState, 'ControllerCommand': ControllerCommand,
+            'StructureDisturbance': StructureDisturbance}
 
 
 class RecorderNode(Node):
-    """Will subscribe every topic of the graph and write them to ``bag_path``."""
+    """Subscribes every topic of the graph and writes it to ``bag_path``."""
 
-    def __init__(self) -> None:
-        super().__init__('recorder')
-        self.bag_path = declare(self, 'bag_path', 'bag', 'output bag directory (must not exist)')
-        self.typestore = project_typestore()
-        self.get_logger().info(f'recorder ready: {len(MESSAGE_TYPES)} project message types registered')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('recorder', **kwargs)
+        self.bag_path = Path(declare(self, 'bag_path', 'bag', 'output bag directory (must not exist)'))
+        mode = declare(self, 'mode', 'nde', 'topics to expect', choices=('nde', 'mounted'))
+        self.wait_for_score = declare(self, 'wait_for_score', True, 'wait for /metrics/score at the end')
+        self.drain_timeout = declare(self, 'drain_timeout', 5.0, 'wait for the last messages after the end [s]',
+                                     0.0, 600.0)
+        if self.bag_path.exists():
+            raise ValueError(f'bag_path {self.bag_path} exists already: refusing to overwrite a recording')
+        self.bag_path.parent.mkdir(parents=True, exist_ok=True)
+        store = project_typestore()
+        self.writer = Writer(self.bag_path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer.open()
+        self.done = False
+        self.exit_code = 0
+        self.counts: dict[str, int] = {}
+        self._steps_run: int | None = None
+        self._score_seen = False
+        self._deadline = 0.0
+        self._drain_timer = None
+        topics = dict(STEP_TOPICS)
+        if mode == 'mounted':
+            topics.pop('/structure/disturbance')
+        self.step_topics = tuple(topics)
+        self._subs = []
+        for topic, name in topics.items():
+            self._record(topic, _CLASSES[name], f'{MSG_PACKAGE}/msg/{name}', step_qos(), store)
+        self._record(SCORE_TOPIC, Score, f'{MSG_PACKAGE}/msg/Score', latched_qos(), store)
+        from diagnostic_msgs.msg import DiagnosticArray
+        self._record(DIAGNOSTICS_TOPIC, DiagnosticArray, 'diagnostic_msgs/msg/DiagnosticArray', 100, store)
+        # Status last: its subscription being matched tells the plant the recorder is fully up.
+        self._record(STATUS_TOPIC, ExperimentStatus, f'{MSG_PACKAGE}/msg/ExperimentStatus', latched_qos(), store)
+        self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
+        self.get_logger().info(f'recorder ready: writing {self.bag_path} (mcap)')
+
+    def _record(self, topic: str, cls, typename: str, qos, store) -> None:
+        conn = self.writer.add_connection(topic, typename, typestore=store)
+        self.counts[topic] = 0
+        write = self.writer.write
+        counts = self.counts
+
+        def callback(raw: bytes) -> None:
+            write(conn, time.time_ns(), raw)
+            counts[topic] += 1
+            if topic == SCORE_TOPIC:
+                self._score_seen = True
+        self._subs.append(self.create_subscription(cls, topic, callback, qos, raw=True))
+
+    def _on_status(self, msg: ExperimentStatus) -> None:
+        if msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED) and self._drain_timer is None:
+            self._steps_run = int(msg.step)
+            self._deadline = time.monotonic() + self.drain_timeout
+            self._drain_timer = self.create_timer(0.02, self._drain)
+
+    def _drain(self) -> None:
+        complete = all(self.counts[t] >= self._steps_run for t in self.step_topics)
+        if (complete and (self._score_seen or not self.wait_for_score)) or time.monotonic() > self._deadline:
+            self._drain_timer.cancel()
+            if not complete:
+                self.get_logger().warning(f'bag incomplete after {self.drain_timeout:g} s: {self.counts}')
+            self.done = True
+
+    def close(self) -> None:
+        """Finalise the bag (idempotent)."""
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+            self.get_logger().info(f'bag finalised: {self.bag_path} ({sum(self.counts.values())} messages)')
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the node until SIGINT/SIGTERM."""
+    """Run the node until the experiment ends or SIGINT/SIGTERM."""
     return run_node(RecorderNode, args)
 
 

@@ -1,33 +1,96 @@
-"""The scorer node: S_t / S_f (Eq. 12) online from /table/state and /controller/command.
+"""The scorer node: S_t and S_f (Eq. 12) online, published as /metrics/score at the end of the run.
 
-Foundation stage: parameters and topics are declared; the scoring lands with the node-graph work.
+The controller's answer to state k carries both the reference of step k (``reference_acceleration``) and the
+measured acceleration it answered (``measured_acceleration``), so the scorer subscribes to one topic only: on two
+cores every extra subscriber of the 1 kHz state topic costs the loop time. Samples are stored by step, so arrival
+order does not matter. The same numbers are recomputed from the bag's state topic afterwards
+(``metrics.analysis``) and must agree.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 
-from metrics.node_main import run_node
-from shake_table_msgs.msg import ControllerCommand, Score, TableState
+from metrics.graph import COMMAND_TOPIC, SCORE_TOPIC, STATUS_TOPIC, latched_qos, step_qos
+from metrics.node_main import finish_when_acked, run_node
+from metrics.parameters import declare
+from metrics.scores import RunningScore
+from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, Score
 
 
 class ScorerNode(Node):
-    """Subscribes the state and command topics; publishes /metrics/score."""
+    """Subscribes the command and status topics; publishes /metrics/score."""
 
-    def __init__(self) -> None:
-        super().__init__('scorer')
-        qos = QoSProfile(depth=100)
-        self.pub = self.create_publisher(Score, '/metrics/score', qos)
-        self.create_subscription(TableState, '/table/state', lambda _m: None, qos)
-        self.create_subscription(ControllerCommand, '/controller/command', lambda _m: None, qos)
+    def __init__(self, **kwargs) -> None:
+        super().__init__('scorer', **kwargs)
+        rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
+        self.controller_name = declare(self, 'controller', 'nsbc', 'controller name written into the score')
+        self.dt = 1.0 / rate
+        self.done = False
+        self.exit_code = 0
+        self.score: RunningScore | None = None
+        self._pending: list[tuple[bool, int, float]] = []
+        self.drain_timeout = declare(self, 'drain_timeout', 3.0, 'wait for the last messages after the end [s]',
+                                     0.0, 600.0)
+        self._drain_timer = None
+        self._steps_run = 0
+        self._deadline = 0.0
+        self.pub = self.create_publisher(Score, SCORE_TOPIC, latched_qos())
+        self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
+        self.create_subscription(ControllerCommand, COMMAND_TOPIC, self._on_command, step_qos())
         self.get_logger().info('scorer ready')
+
+    def _add(self, is_reference: bool, step: int, value: float) -> None:
+        if self.score is None:                      # before the plant's status told the run length
+            self._pending.append((is_reference, step, value))
+        elif is_reference:
+            self.score.add_reference(step, value)
+        else:
+            self.score.add_response(step, value)
+
+    def _on_command(self, msg: ControllerCommand) -> None:
+        self._add(True, msg.step, msg.reference_acceleration)
+        self._add(False, msg.step, msg.measured_acceleration)
+
+    def _on_status(self, msg: ExperimentStatus) -> None:
+        if self.score is None and msg.total_steps > 0:
+            self.score = RunningScore(int(msg.total_steps), self.dt)
+            for item in self._pending:
+                self._add(*item)
+            self._pending.clear()
+        if msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED) and self._drain_timer is None:
+            # The last state and its answer may still be on their way: wait for them, within drain_timeout.
+            self._steps_run = int(msg.step)
+            self._deadline = time.monotonic() + self.drain_timeout
+            self._drain_timer = self.create_timer(0.02, self._drain)
+
+    def _drain(self) -> None:
+        complete = self.score.complete_steps if self.score is not None else 0
+        if complete >= self._steps_run or time.monotonic() > self._deadline:
+            self._drain_timer.cancel()
+            self._publish()
+            finish_when_acked(self, [self.pub])
+
+    def _publish(self) -> None:
+        out = Score()
+        out.header.stamp = self.get_clock().now().to_msg()
+        out.controller = self.controller_name
+        if self.score is not None and self.score.complete_steps > 0:
+            result = self.score.result()
+            out.s_t, out.s_f, out.samples = result.s_t, result.s_f, result.samples
+            self.get_logger().info(f'S_f = {result.s_f:.2f} %, S_t = {result.s_t:.2f} % over {result.samples} '
+                                   'steps')
+        else:
+            out.s_t = out.s_f = float('nan')
+            self.get_logger().warning('no complete step to score')
+        self.pub.publish(out)
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the node until SIGINT/SIGTERM."""
+    """Run the node until the experiment ends or SIGINT/SIGTERM."""
     return run_node(ScorerNode, args)
 
 

@@ -60,6 +60,7 @@ class CommandParts:
     reference_acceleration: float  # r''[k] [m/s^2]
     model_acceleration: float      # ybar0''[k] [m/s^2]
     nonlinear_signal: float        # sigma''[k] = y0''[k] - ybar0''[k] [m/s^2]
+    next_feedforward: float = 0.0  # K_r r'' one step further, a stand-in when the next answer is late [m]
 
 
 class SignalBasedController:
@@ -125,8 +126,10 @@ class SignalBasedController:
         if self._k_e is not None:
             feedback += self._k_e.step(ref - measured_acceleration)
         target = step + self.settings.transport_steps
-        ff = self._ff[target] if target < len(self._ff) else 0.0
+        ff_list = self._ff
+        ff = ff_list[target] if target < len(ff_list) else 0.0
+        ff_next = ff_list[target + 1] if target + 1 < len(ff_list) else 0.0
         command = ff + feedback
         applied.append(command)
         return CommandParts(command=command, feedforward=ff, feedback=feedback, reference_acceleration=ref,
-                            model_acceleration=model_acc, nonlinear_signal=sigma)
+                            model_acceleration=model_acc, nonlinear_signal=sigma, next_feedforward=ff_next)

@@ -1,6 +1,9 @@
 """The nsbc_controller node: answers each table state with the command for the next step (Eq. 14).
 
-Foundation stage: parameters and topics are declared; the per-step answer lands with the node-graph work.
+Before the run it loads the reference record and prepares the IBC feed-forward from the whole reference; during
+the run it answers ``TableState(step=k)`` with ``ControllerCommand(step=k)``, the command the plant applies at
+step k + 1. The model delay is the table's ``model_delay`` (tau_bar); the graph's one-step transport delay is
+accounted for by that indexing (see ``nsbc_controller.controller``).
 """
 
 from __future__ import annotations
@@ -8,30 +11,114 @@ from __future__ import annotations
 import sys
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 
-from metrics.node_main import run_node
+from metrics.graph import COMMAND_TOPIC, STATE_TOPIC, STATUS_TOPIC, latched_qos, step_qos
+from metrics.node_main import finish_when_acked, run_node
 from metrics.parameters import declare
-from shake_table_msgs.msg import ControllerCommand, TableState
+from nsbc_controller.controller import CONTROLLERS, ControllerSettings, SignalBasedController
+from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
+from nsbc_controller.records import UNITS, prepare_reference, read_record, synthetic_motion
+from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, TableState
+
+
+def reference_from_parameters(record: str, units: str, amplitude: float, window: list[float], dt: float):
+    """The reference acceleration the node realises: the record (or the synthetic default), prepared."""
+    motion = synthetic_motion(dt=dt) if not record else read_record(record, units or None)
+    return prepare_reference(motion, dt, amplitude, tuple(window) if len(window) == 2 else None)
 
 
 class NSBCControllerNode(Node):
     """Subscribes /table/state; publishes /controller/command."""
 
-    def __init__(self) -> None:
-        super().__init__('nsbc_controller')
-        self.controller = declare(self, 'controller', 'nsbc', 'control law', choices=('ibc', 'nsbc'))
-        self.record = declare(self, 'record', '', 'reference record file ("" = built-in synthetic motion)')
-        self.amplitude = declare(self, 'amplitude', 1.0, 'record scale, 1.0 = 100 %', 1e-3, 10.0)
-        self.model_delay = declare(self, 'model_delay', 0.004, 'model delay tau_bar of the table [s]', 0.0, 0.1)
-        qos = QoSProfile(depth=100)
-        self.pub = self.create_publisher(ControllerCommand, '/controller/command', qos)
-        self.create_subscription(TableState, '/table/state', lambda _m: None, qos)
-        self.get_logger().info(f'nsbc_controller ready: {self.controller.upper()}')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('nsbc_controller', **kwargs)
+        kind = declare(self, 'controller', 'nsbc', 'control law', choices=CONTROLLERS)
+        record = declare(self, 'record', '', 'reference record file ("" = built-in synthetic motion)')
+        units = declare(self, 'units', '', 'units of the record values ("" = the format default)',
+                        choices=('',) + tuple(UNITS))
+        amplitude = declare(self, 'amplitude', 1.0, 'record scale, 1.0 = 100 %', 1e-3, 10.0)
+        window = declare(self, 'window', [0.0], 'record window [T0, T1] in s; one value = whole record')
+        rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
+        model_tf_num = declare(self, 'model_num', [0.0], 'identified G0d(s) numerator (descending powers of s); '
+                               '[0.0] = build Eq. 13 from m0..k1')
+        model_tf_den = declare(self, 'model_den', [0.0], 'identified G0d(s) denominator')
+        model = PhysicalModel(
+            m0=declare(self, 'm0', 200.0, 'model table mass [kg]', 1e-3, 1e7),
+            c0=declare(self, 'c0', 19.8e3, 'model table damping [N s/m]', 0.0, 1e10),
+            k0=declare(self, 'k0', 313.38e3, 'model table stiffness [N/m]', 1e-3, 1e12),
+            m1=declare(self, 'm1', 200.0, 'model structure mass [kg] (0 = bare table)', 0.0, 1e6),
+            c1=declare(self, 'c1', 54.54, 'model structure damping [N s/m]', 0.0, 1e9),
+            k1=declare(self, 'k1', 37.18e3, 'model structure stiffness [N/m]', 0.0, 1e12))
+        lo = declare(self, 'feedback_low_hz', 0.2, 'lower corner of F_sigma [Hz]', 1e-4, 1e4)
+        hi = declare(self, 'feedback_high_hz', 20.0, 'upper corner of F_sigma [Hz]', 1e-4, 1e4)
+        settings = ControllerSettings(
+            kind=kind,
+            model_delay=declare(self, 'model_delay', 0.004, 'model delay tau_bar of the table [s]', 0.0, 1.0),
+            transport_steps=1,
+            feedback_band_hz=(lo, hi),
+            error_gain=declare(self, 'error_gain', 0.0, 'gain of the error feedback K_e (0 = off)', 0.0, 100.0),
+            highpass_hz=declare(self, 'highpass_hz', 0.05, 'feed-forward baseline high-pass [Hz]', 1e-4, 0.99))
+        dt = 1.0 / rate
+        if any(model_tf_num) and any(model_tf_den):
+            lin = DiscreteAccelerationModel(model_tf_num, model_tf_den, dt)
+        else:
+            lin = DiscreteAccelerationModel.from_physical(model, dt)
+        reference = reference_from_parameters(record, units, amplitude, list(window), dt)
+        self.controller = SignalBasedController(reference.acceleration, lin, settings)
+        self.done = False
+        self.exit_code = 0
+        self._next = 0
+        self._last_acc = 0.0
+        self._msg = ControllerCommand()
+        self._msg.header.frame_id = 'controller'
+        self.pub = self.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos())
+        self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
+        self.answer_subscribers = declare(self, 'answer_subscribers', 3, 'subscribers of the answers to '
+                                          'wait for before answering (table_plant, scorer, recorder)', 0, 100)
+        # Subscribe to the states only once every subscriber of the answers is matched: the plant waits for
+        # this subscription, so no answer of the run can be published before all its receivers listen.
+        self._ready_timer = self.create_timer(0.02, self._subscribe_when_matched)
+        self.get_logger().info(f'nsbc_controller ready: {kind.upper()}, {reference.name}, '
+                               f'{self.controller.steps} steps prepared, peak feed-forward '
+                               f'{abs(self.controller.feedforward).max() * 1e3:.1f} mm')
+
+    def _subscribe_when_matched(self) -> None:
+        if self.pub.get_subscription_count() >= self.answer_subscribers:
+            self._ready_timer.cancel()
+            self.create_subscription(TableState, STATE_TOPIC, self._on_state, step_qos())
+            self.get_logger().info('answer subscribers matched: answering the table states')
+
+    def _on_state(self, msg: TableState) -> None:
+        k = msg.step
+        if k < self._next:
+            return
+        ctrl = self.controller
+        while self._next < k:                         # missing states: keep the filters in step
+            ctrl.update(self._next, self._last_acc)
+            self._next += 1
+        parts = ctrl.update(k, msg.acceleration)
+        self._next = k + 1
+        self._last_acc = msg.acceleration
+        out = self._msg
+        out.header.stamp = msg.header.stamp
+        out.step = k
+        out.command = parts.command
+        out.reference_acceleration = parts.reference_acceleration
+        out.feedforward = parts.feedforward
+        out.feedback = parts.feedback
+        out.model_acceleration = parts.model_acceleration
+        out.nonlinear_signal = parts.nonlinear_signal
+        out.next_feedforward = parts.next_feedforward
+        out.measured_acceleration = msg.acceleration
+        self.pub.publish(out)
+
+    def _on_status(self, msg: ExperimentStatus) -> None:
+        if msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED) and not self.done:
+            finish_when_acked(self, [self.pub])
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the node until SIGINT/SIGTERM."""
+    """Run the node until the experiment ends or SIGINT/SIGTERM."""
     return run_node(NSBCControllerNode, args)
 
 

@@ -84,6 +84,45 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0 if result.status == 'finished' else 3
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    """The NDE graph at 1 kHz (or in lockstep), recorded to DIR/bag, summarised in DIR/summary.json."""
+    from shake_table_bringup.launch import run_graph
+    case = _case_from(args, args.mode)
+    show = sys.stderr.isatty()
+
+    def progress(step: int, total: int) -> None:
+        end = '\r' if show else '\n'
+        print(f'  step {step:7d} of {total} ({100.0 * step / total:3.0f} %)', end=end, file=sys.stderr,
+              flush=True)
+    outcome = run_graph(case, args.out, clock=args.clock, launch=args.launch, duration=args.duration,
+                        progress=progress)
+    if show:
+        print(file=sys.stderr)
+    s = outcome.summary
+    print(format_run_summary(s, args.out))
+    ok = s.get('status') == 'finished' and all(code == 0 for code in outcome.exit_codes.values())
+    return 0 if ok else 3
+
+
+def format_run_summary(s: dict, out: str) -> str:
+    """Readable summary of a graph run."""
+    st = s['settings']
+    fmt = (lambda v, spec: format(v, spec) if isinstance(v, (int, float)) else 'n/a')
+    lines = [
+        f"case      {st['mode']}: {st['structure']} structure, {st['controller'].upper()}, "
+        f"amplitude {100 * st['amplitude']:g} %, record {st['record']} ({s['clock']} clock, {s['launch']})",
+        f"scores    S_f = {fmt(s.get('S_f'), '.2f')} %   S_t = {fmt(s.get('S_t'), '.2f')} %   "
+        f"({s.get('steps')} steps)",
+        f"timing    rate {fmt(s.get('mean_rate_hz'), '.2f')} Hz, period p50 {fmt(s.get('period_p50_ms'), '.3f')} ms"
+        f" p99 {fmt(s.get('period_p99_ms'), '.3f')} ms, late steps {s.get('late_steps')}, "
+        f"lost messages {s.get('lost_messages')}",
+        f"status    {s.get('status')}{(': ' + s['reason']) if s.get('reason') else ''}; exit codes "
+        f"{s.get('exit_codes')}",
+        f"written   {out}/bag, {out}/summary.json",
+    ]
+    return '\n'.join(lines)
+
+
 def _json_default(obj):
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
@@ -126,6 +165,23 @@ def build_parser() -> argparse.ArgumentParser:
                         'disturbed by the numerical structure, with the graph\'s timing')
     p.add_argument('--json', action='store_true', help='print exactly one JSON object on stdout')
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser('run', help='the NDE graph at 1 kHz, recorded to a rosbag2 bag (Table 2)',
+                       description='Start the ROS 2 graph (table_plant, numerical_structure, nsbc_controller, '
+                                   'scorer, recorder), run the case, write OUT/bag and OUT/summary.json. With no '
+                                   'options: built-in motion, nonlinear structure, NSBC, NDE, wall clock.')
+    _case_options(p)
+    p.add_argument('--mode', choices=MODES, default='nde',
+                   help='nde: bare table disturbed by the numerical structure (default); mounted: the structure '
+                        'is part of the plant')
+    p.add_argument('--clock', choices=('wall', 'lockstep'), default='wall',
+                   help='wall: 1 kHz wall timer (default); lockstep: deterministic, as fast as the graph answers')
+    p.add_argument('--launch', choices=('processes', 'composed'), default='processes',
+                   help='one process per node (default) or all nodes in one process')
+    p.add_argument('--duration', type=float, metavar='S', help='run only the first S seconds of the reference')
+    p.add_argument('--out', default='runs/latest', metavar='DIR',
+                   help='output directory; DIR/bag must not exist (default runs/latest)')
+    p.set_defaults(func=cmd_run)
     return parser
 
 

@@ -9,4 +9,6 @@ float64 acceleration        # measured table acceleration y0'' [m/s^2]
 float64 command             # control input u applied to the displacement loop during this step [m]
 float64 disturbance         # NDE disturbance u_d = f_d / k0b applied during this step [m]
 float64 structure_force     # force f_d of a structure mounted on the plant (mounted mode) [N], 0 in NDE mode
+float64 structure_drift     # drift y1 - y0 of the mounted structure [m], 0 in NDE mode
+float64 structure_restoring_force  # restoring force f_k of the mounted structure [N], 0 in NDE mode
 uint32 late_answers         # answers (command or disturbance) for this step that had not arrived in time [-]

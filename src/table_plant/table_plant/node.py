@@ -1,39 +1,285 @@
-"""The table_plant node: owns the experiment clock.
+"""The table_plant node: owns the experiment clock (DESIGN.md section 3).
 
-Foundation stage: the node declares its parameters and the topics of the graph and logs that it is ready; the
-1 kHz stepping of the plant core lands with the node-graph work (see README).
+At tick k the node applies the newest command and disturbance, advances the plant core by one period and
+publishes ``TableState(step=k)``. The controller (and in NDE mode the numerical structure) answer each state
+with the values for step k + 1; an answer that has not arrived by the tick is *late* and the step's
+``late_answers`` counts it. A late command is replaced by the controller's stand-in (the known feed-forward of
+that step plus the last feedback, sent with the previous answer): holding the previous command instead would be
+a 1 ms jump of the command, which the table's direct acceleration feed-through turns into a spike of ~1.5 m/s^2
+per mm. A late disturbance is held.
+
+Clock modes: ``wall`` - a 1 kHz wall timer; ``lockstep`` - step k + 1 runs as soon as the answers to state k are
+in (deterministic, as fast as the graph answers; the same physics and code).
+
+Life cycle: WAITING until every peer is matched on every topic (then a short settle), RUNNING, then FINISHED
+after the last step of the reference, or ABORTED (stroke limit, missing peers, lockstep answers timing out).
 """
 
 from __future__ import annotations
 
 import sys
+import time
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 
-from metrics.node_main import run_node
+from metrics.graph import COMMAND_TOPIC, DISTURBANCE_TOPIC, STATE_TOPIC, STATUS_TOPIC, latched_qos, step_qos
+from metrics.node_main import finish_when_acked, run_node
 from metrics.parameters import declare
-from shake_table_msgs.msg import ControllerCommand, StructureDisturbance, TableState
+from numerical_structure.parameters import declare_structure
+from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, StructureDisturbance, TableState
+from table_plant.errors import StrokeLimitError
+from table_plant.models import FIDELITIES, SensorNoise, TableParameters, TablePlant
 
 
 class TablePlantNode(Node):
-    """Publishes /table/state; subscribes /controller/command and /structure/disturbance."""
+    """Publishes /table/state and /experiment/status; subscribes /controller/command, /structure/disturbance."""
 
-    def __init__(self) -> None:
-        super().__init__('table_plant')
-        self.rate_hz = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 1.0, 10000.0)
-        self.mode = declare(self, 'mode', 'nde', 'bare table disturbed by u_d, or a mounted structure',
-                            choices=('nde', 'mounted'))
-        self.stroke = declare(self, 'stroke', 0.3, 'stroke limit [m]', 0.001, 2.0)
-        qos = QoSProfile(depth=100)
-        self.state_pub = self.create_publisher(TableState, '/table/state', qos)
-        self.create_subscription(ControllerCommand, '/controller/command', lambda _m: None, qos)
-        self.create_subscription(StructureDisturbance, '/structure/disturbance', lambda _m: None, qos)
-        self.get_logger().info(f'table_plant ready: mode={self.mode}, {self.rate_hz:g} Hz')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('table_plant', **kwargs)
+        self.mode = declare(self, 'mode', 'nde', 'bare table disturbed by u_d (nde) or carrying the structure '
+                            '(mounted)', choices=('nde', 'mounted'))
+        self.clock_mode = declare(self, 'clock', 'wall', 'clock of the run', choices=('wall', 'lockstep'))
+        rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
+        self.steps = declare(self, 'steps', 40000, 'steps of the run (the reference length)', 1, 10**8)
+        table = TableParameters(
+            m0=declare(self, 'm0', 200.0, 'table mass [kg]', 1e-3, 1e7),
+            c0=declare(self, 'c0', 19.8e3, 'equivalent table damping [N s/m]', 0.0, 1e10),
+            k0=declare(self, 'k0', 313.38e3, 'equivalent table stiffness [N/m]', 1e-3, 1e12),
+            delay=declare(self, 'delay', 0.004, 'pure delay of the table loop [s]', 0.0, 1.0),
+            fidelity=declare(self, 'fidelity', 'equivalent', 'table model', choices=FIDELITIES))
+        noise = SensorNoise(
+            displacement_std=declare(self, 'noise_displacement_std', 0.0, 'displacement noise std [m]', 0.0, 1.0),
+            acceleration_std=declare(self, 'noise_acceleration_std', 0.0, 'acceleration noise std [m/s^2]',
+                                     0.0, 100.0),
+            seed=declare(self, 'noise_seed', 1, 'seed of the measurement noise', 0, 2**31 - 1))
+        stroke = declare(self, 'stroke', 0.3, 'stroke limit [m]', 1e-4, 10.0)
+        substeps = declare(self, 'substeps', 10, 'sub-steps of a step in which a mounted spring yields', 1, 1000)
+        structure = declare_structure(self) if self.mode == 'mounted' else None
+        default_peers = 2 if self.mode == 'mounted' else 3
+        self.state_subscribers = declare(self, 'state_subscribers', default_peers,
+                                         'subscribers of /table/state to wait for (controller, structure in nde, '
+                                         'recorder)', 0, 100)
+        self.command_subscribers = declare(self, 'command_subscribers', 3, 'subscribers of /controller/command '
+                                           'to wait for (this plant, scorer, recorder)', 0, 100)
+        self.peer_timeout = declare(self, 'peer_timeout', 30.0, 'time to wait for the peers [s]', 0.1, 3600.0)
+        self.settle = declare(self, 'settle', 0.5, 'wait after discovery before step 0 [s]', 0.0, 60.0)
+        self.linger = declare(self, 'linger', 1.0, 'time to stay up after the end [s]', 0.0, 60.0)
+        self.answer_timeout = declare(self, 'answer_timeout', 5.0, 'lockstep: abort when an answer is later '
+                                      'than this [s]', 0.01, 3600.0)
+        self.dt = 1.0 / rate
+        self.plant = TablePlant(table, self.dt, structure=structure, noise=noise, stroke=stroke,
+                                substeps=substeps)
+        self.nde = self.mode == 'nde'
+
+        self.done = False
+        self.exit_code = 0
+        self.k = 0
+        self.late_steps = 0
+        self._cmd_target, self._cmd, self._cmd_standin = -1, 0.0, 0.0
+        self._dist_target, self._dist = -1, 0.0
+        self._state = TableState()
+        self._state.header.frame_id = 'table'
+        self._status = ExperimentStatus()
+        self._running = False
+        self._end_time = None
+        self._last_progress = time.monotonic()
+
+        self.state_pub = self.create_publisher(TableState, STATE_TOPIC, step_qos())
+        self.status_pub = self.create_publisher(ExperimentStatus, STATUS_TOPIC, latched_qos())
+        self.cmd_sub = self.create_subscription(ControllerCommand, COMMAND_TOPIC, self._on_command, step_qos())
+        self.dist_sub = (self.create_subscription(StructureDisturbance, DISTURBANCE_TOPIC, self._on_disturbance,
+                                                  step_qos()) if self.nde else None)
+        self._publish_status(ExperimentStatus.WAITING, 'waiting for peers')
+        self._t_start = time.monotonic()
+        self._wait_timer = self.create_timer(0.05, self._wait_for_peers)
+        self._watch_timer = None
+        self.get_logger().info(f'table_plant ready: mode={self.mode}, clock={self.clock_mode}, '
+                               f'{rate:g} Hz, {self.steps} steps')
+
+    # -- life cycle --------------------------------------------------------------------------------------
+    def _publish_status(self, state: int, reason: str) -> None:
+        s = self._status
+        s.header.stamp = self.get_clock().now().to_msg()
+        s.state = state
+        s.reason = reason
+        s.step = self.k
+        s.total_steps = self.steps
+        self.status_pub.publish(s)
+
+    def _missing_peers(self) -> list[str]:
+        missing = []
+        if self.state_pub.get_subscription_count() < self.state_subscribers:
+            missing.append(f'{STATE_TOPIC} subscribers {self.state_pub.get_subscription_count()}/'
+                           f'{self.state_subscribers}')
+        if self.count_subscribers(COMMAND_TOPIC) < self.command_subscribers:
+            missing.append(f'{COMMAND_TOPIC} subscribers {self.count_subscribers(COMMAND_TOPIC)}/'
+                           f'{self.command_subscribers} (scorer, recorder)')
+        if self.cmd_sub.get_publisher_count() < 1:
+            missing.append(f'{COMMAND_TOPIC} publisher (nsbc_controller)')
+        if self.nde and self.dist_sub.get_publisher_count() < 1:
+            missing.append(f'{DISTURBANCE_TOPIC} publisher (numerical_structure)')
+        return missing
+
+    def _wait_for_peers(self) -> None:
+        missing = self._missing_peers()
+        waited = time.monotonic() - self._t_start
+        if missing:
+            if waited > self.peer_timeout:
+                self._wait_timer.cancel()
+                self._end(ExperimentStatus.ABORTED, f'peers missing after {self.peer_timeout:g} s: '
+                          + '; '.join(missing), code=4)
+            return
+        if self._settle_until is None:
+            self._settle_until = time.monotonic() + self.settle
+            return
+        if time.monotonic() < self._settle_until:
+            return
+        self._wait_timer.cancel()
+        self._start()
+
+    _settle_until: float | None = None
+
+    def _start(self) -> None:
+        self._running = True
+        self._publish_status(ExperimentStatus.RUNNING, '')
+        self.get_logger().info('all peers matched: running')
+        if self.clock_mode == 'wall':
+            self._next_tick = time.perf_counter()     # drive() takes over: absolute deadlines
+        else:
+            self._last_answer = time.monotonic()
+            self._watch_timer = self.create_timer(0.1, self._watchdog)
+            self._advance_lockstep()
+
+    def _end(self, state: int, reason: str, code: int = 0) -> None:
+        if self._end_time is not None:
+            return
+        self._running = False
+        for timer in (self._watch_timer,):
+            if timer is not None:
+                timer.cancel()
+        self._publish_status(state, reason)
+        level = self.get_logger().info if state == ExperimentStatus.FINISHED else self.get_logger().error
+        level(f'{"finished" if state == ExperimentStatus.FINISHED else "ABORTED"} at step {self.k}: {reason} '
+              f'({self.late_steps} steps with late answers)')
+        self.exit_code = code
+        self._end_time = time.monotonic()
+        self.create_timer(max(self.linger, 0.01), self._finish)
+
+    def _finish(self) -> None:
+        if not self.done:
+            finish_when_acked(self, [self.state_pub, self.status_pub])
+
+    # -- answers -----------------------------------------------------------------------------------------
+    def _on_command(self, msg: ControllerCommand) -> None:
+        target = msg.step + 1
+        if target > self._cmd_target:
+            self._cmd_target, self._cmd = target, msg.command
+            # Stand-in for the next answer should it be late: the known feed-forward with the last feedback.
+            self._cmd_standin = msg.next_feedforward + msg.feedback
+        if self.clock_mode == 'lockstep' and self._running:
+            self._advance_lockstep()
+
+    def _on_disturbance(self, msg: StructureDisturbance) -> None:
+        target = msg.step + 1
+        if target > self._dist_target:
+            self._dist_target, self._dist = target, msg.disturbance
+        if self.clock_mode == 'lockstep' and self._running:
+            self._advance_lockstep()
+
+    def _answers_in(self) -> bool:
+        k = self.k
+        if k == 0:
+            return True
+        return self._cmd_target >= k and (not self.nde or self._dist_target >= k)
+
+    def _advance_lockstep(self) -> None:
+        while self._running and self._answers_in():
+            self._last_answer = time.monotonic()
+            self._step()
+
+    def _watchdog(self) -> None:
+        if self._running and time.monotonic() - self._last_answer > self.answer_timeout:
+            self._end(ExperimentStatus.ABORTED, f'no answer to step {self.k - 1} within '
+                      f'{self.answer_timeout:g} s', code=5)
+
+    # -- the wall clock ---------------------------------------------------------------------------------
+    def drive(self, executor, stop, context=None) -> None:
+        """The 1 kHz wall clock: step at absolute deadlines ``t0 + k dt``, spin the executor in between.
+
+        rclpy's timers re-arm relative to the late callback and lost ~4 % of the ticks in a measurement here
+        (9614 instead of 10000 in 10 s); absolute deadlines keep the mean rate exact. A tick that is late by
+        more than a period is taken at once (no skipped steps), so the schedule catches up after a stall.
+        """
+        import rclpy
+        dt = self.dt
+        clock = time.perf_counter
+        spins = 0
+        cpu0 = time.process_time()
+        while not self.done and not stop and rclpy.ok(context=context):
+            if self._running and self.clock_mode == 'wall':
+                now = clock()
+                if now >= self._next_tick:
+                    # Answers may be queued but not yet taken (a descheduled process, or the other nodes of a
+                    # composed process): take what is ready before deciding that an answer is late.
+                    drain = 0
+                    while not self._answers_in() and drain < 8:
+                        executor.spin_once(timeout_sec=0.0)
+                        drain += 1
+                    self._next_tick += dt
+                    self._step()
+                    continue
+                executor.spin_once(timeout_sec=self._next_tick - now)
+                spins += 1
+            else:
+                executor.spin_once(timeout_sec=0.01)
+        self.get_logger().info(f'clock loop: {spins} spins for {self.k} steps, '
+                               f'{time.process_time() - cpu0:.2f} s CPU')
+
+    # -- the step ----------------------------------------------------------------------------------------
+    def _step(self) -> None:
+        k = self.k
+        late = 0
+        command = self._cmd
+        if k > 0:
+            if self._cmd_target < k:
+                late += 1
+                if self._cmd_target == k - 1:
+                    command = self._cmd_standin
+            if self.nde and self._dist_target < k:
+                late += 1
+        if late:
+            self.late_steps += 1
+        try:
+            out = self.plant.step(command, self._dist if self.nde else 0.0)
+        except StrokeLimitError as err:
+            self._end(ExperimentStatus.ABORTED, str(err), code=3)
+            return
+        msg = self._state
+        now = time.time_ns()
+        msg.header.stamp.sec = now // 1_000_000_000
+        msg.header.stamp.nanosec = now % 1_000_000_000
+        msg.step = k
+        msg.displacement = out.displacement
+        msg.acceleration = out.acceleration
+        msg.command = command
+        msg.disturbance = self._dist if self.nde else 0.0
+        msg.structure_force = out.structure_force
+        msg.structure_drift = out.drift
+        msg.structure_restoring_force = out.restoring_force
+        msg.late_answers = late
+        self.state_pub.publish(msg)
+        self.k = k + 1
+        if self.k >= self.steps:
+            self._end(ExperimentStatus.FINISHED, 'reference exhausted')
+            return
+        mono = time.monotonic()
+        if mono - self._last_progress >= 1.0:
+            self._last_progress = mono
+            self._publish_status(ExperimentStatus.RUNNING, '')
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the node until SIGINT/SIGTERM."""
+    """Run the node until the experiment ends or SIGINT/SIGTERM."""
     return run_node(TablePlantNode, args)
 
 

@@ -1,0 +1,159 @@
+"""Reading a run back from its bag: signals aligned by step, scores recomputed, timing and losses.
+
+Nothing is analysed from memory: ``shake-table run`` writes its summary from the bag through this module.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from rosbags.rosbag2 import Reader
+
+from metrics.bag import project_typestore
+from metrics.errors import BagError
+from metrics.graph import COMMAND_TOPIC, DISTURBANCE_TOPIC, SCORE_TOPIC, STATE_TOPIC, STATUS_TOPIC
+from metrics.scores import score
+
+STATUS_NAMES = {0: 'waiting', 1: 'running', 2: 'finished', 3: 'aborted'}
+_FIELDS = {
+    STATE_TOPIC: ('displacement', 'acceleration', 'command', 'disturbance', 'structure_force', 'structure_drift',
+                  'structure_restoring_force', 'late_answers'),
+    COMMAND_TOPIC: ('command', 'reference_acceleration', 'feedforward', 'feedback', 'model_acceleration',
+                    'nonlinear_signal', 'measured_acceleration'),
+    DISTURBANCE_TOPIC: ('disturbance', 'force', 'drift', 'restoring_force', 'table_velocity'),
+}
+
+
+@dataclass
+class TopicData:
+    """One per-step topic: fields by step (NaN where a step is missing), duplicates counted."""
+
+    steps: np.ndarray
+    fields: dict[str, np.ndarray]
+    stamps: np.ndarray          # header stamps [s] (NaN where missing)
+    duplicates: int
+
+
+@dataclass
+class RunData:
+    """Everything a bag holds about one run."""
+
+    path: Path
+    topics: dict[str, TopicData]
+    status: str
+    reason: str
+    steps_run: int
+    total_steps: int
+    online_score: dict | None
+    message_counts: dict[str, int] = field(default_factory=dict)
+
+    def complete_steps(self) -> int:
+        """Leading steps present on both the state and the command topic."""
+        if STATE_TOPIC not in self.topics or COMMAND_TOPIC not in self.topics:
+            return 0
+        n = min(self.topics[STATE_TOPIC].steps.size, self.topics[COMMAND_TOPIC].steps.size)
+        ok = (~np.isnan(self.topics[STATE_TOPIC].fields['acceleration'][:n])
+              & ~np.isnan(self.topics[COMMAND_TOPIC].fields['reference_acceleration'][:n]))
+        bad = np.flatnonzero(~ok)
+        return int(n if bad.size == 0 else bad[0])
+
+
+def read_run(bag: str | Path) -> RunData:
+    """Read a run's bag (rosbags, no ROS needed)."""
+    path = Path(bag)
+    if not path.exists():
+        raise BagError(f'{path}: no such bag')
+    store = project_typestore()
+    raw: dict[str, dict[int, tuple]] = {}
+    dup: dict[str, int] = {}
+    counts: dict[str, int] = {}
+    status, reason, steps_run, total = 'unknown', '', 0, 0
+    online = None
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as err:        # rosbags raises several types for unreadable bags
+        raise BagError(f'{path}: cannot open bag: {err}') from err
+    try:
+        for conn, _t, data in reader.messages():
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            msg = store.deserialize_cdr(data, conn.msgtype)
+            if conn.topic in _FIELDS:
+                rows = raw.setdefault(conn.topic, {})
+                if msg.step in rows:
+                    dup[conn.topic] = dup.get(conn.topic, 0) + 1
+                    continue
+                stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+                rows[int(msg.step)] = (stamp,) + tuple(float(getattr(msg, f)) for f in _FIELDS[conn.topic])
+            elif conn.topic == STATUS_TOPIC:
+                if msg.state >= 2 or status == 'unknown':
+                    status = STATUS_NAMES.get(int(msg.state), str(msg.state))
+                    reason = msg.reason
+                    steps_run = int(msg.step)
+                total = int(msg.total_steps)
+            elif conn.topic == SCORE_TOPIC:
+                online = {'S_t': float(msg.s_t), 'S_f': float(msg.s_f), 'samples': int(msg.samples),
+                          'controller': msg.controller}
+    finally:
+        reader.close()
+    topics = {}
+    for topic, rows in raw.items():
+        n = max(rows) + 1 if rows else 0
+        table = np.full((n, 1 + len(_FIELDS[topic])), np.nan)
+        for step, values in rows.items():
+            table[step] = values
+        topics[topic] = TopicData(steps=np.arange(n), stamps=table[:, 0],
+                                  fields={f: table[:, i + 1] for i, f in enumerate(_FIELDS[topic])},
+                                  duplicates=dup.get(topic, 0))
+    return RunData(path=path, topics=topics, status=status, reason=reason, steps_run=steps_run,
+                   total_steps=total, online_score=online, message_counts=counts)
+
+
+def _percentile_ms(values: np.ndarray, q: float) -> float | None:
+    return float(np.percentile(values, q) * 1e3) if values.size else None
+
+
+def summarize(run: RunData, dt: float = 0.001) -> dict:
+    """The summary.json of a run: scores recomputed from the bag, steps, late steps, losses, periods."""
+    n = run.complete_steps()
+    out: dict = {'status': run.status, 'reason': run.reason, 'steps': run.steps_run,
+                 'total_steps': run.total_steps}
+    if n > 0:
+        ref = run.topics[COMMAND_TOPIC].fields['reference_acceleration'][:n]
+        acc = run.topics[STATE_TOPIC].fields['acceleration'][:n]
+        s = score(ref, acc, dt)
+        out.update({'S_t': s.s_t, 'S_f': s.s_f, 'scored_steps': n})
+    else:
+        out.update({'S_t': None, 'S_f': None, 'scored_steps': 0})
+    out['online_score'] = run.online_score
+    lost = {}
+    for topic, data in run.topics.items():
+        present = int(np.count_nonzero(~np.isnan(data.stamps[:run.steps_run])))
+        lost[topic] = run.steps_run - present
+    out['lost_messages'] = int(sum(lost.values()))
+    out['lost_by_topic'] = lost
+    out['duplicate_messages'] = int(sum(d.duplicates for d in run.topics.values()))
+    state = run.topics.get(STATE_TOPIC)
+    if state is not None and run.steps_run > 1:
+        late = state.fields['late_answers'][:run.steps_run]
+        out['late_steps'] = int(np.count_nonzero(late > 0))
+        out['answered_within_tick'] = float(np.mean(late[1:] == 0)) if run.steps_run > 1 else None
+        stamps = state.stamps[:run.steps_run]
+        periods = np.diff(stamps[~np.isnan(stamps)])
+        out['period_p50_ms'] = _percentile_ms(periods, 50)
+        out['period_p99_ms'] = _percentile_ms(periods, 99)
+        out['period_max_ms'] = float(periods.max() * 1e3) if periods.size else None
+        out['periods_over_2ms'] = int(np.count_nonzero(periods > 0.002))
+        span = stamps[~np.isnan(stamps)]
+        out['mean_rate_hz'] = ((span.size - 1) / (span[-1] - span[0])) if span.size > 1 and span[-1] > span[0] \
+            else None
+        for key in ('S_t', 'S_f'):
+            if out[key] is not None and not math.isfinite(out[key]):
+                out[key] = None
+    else:
+        out.update({'late_steps': 0, 'answered_within_tick': None, 'period_p50_ms': None,
+                    'period_p99_ms': None, 'mean_rate_hz': None})
+    return out

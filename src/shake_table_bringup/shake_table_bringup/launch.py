@@ -1,0 +1,285 @@
+"""Starting the NDE graph: one process per node (default) or all nodes composed in one process.
+
+The launcher turns a :class:`~shake_table_bringup.case.Case` into the nodes' parameters (one YAML file keyed
+``node_name: ros__parameters:``, written next to the bag), starts the nodes, shows progress from
+``/experiment/status``, waits for every node to end, and then writes ``summary.json`` *from the bag*.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from metrics.analysis import read_run, summarize
+from shake_table_bringup.case import DT, Case
+from shake_table_bringup.errors import CaseError
+
+CLOCKS = ('wall', 'lockstep')
+LAUNCHES = ('processes', 'composed')
+#: (package, executable, node name) of every node; the structure only in NDE mode.
+NODES = (('metrics', 'recorder', 'recorder'), ('metrics', 'scorer', 'scorer'),
+         ('numerical_structure', 'numerical_structure', 'numerical_structure'),
+         ('nsbc_controller', 'nsbc_controller', 'nsbc_controller'), ('table_plant', 'table_plant', 'table_plant'))
+
+
+def _structure_parameters(case: Case) -> dict:
+    s = case.structure_model
+    t = s.trilinear
+    return {'structure': case.structure, 'm1': s.m1, 'c1': s.c1, 'k1': s.k1, 'delta11': t.delta11,
+            'delta12': t.delta12, 'r11': t.r11, 'r12': t.r12}
+
+
+def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_timeout: float = 30.0) -> dict:
+    """Parameters of every node for ``case`` (the same physics as the offline simulation)."""
+    noise = case.noise
+    t = case.table
+    plant = {'mode': case.mode, 'clock': clock, 'steps': steps, 'm0': t.m0, 'c0': t.c0, 'k0': t.k0,
+             'delay': t.delay, 'fidelity': t.fidelity, 'stroke': case.stroke, 'substeps': case.substeps,
+             'noise_displacement_std': noise.displacement_std if noise else 0.0,
+             'noise_acceleration_std': noise.acceleration_std if noise else 0.0,
+             'noise_seed': noise.seed if noise else 0, 'peer_timeout': peer_timeout,
+             'state_subscribers': 3 if case.mode == 'nde' else 2}
+    if case.mode == 'mounted':
+        plant.update(_structure_parameters(case))
+    st = case.controller_settings
+    controller = {'controller': case.controller, 'record': case.record or '', 'units': case.units or '',
+                  'amplitude': case.amplitude, 'window': list(case.window) if case.window else [0.0],
+                  'model_delay': st.model_delay, 'feedback_low_hz': st.feedback_band_hz[0],
+                  'feedback_high_hz': st.feedback_band_hz[1], 'error_gain': st.error_gain,
+                  'highpass_hz': st.highpass_hz}
+    if case.model_tf is not None:
+        controller['model_num'] = [float(v) for v in case.model_tf[0]]
+        controller['model_den'] = [float(v) for v in case.model_tf[1]]
+    else:
+        m = case.model
+        if m is None:
+            s = case.structure_params
+            controller.update({'m0': t.m0, 'c0': t.c0, 'k0': t.k0, 'm1': s.m1, 'c1': s.c1, 'k1': s.k1})
+        else:
+            controller.update({'m0': m.m0, 'c0': m.c0, 'k0': m.k0, 'm1': m.m1, 'c1': m.c1, 'k1': m.k1})
+    params = {'table_plant': plant, 'nsbc_controller': controller,
+              'scorer': {'controller': case.controller},
+              'recorder': {'bag_path': str(bag_path), 'mode': case.mode}}
+    if case.mode == 'nde':
+        structure = _structure_parameters(case)
+        structure.update({'k0b': t.k0, 'velocity_switching_hz': case.velocity_switching_hz,
+                          'substeps': case.substeps})
+        params['numerical_structure'] = structure
+    return params
+
+
+@dataclass
+class RunOutcome:
+    """What a graph run left behind."""
+
+    summary: dict
+    exit_codes: dict[str, int]
+    out_dir: Path
+
+
+def _write_params(params: dict, path: Path) -> None:
+    path.write_text(yaml.safe_dump({name: {'ros__parameters': p} for name, p in params.items()},
+                                   sort_keys=False))
+
+
+def _executable(package: str, exe: str) -> str:
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError as err:
+        raise CaseError(f'package {package} is not installed (run scripts/bootstrap)') from err
+    path = Path(prefix) / 'lib' / package / exe
+    if not path.exists():
+        raise CaseError(f'executable {path} not found (run scripts/bootstrap)')
+    return str(path)
+
+
+def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str = 'processes',
+              duration: float | None = None, progress: Callable[[int, int], None] | None = None,
+              peer_timeout: float = 30.0, realtime: bool = True) -> RunOutcome:
+    """Run ``case`` as a ROS 2 graph and summarise it from its bag.
+
+    Parameters
+    ----------
+    case : Case
+        The case (its ``mode`` decides NDE or mounted).
+    out_dir : path
+        Output directory; ``out_dir/bag`` must not exist.
+    clock : str
+        ``wall`` (1 kHz wall timer) or ``lockstep``.
+    launch : str
+        ``processes`` (one per node) or ``composed`` (one process).
+    duration : float, optional
+        Run only the first ``duration`` seconds of the reference.
+    progress : callable, optional
+        ``progress(step, total)`` on every status update.
+    realtime : bool
+        Run the plant, controller and structure processes at a higher priority (negative nice) where permitted.
+    """
+    case.validate()
+    if clock not in CLOCKS:
+        raise CaseError(f'clock must be one of {CLOCKS}, got {clock!r}')
+    if launch not in LAUNCHES:
+        raise CaseError(f'launch must be one of {LAUNCHES}, got {launch!r}')
+    steps = case.reference().acceleration.size      # pre-flight: the record reads and prepares
+    if duration is not None:
+        if not duration > 0.0:
+            raise CaseError(f'duration must be > 0 s, got {duration}')
+        steps = min(steps, int(round(duration / DT)))
+    out = Path(out_dir)
+    bag = out / 'bag'
+    if bag.exists():
+        raise CaseError(f'{bag} exists already: choose another --out or remove it')
+    out.mkdir(parents=True, exist_ok=True)
+    params = graph_parameters(case, clock, steps, bag, peer_timeout)
+    params_file = out / 'params.yaml'
+    _write_params(params, params_file)
+    nodes = [n for n in NODES if n[2] in params]
+    cpu: dict[str, float] = {}
+    if launch == 'processes':
+        codes = _run_processes(nodes, params_file, steps, progress, cpu, realtime)
+    else:
+        t0 = os.times()
+        codes = _run_composed(nodes, params_file, progress)
+        t1 = os.times()
+        cpu['composed'] = (t1.user - t0.user) + (t1.system - t0.system)
+    summary = summarize(read_run(bag), DT) if bag.exists() else {'status': 'failed', 'reason': 'no bag'}
+    summary.update({'clock': clock, 'launch': launch, 'exit_codes': codes, 'cpu_s': cpu,
+                    'settings': case.describe()})
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=str))
+    return RunOutcome(summary=summary, exit_codes=codes, out_dir=out)
+
+
+class _Monitor:
+    """Follows /experiment/status in the launcher for progress."""
+
+    def __init__(self, context, progress):
+        import rclpy
+        from metrics.graph import STATUS_TOPIC, latched_qos
+        from shake_table_msgs.msg import ExperimentStatus
+        self.node = rclpy.create_node('shake_table_launcher', context=context)
+        self.progress = progress
+        self.node.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
+
+    def _on_status(self, msg) -> None:
+        if self.progress is not None and msg.total_steps:
+            self.progress(int(msg.step), int(msg.total_steps))
+
+
+#: Nice values: the nodes of the 1 kHz loop high, the recorder and scorer low - they catch up from their
+#: queues (reliable QoS, deep history) when the loop leaves them a core. SCHED_FIFO was tried and rejected:
+#: rclpy's executors spin while they wait for their DDS threads, and a FIFO process starves those threads.
+LOOP_NICE = {'table_plant': -15, 'nsbc_controller': -12, 'numerical_structure': -12, 'recorder': 10, 'scorer': 10}
+
+
+def _raise_priority(pid: int, name: str) -> bool:
+    """Renice a loop node when this user may (root or CAP_SYS_NICE); say so when it may not."""
+    nice = LOOP_NICE.get(name)
+    if nice is None:
+        return False
+    try:
+        os.setpriority(os.PRIO_PROCESS, pid, nice)
+        return True
+    except (PermissionError, OSError) as err:
+        print(f'shake-table run: cannot raise the priority of {name} ({err}); running it at normal priority',
+              file=sys.stderr)
+        return False
+
+
+def _run_processes(nodes, params_file: Path, steps: int, progress, cpu: dict,
+                   realtime: bool = True) -> dict[str, int]:
+    import rclpy
+    from metrics.node_main import StopFlag, make_executor
+    procs = {}
+    log_dir = params_file.parent / 'logs'
+    log_dir.mkdir(exist_ok=True)
+    logs = {}
+    for package, exe, name in nodes:
+        cmd = [sys.executable, _executable(package, exe), '--ros-args', '--params-file', str(params_file)]
+        logs[name] = open(log_dir / f'{name}.log', 'w')   # a file, not a pipe: a chatty node never blocks
+        procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT, text=True)
+        if realtime:
+            _raise_priority(procs[name].pid, name)
+    context = rclpy.context.Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    stop = StopFlag()
+    old = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+    stop.install()
+    monitor = _Monitor(context, progress)
+    executor = make_executor(context)
+    executor.add_node(monitor.node)
+    by_pid = {p.pid: name for name, p in procs.items()}
+    codes: dict[str, int] = {}
+    try:
+        forwarded = False
+        while len(codes) < len(procs):
+            executor.spin_once(timeout_sec=0.1)
+            while True:                  # reap with wait4 to get each node's CPU time
+                try:
+                    pid, status, usage = os.wait4(-1, os.WNOHANG)
+                except ChildProcessError:
+                    break
+                if pid == 0 or pid not in by_pid:
+                    break
+                name = by_pid[pid]
+                codes[name] = os.waitstatus_to_exitcode(status)
+                procs[name].returncode = codes[name]
+                cpu[name] = usage.ru_utime + usage.ru_stime
+            if stop and not forwarded:
+                for name, p in procs.items():
+                    if name not in codes:
+                        p.send_signal(signal.SIGINT)
+                forwarded = True
+    finally:
+        executor.remove_node(monitor.node)
+        monitor.node.destroy_node()
+        executor.shutdown()
+        rclpy.shutdown(context=context)
+        signal.signal(signal.SIGINT, old[0])
+        signal.signal(signal.SIGTERM, old[1])
+        for f in logs.values():
+            f.close()
+    return codes
+
+
+def _run_composed(nodes, params_file: Path, progress) -> dict[str, int]:
+    import importlib
+
+    import rclpy
+    from metrics.node_main import StopFlag, close_nodes, make_executor, spin_nodes
+    classes = {'table_plant': ('table_plant.node', 'TablePlantNode'),
+               'numerical_structure': ('numerical_structure.node', 'NumericalStructureNode'),
+               'nsbc_controller': ('nsbc_controller.node', 'NSBCControllerNode'),
+               'scorer': ('metrics.scorer_node', 'ScorerNode'), 'recorder': ('metrics.recorder_node', 'RecorderNode')}
+    context = rclpy.context.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(params_file)], context=context,
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    stop = StopFlag()
+    old = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+    stop.install()
+    created = []
+    executor = make_executor(context)
+    try:
+        for _pkg, _exe, name in nodes:
+            module, cls = classes[name]
+            created.append(getattr(importlib.import_module(module), cls)(context=context))
+        monitor = _Monitor(context, progress)
+        executor.add_node(monitor.node)
+        spin_nodes(created, executor, stop, context)
+        executor.remove_node(monitor.node)
+        monitor.node.destroy_node()
+        codes = {node.get_name(): int(getattr(node, 'exit_code', 0)) for node in created}
+    finally:
+        close_nodes(created, executor, stop)
+        rclpy.shutdown(context=context)
+        signal.signal(signal.SIGINT, old[0])
+        signal.signal(signal.SIGTERM, old[1])
+    return codes

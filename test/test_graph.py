@@ -1,0 +1,108 @@
+"""Integration tests of the NDE graph: the real nodes, composed in-process and one process per node."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import ROOT
+from metrics.analysis import read_run, summarize
+from shake_table_bringup.case import Case
+from shake_table_bringup.launch import graph_parameters, run_graph
+from shake_table_bringup.simulation import simulate
+
+pytest.importorskip('rclpy')
+
+SHORT = (0.0, 6.0)       # 6000 steps of the built-in motion at 50 %: the structure yields past delta12
+
+
+def _assert_bag_complete(bag, steps: int, topics: tuple[str, ...]) -> None:
+    run = read_run(bag)
+    for topic in topics:
+        data = run.topics[topic]
+        assert data.duplicates == 0, topic
+        assert data.steps.size == steps, topic
+        assert not np.any(np.isnan(data.stamps)), f'{topic} misses steps'
+    assert run.status == 'finished'
+
+
+@pytest.mark.parametrize('mode,controller', [('nde', 'nsbc'), ('nde', 'ibc'), ('mounted', 'nsbc')],
+                         ids=['nde-nsbc', 'nde-ibc', 'mounted-nsbc'])
+def test_lockstep_composed_matches_offline_simulation(tmp_path, mode, controller):
+    case = Case(mode=mode, controller=controller, window=SHORT, amplitude=0.5)
+    outcome = run_graph(case, tmp_path / 'run', clock='lockstep', launch='composed')
+    offline = simulate(case)
+    s = outcome.summary
+    assert s['status'] == 'finished'
+    assert all(code == 0 for code in outcome.exit_codes.values()), outcome.exit_codes
+    assert s['S_t'] == pytest.approx(offline.scores.s_t, abs=0.05)
+    assert s['S_f'] == pytest.approx(offline.scores.s_f, abs=0.05)
+    # the online scorer and the bag agree
+    assert s['online_score']['S_t'] == pytest.approx(s['S_t'], abs=1e-6)
+    assert s['online_score']['S_f'] == pytest.approx(s['S_f'], abs=1e-6)
+    topics = ('/table/state', '/controller/command') + (('/structure/disturbance',) if mode == 'nde' else ())
+    _assert_bag_complete(outcome.out_dir / 'bag', offline.steps, topics)
+    assert s['lost_messages'] == 0 and s['late_steps'] == 0
+    # the recorded time histories are the offline ones, step for step
+    run = read_run(outcome.out_dir / 'bag')
+    np.testing.assert_allclose(run.topics['/table/state'].fields['acceleration'], offline.acceleration,
+                               rtol=0, atol=1e-9)
+
+
+def test_each_node_as_its_own_process_through_run_node(tmp_path):
+    """scripts/run-node per node, wall clock, 2 s: every process exits 0 and the bag holds every step."""
+    case = Case(mode='nde', window=(0.0, 2.0), amplitude=0.5)
+    params = graph_parameters(case, 'wall', 2000, tmp_path / 'bag')
+    params_file = tmp_path / 'params.yaml'
+    params_file.write_text(yaml.safe_dump({n: {'ros__parameters': p} for n, p in params.items()}))
+    nodes = [('metrics', 'recorder'), ('metrics', 'scorer'), ('numerical_structure', 'numerical_structure'),
+             ('nsbc_controller', 'nsbc_controller'), ('table_plant', 'table_plant')]
+    procs = {exe: subprocess.Popen([str(ROOT / 'scripts' / 'run-node'), pkg, exe, '--ros-args', '--params-file',
+                                    str(params_file)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for pkg, exe in nodes}
+    outputs = {}
+    deadline = time.monotonic() + 120
+    for exe, proc in procs.items():
+        outputs[exe], _ = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
+    for exe, proc in procs.items():
+        assert proc.returncode == 0, f'{exe}:\n{outputs[exe]}'
+    _assert_bag_complete(tmp_path / 'bag', 2000,
+                         ('/table/state', '/controller/command', '/structure/disturbance'))
+    s = summarize(read_run(tmp_path / 'bag'))
+    assert s['lost_messages'] == 0
+    assert s['online_score'] is not None
+    assert 'S_f =' in outputs['scorer']
+
+
+def test_missing_peer_is_a_clear_error_not_a_hang(tmp_path):
+    proc = subprocess.run([str(ROOT / 'scripts' / 'run-node'), 'table_plant', 'table_plant', '--ros-args',
+                           '-p', 'peer_timeout:=1.0', '-p', 'linger:=0.0'],
+                          capture_output=True, text=True, timeout=60)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 4, out
+    assert 'peers missing after 1 s' in out
+    assert '/controller/command publisher (nsbc_controller)' in out
+
+
+def test_run_command_writes_bag_and_summary(tmp_path, capfd):
+    from shake_table_bringup.cli import main
+    out = tmp_path / 'r'
+    assert main(['run', '--clock', 'lockstep', '--launch', 'composed', '--duration', '1', '--out', str(out)]) == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    for key in ('S_t', 'S_f', 'steps', 'late_steps', 'lost_messages', 'period_p50_ms', 'period_p99_ms',
+                'status'):
+        assert key in summary
+    assert summary['steps'] == 1000 and summary['status'] == 'finished'
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    assert "S_f =" in capfd.readouterr().out
+
+
+def test_run_refuses_to_overwrite_a_bag(tmp_path):
+    from shake_table_bringup.cli import main
+    (tmp_path / 'bag').mkdir()
+    assert main(['run', '--out', str(tmp_path), '--duration', '1']) == 2
