@@ -81,6 +81,9 @@ class TablePlantNode(Node):
         self._state.header.frame_id = 'table'
         self._status = ExperimentStatus()
         self._running = False
+        self._settle_until: float | None = None
+        self._next_tick = 0.0
+        self._last_answer = 0.0
         self._end_time = None
         self._last_progress = time.monotonic()
 
@@ -137,8 +140,6 @@ class TablePlantNode(Node):
         self._wait_timer.cancel()
         self._start()
 
-    _settle_until: float | None = None
-
     def _start(self) -> None:
         self._running = True
         self._publish_status(ExperimentStatus.RUNNING, '')
@@ -154,9 +155,8 @@ class TablePlantNode(Node):
         if self._end_time is not None:
             return
         self._running = False
-        for timer in (self._watch_timer,):
-            if timer is not None:
-                timer.cancel()
+        if self._watch_timer is not None:
+            self._watch_timer.cancel()
         self._publish_status(state, reason)
         level = self.get_logger().info if state == ExperimentStatus.FINISHED else self.get_logger().error
         level(f'{"finished" if state == ExperimentStatus.FINISHED else "ABORTED"} at step {self.k}: {reason} '
