@@ -8,7 +8,7 @@ from scipy import signal
 
 from numerical_structure.integrator import HoldIntegrator
 from numerical_structure.sdof import SDOFStructure, StructureParameters
-from numerical_structure.springs import TrilinearParameters, trilinear_spring
+from numerical_structure.springs import TrilinearParameters
 from numerical_structure.velocity import VelocityFusion
 
 DT = 0.001

@@ -12,13 +12,14 @@ import sys
 
 from rclpy.node import Node
 
-from metrics.graph import COMMAND_TOPIC, STATE_TOPIC, STATUS_TOPIC, latched_qos, step_qos
-from metrics.node_main import finish_when_acked, run_node
+from metrics.answering import answer_table_states
+from metrics.graph import COMMAND_TOPIC, step_qos
+from metrics.node_main import run_node
 from metrics.parameters import declare
 from nsbc_controller.controller import CONTROLLERS, ControllerSettings, SignalBasedController
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import UNITS, prepare_reference, read_record, synthetic_motion
-from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, TableState
+from shake_table_msgs.msg import ControllerCommand, TableState
 
 
 def reference_from_parameters(record: str, units: str, amplitude: float, window: list[float], dt: float):
@@ -65,28 +66,15 @@ class NSBCControllerNode(Node):
             lin = DiscreteAccelerationModel.from_physical(model, dt)
         reference = reference_from_parameters(record, units, amplitude, list(window), dt)
         self.controller = SignalBasedController(reference.acceleration, lin, settings)
-        self.done = False
-        self.exit_code = 0
         self._next = 0
         self._last_acc = 0.0
         self._msg = ControllerCommand()
         self._msg.header.frame_id = 'controller'
         self.pub = self.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos())
-        self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
-        self.answer_subscribers = declare(self, 'answer_subscribers', 3, 'subscribers of the answers to '
-                                          'wait for before answering (table_plant, scorer, recorder)', 0, 100)
-        # Subscribe to the states only once every subscriber of the answers is matched: the plant waits for
-        # this subscription, so no answer of the run can be published before all its receivers listen.
-        self._ready_timer = self.create_timer(0.02, self._subscribe_when_matched)
+        answer_table_states(self, self.pub, self._on_state, 3, 'table_plant, scorer, recorder')
         self.get_logger().info(f'nsbc_controller ready: {kind.upper()}, {reference.name}, '
                                f'{self.controller.steps} steps prepared, peak feed-forward '
                                f'{abs(self.controller.feedforward).max() * 1e3:.1f} mm')
-
-    def _subscribe_when_matched(self) -> None:
-        if self.pub.get_subscription_count() >= self.answer_subscribers:
-            self._ready_timer.cancel()
-            self.create_subscription(TableState, STATE_TOPIC, self._on_state, step_qos())
-            self.get_logger().info('answer subscribers matched: answering the table states')
 
     def _on_state(self, msg: TableState) -> None:
         k = msg.step
@@ -111,10 +99,6 @@ class NSBCControllerNode(Node):
         out.next_feedforward = parts.next_feedforward
         out.measured_acceleration = msg.acceleration
         self.pub.publish(out)
-
-    def _on_status(self, msg: ExperimentStatus) -> None:
-        if msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED) and not self.done:
-            finish_when_acked(self, [self.pub])
 
 
 def main(args: list[str] | None = None) -> int:

@@ -10,13 +10,14 @@ import sys
 
 from rclpy.node import Node
 
-from metrics.graph import DISTURBANCE_TOPIC, STATE_TOPIC, STATUS_TOPIC, latched_qos, step_qos
-from metrics.node_main import finish_when_acked, run_node
+from metrics.answering import answer_table_states
+from metrics.graph import DISTURBANCE_TOPIC, step_qos
+from metrics.node_main import run_node
 from metrics.parameters import declare
 from numerical_structure.parameters import declare_structure
 from numerical_structure.sdof import SDOFStructure
 from numerical_structure.velocity import VelocityFusion
-from shake_table_msgs.msg import ExperimentStatus, StructureDisturbance, TableState
+from shake_table_msgs.msg import StructureDisturbance, TableState
 
 
 class NumericalStructureNode(Node):
@@ -34,27 +35,14 @@ class NumericalStructureNode(Node):
         dt = 1.0 / rate
         self.structure = SDOFStructure(params, dt, substeps=substeps)
         self.fusion = VelocityFusion(dt, switching)
-        self.done = False
-        self.exit_code = 0
         self._next = 0
         self._msg = StructureDisturbance()
         self._msg.header.frame_id = 'structure'
         self.pub = self.create_publisher(StructureDisturbance, DISTURBANCE_TOPIC, step_qos())
-        self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
-        self.answer_subscribers = declare(self, 'answer_subscribers', 2, 'subscribers of the answers to '
-                                          'wait for before answering (table_plant, recorder)', 0, 100)
-        # Subscribe to the states only once every subscriber of the answers is matched: the plant waits for
-        # this subscription, so no answer of the run can be published before all its receivers listen.
-        self._ready_timer = self.create_timer(0.02, self._subscribe_when_matched)
+        answer_table_states(self, self.pub, self._on_state, 2, 'table_plant, recorder')
         kind = 'nonlinear' if params.nonlinear else 'linear'
         self.get_logger().info(f'numerical_structure ready: {kind} SDOF, m1={params.m1:g} kg, '
                                f'{params.natural_frequency_hz:.2f} Hz')
-
-    def _subscribe_when_matched(self) -> None:
-        if self.pub.get_subscription_count() >= self.answer_subscribers:
-            self._ready_timer.cancel()
-            self.create_subscription(TableState, STATE_TOPIC, self._on_state, step_qos())
-            self.get_logger().info('answer subscribers matched: answering the table states')
 
     def _on_state(self, msg: TableState) -> None:
         if msg.step < self._next:
@@ -73,10 +61,6 @@ class NumericalStructureNode(Node):
         out.restoring_force = resp.restoring_force
         out.table_velocity = velocity
         self.pub.publish(out)
-
-    def _on_status(self, msg: ExperimentStatus) -> None:
-        if msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED) and not self.done:
-            finish_when_acked(self, [self.pub])
 
 
 def main(args: list[str] | None = None) -> int:
