@@ -5,6 +5,7 @@ Nothing is analysed from memory: ``shake-table run`` writes its summary from the
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -157,3 +158,96 @@ def summarize(run: RunData, dt: float = 0.001) -> dict:
         out.update({'late_steps': 0, 'answered_within_tick': None, 'period_p50_ms': None,
                     'period_p99_ms': None, 'mean_rate_hz': None})
     return out
+
+
+def tracking_criteria(reference: np.ndarray, response: np.ndarray, dt: float) -> dict:
+    """Evaluation criteria of the RTHS benchmark literature, next to S_t / S_f.
+
+    Returns the delay estimate (lag of the cross-correlation peak, positive when the table lags) [ms], the
+    normalised RMS error ``rms(y - r) / rms(r)`` [%] and the normalised peak error
+    ``(max|y| - max|r|) / max|r|`` [%].
+    """
+    r = reference - reference.mean()
+    y = response - response.mean()
+    max_lag = min(r.size - 1, int(round(0.1 / dt)))
+    corr = np.correlate(y, r, mode='full')
+    mid = r.size - 1
+    window = corr[mid - max_lag: mid + max_lag + 1]
+    lag = int(np.argmax(window)) - max_lag
+    rms_r = float(np.sqrt(np.mean(reference**2)))
+    peak_r = float(np.max(np.abs(reference)))
+    return {
+        'delay_estimate_ms': lag * dt * 1e3,
+        'normalized_rms_error_pct': 100.0 * float(np.sqrt(np.mean((response - reference) ** 2))) / rms_r,
+        'normalized_peak_error_pct': 100.0 * (float(np.max(np.abs(response))) - peak_r) / peak_r,
+    }
+
+
+def _title(run_dir: Path, s: dict) -> str:
+    case = ''
+    params = run_dir / 'params.yaml'
+    if params.is_file():
+        import yaml
+        p = yaml.safe_load(params.read_text()) or {}
+        plant = p.get('table_plant', {}).get('ros__parameters', {})
+        ctrl = p.get('nsbc_controller', {}).get('ros__parameters', {})
+        structure = (p.get('numerical_structure') or p.get('table_plant', {})).get('ros__parameters', {})
+        record = Path(ctrl.get('record') or 'built-in synthetic').name
+        case = (f"{plant.get('mode', '?')} {structure.get('structure', '')} {str(ctrl.get('controller', '')).upper()} "
+                f"{100 * float(ctrl.get('amplitude', 1.0)):g} % {record} - ")
+    scores = (f"S_f {s['S_f']:.2f} % / S_t {s['S_t']:.2f} %" if s.get('S_t') is not None else 'not scored')
+    return case + scores
+
+
+def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict:
+    """Analyse one run from its bag: ``analysis.json``, ``signals.csv`` and the PNG figures in ``out_dir``.
+
+    A run that did not finish (aborted, or a bag cut short) is analysed up to its last complete step, with a
+    warning in the result.
+    """
+    from metrics.plots import write_figures
+    bag = Path(bag)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    run = read_run(bag)
+    s = summarize(run, dt)
+    warnings = []
+    n = run.complete_steps()
+    if run.status != 'finished':
+        warnings.append(f'run status is {run.status!r} ({run.reason or "no reason recorded"}): analysed up to '
+                        f'step {n}')
+    if n == 0:
+        raise BagError(f'{bag}: no step has both a table state and a controller command')
+    state = run.topics[STATE_TOPIC].fields
+    cmd = run.topics[COMMAND_TOPIC].fields
+
+    def applied(x: np.ndarray) -> np.ndarray:
+        # The answer to state k is applied at step k + 1.
+        return np.concatenate([[0.0], x[:n - 1]])
+
+    signals = {'reference': cmd['reference_acceleration'][:n], 'acceleration': state['acceleration'][:n],
+               'displacement': state['displacement'][:n], 'command': state['command'][:n],
+               'feedforward': applied(cmd['feedforward']), 'feedback': applied(cmd['feedback']),
+               'nonlinear_signal': cmd['nonlinear_signal'][:n]}
+    if DISTURBANCE_TOPIC in run.topics:
+        dist = run.topics[DISTURBANCE_TOPIC].fields
+        signals['drift'] = np.nan_to_num(dist['drift'][:n])
+        signals['restoring_force'] = np.nan_to_num(dist['restoring_force'][:n])
+    else:
+        signals['drift'] = state['structure_drift'][:n]
+        signals['restoring_force'] = state['structure_restoring_force'][:n]
+    stamps = run.topics[STATE_TOPIC].stamps[:n]
+    timing = {'periods': np.diff(stamps[~np.isnan(stamps)]), 'late_answers': state['late_answers'][:n]}
+    result = dict(s)
+    result['warnings'] = warnings
+    result['tracking'] = tracking_criteria(signals['reference'], signals['acceleration'], dt)
+    online = run.online_score
+    if online is not None and s.get('S_t') is not None and math.isfinite(online['S_t']):
+        result['online_minus_bag'] = {'S_t': online['S_t'] - s['S_t'], 'S_f': online['S_f'] - s['S_f']}
+    title = _title(bag.parent, s)
+    result['figures'] = [p.name for p in write_figures(signals, dt, title, out, timing)]
+    header = ['step', 'time_s'] + list(signals)
+    table = np.column_stack([np.arange(n), np.arange(n) * dt] + [signals[k] for k in signals])
+    np.savetxt(out / 'signals.csv', table, delimiter=',', header=','.join(header), comments='', fmt='%.9g')
+    (out / 'analysis.json').write_text(json.dumps(result, indent=2, default=str))
+    return result

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from nsbc_controller.errors import ControllerError
 from numerical_structure.errors import StructureError
 from shake_table_bringup.case import Case, CONTROLLERS, MODES, STRUCTURES
-from shake_table_bringup.errors import BringupError
+from shake_table_bringup.errors import BringupError, CaseError
 from table_plant.errors import TablePlantError
 from table_plant.models import PAPER_NOISE, SensorNoise
 
@@ -82,6 +82,27 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         print(format_summary(summary))
     return 0 if result.status == 'finished' else 3
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    """Analyse a run from its bag: analysis.json, signals.csv and PNG figures."""
+    from metrics.analysis import analyze_bag
+    from metrics.errors import BagError
+    try:
+        result = analyze_bag(args.bag, args.out)
+    except BagError as err:
+        raise CaseError(str(err)) from err
+    for w in result['warnings']:
+        print(f'warning: {w}', file=sys.stderr)
+    fmt = (lambda v: f'{v:.2f}' if isinstance(v, (int, float)) else 'n/a')
+    tr = result['tracking']
+    print(f"scores    S_f = {fmt(result['S_f'])} %   S_t = {fmt(result['S_t'])} %   "
+          f"({result['scored_steps']} steps; online scorer: "
+          f"{'same to 1e-6' if abs(result.get('online_minus_bag', {}).get('S_t', 1.0)) < 1e-6 else 'differs'})")
+    print(f"tracking  delay {tr['delay_estimate_ms']:.1f} ms, RMS error {tr['normalized_rms_error_pct']:.2f} %, "
+          f"peak error {tr['normalized_peak_error_pct']:+.2f} %")
+    print(f"written   {args.out}/analysis.json, signals.csv, {', '.join(result['figures'])}")
+    return 0
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -182,6 +203,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--out', default='runs/latest', metavar='DIR',
                    help='output directory; DIR/bag must not exist (default runs/latest)')
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser('analyze', help='analyse a run from its bag: scores, CSV and figures',
+                       description='Read BAG_DIR with rosbags (no ROS needed), recompute S_t and S_f, and write '
+                                   'OUT/analysis.json, OUT/signals.csv and PNG figures (acceleration, spectra, '
+                                   'hysteresis, command parts, nonlinear signal, loop timing).')
+    p.add_argument('bag', metavar='BAG_DIR', help='the bag directory of a run (e.g. runs/latest/bag)')
+    p.add_argument('--out', required=True, metavar='DIR', help='output directory')
+    p.set_defaults(func=cmd_analyze)
     return parser
 
 

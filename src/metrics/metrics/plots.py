@@ -1,0 +1,137 @@
+"""Figures of one run, drawn from its bag (the paper's Figs. 8, 10, 12 and what a lab wants next to them).
+
+Every figure has axis labels with units, a legend and the case and scores in its title; ``write_figures``
+returns the paths of the PNG files it wrote.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from metrics.scores import PAPER_BAND_HZ, fourier_amplitude  # noqa: E402
+
+
+def strong_window(reference: np.ndarray, dt: float, fraction: tuple[float, float] = (0.05, 0.95)) -> tuple[int, int]:
+    """Sample range of the strong motion: the 5-95 % Arias-intensity window of the reference."""
+    energy = np.cumsum(reference**2)
+    if energy[-1] <= 0.0:
+        return 0, reference.size
+    lo = int(np.searchsorted(energy, fraction[0] * energy[-1]))
+    hi = int(np.searchsorted(energy, fraction[1] * energy[-1]))
+    return lo, max(hi, lo + 1)
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_figures(signals: dict[str, np.ndarray], dt: float, title: str, out_dir: Path,
+                  timing: dict[str, np.ndarray] | None = None) -> list[Path]:
+    """Draw the run's figures into ``out_dir``.
+
+    Parameters
+    ----------
+    signals : dict
+        Aligned per-step arrays: ``reference``, ``acceleration`` (required); ``command``, ``feedforward``,
+        ``feedback``, ``nonlinear_signal``, ``drift``, ``restoring_force`` (drawn when present).
+    dt : float
+        Step [s].
+    title : str
+        Case and scores, shown on every figure.
+    timing : dict, optional
+        ``periods`` [s] and ``late_answers`` per step for the loop-timing figure.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ref, acc = signals['reference'], signals['acceleration']
+    t = np.arange(ref.size) * dt
+    paths = []
+
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5))
+    for ax, (i0, i1) in zip(axes, [(0, ref.size), strong_window(ref, dt)]):
+        ax.plot(t[i0:i1], ref[i0:i1], color='0.2', lw=1.0, label='reference r\'\'')
+        ax.plot(t[i0:i1], acc[i0:i1], color='tab:red', lw=0.8, alpha=0.8, label='table y0\'\'')
+        ax.set_xlabel('time [s]')
+        ax.set_ylabel('acceleration [m/s$^2$]')
+        ax.grid(alpha=0.3)
+        ax.legend(loc='upper right')
+    axes[1].set_title('strong motion (5-95 % Arias intensity)', fontsize=9)
+    axes[0].set_title(title, fontsize=10)
+    paths.append(_save(fig, out_dir / 'acceleration.png'))
+
+    f, a_r = fourier_amplitude(ref, dt)
+    _, a_y = fourier_amplitude(acc, dt)
+    band = f <= PAPER_BAND_HZ[1]
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    ax.plot(f[band], a_r[band], color='0.2', lw=1.0, label='reference')
+    ax.plot(f[band], a_y[band], color='tab:red', lw=0.8, alpha=0.8, label='table')
+    ax.set_xlabel('frequency [Hz]')
+    ax.set_ylabel('Fourier amplitude [m/s]')
+    ax.set_xlim(0.0, PAPER_BAND_HZ[1])
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title, fontsize=10)
+    paths.append(_save(fig, out_dir / 'spectrum.png'))
+
+    if 'drift' in signals and 'restoring_force' in signals and np.any(signals['drift']):
+        fig, ax = plt.subplots(figsize=(6.5, 5.5))
+        ax.plot(signals['drift'] * 1e3, signals['restoring_force'] * 1e-3, color='tab:blue', lw=0.6)
+        ax.set_xlabel('drift y1 - y0 [mm]')
+        ax.set_ylabel('restoring force f$_k$ [kN]')
+        ax.grid(alpha=0.3)
+        ax.set_title('hysteresis\n' + title, fontsize=9)
+        paths.append(_save(fig, out_dir / 'hysteresis.png'))
+
+    if 'command' in signals:
+        fig, ax = plt.subplots(figsize=(10, 4.5))
+        ax.plot(t, signals['command'] * 1e3, color='0.2', lw=1.0, label='command u')
+        if 'feedforward' in signals:
+            ax.plot(t, signals['feedforward'] * 1e3, color='tab:green', lw=0.8, label='feed-forward K$_r$ r\'\'')
+        if 'feedback' in signals:
+            ax.plot(t, signals['feedback'] * 1e3, color='tab:purple', lw=0.8,
+                    label='feedback K$_\\sigma$ $\\sigma$\'\'')
+        ax.set_xlabel('time [s]')
+        ax.set_ylabel('command [mm]')
+        ax.grid(alpha=0.3)
+        ax.legend(loc='upper right')
+        ax.set_title(title, fontsize=10)
+        paths.append(_save(fig, out_dir / 'command.png'))
+
+    if 'nonlinear_signal' in signals:
+        fig, ax = plt.subplots(figsize=(10, 4.0))
+        ax.plot(t, signals['nonlinear_signal'], color='tab:orange', lw=0.7, label='$\\sigma$\'\' = y0\'\' - ybar0\'\'')
+        ax.set_xlabel('time [s]')
+        ax.set_ylabel('nonlinear signal [m/s$^2$]')
+        ax.grid(alpha=0.3)
+        ax.legend(loc='upper right')
+        ax.set_title(title, fontsize=10)
+        paths.append(_save(fig, out_dir / 'nonlinear_signal.png'))
+
+    if timing is not None and timing.get('periods') is not None and timing['periods'].size:
+        periods = timing['periods'] * 1e3
+        late = timing['late_answers']
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.0))
+        axes[0].hist(np.clip(periods, 0, 5), bins=100, color='tab:blue')
+        axes[0].set_yscale('log')
+        axes[0].set_xlabel('loop period [ms] (clipped at 5)')
+        axes[0].set_ylabel('steps')
+        axes[0].set_title(f'p50 {np.percentile(periods, 50):.3f} ms, p99 {np.percentile(periods, 99):.3f} ms, '
+                          f'max {periods.max():.1f} ms', fontsize=9)
+        per_second = late.size // 1000
+        if per_second:
+            counts = (late[:per_second * 1000] > 0).reshape(per_second, 1000).sum(axis=1)
+            axes[1].bar(np.arange(per_second), counts, width=1.0, color='tab:red', label='steps with late answers')
+        axes[1].set_xlabel('time [s]')
+        axes[1].set_ylabel('late steps per second')
+        axes[1].legend()
+        fig.suptitle(title, fontsize=10)
+        paths.append(_save(fig, out_dir / 'timing.png'))
+    return paths

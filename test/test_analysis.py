@@ -1,0 +1,108 @@
+"""Post-analysis from bags: recomputed scores, tracking criteria, CSV and figures; truncated runs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from metrics.analysis import analyze_bag, tracking_criteria
+from metrics.bag import MSG_PACKAGE, project_typestore
+from metrics.scores import score
+
+DT = 0.001
+
+
+def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool = False):
+    """A tiny bag of a run, written with rosbags alone: a 2 Hz reference and a 5 % scaled response."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    store = project_typestore()
+    t = np.arange(n_steps) * DT
+    ref = np.sin(2 * np.pi * 2.0 * t) * np.minimum(1.0, t)
+    acc = 0.95 * ref
+    T = store.types
+    stamp = lambda k: T['builtin_interfaces/msg/Time'](sec=k // 1000, nanosec=(k % 1000) * 1_000_000)  # noqa
+    header = lambda k: T['std_msgs/msg/Header'](stamp=stamp(k), frame_id='table')  # noqa
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns = {name: w.add_connection(topic, f'{MSG_PACKAGE}/msg/{name}', typestore=store)
+                 for topic, name in (('/table/state', 'TableState'), ('/controller/command', 'ControllerCommand'),
+                                     ('/experiment/status', 'ExperimentStatus'), ('/metrics/score', 'Score'))}
+
+        def put(name, msg, k):
+            w.write(conns[name], 1_000_000 * (k + 1), store.serialize_cdr(msg, f'{MSG_PACKAGE}/msg/{name}'))
+        put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
+            header=header(0), state=1, reason='', step=0, total_steps=total), 0)
+        for k in range(n_steps):
+            put('TableState', T[f'{MSG_PACKAGE}/msg/TableState'](
+                header=header(k), step=k, displacement=0.0, acceleration=acc[k], command=0.0, disturbance=0.0,
+                structure_force=0.0, structure_drift=0.001 * ref[k], structure_restoring_force=37.18 * ref[k],
+                late_answers=0), k)
+            put('ControllerCommand', T[f'{MSG_PACKAGE}/msg/ControllerCommand'](
+                header=header(k), step=k, command=0.0, reference_acceleration=ref[k], feedforward=0.0,
+                feedback=0.0, model_acceleration=0.0, nonlinear_signal=0.0, next_feedforward=0.0,
+                measured_acceleration=acc[k]), k)
+        if finished:
+            put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
+                header=header(n_steps), state=2, reason='reference exhausted', step=n_steps, total_steps=total),
+                n_steps)
+        if with_score:
+            s = score(ref, acc, DT)
+            put('Score', T[f'{MSG_PACKAGE}/msg/Score'](header=header(n_steps), s_t=s.s_t, s_f=s.s_f,
+                                                      samples=n_steps, controller='nsbc'), n_steps)
+    return ref, acc
+
+
+def test_analysis_of_a_tiny_bag_matches_the_metrics_core(tmp_path):
+    ref, acc = write_bag(tmp_path / 'bag', 3000, 3000, finished=True, with_score=True)
+    result = analyze_bag(tmp_path / 'bag', tmp_path / 'out')
+    expected = score(ref, acc, DT)
+    assert result['S_t'] == pytest.approx(expected.s_t, abs=1e-9)
+    assert result['S_f'] == pytest.approx(expected.s_f, abs=1e-9)
+    assert abs(result['online_minus_bag']['S_t']) < 1e-6
+    assert result['warnings'] == []
+    assert result['lost_messages'] == 0
+    for name in ('acceleration.png', 'spectrum.png', 'hysteresis.png', 'command.png', 'nonlinear_signal.png',
+                 'timing.png'):
+        assert (tmp_path / 'out' / name).stat().st_size > 10_000, name
+    csv = np.loadtxt(tmp_path / 'out' / 'signals.csv', delimiter=',', skiprows=1)
+    assert csv.shape[0] == 3000
+    assert json.loads((tmp_path / 'out' / 'analysis.json').read_text())['scored_steps'] == 3000
+
+
+def test_truncated_run_is_analysed_up_to_its_last_message_with_a_warning(tmp_path):
+    write_bag(tmp_path / 'bag', 1200, 5000, finished=False)
+    result = analyze_bag(tmp_path / 'bag', tmp_path / 'out')
+    assert result['scored_steps'] == 1200
+    assert any("status is 'running'" in w for w in result['warnings'])
+
+
+def test_tracking_criteria_find_a_known_delay_and_error():
+    t = np.arange(20000) * DT
+    ref = np.sin(2 * np.pi * 1.5 * t)
+    delayed = np.roll(ref, 7)
+    tr = tracking_criteria(ref, delayed, DT)
+    assert tr['delay_estimate_ms'] == pytest.approx(7.0)
+    assert tracking_criteria(ref, 1.1 * ref, DT)['normalized_peak_error_pct'] == pytest.approx(10.0)
+    assert tracking_criteria(ref, 1.1 * ref, DT)['normalized_rms_error_pct'] == pytest.approx(10.0)
+
+
+def test_analyze_command_on_a_graph_run(tmp_path, capfd):
+    """The README flow: run the graph (lockstep, composed), then analyse its bag."""
+    pytest.importorskip('rclpy')
+    from shake_table_bringup.cli import main
+    assert main(['run', '--clock', 'lockstep', '--launch', 'composed', '--window', '0', '4', '--amplitude', '0.5',
+                 '--out', str(tmp_path / 'run')]) == 0
+    assert main(['analyze', str(tmp_path / 'run' / 'bag'), '--out', str(tmp_path / 'an')]) == 0
+    out = capfd.readouterr().out
+    assert 'online scorer: same to 1e-6' in out
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    analysis = json.loads((tmp_path / 'an' / 'analysis.json').read_text())
+    assert analysis['S_t'] == pytest.approx(summary['S_t'], abs=1e-9)
+    assert (tmp_path / 'an' / 'hysteresis.png').stat().st_size > 10_000
+
+
+def test_analyze_missing_bag_is_a_clear_error(tmp_path, capfd):
+    from shake_table_bringup.cli import main
+    assert main(['analyze', str(tmp_path / 'nope'), '--out', str(tmp_path / 'o')]) == 2
+    assert 'no such bag' in capfd.readouterr().err
