@@ -16,12 +16,9 @@ from pathlib import Path
 from shake_table_bringup.case import Case
 from shake_table_bringup.launch import run_graph
 
-KOBE = Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'records' / 'kobe_jma_1995' / 'RSN1106_KOBE_KJM000.AT2'
-PAPER_TABLE2 = {(0.5, 'linear', 'ibc'): (99.68, 98.77), (0.5, 'nonlinear', 'ibc'): (87.03, 78.86),
-                (0.5, 'nonlinear', 'nsbc'): (97.83, 94.53), (0.8, 'linear', 'ibc'): (99.67, 99.11),
-                (0.8, 'nonlinear', 'ibc'): (79.78, 71.18), (0.8, 'nonlinear', 'nsbc'): (97.87, 94.59),
-                (1.0, 'linear', 'ibc'): (99.63, 99.18), (1.0, 'nonlinear', 'ibc'): (76.45, 67.91),
-                (1.0, 'nonlinear', 'nsbc'): (98.75, 96.73)}
+from shake_table_bringup.paper import TABLE2 as PAPER_TABLE2, kobe_ns_path
+
+KOBE = kobe_ns_path()
 
 
 def main() -> None:

@@ -7,15 +7,8 @@ import pytest
 from shake_table_bringup.case import Case
 from shake_table_bringup.simulation import simulate
 
-#: Paper Table 1, (S_f, S_t) per (amplitude, structure, controller).
-PAPER_TABLE1 = {
-    (0.5, 'linear', 'ibc'): (99.97, 99.44), (0.5, 'nonlinear', 'ibc'): (81.73, 78.86),
-    (0.5, 'nonlinear', 'nsbc'): (99.83, 99.48),
-    (0.8, 'linear', 'ibc'): (99.99, 99.57), (0.8, 'nonlinear', 'ibc'): (71.78, 73.90),
-    (0.8, 'nonlinear', 'nsbc'): (99.87, 99.69),
-    (1.0, 'linear', 'ibc'): (99.99, 99.60), (1.0, 'nonlinear', 'ibc'): (67.86, 72.23),
-    (1.0, 'nonlinear', 'nsbc'): (99.88, 99.74),
-}
+from shake_table_bringup.paper import TABLE1 as PAPER_TABLE1
+
 WINDOW = (0.0, 40.0)
 
 

@@ -12,6 +12,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.duration import Duration
@@ -96,7 +97,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         node = factory()
         spin_nodes([node], executor, stop)
         code = int(getattr(node, 'exit_code', 0))
-    except (ValueError, RuntimeError) as err:
+    except (ValueError, RuntimeError, ParameterException) as err:
         # Parameter validation and pre-flight errors: one clear line, non-zero exit.
         print(f'{getattr(factory, "__name__", "node")}: error: {err}', file=sys.stderr)
         code = 2

@@ -105,6 +105,36 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_campaign(args: argparse.Namespace) -> int:
+    """A matrix of cases, resumable and parallel, tabulated beside the paper."""
+    from pathlib import Path
+
+    from shake_table_bringup.campaign import file_matrix, paper_matrix, progress_printer, run_campaign
+    from shake_table_bringup.paper import TABLES
+    if args.matrix in TABLES:
+        items, paper = paper_matrix(args.matrix, args.record), TABLES[args.matrix]
+    else:
+        items, paper = file_matrix(Path(args.matrix)), None
+    if args.runner:
+        from dataclasses import replace
+        items = [replace(item, runner=args.runner) for item in items]
+    rows = run_campaign(items, Path(args.out), jobs=args.jobs, paper=paper, progress=progress_printer())
+    print((Path(args.out) / 'table.md').read_text(), end='')
+    print(f'written   {args.out}/table.md, table.csv, table.png')
+    return 0 if all(r['status'] == 'finished' for r in rows) else 3
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """One HTML page and a markdown summary of several runs."""
+    from pathlib import Path
+
+    from shake_table_bringup.report import write_report
+    html_path, md_path = write_report([Path(d) for d in args.runs], Path(args.out))
+    print(md_path.read_text(), end='')
+    print(f'written   {html_path}, {md_path}')
+    return 0
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """The NDE graph at 1 kHz (or in lockstep), recorded to DIR/bag, summarised in DIR/summary.json."""
     from shake_table_bringup.launch import run_graph
@@ -211,6 +241,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('bag', metavar='BAG_DIR', help='the bag directory of a run (e.g. runs/latest/bag)')
     p.add_argument('--out', required=True, metavar='DIR', help='output directory')
     p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser('campaign', help='run a matrix of cases and tabulate them beside the paper',
+                       description='Run the cases of paper Table 1, 2 or 3 (or of a YAML file: see '
+                                   'shake_table_bringup/campaign.py), resumable (finished cases are kept) and in '
+                                   'parallel; write OUT/table.md, table.csv and table.png.')
+    p.add_argument('--matrix', required=True, metavar='table1|table2|table3|FILE.yaml')
+    p.add_argument('--out', required=True, metavar='DIR')
+    p.add_argument('--jobs', type=int, default=1, metavar='N', help='cases run in parallel (default 1)')
+    p.add_argument('--runner', choices=('simulate', 'lockstep', 'wall'),
+                   help='override how every case runs (offline, lockstep graph, wall-clock graph)')
+    p.add_argument('--record', metavar='FILE', help='JMA Kobe NS record for the paper matrices (default: '
+                                                    '../shared/data/records/kobe_jma_1995/RSN1106_KOBE_KJM000.AT2)')
+    p.set_defaults(func=cmd_campaign)
+
+    p = sub.add_parser('report', help='compare runs side by side (HTML and markdown)',
+                       description='One self-contained HTML page (figures embedded) and a markdown summary of '
+                                   'the runs, with the paper\'s values where a run is one of the paper\'s cases.')
+    p.add_argument('runs', nargs='+', metavar='RUN_DIR', help='--out directories of shake-table run')
+    p.add_argument('--out', required=True, metavar='DIR')
+    p.set_defaults(func=cmd_report)
     return parser
 
 

@@ -51,7 +51,8 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
         plant.update(_structure_parameters(case))
     st = case.controller_settings
     controller = {'controller': case.controller, 'record': case.record or '', 'units': case.units or '',
-                  'amplitude': case.amplitude, 'window': list(case.window) if case.window else [0.0],
+                  'amplitude': float(case.amplitude),
+                  'window': [float(v) for v in case.window] if case.window else [0.0],
                   'model_delay': st.model_delay, 'feedback_low_hz': st.feedback_band_hz[0],
                   'feedback_high_hz': st.feedback_band_hz[1], 'error_gain': st.error_gain,
                   'highpass_hz': st.highpass_hz}

@@ -1,0 +1,237 @@
+"""Campaigns: a matrix of cases run offline or on the graph, resumable, in parallel, tabulated like the paper.
+
+Matrices: ``table1`` (offline simulation, Section 3), ``table2`` (NDE on the wall-clock graph, Section 4.1),
+``table3`` (the table carrying the steel structure, mounted mode, Section 4.2; the controller model is built
+from the Eq. 17 parameters until identification provides it), or a YAML file::
+
+    runner: simulate            # simulate | lockstep | wall (default for every case)
+    record: path/to/record.AT2  # default for every case
+    window: [0, 40]
+    cases:
+      - {amplitude: 0.5, structure: nonlinear, controller: nsbc}
+      - {amplitude: 0.8, structure: nonlinear, controller: ibc, runner: lockstep, mode: nde}
+
+Each finished case leaves ``DIR/cases/<id>/result.json``; a rerun skips those (resume). Graph cases running in
+parallel get their own ``ROS_DOMAIN_ID`` each, so their topics never meet.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from numerical_structure.sdof import StructureParameters
+from shake_table_bringup.case import Case
+from shake_table_bringup.errors import CaseError
+from shake_table_bringup.paper import TABLES, kobe_ns_path
+from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
+
+RUNNERS = ('simulate', 'lockstep', 'wall')
+CASE_KEYS = {'amplitude', 'structure', 'controller', 'mode', 'runner', 'window', 'record', 'units', 'noise'}
+
+
+@dataclass(frozen=True)
+class CampaignCase:
+    """One row of a campaign."""
+
+    case: Case
+    runner: str
+    label: str              # 'linear', 'nonlinear' or 'actual' (the paper's column)
+
+    @property
+    def case_id(self) -> str:
+        """Directory name of the case."""
+        return (f'{int(round(self.case.amplitude * 100))}pct-{self.label}-{self.case.controller}-'
+                f'{self.case.mode}-{self.runner}')
+
+    @property
+    def key(self) -> tuple[float, str, str]:
+        """Key into the paper's tables."""
+        return (self.case.amplitude, self.label, self.case.controller)
+
+
+def _kobe(record: str | None) -> str:
+    path = Path(record) if record else kobe_ns_path()
+    if not path.is_file():
+        raise CaseError(f'record {path} not found: the paper matrices need JMA Kobe NS (pass --record FILE)')
+    return str(path)
+
+
+def paper_matrix(name: str, record: str | None = None) -> list[CampaignCase]:
+    """The cases of paper Table 1, 2 or 3."""
+    rec = _kobe(record)
+    if name == 'table1':
+        return [CampaignCase(Case(record=rec, amplitude=a, structure=s, controller=c, window=(0.0, 40.0)),
+                             'simulate', s) for (a, s, c) in TABLES['table1']]
+    if name == 'table2':
+        return [CampaignCase(Case(record=rec, amplitude=a, structure=s, controller=c, mode='nde', noise=None,
+                                  window=(0.0, 40.0)), 'wall', s) for (a, s, c) in TABLES['table2']]
+    if name == 'table3':
+        structure = replace(ACTUAL_STRUCTURE, trilinear=StructureParameters().trilinear)
+        return [CampaignCase(Case(record=rec, amplitude=a, structure='nonlinear', controller=c, mode='mounted',
+                                  table=ACTUAL_TABLE, structure_params=structure, window=(0.0, 40.0)),
+                             'simulate', 'actual') for (a, _s, c) in TABLES['table3']]
+    raise CaseError(f'unknown matrix {name!r}: use table1, table2, table3 or a YAML file')
+
+
+def file_matrix(path: Path) -> list[CampaignCase]:
+    """Cases of a campaign YAML file (see the module docstring)."""
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as err:
+        raise CaseError(f'{path}: cannot read the campaign file: {err}') from err
+    if not isinstance(doc, dict) or not isinstance(doc.get('cases'), list) or not doc['cases']:
+        raise CaseError(f'{path}: needs a non-empty list "cases"')
+    defaults = {k: v for k, v in doc.items() if k != 'cases'}
+    out = []
+    for i, entry in enumerate(doc['cases'], start=1):
+        if not isinstance(entry, dict):
+            raise CaseError(f'{path}: case {i} is not a mapping')
+        spec = {**defaults, **entry}
+        unknown = set(spec) - CASE_KEYS
+        if unknown:
+            raise CaseError(f'{path}: case {i}: unknown field(s) {sorted(unknown)}; allowed: {sorted(CASE_KEYS)}')
+        runner = spec.pop('runner', 'simulate')
+        if runner not in RUNNERS:
+            raise CaseError(f'{path}: case {i}: runner must be one of {RUNNERS}, got {runner!r}')
+        window = spec.pop('window', None)
+        noise = spec.pop('noise', True)
+        if 'amplitude' in spec:
+            spec['amplitude'] = float(spec['amplitude'])
+        case = Case(window=tuple(float(v) for v in window) if window else None, **spec)
+        if noise is False:
+            case = replace(case, noise=None)
+        try:
+            case.validate()
+        except CaseError as err:
+            raise CaseError(f'{path}: case {i}: {err}') from err
+        out.append(CampaignCase(case, runner, case.structure))
+    return out
+
+
+def run_one(item: CampaignCase, out_dir: Path) -> dict:
+    """Run one case and store its result (called in a worker process).
+
+    Errors come back as CaseError naming the case: some library exceptions do not survive pickling.
+    """
+    try:
+        return _run_one(item, out_dir)
+    except Exception as err:  # noqa: BLE001 - re-raised with its text, whatever the type
+        raise CaseError(f'case {item.case_id}: {type(err).__name__}: {err}') from None
+
+
+def _run_one(item: CampaignCase, out_dir: Path) -> dict:
+    case_dir = out_dir / 'cases' / item.case_id
+    if item.runner == 'simulate':
+        from shake_table_bringup.simulation import simulate
+        r = simulate(item.case)
+        result = {'S_f': r.scores.s_f, 'S_t': r.scores.s_t, 'status': r.status, 'steps': r.steps}
+    else:
+        from shake_table_bringup.launch import run_graph
+        clock = 'lockstep' if item.runner == 'lockstep' else 'wall'
+        s = run_graph(item.case, case_dir / 'run', clock=clock, launch='composed').summary
+        result = {k: s.get(k) for k in ('S_f', 'S_t', 'status', 'steps', 'late_steps', 'lost_messages',
+                                         'mean_rate_hz')}
+    result.update({'id': item.case_id, 'amplitude': item.case.amplitude, 'label': item.label,
+                   'controller': item.case.controller, 'mode': item.case.mode, 'runner': item.runner})
+    case_dir.mkdir(parents=True, exist_ok=True)
+    (case_dir / 'result.json').write_text(json.dumps(result, indent=2))
+    return result
+
+
+def _init_worker(base_domain: int, counter) -> None:
+    with counter.get_lock():
+        counter.value += 1
+        os.environ['ROS_DOMAIN_ID'] = str(base_domain + counter.value)
+
+
+def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int = 1, paper: dict | None = None,
+                 progress=None) -> list[dict]:
+    """Run (or resume) ``items`` and write ``table.md``, ``table.csv`` and ``table.png`` into ``out_dir``."""
+    import multiprocessing
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results: dict[str, dict] = {}
+    todo = []
+    for item in items:
+        done = out_dir / 'cases' / item.case_id / 'result.json'
+        if done.is_file():
+            results[item.case_id] = json.loads(done.read_text())
+        else:
+            todo.append(item)
+    total = len(items)
+    if progress:
+        progress(len(results), total, f'{len(results)} kept from an earlier run' if results else 'starting')
+    if todo:
+        base = int(os.environ.get('ROS_DOMAIN_ID', '0')) + 1
+        # spawn, not fork: a forked child of a process that already runs DDS threads (rclpy) can crash.
+        ctx = multiprocessing.get_context('spawn')
+        counter = ctx.Value('i', 0)
+        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx, initializer=_init_worker,
+                                 initargs=(base, counter)) as pool:
+            futures = {pool.submit(run_one, item, out_dir): item for item in todo}
+            for fut in as_completed(futures):
+                r = fut.result()
+                results[r['id']] = r
+                if progress:
+                    progress(len(results), total, f"{r['id']}: S_f {r['S_f']:.2f} / S_t {r['S_t']:.2f}")
+    ordered = [results[item.case_id] for item in items]
+    write_tables(ordered, out_dir, paper)
+    return ordered
+
+
+def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
+    """The paper-style table (S_f / S_t per amplitude and case) as markdown, CSV and a PNG grid."""
+    def ref(r):
+        return paper.get((r['amplitude'], r['label'], r['controller'])) if paper else None
+    lines = ['| amp | structure | controller | mode | runner | here S_f / S_t | paper S_f / S_t |',
+             '|---|---|---|---|---|---|---|']
+    csv = ['amplitude,structure,controller,mode,runner,S_f,S_t,paper_S_f,paper_S_t']
+    for r in rows:
+        p = ref(r)
+        lines.append(f"| {100 * r['amplitude']:g} % | {r['label']} | {r['controller'].upper()} | {r['mode']} | "
+                     f"{r['runner']} | {r['S_f']:.2f} / {r['S_t']:.2f} | "
+                     f"{f'{p[0]:.2f} / {p[1]:.2f}' if p else '-'} |")
+        csv.append(f"{r['amplitude']},{r['label']},{r['controller']},{r['mode']},{r['runner']},{r['S_f']:.4f},"
+                   f"{r['S_t']:.4f},{p[0] if p else ''},{p[1] if p else ''}")
+    (out_dir / 'table.md').write_text('\n'.join(lines) + '\n')
+    (out_dir / 'table.csv').write_text('\n'.join(csv) + '\n')
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(12, 0.5 * len(rows) + 2), sharey=True)
+    labels = [f"{100 * r['amplitude']:g} % {r['label']} {r['controller'].upper()}" for r in rows]
+    y = np.arange(len(rows))
+    for ax, key, idx in ((axes[0], 'S_f', 0), (axes[1], 'S_t', 1)):
+        ax.barh(y - 0.2, [r[key] for r in rows], height=0.4, color='tab:blue', label='here')
+        papers = [ref(r)[idx] if ref(r) else np.nan for r in rows]
+        ax.barh(y + 0.2, papers, height=0.4, color='0.6', label='paper')
+        ax.set_xlim(50, 100)
+        ax.set_xlabel(f'{key} [%]')
+        ax.grid(alpha=0.3, axis='x')
+        ax.legend(loc='lower left')
+    axes[0].set_yticks(y, labels)
+    axes[0].invert_yaxis()
+    fig.tight_layout()
+    fig.savefig(out_dir / 'table.png', dpi=100)
+    plt.close(fig)
+
+
+def progress_printer(stream=sys.stderr):
+    """A one-line progress bar on a terminal, plain lines otherwise."""
+    tty = stream.isatty()
+
+    def show(done: int, total: int, what: str) -> None:
+        width = 30
+        fill = int(width * done / total) if total else width
+        line = f"[{'#' * fill}{'.' * (width - fill)}] {done}/{total} {what}"
+        print(('\r' + line.ljust(100)) if tty else line, end='' if tty else '\n', file=stream, flush=True)
+        if tty and done == total:
+            print(file=stream)
+    return show

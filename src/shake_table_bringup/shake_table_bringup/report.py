@@ -1,0 +1,86 @@
+"""``shake-table report``: runs side by side, as one self-contained HTML page and a markdown summary."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+
+from metrics.analysis import analyze_bag
+from shake_table_bringup.errors import CaseError
+from shake_table_bringup.paper import TABLE1, TABLE2
+
+FIGURES = ('acceleration.png', 'spectrum.png', 'hysteresis.png', 'command.png', 'nonlinear_signal.png',
+           'timing.png')
+
+
+def _paper_value(settings: dict):
+    if 'KJM000' not in str(settings.get('record', '')):
+        return None, None
+    table, name = (TABLE2, 'Table 2') if settings.get('mode') == 'nde' else (TABLE1, 'Table 1')
+    return table.get((settings.get('amplitude'), settings.get('structure'), settings.get('controller'))), name
+
+
+def load_run(run_dir: Path) -> dict:
+    """Summary and analysis of one run directory (analysing its bag when not done yet)."""
+    summary_path = run_dir / 'summary.json'
+    if not summary_path.is_file():
+        raise CaseError(f'{run_dir}: no summary.json (is this the --out of shake-table run?)')
+    summary = json.loads(summary_path.read_text())
+    analysis_dir = run_dir / 'analysis'
+    if not (analysis_dir / 'analysis.json').is_file():
+        analyze_bag(run_dir / 'bag', analysis_dir)
+    analysis = json.loads((analysis_dir / 'analysis.json').read_text())
+    paper, table = _paper_value(summary.get('settings', {}))
+    return {'dir': run_dir, 'summary': summary, 'analysis': analysis, 'paper': paper, 'paper_table': table}
+
+
+def _row(run: dict) -> list[str]:
+    s, a, st = run['summary'], run['analysis'], run['summary'].get('settings', {})
+    fmt = (lambda v: f'{v:.2f}' if isinstance(v, (int, float)) else 'n/a')
+    paper = run['paper']
+    return [run['dir'].name, f"{st.get('mode')} {st.get('structure')} {str(st.get('controller')).upper()} "
+            f"{100 * float(st.get('amplitude', 1)):g} %", f"{fmt(a.get('S_f'))} / {fmt(a.get('S_t'))}",
+            f'{paper[0]:.2f} / {paper[1]:.2f} ({run["paper_table"]})' if paper else '-',
+            f"{a['tracking']['delay_estimate_ms']:.1f}", f"{a['tracking']['normalized_rms_error_pct']:.2f}",
+            f"{s.get('clock', '?')}/{s.get('launch', '?')}", str(s.get('late_steps')), str(s.get('lost_messages')),
+            str(s.get('status'))]
+
+
+HEAD = ['run', 'case', 'S_f / S_t [%]', 'paper S_f / S_t', 'delay [ms]', 'RMS error [%]', 'clock/launch',
+        'late steps', 'lost', 'status']
+
+
+def write_report(run_dirs: list[Path], out: Path) -> tuple[Path, Path]:
+    """Write ``out/report.html`` (figures embedded) and ``out/report.md``; return both paths."""
+    runs = [load_run(Path(d)) for d in run_dirs]
+    out.mkdir(parents=True, exist_ok=True)
+    md = ['| ' + ' | '.join(HEAD) + ' |', '|' + '---|' * len(HEAD)]
+    md += ['| ' + ' | '.join(_row(r)) + ' |' for r in runs]
+    md_path = out / 'report.md'
+    md_path.write_text('# Shake-table NDE runs\n\n' + '\n'.join(md) + '\n')
+    parts = ['<!doctype html><html><head><meta charset="utf-8"><title>Shake-table NDE runs</title><style>',
+             'body{font-family:sans-serif;margin:2em} table{border-collapse:collapse} td,th{border:1px solid #999;'
+             'padding:4px 8px} .grid{display:grid;grid-template-columns:repeat(%d,1fr);gap:8px} img{width:100%%}'
+             % len(runs), '</style></head><body><h1>Shake-table NDE runs</h1><table><tr>']
+    parts += [f'<th>{html.escape(h)}</th>' for h in HEAD]
+    parts.append('</tr>')
+    for r in runs:
+        parts.append('<tr>' + ''.join(f'<td>{html.escape(c)}</td>' for c in _row(r)) + '</tr>')
+    parts.append('</table>')
+    for fig in FIGURES:
+        parts.append(f'<h2>{html.escape(fig[:-4].replace("_", " "))}</h2><div class="grid">')
+        for r in runs:
+            path = r['dir'] / 'analysis' / fig
+            if path.is_file():
+                data = base64.b64encode(path.read_bytes()).decode()
+                parts.append(f'<div><b>{html.escape(r["dir"].name)}</b><img src="data:image/png;base64,{data}">'
+                             '</div>')
+            else:
+                parts.append('<div>-</div>')
+        parts.append('</div>')
+    parts.append('</body></html>')
+    html_path = out / 'report.html'
+    html_path.write_text('\n'.join(parts))
+    return html_path, md_path

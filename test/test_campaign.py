@@ -1,0 +1,79 @@
+"""Campaigns (resumable, parallel, paper tables) and the side-by-side report."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from shake_table_bringup.campaign import file_matrix, paper_matrix, run_campaign
+from shake_table_bringup.case import Case
+from shake_table_bringup.cli import main
+from shake_table_bringup.errors import CaseError
+from shake_table_bringup.paper import TABLE1
+from shake_table_bringup.simulation import simulate
+
+
+def test_table1_campaign_equals_simulate_case_by_case(tmp_path, kobe_ns):
+    items = paper_matrix('table1', str(kobe_ns))
+    rows = run_campaign(items, tmp_path / 'c', jobs=2, paper=TABLE1)
+    assert len(rows) == 9
+    for item, row in zip(items, rows):
+        direct = simulate(item.case).scores
+        assert row['S_t'] == direct.s_t and row['S_f'] == direct.s_f, item.case_id
+    table = (tmp_path / 'c' / 'table.md').read_text()
+    assert '| 80 % | nonlinear | IBC | mounted | simulate |' in table and '71.78 / 73.90' in table
+    assert (tmp_path / 'c' / 'table.png').stat().st_size > 10_000
+
+
+def test_campaign_resumes_finished_cases(tmp_path):
+    spec = tmp_path / 'm.yaml'
+    spec.write_text('window: [0, 3]\ncases:\n  - {amplitude: 0.5, structure: linear, controller: ibc}\n'
+                    '  - {amplitude: 0.5, structure: nonlinear, controller: nsbc, noise: false}\n')
+    items = file_matrix(spec)
+    first = run_campaign(items, tmp_path / 'c')
+    marker = tmp_path / 'c' / 'cases' / items[0].case_id / 'result.json'
+    data = json.loads(marker.read_text())
+    data['S_t'] = -1.0                       # a kept result is not recomputed
+    marker.write_text(json.dumps(data))
+    second = run_campaign(items, tmp_path / 'c')
+    assert second[0]['S_t'] == -1.0
+    assert second[1] == first[1]
+
+
+@pytest.mark.parametrize('text,match', [
+    ('cases: []\n', 'non-empty list "cases"'),
+    ('cases:\n  - {amplitude: 0.5, colour: red}\n', r"unknown field\(s\) \['colour'\]"),
+    ('cases:\n  - {amplitude: 0.5, runner: fast}\n', 'runner must be one of'),
+    ('cases:\n  - {amplitude: 20}\n', 'case 1: amplitude must be in'),
+    ('cases: [\n', 'cannot read the campaign file'),
+], ids=['empty', 'unknown-field', 'runner', 'amplitude', 'yaml'])
+def test_bad_campaign_files(tmp_path, text, match):
+    spec = tmp_path / 'bad.yaml'
+    spec.write_text(text)
+    with pytest.raises(CaseError, match=match):
+        file_matrix(spec)
+
+
+def test_lockstep_graph_case_in_a_campaign_matches_simulate(tmp_path):
+    pytest.importorskip('rclpy')
+    spec = tmp_path / 'g.yaml'
+    spec.write_text('window: [0, 3]\ncases:\n  - {amplitude: 0.5, structure: nonlinear, controller: nsbc, '
+                    'mode: nde, runner: lockstep}\n')
+    row = run_campaign(file_matrix(spec), tmp_path / 'c')[0]
+    direct = simulate(Case(amplitude=0.5, mode='nde', window=(0.0, 3.0))).scores
+    assert row['S_t'] == pytest.approx(direct.s_t, abs=0.05)
+    assert row['lost_messages'] == 0
+
+
+def test_report_of_two_runs(tmp_path, capfd):
+    pytest.importorskip('rclpy')
+    for name, controller in (('ibc', 'ibc'), ('nsbc', 'nsbc')):
+        assert main(['run', '--clock', 'lockstep', '--launch', 'composed', '--window', '0', '3', '--amplitude',
+                     '0.5', '--controller', controller, '--out', str(tmp_path / name)]) == 0
+    assert main(['report', str(tmp_path / 'ibc'), str(tmp_path / 'nsbc'), '--out', str(tmp_path / 'rep')]) == 0
+    html_text = (tmp_path / 'rep' / 'report.html').read_text()
+    assert html_text.count('data:image/png;base64,') >= 10       # figures embedded, self-contained
+    md = (tmp_path / 'rep' / 'report.md').read_text()
+    assert '| ibc |' in md and '| nsbc |' in md
+    capfd.readouterr()
