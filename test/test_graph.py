@@ -106,3 +106,25 @@ def test_run_refuses_to_overwrite_a_bag(tmp_path):
     from shake_table_bringup.cli import main
     (tmp_path / 'bag').mkdir()
     assert main(['run', '--out', str(tmp_path), '--duration', '1']) == 2
+
+
+def test_wall_clock_run_publishes_diagnostics_and_hop_latency(tmp_path):
+    """Wall clock, composed, 2.5 s: 1 kHz on average, timing on /diagnostics in the bag, hop latencies."""
+    from rosbags.rosbag2 import Reader
+
+    from metrics.bag import project_typestore
+    outcome = run_graph(Case(mode='nde', window=(0.0, 2.5), amplitude=0.5), tmp_path / 'run', clock='wall',
+                        launch='composed')
+    s = outcome.summary
+    assert s['status'] == 'finished' and s['lost_messages'] == 0
+    assert s['mean_rate_hz'] == pytest.approx(1000.0, abs=5.0)
+    assert 0.0 < s['hop_controller_p50_ms'] < 1.0 and 0.0 < s['hop_structure_p50_ms'] < 1.0
+    store = project_typestore()
+    diagnostics = []
+    with Reader(outcome.out_dir / 'bag') as reader:
+        for conn, _, raw in reader.messages():
+            if conn.topic == '/diagnostics':
+                diagnostics.append(store.deserialize_cdr(raw, conn.msgtype))
+    assert len(diagnostics) >= 2
+    keys = {v.key for v in diagnostics[0].status[0].values}
+    assert {'rate_hz', 'period_p50_ms', 'period_p99_ms', 'late_steps'} <= keys

@@ -151,6 +151,16 @@ def summarize(run: RunData, dt: float = 0.001) -> dict:
         span = stamps[~np.isnan(stamps)]
         out['mean_rate_hz'] = ((span.size - 1) / (span[-1] - span[0])) if span.size > 1 and span[-1] > span[0] \
             else None
+        for topic, name in ((COMMAND_TOPIC, 'controller'), (DISTURBANCE_TOPIC, 'structure')):
+            if topic in run.topics:
+                ans = run.topics[topic].stamps[:run.steps_run]
+                m = min(ans.size, stamps.size)
+                lat = (ans[:m] - stamps[:m])[~np.isnan(ans[:m] - stamps[:m])]
+                if lat.size:
+                    out[f'hop_{name}_p50_ms'] = _percentile_ms(lat, 50)
+                    out[f'hop_{name}_p99_ms'] = _percentile_ms(lat, 99)
+                    out[f'hop_{name}_max_ms'] = float(lat.max() * 1e3)
+        out['periods_over_1_5ms'] = int(np.count_nonzero(periods > 0.0015))
         for key in ('S_t', 'S_f'):
             if out[key] is not None and not math.isfinite(out[key]):
                 out[key] = None

@@ -7,13 +7,14 @@ half-way, and every node is destroyed (recorder: bag finalised) before the proce
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -52,8 +53,10 @@ def finish_when_acked(node: Node, publishers, timeout: float = 5.0) -> None:
 
 def make_executor(context=None):
     """The executor of every node: ``EventsExecutor`` holds 1 kHz here where SingleThreadedExecutor does not
-    (DESIGN.md section 4); it is driven by a ``spin_once`` loop, which was verified to shut down cleanly."""
-    return EventsExecutor(context=context) if context is not None else EventsExecutor()
+    (DESIGN.md section 4); it is driven by a ``spin_once`` loop, which was verified to shut down cleanly.
+    ``SHAKE_TABLE_EXECUTOR=single`` selects SingleThreadedExecutor, the baseline of bench/loop_timing.py."""
+    cls = SingleThreadedExecutor if os.environ.get('SHAKE_TABLE_EXECUTOR') == 'single' else EventsExecutor
+    return cls(context=context) if context is not None else cls()
 
 
 def spin_nodes(nodes: Sequence[Node], executor, stop: StopFlag, context=None) -> None:

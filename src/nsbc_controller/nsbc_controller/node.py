@@ -9,6 +9,7 @@ accounted for by that indexing (see ``nsbc_controller.controller``).
 from __future__ import annotations
 
 import sys
+import time
 
 from rclpy.node import Node
 
@@ -88,7 +89,6 @@ class NSBCControllerNode(Node):
         self._next = k + 1
         self._last_acc = msg.acceleration
         out = self._msg
-        out.header.stamp = msg.header.stamp
         out.step = k
         out.command = parts.command
         out.reference_acceleration = parts.reference_acceleration
@@ -98,6 +98,9 @@ class NSBCControllerNode(Node):
         out.nonlinear_signal = parts.nonlinear_signal
         out.next_feedforward = parts.next_feedforward
         out.measured_acceleration = msg.acceleration
+        now = time.time_ns()           # answer time: with the state's stamp it gives the hop latency
+        out.header.stamp.sec = now // 1_000_000_000
+        out.header.stamp.nanosec = now % 1_000_000_000
         self.pub.publish(out)
 
 

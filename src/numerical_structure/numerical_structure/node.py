@@ -7,6 +7,7 @@ Eq. 6 fusion, as on a real table where velocity is not measured.
 from __future__ import annotations
 
 import sys
+import time
 
 from rclpy.node import Node
 
@@ -53,13 +54,15 @@ class NumericalStructureNode(Node):
         resp = self.structure.step(msg.displacement, velocity)
         self._next = msg.step + 1
         out = self._msg
-        out.header.stamp = msg.header.stamp
         out.step = msg.step
         out.disturbance = resp.force / self.k0b
         out.force = resp.force
         out.drift = resp.drift
         out.restoring_force = resp.restoring_force
         out.table_velocity = velocity
+        now = time.time_ns()           # answer time: with the state's stamp it gives the hop latency
+        out.header.stamp.sec = now // 1_000_000_000
+        out.header.stamp.nanosec = now % 1_000_000_000
         self.pub.publish(out)
 
 

@@ -20,9 +20,11 @@ from __future__ import annotations
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from metrics.graph import COMMAND_TOPIC, DISTURBANCE_TOPIC, STATE_TOPIC, STATUS_TOPIC, latched_qos, step_qos
+from metrics.graph import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, STATE_TOPIC, STATUS_TOPIC,
+                           latched_qos, step_qos)
 from metrics.node_main import finish_when_acked, run_node
 from metrics.parameters import declare
 from numerical_structure.parameters import declare_structure
@@ -89,6 +91,9 @@ class TablePlantNode(Node):
 
         self.state_pub = self.create_publisher(TableState, STATE_TOPIC, step_qos())
         self.status_pub = self.create_publisher(ExperimentStatus, STATUS_TOPIC, latched_qos())
+        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self._tick_times: list[float] = []
+        self._late_in_window = 0
         self.cmd_sub = self.create_subscription(ControllerCommand, COMMAND_TOPIC, self._on_command, step_qos())
         self.dist_sub = (self.create_subscription(StructureDisturbance, DISTURBANCE_TOPIC, self._on_disturbance,
                                                   step_qos()) if self.nde else None)
@@ -272,10 +277,36 @@ class TablePlantNode(Node):
         if self.k >= self.steps:
             self._end(ExperimentStatus.FINISHED, 'reference exhausted')
             return
+        self._tick_times.append(time.perf_counter())
+        if late:
+            self._late_in_window += 1
         mono = time.monotonic()
         if mono - self._last_progress >= 1.0:
             self._last_progress = mono
             self._publish_status(ExperimentStatus.RUNNING, '')
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        """Timing of the last second as diagnostic_msgs/DiagnosticArray, for standard tools to watch."""
+        ticks = self._tick_times
+        periods = sorted(b - a for a, b in zip(ticks, ticks[1:]))
+        status = DiagnosticStatus(name='table_plant: loop timing', hardware_id='simulated table')
+        if periods:
+            p50 = periods[len(periods) // 2] * 1e3
+            p99 = periods[min(len(periods) - 1, int(0.99 * len(periods)))] * 1e3
+            rate = (len(ticks) - 1) / (ticks[-1] - ticks[0]) if ticks[-1] > ticks[0] else 0.0
+            status.level = DiagnosticStatus.OK if self._late_in_window == 0 else DiagnosticStatus.WARN
+            status.message = f'{rate:.1f} Hz, {self._late_in_window} late steps in the last second'
+            status.values = [KeyValue(key=k, value=v) for k, v in (
+                ('rate_hz', f'{rate:.2f}'), ('period_p50_ms', f'{p50:.3f}'), ('period_p99_ms', f'{p99:.3f}'),
+                ('period_max_ms', f'{periods[-1] * 1e3:.3f}'), ('late_steps', str(self._late_in_window)),
+                ('late_steps_total', str(self.late_steps)), ('step', str(self.k)))]
+        out = DiagnosticArray()
+        out.header.stamp = self.get_clock().now().to_msg()
+        out.status = [status]
+        self.diag_pub.publish(out)
+        self._tick_times = ticks[-1:]
+        self._late_in_window = 0
 
 
 def main(args: list[str] | None = None) -> int:
