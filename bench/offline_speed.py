@@ -3,8 +3,9 @@
     scripts/bench bench/offline_speed.py [--repeat N] [--profile]
 
 Runs the 40 s nonlinear NSBC case (JMA Kobe NS when ../shared has it, else the built-in synthetic motion) and
-the other Table 1 kinds side by side in one process, and prints median wall times and real-time factors. With
---profile it also prints where the time goes (cProfile, top functions by own time).
+the other Table 1 kinds side by side in one process, and prints median wall times and real-time factors; then
+the real-time factor of the lockstep graph. With --profile it also prints where the time goes (cProfile, top
+functions by own time).
 """
 
 from __future__ import annotations
@@ -22,6 +23,22 @@ from shake_table_bringup.case import Case
 from shake_table_bringup.simulation import simulate
 
 KOBE = Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'records' / 'kobe_jma_1995' / 'RSN1106_KOBE_KJM000.AT2'
+
+
+def lockstep_factor(duration: float = 10.0) -> dict:
+    """Real-time factor of the lockstep graph (all nodes composed), from start of step 0 to the last step."""
+    import tempfile
+
+    import numpy as np
+
+    from metrics.analysis import read_run
+    from shake_table_bringup.launch import run_graph
+    with tempfile.TemporaryDirectory() as tmp:
+        out = run_graph(Case(mode='nde'), Path(tmp) / 'run', clock='lockstep', launch='composed',
+                        duration=duration)
+        stamps = read_run(out.out_dir / 'bag').topics['/table/state'].stamps
+    wall = float(np.nanmax(stamps) - np.nanmin(stamps))
+    return {'experiment_s': duration, 'wall_s': wall, 'real_time_factor': duration / wall}
 
 
 def main() -> None:
@@ -56,6 +73,10 @@ def main() -> None:
     for key, v in results.items():
         print(f'{key:16s} {v["median_total_wall_s"]:10.3f} {v["median_loop_wall_s"]:9.3f} '
               f'{v["real_time_factor_total"]:10.0f} {v["real_time_factor_loop"]:9.0f} {v["yielded_steps"]:12d}')
+    lockstep = lockstep_factor()
+    print(f'lockstep graph (composed, NDE, built-in motion, 10 s): {lockstep["wall_s"]:.2f} s wall, '
+          f'{lockstep["real_time_factor"]:.1f}x real time')
+    results['lockstep graph'] = lockstep
     print(json.dumps(results))
     if args.profile:
         case = Case(record=record, amplitude=1.0, structure='nonlinear', controller='nsbc', window=(0.0, 40.0))
