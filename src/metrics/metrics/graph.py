@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 STATE_TOPIC = '/table/state'
@@ -21,6 +23,13 @@ STEP_TOPICS = {
 #: Depth of the per-step topics: reliable delivery with room for seconds of backlog, so a briefly slow
 #: subscriber (the recorder while it flushes) loses nothing.
 STEP_DEPTH = 1000
+
+
+def stamp_now(header) -> None:
+    """Set ``header.stamp`` to the wall time now (cheaper in the 1 kHz path than going through a ROS clock)."""
+    now = time.time_ns()
+    header.stamp.sec = now // 1_000_000_000
+    header.stamp.nanosec = now % 1_000_000_000
 
 
 def step_qos() -> QoSProfile:

@@ -9,12 +9,11 @@ accounted for by that indexing (see ``nsbc_controller.controller``).
 from __future__ import annotations
 
 import sys
-import time
 
 from rclpy.node import Node
 
 from metrics.answering import answer_table_states
-from metrics.graph import COMMAND_TOPIC, step_qos
+from metrics.graph import COMMAND_TOPIC, stamp_now, step_qos
 from metrics.node_main import run_node
 from metrics.parameters import declare
 from nsbc_controller.controller import CONTROLLERS, ControllerSettings, SignalBasedController
@@ -98,9 +97,7 @@ class NSBCControllerNode(Node):
         out.nonlinear_signal = parts.nonlinear_signal
         out.next_feedforward = parts.next_feedforward
         out.measured_acceleration = msg.acceleration
-        now = time.time_ns()           # answer time: with the state's stamp it gives the hop latency
-        out.header.stamp.sec = now // 1_000_000_000
-        out.header.stamp.nanosec = now % 1_000_000_000
+        stamp_now(out.header)          # answer time: with the state's stamp it gives the hop latency
         self.pub.publish(out)
 
 

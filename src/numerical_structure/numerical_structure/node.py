@@ -7,12 +7,11 @@ Eq. 6 fusion, as on a real table where velocity is not measured.
 from __future__ import annotations
 
 import sys
-import time
 
 from rclpy.node import Node
 
 from metrics.answering import answer_table_states
-from metrics.graph import DISTURBANCE_TOPIC, step_qos
+from metrics.graph import DISTURBANCE_TOPIC, stamp_now, step_qos
 from metrics.node_main import run_node
 from metrics.parameters import declare
 from numerical_structure.parameters import declare_structure
@@ -60,9 +59,7 @@ class NumericalStructureNode(Node):
         out.drift = resp.drift
         out.restoring_force = resp.restoring_force
         out.table_velocity = velocity
-        now = time.time_ns()           # answer time: with the state's stamp it gives the hop latency
-        out.header.stamp.sec = now // 1_000_000_000
-        out.header.stamp.nanosec = now % 1_000_000_000
+        stamp_now(out.header)          # answer time: with the state's stamp it gives the hop latency
         self.pub.publish(out)
 
 

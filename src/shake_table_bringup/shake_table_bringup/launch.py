@@ -146,7 +146,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     nodes = [n for n in NODES if n[2] in params]
     cpu: dict[str, float] = {}
     if launch == 'processes':
-        codes = _run_processes(nodes, params_file, steps, progress, cpu, realtime)
+        codes = _run_processes(nodes, params_file, progress, cpu, realtime)
     else:
         t0 = os.times()
         codes = _run_composed(nodes, params_file, progress)
@@ -195,7 +195,7 @@ def _raise_priority(pid: int, name: str) -> bool:
         return False
 
 
-def _run_processes(nodes, params_file: Path, steps: int, progress, cpu: dict,
+def _run_processes(nodes, params_file: Path, progress, cpu: dict,
                    realtime: bool = True) -> dict[str, int]:
     import rclpy
     from metrics.node_main import StopFlag, make_executor

@@ -24,7 +24,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from metrics.graph import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, STATE_TOPIC, STATUS_TOPIC,
-                           latched_qos, step_qos)
+                           latched_qos, stamp_now, step_qos)
 from metrics.node_main import finish_when_acked, run_node
 from metrics.parameters import declare
 from numerical_structure.parameters import declare_structure
@@ -260,9 +260,7 @@ class TablePlantNode(Node):
             self._end(ExperimentStatus.ABORTED, str(err), code=3)
             return
         msg = self._state
-        now = time.time_ns()
-        msg.header.stamp.sec = now // 1_000_000_000
-        msg.header.stamp.nanosec = now % 1_000_000_000
+        stamp_now(msg.header)
         msg.step = k
         msg.displacement = out.displacement
         msg.acceleration = out.acceleration
