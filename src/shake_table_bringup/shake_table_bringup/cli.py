@@ -151,6 +151,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     s = outcome.summary
     print(format_run_summary(s, args.out))
+    within = s.get('answered_within_tick')
+    if within is not None and within < 0.995:
+        print(f"warning: {100 * (1 - within):.1f} % of the steps had late answers, so the scores include timing "
+              f"errors of this machine, not only the controller's; on 2 cores use --launch composed, or "
+              f"--clock lockstep for deterministic results (see docs/performance.md)", file=sys.stderr)
     ok = s.get('status') == 'finished' and all(code == 0 for code in outcome.exit_codes.values())
     return 0 if ok else 3
 
