@@ -122,12 +122,12 @@ def summarize(run: RunData, dt: float = 0.001) -> dict:
     n = run.complete_steps()
     out: dict = {'status': run.status, 'reason': run.reason, 'steps': run.steps_run,
                  'total_steps': run.total_steps}
-    if n > 0:
-        ref = run.topics[COMMAND_TOPIC].fields['reference_acceleration'][:n]
+    ref = run.topics[COMMAND_TOPIC].fields['reference_acceleration'][:n] if n > 0 else None
+    if n > 0 and np.any(ref != 0.0):
         acc = run.topics[STATE_TOPIC].fields['acceleration'][:n]
         s = score(ref, acc, dt)
         out.update({'S_t': s.s_t, 'S_f': s.s_f, 'scored_steps': n})
-    else:
+    else:                                   # nothing to score (no step, or an identification run)
         out.update({'S_t': None, 'S_f': None, 'scored_steps': 0})
     out['online_score'] = run.online_score
     lost = {}

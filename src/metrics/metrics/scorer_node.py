@@ -17,6 +17,7 @@ from rclpy.node import Node
 from metrics.graph import COMMAND_TOPIC, SCORE_TOPIC, STATUS_TOPIC, latched_qos, step_qos
 from metrics.node_main import finish_when_acked, run_node
 from metrics.parameters import declare
+from metrics.errors import MetricsError
 from metrics.scores import RunningScore
 from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, Score
 
@@ -78,14 +79,20 @@ class ScorerNode(Node):
         out = Score()
         out.header.stamp = self.get_clock().now().to_msg()
         out.controller = self.controller_name
+        result = None
         if self.score is not None and self.score.complete_steps > 0:
-            result = self.score.result()
+            try:
+                result = self.score.result()
+            except MetricsError as err:          # e.g. a played-back identification run has no reference
+                self.get_logger().warning(f'cannot score this run: {err}')
+        if result is not None:
             out.s_t, out.s_f, out.samples = result.s_t, result.s_f, result.samples
             self.get_logger().info(f'S_f = {result.s_f:.2f} %, S_t = {result.s_t:.2f} % over {result.samples} '
                                    'steps')
         else:
             out.s_t = out.s_f = float('nan')
-            self.get_logger().warning('no complete step to score')
+            if self.score is None or self.score.complete_steps == 0:
+                self.get_logger().warning('no complete step to score')
         self.pub.publish(out)
 
 

@@ -133,3 +133,35 @@ class SignalBasedController:
         applied.append(command)
         return CommandParts(command=command, feedforward=ff, feedback=feedback, reference_acceleration=ref,
                             model_acceleration=model_acc, nonlinear_signal=sigma, next_feedforward=ff_next)
+
+
+class PlaybackController:
+    """Plays a prepared command open loop (identification runs), with the controller's interface and timing.
+
+    Parameters
+    ----------
+    commands : array_like
+        Command applied at each step [m]; step 0 is applied before any answer (the plant starts from 0).
+    """
+
+    def __init__(self, commands: ArrayLike) -> None:
+        self._u = np.asarray(commands, dtype=float).tolist()
+        self.feedforward = np.asarray(self._u)
+
+    @property
+    def steps(self) -> int:
+        """Number of steps."""
+        return len(self._u)
+
+    def initial_commands(self) -> list[float]:
+        """The command of step 0 (applied before any state is answered)."""
+        return [self._u[0] if self._u else 0.0]
+
+    def update(self, step: int, measured_acceleration: float) -> CommandParts:
+        """Answer the state of ``step`` with the command of ``step + 1``."""
+        u = self._u
+        n = len(u)
+        cmd = u[step + 1] if step + 1 < n else 0.0
+        nxt = u[step + 2] if step + 2 < n else 0.0
+        return CommandParts(command=cmd, feedforward=cmd, feedback=0.0, reference_acceleration=0.0,
+                            model_acceleration=0.0, nonlinear_signal=0.0, next_feedforward=nxt)

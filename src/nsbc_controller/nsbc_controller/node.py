@@ -16,7 +16,7 @@ from metrics.answering import answer_table_states
 from metrics.graph import COMMAND_TOPIC, stamp_now, step_qos
 from metrics.node_main import run_node
 from metrics.parameters import declare
-from nsbc_controller.controller import CONTROLLERS, ControllerSettings, SignalBasedController
+from nsbc_controller.controller import CONTROLLERS, ControllerSettings, PlaybackController, SignalBasedController
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import UNITS, prepare_reference, read_record, synthetic_motion
 from shake_table_msgs.msg import ControllerCommand, TableState
@@ -64,15 +64,23 @@ class NSBCControllerNode(Node):
             lin = DiscreteAccelerationModel(model_tf_num, model_tf_den, dt)
         else:
             lin = DiscreteAccelerationModel.from_physical(model, dt)
-        reference = reference_from_parameters(record, units, amplitude, list(window), dt)
-        self.controller = SignalBasedController(reference.acceleration, lin, settings)
+        playback = declare(self, 'playback', '', '.npy file of commands played open loop instead of the control '
+                           'law (identification); "" = off')
+        if playback:
+            import numpy as np
+            self.controller = PlaybackController(np.load(playback))
+            name = f'playback {playback}'
+        else:
+            reference = reference_from_parameters(record, units, amplitude, list(window), dt)
+            self.controller = SignalBasedController(reference.acceleration, lin, settings)
+            name = reference.name
         self._next = 0
         self._last_acc = 0.0
         self._msg = ControllerCommand()
         self._msg.header.frame_id = 'controller'
         self.pub = self.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos())
         answer_table_states(self, self.pub, self._on_state, 3, 'table_plant, scorer, recorder')
-        self.get_logger().info(f'nsbc_controller ready: {kind.upper()}, {reference.name}, '
+        self.get_logger().info(f'nsbc_controller ready: {kind.upper()}, {name}, '
                                f'{self.controller.steps} steps prepared, peak feed-forward '
                                f'{abs(self.controller.feedforward).max() * 1e3:.1f} mm')
 

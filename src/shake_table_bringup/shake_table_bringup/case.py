@@ -16,7 +16,7 @@ from numerical_structure.sdof import StructureParameters
 from shake_table_bringup.errors import CaseError
 from table_plant.models import PAPER_NOISE, SensorNoise, TableParameters
 
-MODES = ('mounted', 'nde')
+MODES = ('mounted', 'nde', 'bare')
 STRUCTURES = ('linear', 'nonlinear')
 DT = 0.001
 
@@ -42,6 +42,7 @@ class Case:
     model: PhysicalModel | None = None     # None = the initial parameters exactly known (paper Section 3.1)
     model_tf: tuple[tuple[float, ...], tuple[float, ...]] | None = None   # identified G0d(s) (num, den)
     settings: ControllerSettings = field(default_factory=ControllerSettings)
+    playback: str | None = None            # .npy of commands played open loop (identification) instead of a controller
     velocity_switching_hz: float = 1.0
     stroke: float = 0.3
     substeps: int = 10
@@ -87,7 +88,11 @@ class Case:
         return read_record(Path(self.record), self.units)
 
     def reference(self) -> GroundMotion:
-        """Reference acceleration at 1 kHz, scaled and windowed."""
+        """Reference acceleration at 1 kHz, scaled and windowed (zeros as long as a played-back command)."""
+        if self.playback is not None:
+            import numpy as np
+            n = np.load(self.playback).size
+            return GroundMotion(np.zeros(n), DT, 'playback', self.playback)
         return prepare_reference(self.ground_motion(), DT, self.amplitude, self.window)
 
     def describe(self) -> dict:

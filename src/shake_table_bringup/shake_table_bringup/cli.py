@@ -38,6 +38,9 @@ def _case_options(p: argparse.ArgumentParser) -> None:
                    help='structure on the table: linear, or the Eq. 11 trilinear spring (default nonlinear)')
     p.add_argument('--controller', choices=CONTROLLERS, default='nsbc',
                    help='ibc (feed-forward only) or nsbc (plus nonlinear-signal feedback) (default nsbc)')
+    p.add_argument('--model', metavar='MODEL.yaml',
+                   help='controller linear model identified by shake-table sysid (default: Eq. 13 from the '
+                        'known parameters)')
     noise = p.add_mutually_exclusive_group()
     noise.add_argument('--noise-seed', type=int, metavar='N',
                        help=f'seed of the measurement noise (default {PAPER_NOISE.seed}; noise std '
@@ -52,9 +55,13 @@ def _case_from(args: argparse.Namespace, mode: str) -> Case:
         noise = SensorNoise(PAPER_NOISE.displacement_std, PAPER_NOISE.acceleration_std, args.noise_seed)
     else:
         noise = PAPER_NOISE
-    return Case(record=args.record, units=args.units, amplitude=args.amplitude,
+    case = Case(record=args.record, units=args.units, amplitude=args.amplitude,
                 window=tuple(args.window) if args.window else None, structure=args.structure,
                 controller=args.controller, mode=mode, noise=noise)
+    if args.model:
+        from shake_table_bringup.sysid import with_model
+        case = with_model(case, args.model)
+    return case
 
 
 def _progress(enabled: bool):
@@ -115,9 +122,12 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         items, paper = paper_matrix(args.matrix, args.record), TABLES[args.matrix]
     else:
         items, paper = file_matrix(Path(args.matrix)), None
+    from dataclasses import replace
     if args.runner:
-        from dataclasses import replace
         items = [replace(item, runner=args.runner) for item in items]
+    if args.model:
+        from shake_table_bringup.sysid import with_model
+        items = [replace(item, case=with_model(item.case, args.model)) for item in items]
     rows = run_campaign(items, Path(args.out), jobs=args.jobs, paper=paper, progress=progress_printer())
     print((Path(args.out) / 'table.md').read_text(), end='')
     print(f'written   {args.out}/table.md, table.csv, table.png')
@@ -132,6 +142,25 @@ def cmd_report(args: argparse.Namespace) -> int:
     html_path, md_path = write_report([Path(d) for d in args.runs], Path(args.out))
     print(md_path.read_text(), end='')
     print(f'written   {html_path}, {md_path}')
+    return 0
+
+
+def cmd_sysid(args: argparse.Namespace) -> int:
+    """Identify the table through the graph (paper Section 4.1.1)."""
+    from pathlib import Path
+
+    from shake_table_bringup.sysid import identify
+    r = identify(args.plant, Path(args.out), args.amplitude_mm, tuple(args.band), args.duration, args.order,
+                 args.clock, friction=args.friction)
+    num = ' '.join(f'{v:.4g}' for v in r['numerator'])
+    den = ' '.join(f'{v:.4g}' for v in r['denominator'])
+    print(f"fitted    G0d(s) = [{num}] / [{den}], delay {r['delay_s'] * 1e3:.2f} ms "
+          f"(hold convention), fit error {r['fit_error']:.3f}")
+    if r['derived_parameters']:
+        d = r['derived_parameters']
+        print(f"derived   m0 = {d['m0']:g} kg, c0 = {d['c0'] / 1e3:.2f} kN s/m, k0 = {d['k0'] / 1e3:.2f} kN/m, "
+              f"{d['natural_frequency_hz']:.2f} Hz, zeta {d['damping_ratio']:.3f}")
+    print(f'written   {args.out}/model.yaml, sysid.json, frf.png, run/bag')
     return 0
 
 
@@ -247,6 +276,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--out', required=True, metavar='DIR', help='output directory')
     p.set_defaults(func=cmd_analyze)
 
+    p = sub.add_parser('sysid', help='identify the table with band-limited white noise (Eq. 16, 17)',
+                       description='Play seeded band-limited white noise through the graph, estimate the '
+                                   'displacement/command frequency response (H1) from the bag, fit a rational '
+                                   'transfer function plus delay; write OUT/model.yaml (for --model), '
+                                   'sysid.json and frf.png.')
+    p.add_argument('--plant', choices=('bare', 'mounted'), default='bare',
+                   help='bare table (Eq. 16) or the table carrying the steel structure (Eq. 17)')
+    p.add_argument('--amplitude-mm', type=float, default=15.0, help='maximum excitation [mm] (default 15)')
+    p.add_argument('--band', type=float, nargs=2, default=(0.1, 50.0), metavar=('LO', 'HI'),
+                   help='excitation and fit band [Hz] (default 0.1 50)')
+    p.add_argument('--duration', type=float, default=180.0, metavar='S', help='excitation length [s] (default 180)')
+    p.add_argument('--order', type=int, help='denominator order (default 2 bare, 4 mounted)')
+    p.add_argument('--clock', choices=('lockstep', 'wall'), default='lockstep')
+    p.add_argument('--friction', type=float, default=0.0, metavar='N',
+                   help='Coulomb friction on the simulated table [N] (default 0: a linear table)')
+    p.add_argument('--out', required=True, metavar='DIR')
+    p.set_defaults(func=cmd_sysid)
+
     p = sub.add_parser('campaign', help='run a matrix of cases and tabulate them beside the paper',
                        description='Run the cases of paper Table 1, 2 or 3 (or of a YAML file: see '
                                    'shake_table_bringup/campaign.py), resumable (finished cases are kept) and in '
@@ -258,6 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='override how every case runs (offline, lockstep graph, wall-clock graph)')
     p.add_argument('--record', metavar='FILE', help='JMA Kobe NS record for the paper matrices (default: '
                                                     '../shared/data/records/kobe_jma_1995/RSN1106_KOBE_KJM000.AT2)')
+    p.add_argument('--model', metavar='MODEL.yaml', help='controller model of every case (from shake-table sysid)')
     p.set_defaults(func=cmd_campaign)
 
     p = sub.add_parser('report', help='compare runs side by side (HTML and markdown)',

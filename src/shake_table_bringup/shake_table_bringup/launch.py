@@ -42,7 +42,8 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
     noise = case.noise
     t = case.table
     plant = {'mode': case.mode, 'clock': clock, 'steps': steps, 'm0': t.m0, 'c0': t.c0, 'k0': t.k0,
-             'delay': t.delay, 'fidelity': t.fidelity, 'stroke': case.stroke, 'substeps': case.substeps,
+             'delay': t.delay, 'fidelity': t.fidelity, 'friction': t.friction,
+             'friction_velocity': t.friction_velocity, 'stroke': case.stroke, 'substeps': case.substeps,
              'noise_displacement_std': noise.displacement_std if noise else 0.0,
              'noise_acceleration_std': noise.acceleration_std if noise else 0.0,
              'noise_seed': noise.seed if noise else 0, 'peer_timeout': peer_timeout,
@@ -66,9 +67,11 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
             controller.update({'m0': t.m0, 'c0': t.c0, 'k0': t.k0, 'm1': s.m1, 'c1': s.c1, 'k1': s.k1})
         else:
             controller.update({'m0': m.m0, 'c0': m.c0, 'k0': m.k0, 'm1': m.m1, 'c1': m.c1, 'k1': m.k1})
+    if case.playback is not None:
+        controller['playback'] = str(case.playback)
     params = {'table_plant': plant, 'nsbc_controller': controller,
               'scorer': {'controller': case.controller},
-              'recorder': {'bag_path': str(bag_path), 'mode': case.mode}}
+              'recorder': {'bag_path': str(bag_path), 'mode': 'nde' if case.mode == 'nde' else 'mounted'}}
     if case.mode == 'nde':
         structure = _structure_parameters(case)
         structure.update({'k0b': t.k0, 'velocity_switching_hz': case.velocity_switching_hz,

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from metrics.scores import Scores, score
-from nsbc_controller.controller import SignalBasedController
+from nsbc_controller.controller import PlaybackController, SignalBasedController
 from numerical_structure.sdof import SDOFStructure
 from numerical_structure.velocity import VelocityFusion
 from shake_table_bringup.case import DT, Case
@@ -85,8 +85,10 @@ def build_structure(case: Case) -> tuple[SDOFStructure, VelocityFusion]:
             VelocityFusion(DT, case.velocity_switching_hz))
 
 
-def build_controller(case: Case, reference: np.ndarray) -> SignalBasedController:
-    """The case's controller with its feed-forward prepared for ``reference``."""
+def build_controller(case: Case, reference: np.ndarray) -> SignalBasedController | PlaybackController:
+    """The case's controller with its feed-forward prepared for ``reference`` (or the played-back command)."""
+    if case.playback is not None:
+        return PlaybackController(np.load(case.playback))
     return SignalBasedController(reference, case.linear_model(), case.controller_settings)
 
 
@@ -157,7 +159,8 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
             progress(k, n)
     wall = time.perf_counter() - t0
     m = steps_done
-    scores = score(ref[:m], acc_out[:m], DT) if m > 0 else Scores(float('nan'), float('nan'), 0)
+    scored = m > 0 and bool(np.any(ref[:m] != 0.0))          # an identification run has no reference
+    scores = score(ref[:m], acc_out[:m], DT) if scored else Scores(float('nan'), float('nan'), m)
     yielded = structure.yielded_steps if nde else plant.yielded_steps
     return SimulationResult(case=case, reference=ref[:m], acceleration=acc_out[:m], displacement=disp_out[:m],
                             command=cmd_out[:m], feedforward=ff_out[:m], feedback=fb_out[:m],

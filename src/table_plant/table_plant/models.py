@@ -57,6 +57,10 @@ class TableParameters:
         Pure delay tau on what enters the loop [s]; a whole number of ``dt``.
     fidelity : str
         ``equivalent`` or ``inner-loop``.
+    friction, friction_velocity : float
+        Coulomb friction ``-friction * tanh(v / friction_velocity)`` on the table mass, evaluated at the start of
+        each step and held over it (0 = none). It makes small motions relatively stiffer, the amplitude
+        dependence the paper suspects between its 15 mm and 5 mm identifications.
     """
 
     m0: float = 200.0
@@ -64,6 +68,8 @@ class TableParameters:
     k0: float = 313.38e3
     delay: float = 0.004
     fidelity: str = 'equivalent'
+    friction: float = 0.0           # Coulomb friction force on the table [N] (an amplitude-dependent nonlinearity)
+    friction_velocity: float = 0.005  # velocity over which the friction force builds up, tanh(v / v_f) [m/s]
 
     def validate(self, dt: float) -> None:
         """Raise TableParameterError for a non-physical parameter."""
@@ -73,6 +79,9 @@ class TableParameters:
             raise TableParameterError(f'table damping c0 must be >= 0 N s/m, got {self.c0}')
         if not self.k0 > 0.0:
             raise TableParameterError(f'table stiffness k0 must be > 0 N/m, got {self.k0}')
+        if self.friction < 0.0 or not self.friction_velocity > 0.0:
+            raise TableParameterError(f'friction must be >= 0 N with friction_velocity > 0 m/s, got '
+                                      f'{self.friction}, {self.friction_velocity}')
         if self.fidelity not in FIDELITIES:
             raise TableParameterError(f'fidelity must be one of {FIDELITIES}, got {self.fidelity!r}')
         delay_steps(self.delay, dt)
@@ -161,7 +170,7 @@ class _NoiseSource:
 
 
 def _state_space(table: TableParameters, structure: StructureParameters | None):
-    """Continuous (A, B, e, c_delta) with x = [y0, v0, (y1, v1), (controller states)] and u = [w]."""
+    """Continuous (A, B, e, c_delta) with x = [y0, v0, (y1, v1), (controller states)] and u = [w, force]."""
     m0, c0, k0 = table.m0, table.c0, table.k0
     if table.fidelity == 'equivalent':
         # m0 y0'' + c0 y0' + k0 y0 = k0 w (+ f_d)
@@ -185,6 +194,9 @@ def _state_space(table: TableParameters, structure: StructureParameters | None):
         a[2:, 2:] = ac
         a[2:, 0] = -bc[:, 0]
         b[2:, 0] = bc[:, 0]
+    force = np.zeros((a.shape[0], 1))
+    force[1, 0] = 1.0 / m0                    # a force on the table mass (friction)
+    b = np.hstack([b, force])
     n = a.shape[0]
     if structure is None:
         return a, b, None, None
@@ -193,8 +205,8 @@ def _state_space(table: TableParameters, structure: StructureParameters | None):
     big = np.zeros((n + 2, n + 2))
     idx = [0, 1] + list(range(4, n + 2))
     big[np.ix_(idx, idx)] = a
-    bb = np.zeros((n + 2, 1))
-    bb[idx, 0] = b[:, 0]
+    bb = np.zeros((n + 2, b.shape[1]))
+    bb[idx, :] = b
     # f_d = c1 (v1 - v0) + k1 (y1 - y0) + q
     big[1, 0] += -k1 / m0
     big[1, 1] += -c1 / m0
@@ -275,7 +287,9 @@ class TablePlant:
         w = line.popleft()
         integ = self._integrator
         v_start = integ.x[1]
-        x = integ.step((w,))
+        t = self.table
+        friction = -t.friction * math.tanh(v_start / t.friction_velocity) if t.friction else 0.0
+        x = integ.step((w, friction))
         y0 = x[0]
         acc = (x[1] - v_start) / self.dt
         k = self.step_index

@@ -38,8 +38,9 @@ class TablePlantNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('table_plant', **kwargs)
-        self.mode = declare(self, 'mode', 'nde', 'bare table disturbed by u_d (nde) or carrying the structure '
-                            '(mounted)', choices=('nde', 'mounted'))
+        self.mode = declare(self, 'mode', 'nde', 'bare table disturbed by u_d (nde), carrying the structure '
+                            '(mounted), or bare and undisturbed (bare, for identification)',
+                            choices=('nde', 'mounted', 'bare'))
         self.clock_mode = declare(self, 'clock', 'wall', 'clock of the run', choices=('wall', 'lockstep'))
         rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
         self.steps = declare(self, 'steps', 40000, 'steps of the run (the reference length)', 1, 10**8)
@@ -48,7 +49,10 @@ class TablePlantNode(Node):
             c0=declare(self, 'c0', 19.8e3, 'equivalent table damping [N s/m]', 0.0, 1e10),
             k0=declare(self, 'k0', 313.38e3, 'equivalent table stiffness [N/m]', 1e-3, 1e12),
             delay=declare(self, 'delay', 0.004, 'pure delay of the table loop [s]', 0.0, 1.0),
-            fidelity=declare(self, 'fidelity', 'equivalent', 'table model', choices=FIDELITIES))
+            fidelity=declare(self, 'fidelity', 'equivalent', 'table model', choices=FIDELITIES),
+            friction=declare(self, 'friction', 0.0, 'Coulomb friction on the table [N]', 0.0, 1e7),
+            friction_velocity=declare(self, 'friction_velocity', 0.005, 'velocity scale of the friction [m/s]',
+                                      1e-6, 10.0))
         noise = SensorNoise(
             displacement_std=declare(self, 'noise_displacement_std', 0.0, 'displacement noise std [m]', 0.0, 1.0),
             acceleration_std=declare(self, 'noise_acceleration_std', 0.0, 'acceleration noise std [m/s^2]',
@@ -57,7 +61,7 @@ class TablePlantNode(Node):
         stroke = declare(self, 'stroke', 0.3, 'stroke limit [m]', 1e-4, 10.0)
         substeps = declare(self, 'substeps', 10, 'sub-steps of a step in which a mounted spring yields', 1, 1000)
         structure = declare_structure(self) if self.mode == 'mounted' else None
-        default_peers = 2 if self.mode == 'mounted' else 3
+        default_peers = 3 if self.mode == 'nde' else 2
         self.state_subscribers = declare(self, 'state_subscribers', default_peers,
                                          'subscribers of /table/state to wait for (controller, structure in nde, '
                                          'recorder)', 0, 100)

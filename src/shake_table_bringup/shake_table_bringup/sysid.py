@@ -1,0 +1,122 @@
+"""``shake-table sysid``: identify the table through the graph, like the paper's Section 4.1.1 and 4.2.1.
+
+Band-limited white noise is played open loop through the nsbc_controller node (``playback``), the run is
+recorded to a bag like any other, and the frequency response displacement / command (H1, with coherence) read
+from the bag is fitted with a rational transfer function plus a pure delay. ``model.yaml`` is what
+``simulate --model`` and ``run --model`` take as the controller's linear model.
+
+Delay convention: the command of step k is held during the step and the displacement is sampled at its end,
+so the fitted delay is the table's pure delay minus half a step (3.5 ms for the 4 ms table).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from metrics.analysis import read_run
+from metrics.graph import STATE_TOPIC
+from nsbc_controller.identification import (bare_table_parameters, excitation, fit_transfer_function, frf_h1)
+from shake_table_bringup.case import DT, Case
+from shake_table_bringup.errors import CaseError
+from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE, PAPER_NOISE
+
+#: Default (denominator, numerator) orders: Eq. 16 for the bare table, Eq. 17 for the mounted one.
+ORDERS = {'bare': (2, 0), 'mounted': (4, 2)}
+
+
+def sysid_case(plant: str, playback: Path, friction: float = 0.0) -> Case:
+    """The identification case: bare table (Eq. 16) or the table carrying the steel structure (Eq. 17)."""
+    if plant == 'bare':
+        return Case(mode='bare', playback=str(playback), noise=PAPER_NOISE,
+                    table=replace(Case().table, friction=friction))
+    if plant == 'mounted':
+        return Case(mode='mounted', structure='linear', playback=str(playback), noise=PAPER_NOISE,
+                    table=replace(ACTUAL_TABLE, friction=friction), structure_params=ACTUAL_STRUCTURE)
+    raise CaseError(f'plant must be bare or mounted, got {plant!r}')
+
+
+def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[float, float] = (0.1, 50.0),
+             duration: float = 180.0, order: int | None = None, clock: str = 'lockstep', seed: int = 0,
+             segment: float = 20.0, friction: float = 0.0) -> dict:
+    """Run an identification and write ``model.yaml``, ``sysid.json`` and ``frf.png`` into ``out_dir``."""
+    from shake_table_bringup.launch import run_graph
+    if not 0.0 < amplitude_mm <= 200.0:
+        raise CaseError(f'--amplitude-mm must be in (0, 200], got {amplitude_mm}')
+    out_dir.mkdir(parents=True, exist_ok=True)
+    u = excitation(duration, DT, band, amplitude_mm * 1e-3, seed)
+    playback = out_dir / 'excitation.npy'
+    np.save(playback, u)
+    case = sysid_case(plant, playback, friction)
+    outcome = run_graph(case, out_dir / 'run', clock=clock, launch='composed')
+    if outcome.summary.get('status') != 'finished':
+        raise CaseError(f'identification run did not finish: {outcome.summary.get("reason")}')
+    state = read_run(outcome.out_dir / 'bag').topics[STATE_TOPIC].fields
+    frf = frf_h1(state['command'], state['displacement'], DT, segment=segment)
+    n_den, n_num = ORDERS[plant] if order is None else (order, max(0, order - 2))
+    model = fit_transfer_function(frf, n_den, n_num, band_hz=band)
+    derived = bare_table_parameters(model, ACTUAL_TABLE.m0 if plant == 'mounted' else case.table.m0) \
+        if n_den == 2 else {}
+    result = {'plant': plant, 'amplitude_mm': amplitude_mm, 'friction_N': friction, 'band_hz': list(band), 'duration_s': duration,
+              'numerator': model.num.tolist(), 'denominator': model.den.tolist(), 'delay_s': model.delay,
+              'delay_convention': 'table delay minus half a step (held command, end-of-step displacement)',
+              'fit_error': model.fit_error, 'derived_parameters': derived,
+              'mean_coherence_in_band': float(np.mean(frf.coherence[(frf.freqs >= band[0]) & (frf.freqs <= band[1])]))}
+    (out_dir / 'sysid.json').write_text(json.dumps(result, indent=2))
+    # tau_bar for the controller: the table delay, i.e. the fitted delay plus the half step of the hold
+    model_delay = round((model.delay + 0.5 * DT) / DT) * DT
+    (out_dir / 'model.yaml').write_text(yaml.safe_dump({
+        'numerator': model.num.tolist(), 'denominator': model.den.tolist(), 'model_delay': model_delay,
+        'source': f'shake-table sysid --plant {plant} --amplitude-mm {amplitude_mm:g}'}, sort_keys=False))
+    _plot(frf, model, band, out_dir / 'frf.png', f'{plant} table, {amplitude_mm:g} mm excitation')
+    return result
+
+
+def load_model(path: str | Path) -> tuple[tuple[tuple[float, ...], tuple[float, ...]], float | None]:
+    """Read ``model.yaml``: ((numerator, denominator), model delay or None)."""
+    p = Path(path)
+    try:
+        doc = yaml.safe_load(p.read_text())
+        num = tuple(float(v) for v in doc['numerator'])
+        den = tuple(float(v) for v in doc['denominator'])
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as err:
+        raise CaseError(f'{p}: not a model file with numerator and denominator lists ({err})') from err
+    delay = doc.get('model_delay')
+    return (num, den), (float(delay) if delay is not None else None)
+
+
+def with_model(case: Case, path: str | Path) -> Case:
+    """``case`` with the controller's linear model (and model delay) taken from ``model.yaml``."""
+    tf, delay = load_model(path)
+    settings = case.settings if delay is None else replace(case.settings, model_delay=delay)
+    return replace(case, model_tf=tf, settings=settings)
+
+
+def _plot(frf, model, band, path: Path, title: str) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    sel = (frf.freqs >= band[0]) & (frf.freqs <= band[1])
+    f = frf.freqs[sel]
+    fit = model.response(f)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    axes[0].loglog(f, np.abs(frf.response[sel]), color='0.3', lw=0.8, label='measured (H1)')
+    axes[0].loglog(f, np.abs(fit), color='tab:red', lw=1.2, label='fitted')
+    axes[0].set_ylabel('|y0 / u| [-]')
+    axes[0].legend()
+    axes[1].semilogx(f, np.degrees(np.unwrap(np.angle(frf.response[sel]))), color='0.3', lw=0.8)
+    axes[1].semilogx(f, np.degrees(np.unwrap(np.angle(fit))), color='tab:red', lw=1.2)
+    axes[1].set_ylabel('phase [deg]')
+    axes[2].semilogx(f, frf.coherence[sel], color='tab:blue', lw=0.8)
+    axes[2].set_ylabel('coherence [-]')
+    axes[2].set_xlabel('frequency [Hz]')
+    for ax in axes:
+        ax.grid(alpha=0.3, which='both')
+    axes[0].set_title(f'{title}: delay {model.delay * 1e3:.2f} ms, fit error {model.fit_error:.3f}', fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
