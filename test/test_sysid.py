@@ -102,3 +102,12 @@ def test_table3_with_the_identified_mounted_model(tmp_path, kobe_ns):
     rows = {(r['amplitude'], r['controller']): r for r in run_campaign(items, tmp_path / 'c')}
     assert rows[(0.5, 'nsbc')]['S_t'] >= 96.0 and rows[(0.8, 'nsbc')]['S_t'] >= 96.0
     assert rows[(0.5, 'ibc')]['S_t'] < rows[(0.5, 'nsbc')]['S_t'] - 15.0
+
+
+def test_mounted_parameters_are_derived_from_eq17():
+    from nsbc_controller.identification import FittedModel, mounted_table_parameters
+    d = mounted_table_parameters(FittedModel(np.array(EQ17[0]), np.array(EQ17[1]), 0.004, 0.0), 250.0)
+    # paper Section 4.2.1: c0 = 4.15 kN s/m, k0 = 69.09 kN/m, m1 = 200 kg, c1 = 120 N s/m, k1 = 43.0 kN/m
+    assert d['k0'] == pytest.approx(69.09e3, rel=0.01) and d['c0'] == pytest.approx(4.15e3, rel=0.02)
+    assert d['m1'] == pytest.approx(200.0, rel=0.01) and d['c1'] == pytest.approx(120.0, rel=0.02)
+    assert d['k1'] == pytest.approx(43.0e3, rel=0.01)

@@ -148,3 +148,22 @@ def bare_table_parameters(model: FittedModel, m0: float) -> dict:
     a1, a0 = model.den[1], model.den[2]
     return {'m0': m0, 'c0': a1 * m0, 'k0': a0 * m0, 'natural_frequency_hz': float(np.sqrt(a0) / (2 * np.pi)),
             'damping_ratio': float(a1 / (2 * np.sqrt(a0))), 'dc_gain': float(model.num[-1] / a0)}
+
+
+def mounted_table_parameters(model: FittedModel, m0: float) -> dict:
+    """Table and structure parameters of a fourth-order fit of Eq. 4 (the form of Eq. 17), given the mass m0.
+
+    With ``G0d = (b2 s^2 + b1 s + b0) / (s^4 + a3 s^3 + a2 s^2 + a1 s + a0)`` and Eq. 4 divided by m0 m1:
+    ``b2 = k0/m0``, ``b1/b2 = c1/m1``, ``b0/b2 = k1/m1``, ``a3 = c1/m1 + (c0 + c1)/m0`` and
+    ``a2 = k1/m1 + c0 c1/(m0 m1) + (k0 + k1)/m0``, which give k0, then m1, c1, k1 and c0.
+    """
+    if model.num.size != 3 or model.den.size != 5:
+        raise ModelParameterError('mounted parameters need a fit of numerator degree 2 and denominator degree 4')
+    b2, b1, b0 = model.num
+    _, a3, a2, _a1, _a0 = model.den
+    beta1, beta0 = b1 / b2, b0 / b2
+    k0 = b2 * m0
+    m1 = m0 * (a2 - beta0 - beta1 * (a3 - beta1) - b2) / (beta0 - beta1**2)
+    c1, k1 = beta1 * m1, beta0 * m1
+    c0 = m0 * (a3 - beta1) - c1
+    return {'m0': m0, 'c0': float(c0), 'k0': float(k0), 'm1': float(m1), 'c1': float(c1), 'k1': float(k1)}

@@ -38,6 +38,9 @@ def _case_options(p: argparse.ArgumentParser) -> None:
                    help='structure on the table: linear, or the Eq. 11 trilinear spring (default nonlinear)')
     p.add_argument('--controller', choices=CONTROLLERS, default='nsbc',
                    help='ibc (feed-forward only) or nsbc (plus nonlinear-signal feedback) (default nsbc)')
+    p.add_argument('--actual', action='store_true',
+                   help='the table carrying the steel structure of Section 4.2 (Eq. 17 parameters: m0 250 kg, '
+                        'c0 4.15 kN s/m, k0 69.09 kN/m; m1 200 kg, c1 120 N s/m, k1 43 kN/m), with --mode mounted')
     p.add_argument('--model', metavar='MODEL.yaml',
                    help='controller linear model identified by shake-table sysid (default: Eq. 13 from the '
                         'known parameters)')
@@ -58,6 +61,12 @@ def _case_from(args: argparse.Namespace, mode: str) -> Case:
     case = Case(record=args.record, units=args.units, amplitude=args.amplitude,
                 window=tuple(args.window) if args.window else None, structure=args.structure,
                 controller=args.controller, mode=mode, noise=noise)
+    if args.actual:
+        from dataclasses import replace
+
+        from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
+        case = replace(case, table=ACTUAL_TABLE,
+                       structure_params=replace(ACTUAL_STRUCTURE, trilinear=case.structure_params.trilinear))
     if args.model:
         from shake_table_bringup.sysid import with_model
         case = with_model(case, args.model)
@@ -156,10 +165,13 @@ def cmd_sysid(args: argparse.Namespace) -> int:
     den = ' '.join(f'{v:.4g}' for v in r['denominator'])
     print(f"fitted    G0d(s) = [{num}] / [{den}], delay {r['delay_s'] * 1e3:.2f} ms "
           f"(hold convention), fit error {r['fit_error']:.3f}")
-    if r['derived_parameters']:
-        d = r['derived_parameters']
+    d = r['derived_parameters']
+    if 'natural_frequency_hz' in d:
         print(f"derived   m0 = {d['m0']:g} kg, c0 = {d['c0'] / 1e3:.2f} kN s/m, k0 = {d['k0'] / 1e3:.2f} kN/m, "
               f"{d['natural_frequency_hz']:.2f} Hz, zeta {d['damping_ratio']:.3f}")
+    elif 'm1' in d:
+        print(f"derived   m0 = {d['m0']:g} kg, c0 = {d['c0'] / 1e3:.2f} kN s/m, k0 = {d['k0'] / 1e3:.2f} kN/m; "
+              f"m1 = {d['m1']:.1f} kg, c1 = {d['c1']:.1f} N s/m, k1 = {d['k1'] / 1e3:.2f} kN/m")
     print(f'written   {args.out}/model.yaml, sysid.json, frf.png, run/bag')
     return 0
 
@@ -305,6 +317,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='override how every case runs (offline, lockstep graph, wall-clock graph)')
     p.add_argument('--record', metavar='FILE', help='JMA Kobe NS record for the paper matrices (default: '
                                                     '../shared/data/records/kobe_jma_1995/RSN1106_KOBE_KJM000.AT2)')
+    p.add_argument('--actual', action='store_true',
+                   help='the table carrying the steel structure of Section 4.2 (Eq. 17 parameters: m0 250 kg, '
+                        'c0 4.15 kN s/m, k0 69.09 kN/m; m1 200 kg, c1 120 N s/m, k1 43 kN/m), with --mode mounted')
     p.add_argument('--model', metavar='MODEL.yaml', help='controller model of every case (from shake-table sysid)')
     p.set_defaults(func=cmd_campaign)
 

@@ -20,7 +20,8 @@ import yaml
 
 from metrics.analysis import read_run
 from metrics.graph import STATE_TOPIC
-from nsbc_controller.identification import (bare_table_parameters, excitation, fit_transfer_function, frf_h1)
+from nsbc_controller.identification import (bare_table_parameters, excitation, fit_transfer_function, frf_h1,
+                                             mounted_table_parameters)
 from shake_table_bringup.case import DT, Case
 from shake_table_bringup.errors import CaseError
 from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE, PAPER_NOISE
@@ -59,8 +60,12 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
     frf = frf_h1(state['command'], state['displacement'], DT, segment=segment)
     n_den, n_num = ORDERS[plant] if order is None else (order, max(0, order - 2))
     model = fit_transfer_function(frf, n_den, n_num, band_hz=band)
-    derived = bare_table_parameters(model, ACTUAL_TABLE.m0 if plant == 'mounted' else case.table.m0) \
-        if n_den == 2 else {}
+    if (n_den, n_num) == (2, 0):
+        derived = bare_table_parameters(model, case.table.m0)
+    elif (n_den, n_num) == (4, 2):
+        derived = mounted_table_parameters(model, case.table.m0)
+    else:
+        derived = {}
     result = {'plant': plant, 'amplitude_mm': amplitude_mm, 'friction_N': friction, 'band_hz': list(band), 'duration_s': duration,
               'numerator': model.num.tolist(), 'denominator': model.den.tolist(), 'delay_s': model.delay,
               'delay_convention': 'table delay minus half a step (held command, end-of-step displacement)',
