@@ -128,3 +128,20 @@ def test_wall_clock_run_publishes_diagnostics_and_hop_latency(tmp_path):
     assert len(diagnostics) >= 2
     keys = {v.key for v in diagnostics[0].status[0].values}
     assert {'rate_hz', 'period_p50_ms', 'period_p99_ms', 'late_steps'} <= keys
+
+
+def test_grouped_launch_runs_the_loop_and_the_metrics_in_two_processes(tmp_path):
+    outcome = run_graph(Case(mode='nde', window=(0.0, 2.0), amplitude=0.5), tmp_path / 'run', clock='lockstep',
+                        launch='grouped')
+    assert outcome.exit_codes == {'loop': 0, 'metrics': 0}
+    offline = simulate(Case(mode='nde', window=(0.0, 2.0), amplitude=0.5))
+    assert outcome.summary['S_t'] == pytest.approx(offline.scores.s_t, abs=0.05)
+    _assert_bag_complete(outcome.out_dir / 'bag', offline.steps,
+                         ('/table/state', '/controller/command', '/structure/disturbance'))
+
+
+def test_compose_entry_point_rejects_unknown_nodes():
+    import sys
+    proc = subprocess.run([sys.executable, '-m', 'shake_table_bringup.compose', 'table_plant', 'nonsense'],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and 'unknown: nonsense' in proc.stderr

@@ -195,8 +195,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     within = s.get('answered_within_tick')
     if within is not None and within < 0.995:
         print(f"warning: {100 * (1 - within):.1f} % of the steps had late answers, so the scores include timing "
-              f"errors of this machine, not only the controller's; on 2 cores use --launch composed, or "
-              f"--clock lockstep for deterministic results (see docs/performance.md)", file=sys.stderr)
+              f"errors of this machine, not only the controller's; on 2 cores use --launch grouped (the loop "
+              f"in one process, the metrics in another) or --clock lockstep (see docs/performance.md)", file=sys.stderr)
     ok = s.get('status') == 'finished' and all(code == 0 for code in outcome.exit_codes.values())
     return 0 if ok else 3
 
@@ -273,8 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
                         'is part of the plant')
     p.add_argument('--clock', choices=('wall', 'lockstep'), default='wall',
                    help='wall: 1 kHz wall timer (default); lockstep: deterministic, as fast as the graph answers')
-    p.add_argument('--launch', choices=('processes', 'composed'), default='processes',
-                   help='one process per node (default) or all nodes in one process')
+    p.add_argument('--launch', choices=('processes', 'composed', 'grouped'), default='processes',
+                   help='one process per node (default), all nodes in one process, or grouped: the 1 kHz loop '
+                        '(plant, controller, structure) in one process and recorder + scorer in another')
     p.add_argument('--duration', type=float, metavar='S', help='run only the first S seconds of the reference')
     p.add_argument('--out', default='runs/latest', metavar='DIR',
                    help='output directory; DIR/bag must not exist (default runs/latest)')

@@ -23,7 +23,9 @@ from shake_table_bringup.case import DT, Case
 from shake_table_bringup.errors import CaseError
 
 CLOCKS = ('wall', 'lockstep')
-LAUNCHES = ('processes', 'composed')
+LAUNCHES = ('processes', 'composed', 'grouped')
+#: --launch grouped: the 1 kHz loop in one process, the metrics nodes in another.
+GROUPS = {'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'), 'metrics': ('recorder', 'scorer')}
 #: (package, executable, node name) of every node; the structure only in NDE mode.
 NODES = (('metrics', 'recorder', 'recorder'), ('metrics', 'scorer', 'scorer'),
          ('numerical_structure', 'numerical_structure', 'numerical_structure'),
@@ -148,8 +150,8 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     _write_params(params, params_file)
     nodes = [n for n in NODES if n[2] in params]
     cpu: dict[str, float] = {}
-    if launch == 'processes':
-        codes = _run_processes(nodes, params_file, progress, cpu, realtime)
+    if launch in ('processes', 'grouped'):
+        codes = _run_processes(nodes, params_file, progress, cpu, realtime, grouped=launch == 'grouped')
     else:
         t0 = os.times()
         codes = _run_composed(nodes, params_file, progress)
@@ -198,20 +200,28 @@ def _raise_priority(pid: int, name: str) -> bool:
         return False
 
 
-def _run_processes(nodes, params_file: Path, progress, cpu: dict,
-                   realtime: bool = True) -> dict[str, int]:
+def _run_processes(nodes, params_file: Path, progress, cpu: dict, realtime: bool = True,
+                   grouped: bool = False) -> dict[str, int]:
     import rclpy
     from metrics.node_main import StopFlag, make_executor
     procs = {}
     log_dir = params_file.parent / 'logs'
     log_dir.mkdir(exist_ok=True)
     logs = {}
-    for package, exe, name in nodes:
-        cmd = [sys.executable, _executable(package, exe), '--ros-args', '--params-file', str(params_file)]
+    present = {name for _, _, name in nodes}
+    if grouped:
+        jobs = [(group, [sys.executable, '-m', 'shake_table_bringup.compose',
+                         *[n for n in members if n in present]])
+                for group, members in GROUPS.items()]
+    else:
+        jobs = [(name, [sys.executable, _executable(package, exe)]) for package, exe, name in nodes]
+    for name, cmd in jobs:
+        cmd = cmd + ['--ros-args', '--params-file', str(params_file)]
         logs[name] = open(log_dir / f'{name}.log', 'w')   # a file, not a pipe: a chatty node never blocks
         procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT, text=True)
         if realtime:
-            _raise_priority(procs[name].pid, name)
+            _raise_priority(procs[name].pid, 'table_plant' if name == 'loop' else
+                            'recorder' if name == 'metrics' else name)
     context = rclpy.context.Context()
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = StopFlag()
