@@ -27,6 +27,16 @@ def strong_window(reference: np.ndarray, dt: float, fraction: tuple[float, float
     return lo, max(hi, lo + 1)
 
 
+def _label(ax, xlabel: str, ylabel: str, title: str | None = None, legend: str | None = 'upper right') -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    if legend:
+        ax.legend(loc=legend)
+    if title:
+        ax.set_title(title, fontsize=10)
+
+
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -59,10 +69,7 @@ def write_figures(signals: dict[str, np.ndarray], dt: float, title: str, out_dir
     for ax, (i0, i1) in zip(axes, [(0, ref.size), strong_window(ref, dt)]):
         ax.plot(t[i0:i1], ref[i0:i1], color='0.2', lw=1.0, label='reference r\'\'')
         ax.plot(t[i0:i1], acc[i0:i1], color='tab:red', lw=0.8, alpha=0.8, label='table y0\'\'')
-        ax.set_xlabel('time [s]')
-        ax.set_ylabel('acceleration [m/s$^2$]')
-        ax.grid(alpha=0.3)
-        ax.legend(loc='upper right')
+        _label(ax, 'time [s]', 'acceleration [m/s$^2$]')
     axes[1].set_title('strong motion (5-95 % Arias intensity)', fontsize=9)
     axes[0].set_title(title, fontsize=10)
     paths.append(_save(fig, out_dir / 'acceleration.png'))
@@ -73,20 +80,14 @@ def write_figures(signals: dict[str, np.ndarray], dt: float, title: str, out_dir
     fig, ax = plt.subplots(figsize=(10, 4.5))
     ax.plot(f[band], a_r[band], color='0.2', lw=1.0, label='reference')
     ax.plot(f[band], a_y[band], color='tab:red', lw=0.8, alpha=0.8, label='table')
-    ax.set_xlabel('frequency [Hz]')
-    ax.set_ylabel('Fourier amplitude [m/s]')
     ax.set_xlim(0.0, PAPER_BAND_HZ[1])
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title(title, fontsize=10)
+    _label(ax, 'frequency [Hz]', 'Fourier amplitude [m/s]', title, legend='best')
     paths.append(_save(fig, out_dir / 'spectrum.png'))
 
     if 'drift' in signals and 'restoring_force' in signals and np.any(signals['drift']):
         fig, ax = plt.subplots(figsize=(6.5, 5.5))
         ax.plot(signals['drift'] * 1e3, signals['restoring_force'] * 1e-3, color='tab:blue', lw=0.6)
-        ax.set_xlabel('drift y1 - y0 [mm]')
-        ax.set_ylabel('restoring force f$_k$ [kN]')
-        ax.grid(alpha=0.3)
+        _label(ax, 'drift y1 - y0 [mm]', 'restoring force f$_k$ [kN]', legend=None)
         ax.set_title('hysteresis\n' + title, fontsize=9)
         paths.append(_save(fig, out_dir / 'hysteresis.png'))
 
@@ -98,21 +99,13 @@ def write_figures(signals: dict[str, np.ndarray], dt: float, title: str, out_dir
         if 'feedback' in signals:
             ax.plot(t, signals['feedback'] * 1e3, color='tab:purple', lw=0.8,
                     label='feedback K$_\\sigma$ $\\sigma$\'\'')
-        ax.set_xlabel('time [s]')
-        ax.set_ylabel('command [mm]')
-        ax.grid(alpha=0.3)
-        ax.legend(loc='upper right')
-        ax.set_title(title, fontsize=10)
+        _label(ax, 'time [s]', 'command [mm]', title)
         paths.append(_save(fig, out_dir / 'command.png'))
 
     if 'nonlinear_signal' in signals:
         fig, ax = plt.subplots(figsize=(10, 4.0))
         ax.plot(t, signals['nonlinear_signal'], color='tab:orange', lw=0.7, label='$\\sigma$\'\' = y0\'\' - ybar0\'\'')
-        ax.set_xlabel('time [s]')
-        ax.set_ylabel('nonlinear signal [m/s$^2$]')
-        ax.grid(alpha=0.3)
-        ax.legend(loc='upper right')
-        ax.set_title(title, fontsize=10)
+        _label(ax, 'time [s]', 'nonlinear signal [m/s$^2$]', title)
         paths.append(_save(fig, out_dir / 'nonlinear_signal.png'))
 
     if timing is not None and timing.get('periods') is not None and timing['periods'].size:

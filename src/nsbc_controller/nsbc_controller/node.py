@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
 from rclpy.node import Node
 
 from metrics.answering import answer_table_states
@@ -67,7 +68,6 @@ class NSBCControllerNode(Node):
         playback = declare(self, 'playback', '', '.npy file of commands played open loop instead of the control '
                            'law (identification); "" = off')
         if playback:
-            import numpy as np
             self.controller = PlaybackController(np.load(playback))
             name = f'playback {playback}'
         else:

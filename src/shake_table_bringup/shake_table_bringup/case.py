@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
 from nsbc_controller.controller import CONTROLLERS, ControllerSettings
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import GroundMotion, prepare_reference, read_record, synthetic_motion
@@ -90,7 +92,6 @@ class Case:
     def reference(self) -> GroundMotion:
         """Reference acceleration at 1 kHz, scaled and windowed (zeros as long as a played-back command)."""
         if self.playback is not None:
-            import numpy as np
             n = np.load(self.playback).size
             return GroundMotion(np.zeros(n), DT, 'playback', self.playback)
         return prepare_reference(self.ground_motion(), DT, self.amplitude, self.window)

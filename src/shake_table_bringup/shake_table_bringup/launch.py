@@ -265,14 +265,9 @@ def _run_processes(nodes, params_file: Path, progress, cpu: dict, realtime: bool
 
 
 def _run_composed(nodes, params_file: Path, progress) -> dict[str, int]:
-    import importlib
-
     import rclpy
     from metrics.node_main import StopFlag, close_nodes, make_executor, spin_nodes
-    classes = {'table_plant': ('table_plant.node', 'TablePlantNode'),
-               'numerical_structure': ('numerical_structure.node', 'NumericalStructureNode'),
-               'nsbc_controller': ('nsbc_controller.node', 'NSBCControllerNode'),
-               'scorer': ('metrics.scorer_node', 'ScorerNode'), 'recorder': ('metrics.recorder_node', 'RecorderNode')}
+    from shake_table_bringup.compose import create
     context = rclpy.context.Context()
     rclpy.init(args=['--ros-args', '--params-file', str(params_file)], context=context,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -283,8 +278,7 @@ def _run_composed(nodes, params_file: Path, progress) -> dict[str, int]:
     executor = make_executor(context)
     try:
         for _pkg, _exe, name in nodes:
-            module, cls = classes[name]
-            created.append(getattr(importlib.import_module(module), cls)(context=context))
+            created.append(create(name, context))
         monitor = _Monitor(context, progress)
         executor.add_node(monitor.node)
         spin_nodes(created, executor, stop, context)
