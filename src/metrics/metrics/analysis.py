@@ -11,17 +11,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from rosbags.rosbag2 import Reader
+from rosbags.highlevel import AnyReader
 
 from metrics.bag import project_typestore
 from metrics.errors import BagError
 from metrics.graph import COMMAND_TOPIC, DISTURBANCE_TOPIC, SCORE_TOPIC, STATE_TOPIC, STATUS_TOPIC
 from metrics.scores import score
 
-STATUS_NAMES = {0: 'waiting', 1: 'running', 2: 'finished', 3: 'aborted'}
+STATUS_NAMES = {0: 'waiting', 1: 'running', 2: 'finished', 3: 'aborted', 4: 'stopping'}
 _FIELDS = {
     STATE_TOPIC: ('displacement', 'acceleration', 'command', 'disturbance', 'structure_force', 'structure_drift',
-                  'structure_restoring_force', 'late_answers'),
+                  'structure_restoring_force', 'late_answers', 'interlocked'),
     COMMAND_TOPIC: ('command', 'reference_acceleration', 'feedforward', 'feedback', 'model_acceleration',
                     'nonlinear_signal', 'measured_acceleration'),
     DISTURBANCE_TOPIC: ('disturbance', 'force', 'drift', 'restoring_force', 'table_velocity'),
@@ -74,21 +74,22 @@ def read_run(bag: str | Path) -> RunData:
     status, reason, steps_run, total = 'unknown', '', 0, 0
     online = None
     try:
-        reader = Reader(path)
+        # The bag's own message definitions: a bag recorded before a message gained a field stays readable.
+        reader = AnyReader([path], default_typestore=store)
         reader.open()
     except Exception as err:        # rosbags raises several types for unreadable bags
         raise BagError(f'{path}: cannot open bag: {err}') from err
     try:
         for conn, _t, data in reader.messages():
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
-            msg = store.deserialize_cdr(data, conn.msgtype)
+            msg = reader.deserialize(data, conn.msgtype)
             if conn.topic in _FIELDS:
                 rows = raw.setdefault(conn.topic, {})
                 if msg.step in rows:
                     dup[conn.topic] = dup.get(conn.topic, 0) + 1
                     continue
                 stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-                rows[int(msg.step)] = (stamp,) + tuple(float(getattr(msg, f)) for f in _FIELDS[conn.topic])
+                rows[int(msg.step)] = (stamp,) + tuple(float(getattr(msg, f, 0.0)) for f in _FIELDS[conn.topic])
             elif conn.topic == STATUS_TOPIC:
                 if msg.state >= 2 or status == 'unknown':
                     status = STATUS_NAMES.get(int(msg.state), str(msg.state))

@@ -3,7 +3,8 @@
 1. Publish the answers; subscribe to ``/experiment/status``.
 2. Subscribe to ``/table/state`` only once the answer publisher is matched with every expected subscriber: the
    plant waits for that subscription, so no answer of the run is published before all its receivers listen.
-3. At FINISHED or ABORTED, end once every answer has been acknowledged (the recorder may lag).
+3. At FINISHED, STOPPING (an interlock tripped) or ABORTED, stop answering and end once every answer has been
+   acknowledged (the recorder may lag). States the interlock drives (``interlocked``) are never answered.
 """
 
 from __future__ import annotations
@@ -41,14 +42,22 @@ def answer_table_states(node: Node, publisher: Publisher, on_state: Callable[[Ta
     required = declare(node, 'answer_subscribers', subscribers, 'subscribers of the answers to wait for before '
                        f'answering ({receivers})', 0, 100)
 
+    ended = []
+
     def on_status(msg: ExperimentStatus) -> None:
-        if msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED) and not node.done:
+        if msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.STOPPING, ExperimentStatus.ABORTED) \
+                and not node.done:
+            ended.append(msg.state)
             finish_when_acked(node, [publisher])
+
+    def guarded(msg: TableState) -> None:
+        if not msg.interlocked and not ended:
+            on_state(msg)
 
     def subscribe_when_matched() -> None:
         if publisher.get_subscription_count() >= required:
             timer.cancel()
-            node.create_subscription(TableState, STATE_TOPIC, on_state, step_qos())
+            node.create_subscription(TableState, STATE_TOPIC, guarded, step_qos())
             node.get_logger().info('answer subscribers matched: answering the table states')
 
     node.create_subscription(ExperimentStatus, STATUS_TOPIC, on_status, latched_qos())

@@ -3,6 +3,10 @@
 A node that ends by itself (the experiment finished) sets ``node.done = True`` and ``node.exit_code``; the loop
 then returns. SIGINT and SIGTERM set a flag that the loop polls, so a signal never interrupts a callback
 half-way, and every node is destroyed (recorder: bag finalised) before the process exits.
+
+In a process that holds the table plant, a signal during the run is an interlock: the plant ramps the table to
+neutral and ends the run, and the other nodes of the process finish with it (within ``GRACE_S``); a second
+signal stops at once. Elsewhere a signal stops the process at once.
 """
 
 from __future__ import annotations
@@ -10,6 +14,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -21,17 +26,26 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 
+#: After a signal, how long the other nodes of a plant's process may take to finish the run [s].
+GRACE_S = 30.0
+
+
 class StopFlag:
-    """Set by SIGINT/SIGTERM; the spin loop polls it."""
+    """Set by SIGINT/SIGTERM; the spin loop polls it. ``count`` is the number of signals received."""
 
     def __init__(self) -> None:
         self.signal_name = ''
+        self.count = 0
+        self.time = 0.0
 
     def __bool__(self) -> bool:
         return bool(self.signal_name)
 
     def __call__(self, signum: int, _frame) -> None:
         self.signal_name = signal.Signals(signum).name
+        self.count += 1
+        if self.count == 1:
+            self.time = time.monotonic()
 
     def install(self) -> None:
         """Handle SIGINT and SIGTERM with this flag."""
@@ -67,11 +81,14 @@ def spin_nodes(nodes: Sequence[Node], executor, stop: StopFlag, context=None) ->
     """
     for node in nodes:
         executor.add_node(node)
+    graceful = any(hasattr(node, 'drive') for node in nodes)
     try:
         for node in nodes:
             if hasattr(node, 'drive'):
                 node.drive(executor, stop, context)
-        while rclpy.ok(context=context) and not stop and not all(getattr(n, 'done', False) for n in nodes):
+        while rclpy.ok(context=context) and not all(getattr(n, 'done', False) for n in nodes):
+            if stop and (not graceful or stop.count > 1 or time.monotonic() - stop.time > GRACE_S):
+                break
             executor.spin_once(timeout_sec=0.05)
     except ExternalShutdownException:
         pass

@@ -1,8 +1,10 @@
 """The recorder node: writes every topic of the run to a rosbag2 bag with rosbags.
 
 Messages are taken as serialized CDR (``raw=True`` subscriptions) and written as they are, so recording costs
-no deserialisation. Storage is MCAP: written in chunks, so a recorder killed hard leaves a bag whose completed
-chunks can be recovered, where sqlite3 through rosbags keeps nothing until it is closed (DESIGN.md section 4).
+no deserialisation. Storage is MCAP, written in chunks; where sqlite3 through rosbags keeps nothing until it is
+closed (DESIGN.md section 4). Flush policy: a chunk is closed and flushed to the file every ``flush_interval``
+(and at 1 MiB), so a recorder killed hard loses at most the last interval; ``metrics.recovery`` rebuilds the bag
+from the complete chunks (``shake-table recover``).
 The bag is finalised (metadata.yaml written) at the end of the run and on SIGINT/SIGTERM. At the end, the node
 waits until every per-step topic holds every step of the run and the score has arrived, or ``drain_timeout``.
 """
@@ -36,6 +38,8 @@ class RecorderNode(Node):
         self.wait_for_score = declare(self, 'wait_for_score', True, 'wait for /metrics/score at the end')
         self.drain_timeout = declare(self, 'drain_timeout', 5.0, 'wait for the last messages after the end [s]',
                                      0.0, 600.0)
+        flush = declare(self, 'flush_interval', 0.5, 'close and flush an MCAP chunk this often: the most a '
+                        'killed recorder can lose [s]', 0.01, 60.0)
         if self.bag_path.exists():
             raise ValueError(f'bag_path {self.bag_path} exists already: refusing to overwrite a recording')
         self.bag_path.parent.mkdir(parents=True, exist_ok=True)
@@ -62,7 +66,15 @@ class RecorderNode(Node):
         # Status last: its subscription being matched tells the plant the recorder is fully up.
         self._record(STATUS_TOPIC, ExperimentStatus, f'{MSG_PACKAGE}/msg/ExperimentStatus', latched_qos(), store)
         self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
-        self.get_logger().info(f'recorder ready: writing {self.bag_path} (mcap)')
+        self.create_timer(flush, self.flush)
+        self.get_logger().info(f'recorder ready: writing {self.bag_path} (mcap, flushed every {flush:g} s)')
+
+    def flush(self) -> None:
+        """Close the pending MCAP chunk and push it to the file, so a hard kill cannot lose it."""
+        storage = self.writer.storage if self.writer is not None else None
+        if storage is not None and storage.chunk.msgs:
+            storage.close_chunk()       # rosbags' McapWriter: the chunk with its message indexes
+            storage.bio.flush()
 
     def _record(self, topic: str, cls, typename: str, qos, store) -> None:
         conn = self.writer.add_connection(topic, typename, typestore=store)

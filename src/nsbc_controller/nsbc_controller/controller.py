@@ -36,6 +36,7 @@ class ControllerSettings:
     feedback_band_hz: tuple[float, float] = PAPER_FEEDBACK_BAND_HZ
     error_gain: float = 0.0                                       # K_e gain; 0 = no error feedback
     highpass_hz: float = DEFAULT_HIGHPASS_HZ                      # feed-forward baseline treatment
+    feedback_gain: float = 1.0                                    # scale of K_sigma; < 0 = wrong sign (tests)
 
     def validate(self, dt: float) -> None:
         """Raise ModelParameterError for a setting outside its range."""
@@ -48,6 +49,8 @@ class ControllerSettings:
             raise ModelParameterError(f'transport_steps must be >= 1, got {self.transport_steps}')
         if self.error_gain < 0.0:
             raise ModelParameterError(f'error_gain must be >= 0, got {self.error_gain}')
+        if not -10.0 <= self.feedback_gain <= 10.0:
+            raise ModelParameterError(f'feedback_gain must be in [-10, 10], got {self.feedback_gain}')
 
 
 @dataclass
@@ -88,7 +91,7 @@ class SignalBasedController:
         self._ff = self.feedforward.tolist()
         self._ref = self.reference.tolist()
         self._model = DiscreteFilter(model.b, model.a)
-        self._k_sigma = (nonlinear_signal_feedback(model, settings.feedback_band_hz)
+        self._k_sigma = (nonlinear_signal_feedback(model, settings.feedback_band_hz, settings.feedback_gain)
                          if settings.kind == 'nsbc' else None)
         self._k_e = (error_feedback(model, settings.error_gain, settings.feedback_band_hz)
                      if settings.error_gain > 0.0 else None)

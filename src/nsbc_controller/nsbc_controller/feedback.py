@@ -48,10 +48,15 @@ def inverse_bandpass_coefficients(model: DiscreteAccelerationModel,
 
 
 def nonlinear_signal_feedback(model: DiscreteAccelerationModel,
-                              band_hz: tuple[float, float] = PAPER_FEEDBACK_BAND_HZ) -> DiscreteFilter:
-    """``K_sigma(z) = -G0a(z)^-1 F_sigma(z)``: the NSBC feedback filter, acting on sigma'' [m/s^2] -> [m]."""
+                              band_hz: tuple[float, float] = PAPER_FEEDBACK_BAND_HZ,
+                              gain: float = 1.0) -> DiscreteFilter:
+    """``K_sigma(z) = -gain G0a(z)^-1 F_sigma(z)``: the NSBC feedback filter, acting on sigma'' [m/s^2] -> [m].
+
+    ``gain`` is 1 in the paper; a negative gain inverts the feedback (the unstable controller of the safety
+    tests).
+    """
     num, den = inverse_bandpass_coefficients(model, band_hz)
-    flt = DiscreteFilter(-num, den)
+    flt = DiscreteFilter(-gain * num, den)
     if not flt.is_stable():
         raise ModelParameterError('K_sigma is unstable: the linear model has zeros outside the unit circle')
     return flt

@@ -59,7 +59,11 @@ class NSBCControllerNode(Node):
             transport_steps=1,
             feedback_band_hz=(lo, hi),
             error_gain=declare(self, 'error_gain', 0.0, 'gain of the error feedback K_e (0 = off)', 0.0, 100.0),
-            highpass_hz=declare(self, 'highpass_hz', 0.05, 'feed-forward baseline high-pass [Hz]', 1e-4, 0.99))
+            highpass_hz=declare(self, 'highpass_hz', 0.05, 'feed-forward baseline high-pass [Hz]', 1e-4, 0.99),
+            feedback_gain=declare(self, 'feedback_gain', 1.0, 'scale of K_sigma (1 = the paper; < 0 inverts the '
+                                  'feedback, for tests of the instability interlock)', -10.0, 10.0))
+        command_limit = declare(self, 'command_limit', 0.28, 'pre-flight: largest |prepared command| allowed, '
+                                'the plant\'s limit_command [m]', 1e-6, 10.0)
         dt = 1.0 / rate
         if any(model_tf_num) and any(model_tf_den):
             lin = DiscreteAccelerationModel(model_tf_num, model_tf_den, dt)
@@ -74,6 +78,10 @@ class NSBCControllerNode(Node):
             reference = reference_from_parameters(record, units, amplitude, list(window), dt)
             self.controller = SignalBasedController(reference.acceleration, lin, settings)
             name = reference.name
+        peak = float(np.max(np.abs(self.controller.feedforward))) if self.controller.steps else 0.0
+        if peak > command_limit:
+            raise ValueError(f'pre-flight: the prepared command of {name} peaks at {peak * 1e3:.1f} mm, beyond '
+                             f'command_limit {command_limit * 1e3:.1f} mm: lower the amplitude')
         self._next = 0
         self._last_acc = 0.0
         self._msg = ControllerCommand()

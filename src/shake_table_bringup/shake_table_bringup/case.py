@@ -17,6 +17,7 @@ from nsbc_controller.records import GroundMotion, prepare_reference, read_record
 from numerical_structure.sdof import StructureParameters
 from shake_table_bringup.errors import CaseError
 from table_plant.models import PAPER_NOISE, SensorNoise, TableParameters
+from table_plant.safety import SafetySettings
 
 MODES = ('mounted', 'nde', 'bare')
 STRUCTURES = ('linear', 'nonlinear')
@@ -48,6 +49,7 @@ class Case:
     velocity_switching_hz: float = 1.0
     stroke: float = 0.3
     substeps: int = 10
+    safety: SafetySettings = field(default_factory=SafetySettings)   # the plant's interlocks (graph runs)
 
     def validate(self) -> None:
         """Raise CaseError naming the option and its allowed values."""

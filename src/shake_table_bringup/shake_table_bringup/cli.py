@@ -70,7 +70,38 @@ def _case_from(args: argparse.Namespace, mode: str) -> Case:
     if args.model:
         from shake_table_bringup.sysid import with_model
         case = with_model(case, args.model)
+    if getattr(args, 'feedback_gain', None) is not None:
+        from dataclasses import replace
+        case = replace(case, settings=replace(case.settings, feedback_gain=args.feedback_gain))
+    if hasattr(args, 'limit'):
+        case = _with_safety(case, args)
     return case
+
+
+def _with_safety(case: Case, args: argparse.Namespace) -> Case:
+    """The case with the interlock options of ``run`` (``--limit``, ``--ramp-time``, ``--watchdog-steps``)."""
+    from dataclasses import replace
+
+    from table_plant.safety import ACTIONS, DEFAULT_LIMITS
+    safety = case.safety
+    for item in args.limit or ():
+        name, sep, rest = item.partition('=')
+        bound_text, _, action = rest.partition(':')
+        if not sep or name not in DEFAULT_LIMITS:
+            raise CaseError(f'--limit {item!r}: expected NAME=BOUND[:ACTION] with NAME one of '
+                            f'{", ".join(DEFAULT_LIMITS)}')
+        try:
+            bound = float(bound_text)
+        except ValueError:
+            raise CaseError(f'--limit {item!r}: BOUND must be a number in {DEFAULT_LIMITS[name].unit}') from None
+        if action and action not in ACTIONS:
+            raise CaseError(f'--limit {item!r}: ACTION must be one of {", ".join(ACTIONS)}')
+        safety = safety.with_limit(name, bound, action or None)
+    if args.ramp_time is not None:
+        safety = replace(safety, ramp_time=args.ramp_time)
+    if args.watchdog_steps is not None:
+        safety = replace(safety, watchdog_steps=args.watchdog_steps)
+    return replace(case, safety=safety)
 
 
 def _progress(enabled: bool):
@@ -192,13 +223,19 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     s = outcome.summary
     print(format_run_summary(s, args.out))
+    failed = {name: code for name, code in outcome.exit_codes.items() if code != 0}
+    if s.get('status') != 'finished' or failed:
+        print(f"shake-table run: error: the run {s.get('status')}: {s.get('reason') or 'no reason recorded'}"
+              f"{f' (exit codes {failed})' if failed else ''}", file=sys.stderr)
+        plant = outcome.exit_codes.get('table_plant', outcome.exit_codes.get('loop', 0))
+        return plant if plant > 0 else 3
     within = s.get('answered_within_tick')
     if within is not None and within < 0.995:
         print(f"warning: {100 * (1 - within):.1f} % of the steps had late answers, so the scores include timing "
               f"errors of this machine, not only the controller's; on 2 cores use --launch grouped (the loop "
-              f"in one process, the metrics in another) or --clock lockstep (see docs/performance.md)", file=sys.stderr)
-    ok = s.get('status') == 'finished' and all(code == 0 for code in outcome.exit_codes.values())
-    return 0 if ok else 3
+              f"in one process, the metrics in another; the default) or --clock lockstep (see "
+              f"docs/performance.md)", file=sys.stderr)
+    return 0
 
 
 def format_run_summary(s: dict, out: str) -> str:
@@ -273,12 +310,29 @@ def build_parser() -> argparse.ArgumentParser:
                         'is part of the plant')
     p.add_argument('--clock', choices=('wall', 'lockstep'), default='wall',
                    help='wall: 1 kHz wall timer (default); lockstep: deterministic, as fast as the graph answers')
-    p.add_argument('--launch', choices=('processes', 'composed', 'grouped'), default='processes',
-                   help='one process per node (default), all nodes in one process, or grouped: the 1 kHz loop '
-                        '(plant, controller, structure) in one process and recorder + scorer in another')
+    p.add_argument('--launch', choices=('processes', 'composed', 'grouped'), default='grouped',
+                   help='grouped (default): the 1 kHz loop (plant, controller, structure) in one process and '
+                        'recorder + scorer in another; processes: one process per node (on 2 cores its stalls '
+                        'trip the 10 ms answer watchdog within a minute; give --watchdog-steps 200); composed: all '
+                        'nodes in one process')
     p.add_argument('--duration', type=float, metavar='S', help='run only the first S seconds of the reference')
     p.add_argument('--out', default='runs/latest', metavar='DIR',
                    help='output directory; DIR/bag must not exist (default runs/latest)')
+    from table_plant.safety import DEFAULT_LIMITS, SafetySettings
+    defaults = ', '.join(f'{n} {lim.bound:g} {lim.unit}' for n, lim in DEFAULT_LIMITS.items())
+    safety = p.add_argument_group('interlocks', 'limits with actions, watchdog and the abort ramp '
+                                  '(docs/reliability.md)')
+    safety.add_argument('--limit', action='append', metavar='NAME=BOUND[:ACTION]',
+                        help=f'set a limit and optionally its action (indicate or abort, default abort); '
+                             f'repeatable. Defaults: {defaults}')
+    safety.add_argument('--ramp-time', type=float, metavar='S',
+                        help=f'ramp of the table to neutral after an abort (default {SafetySettings().ramp_time:g} s)')
+    safety.add_argument('--watchdog-steps', type=int, metavar='N',
+                        help=f'consecutive late answers held before the watchdog aborts (wall clock; default '
+                             f'{SafetySettings().watchdog_steps})')
+    safety.add_argument('--feedback-gain', type=float, metavar='G',
+                        help='scale of the NSBC feedback K_sigma (default 1; a negative gain makes the controller '
+                             'unstable, to try the instability interlock)')
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser('analyze', help='analyse a run from its bag: scores, CSV and figures',

@@ -9,3 +9,7 @@ class BringupError(Exception):
 
 class CaseError(BringupError, ValueError):
     """A case (command-line options or parameter file) is not valid."""
+
+
+class PreflightError(CaseError):
+    """A pre-flight check failed: the run would move the table outside its limits."""

@@ -3,6 +3,14 @@
 The launcher turns a :class:`~shake_table_bringup.case.Case` into the nodes' parameters (one YAML file keyed
 ``node_name: ros__parameters:``, written next to the bag), starts the nodes, shows progress from
 ``/experiment/status``, waits for every node to end, and then writes ``summary.json`` *from the bag*.
+
+Before anything starts, :func:`~shake_table_bringup.preflight.preflight` checks the case; a failure writes
+nothing. A recorder that died without finalising its bag (SIGKILL) is recovered from its flushed chunks.
+
+Signals: the nodes run in their own process group, so a terminal's Ctrl-C reaches the launcher only. The first
+SIGINT/SIGTERM is passed on to the table plant, which ramps the table to neutral and ends the run (the other nodes
+follow its status); a node still up ``GRACE_S`` later, or any node after a second signal, gets SIGINT, and
+SIGKILL ``KILL_AFTER_S`` after that.
 """
 
 from __future__ import annotations
@@ -12,6 +20,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,8 +28,10 @@ from pathlib import Path
 import yaml
 
 from metrics.analysis import read_run, summarize
+from metrics.errors import BagError
 from shake_table_bringup.case import DT, Case
 from shake_table_bringup.errors import CaseError
+from shake_table_bringup.preflight import preflight
 
 CLOCKS = ('wall', 'lockstep')
 LAUNCHES = ('processes', 'composed', 'grouped')
@@ -39,6 +50,18 @@ def _structure_parameters(case: Case) -> dict:
             'delta12': t.delta12, 'r11': t.r11, 'r12': t.r12}
 
 
+def safety_parameters(case: Case) -> dict:
+    """The plant's interlock parameters for ``case`` (``table_plant.node.declare_safety``)."""
+    sf = case.safety
+    out: dict = {'abort_ramp_time': sf.ramp_time, 'watchdog_steps': sf.watchdog_steps,
+                 'growth_window': sf.growth_window, 'growth_factor': sf.growth_factor,
+                 'growth_windows': sf.growth_windows, 'growth_floor': sf.growth_floor}
+    for name, limit in sf.limits.items():
+        out[f'limit_{name}'] = float(limit.bound)
+        out[f'limit_{name}_action'] = limit.action
+    return out
+
+
 def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_timeout: float = 30.0) -> dict:
     """Parameters of every node for ``case`` (the same physics as the offline simulation)."""
     noise = case.noise
@@ -50,6 +73,7 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
              'noise_acceleration_std': noise.acceleration_std if noise else 0.0,
              'noise_seed': noise.seed if noise else 0, 'peer_timeout': peer_timeout,
              'state_subscribers': 3 if case.mode == 'nde' else 2}
+    plant.update(safety_parameters(case))
     if case.mode == 'mounted':
         plant.update(_structure_parameters(case))
     st = case.controller_settings
@@ -58,7 +82,8 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
                   'window': [float(v) for v in case.window] if case.window else [0.0],
                   'model_delay': st.model_delay, 'feedback_low_hz': st.feedback_band_hz[0],
                   'feedback_high_hz': st.feedback_band_hz[1], 'error_gain': st.error_gain,
-                  'highpass_hz': st.highpass_hz}
+                  'highpass_hz': st.highpass_hz, 'feedback_gain': st.feedback_gain,
+                  'command_limit': min(case.safety.limits['command'].bound, case.stroke)}
     if case.model_tf is not None:
         controller['model_num'] = [float(v) for v in case.model_tf[0]]
         controller['model_den'] = [float(v) for v in case.model_tf[1]]
@@ -130,12 +155,11 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     realtime : bool
         Run the plant, controller and structure processes at a higher priority (negative nice) where permitted.
     """
-    case.validate()
     if clock not in CLOCKS:
         raise CaseError(f'clock must be one of {CLOCKS}, got {clock!r}')
     if launch not in LAUNCHES:
         raise CaseError(f'launch must be one of {LAUNCHES}, got {launch!r}')
-    steps = case.reference().acceleration.size      # pre-flight: the record reads and prepares
+    steps = preflight(case).steps
     if duration is not None:
         if not duration > 0.0:
             raise CaseError(f'duration must be > 0 s, got {duration}')
@@ -157,11 +181,43 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         codes = _run_composed(nodes, params_file, progress)
         t1 = os.times()
         cpu['composed'] = (t1.user - t0.user) + (t1.system - t0.system)
-    summary = summarize(read_run(bag), DT) if bag.exists() else {'status': 'failed', 'reason': 'no bag'}
+    summary = summarize_run(bag, codes)
     summary.update({'clock': clock, 'launch': launch, 'exit_codes': codes, 'cpu_s': cpu,
                     'settings': case.describe()})
     (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=str))
     return RunOutcome(summary=summary, exit_codes=codes, out_dir=out)
+
+
+def summarize_run(bag: Path, codes: dict[str, int]) -> dict:
+    """summary.json of a run from its bag, recovering the bag first when the recorder died before finalising it.
+
+    The status is the bag's (``finished``, or ``aborted`` with the plant's reason); a run whose recorder died, or
+    whose plant ended without a final status, is reported ``aborted`` with what is known.
+    """
+    if not bag.exists():
+        return {'status': 'aborted', 'reason': f'no bag was written (exit codes {codes})'}
+    recovered = None
+    if not (bag / 'metadata.yaml').exists():
+        from metrics.recovery import recover_bag
+        try:
+            report = recover_bag(bag)
+        except BagError as err:
+            return {'status': 'aborted', 'reason': f'the recorder ended without finalising {bag}, and it could not '
+                                                  f'be recovered: {err}'}
+        recovered = {'messages': report.messages, 'chunks': report.chunks,
+                     'truncated_bytes': report.truncated_bytes, 'original': str(bag) + '.killed'}
+    summary = summarize(read_run(bag), DT)
+    if recovered is not None:
+        summary['bag_recovered'] = recovered
+    recorder = codes.get('recorder', codes.get('metrics'))
+    if recorder is not None and recorder < 0:
+        summary['status'] = 'aborted'
+        summary['reason'] = (f'recorder killed by {signal.Signals(-recorder).name}; the bag was recovered up to '
+                             f'its last flush' + (f' ({summary["reason"]})' if summary.get('reason') else ''))
+    elif summary['status'] not in ('finished', 'aborted'):
+        summary['reason'] = f'the run ended in state {summary["status"]!r} (exit codes {codes})'
+        summary['status'] = 'aborted'
+    return summary
 
 
 class _Monitor:
@@ -218,7 +274,9 @@ def _run_processes(nodes, params_file: Path, progress, cpu: dict, realtime: bool
     for name, cmd in jobs:
         cmd = cmd + ['--ros-args', '--params-file', str(params_file)]
         logs[name] = open(log_dir / f'{name}.log', 'w')   # a file, not a pipe: a chatty node never blocks
-        procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT, text=True)
+        # process_group=0: the terminal's Ctrl-C reaches the launcher, which stops the run in order.
+        procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT, text=True,
+                                       process_group=0)
         if realtime:
             _raise_priority(procs[name].pid, 'table_plant' if name == 'loop' else
                             'recorder' if name == 'metrics' else name)
@@ -232,8 +290,9 @@ def _run_processes(nodes, params_file: Path, progress, cpu: dict, realtime: bool
     executor.add_node(monitor.node)
     by_pid = {p.pid: name for name, p in procs.items()}
     codes: dict[str, int] = {}
+    plant = 'loop' if grouped else 'table_plant'
+    stage, stage_time = 0, 0.0
     try:
-        forwarded = False
         while len(codes) < len(procs):
             executor.spin_once(timeout_sec=0.1)
             while True:                  # reap with wait4 to get each node's CPU time
@@ -247,11 +306,7 @@ def _run_processes(nodes, params_file: Path, progress, cpu: dict, realtime: bool
                 codes[name] = os.waitstatus_to_exitcode(status)
                 procs[name].returncode = codes[name]
                 cpu[name] = usage.ru_utime + usage.ru_stime
-            if stop and not forwarded:
-                for name, p in procs.items():
-                    if name not in codes:
-                        p.send_signal(signal.SIGINT)
-                forwarded = True
+            stage, stage_time = _forward_stop(stop, stage, stage_time, procs, codes, plant)
     finally:
         executor.remove_node(monitor.node)
         monitor.node.destroy_node()
@@ -262,6 +317,35 @@ def _run_processes(nodes, params_file: Path, progress, cpu: dict, realtime: bool
         for f in logs.values():
             f.close()
     return codes
+
+
+#: After the plant has been signalled, how long the run may take to end by itself, then after SIGINT [s].
+GRACE_S, KILL_AFTER_S = 30.0, 10.0
+
+
+def _forward_stop(stop, stage: int, stage_time: float, procs: dict, codes: dict, plant: str) -> tuple[int, float]:
+    """Pass a stop request on in stages: the plant first, then SIGINT to everyone, then SIGKILL."""
+    if not stop:
+        return stage, stage_time
+    now = time.monotonic()
+    alive = [name for name in procs if name not in codes]
+    if stage == 0:
+        if plant in alive:
+            procs[plant].send_signal(signal.Signals[stop.signal_name])   # the plant reports what it got
+            return 1, now
+        stage = 1
+        stage_time = now - GRACE_S
+    if stage == 1 and (stop.count > 1 or now - stage_time > GRACE_S):
+        for name in alive:
+            procs[name].send_signal(signal.SIGINT)
+        return 2, now
+    if stage == 2 and now - stage_time > KILL_AFTER_S:
+        for name in alive:
+            print(f'shake-table run: {name} did not stop within {KILL_AFTER_S:g} s of SIGINT: killing it',
+                  file=sys.stderr)
+            procs[name].kill()
+        return 3, now
+    return stage, stage_time
 
 
 def _run_composed(nodes, params_file: Path, progress) -> dict[str, int]:

@@ -91,6 +91,12 @@ def load_model(path: str | Path) -> tuple[tuple[tuple[float, ...], tuple[float, 
     except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as err:
         raise CaseError(f'{p}: not a model file with numerator and denominator lists ({err})') from err
     delay = doc.get('model_delay')
+    from nsbc_controller.errors import ControllerError
+    from nsbc_controller.linear_model import DiscreteAccelerationModel
+    try:                                        # the model the controller would build from it, checked now
+        DiscreteAccelerationModel(num, den, DT)
+    except ControllerError as err:
+        raise CaseError(f'{p}: {err}') from err
     return (num, den), (float(delay) if delay is not None else None)
 
 

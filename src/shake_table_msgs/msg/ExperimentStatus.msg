@@ -3,10 +3,11 @@
 uint8 WAITING = 0           # nodes started, waiting for peers
 uint8 RUNNING = 1           # the clock is ticking
 uint8 FINISHED = 2          # the reference is exhausted, normal end
-uint8 ABORTED = 3           # stopped by an interlock, a watchdog or a signal
+uint8 ABORTED = 3           # stopped by an interlock, a watchdog or a signal (after the ramp to neutral)
+uint8 STOPPING = 4          # an interlock tripped: the answers are no longer applied, the table ramps to neutral
 
 std_msgs/Header header
 uint8 state                 # one of the constants above
 string reason               # human-readable reason (empty while running)
-uint64 step                 # step at which the state was entered [-]
+uint64 step                 # step at which the state was entered; ABORTED: the step that tripped [-]
 uint64 total_steps          # number of steps the run is planned to take [-]

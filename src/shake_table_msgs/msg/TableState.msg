@@ -12,3 +12,4 @@ float64 structure_force     # force f_d of a structure mounted on the plant (mou
 float64 structure_drift     # drift y1 - y0 of the mounted structure [m], 0 in NDE mode
 float64 structure_restoring_force  # restoring force f_k of the mounted structure [N], 0 in NDE mode
 uint32 late_answers         # answers (command or disturbance) for this step that had not arrived in time [-]
+bool interlocked            # true while the interlock drives the table (the ramp to neutral after an abort)

@@ -12,7 +12,13 @@ Clock modes: ``wall`` - a 1 kHz wall timer; ``lockstep`` - step k + 1 runs as so
 in (deterministic, as fast as the graph answers; the same physics and code).
 
 Life cycle: WAITING until every peer is matched on every topic (then a short settle), RUNNING, then FINISHED
-after the last step of the reference, or ABORTED (stroke limit, missing peers, lockstep answers timing out).
+after the last step of the reference. An interlock (``table_plant.safety``: a limit with the ``abort`` action, a
+non-finite value, the answer watchdog, a lost peer, SIGINT/SIGTERM) publishes STOPPING, stops applying answers,
+ramps the table input to neutral over ``abort_ramp_time`` on the wall clock (states flagged ``interlocked``), and
+then publishes ABORTED with the reason and the step that tripped.
+
+Exit status: 0 finished (or signalled before the run started), 3 limit or non-finite value, 4 peers missing at
+the start, 5 watchdog or a peer lost during the run, 6 stopped by SIGINT/SIGTERM during the run.
 """
 
 from __future__ import annotations
@@ -31,6 +37,35 @@ from numerical_structure.parameters import declare_structure
 from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, StructureDisturbance, TableState
 from table_plant.errors import StrokeLimitError
 from table_plant.models import FIDELITIES, SensorNoise, TableParameters, TablePlant
+from table_plant.safety import ACTIONS, DEFAULT_LIMITS, Limit, NeutralRamp, SafetyMonitor, SafetySettings, Watchdog
+
+#: Exit status of the plant node per way of ending (module docstring).
+EXIT_LIMIT, EXIT_PEERS, EXIT_WATCHDOG, EXIT_SIGNAL = 3, 4, 5, 6
+
+
+def declare_safety(node: Node) -> SafetySettings:
+    """Declare the interlock parameters (``limit_<signal>``, ``limit_<signal>_action``, ramp, watchdog)."""
+    limits = {}
+    for name, limit in DEFAULT_LIMITS.items():
+        bound = declare(node, f'limit_{name}', limit.bound, f'limit of |{name}| [{limit.unit}]', 1e-9, 1e9)
+        action = declare(node, f'limit_{name}_action', limit.action, f'action when |{name}| exceeds its limit',
+                         choices=ACTIONS)
+        limits[name] = Limit(name, bound, limit.unit, action)
+    d = SafetySettings()
+    return SafetySettings(
+        limits=limits,
+        ramp_time=declare(node, 'abort_ramp_time', d.ramp_time, 'ramp of the table input to neutral after an '
+                          'abort [s]', 1e-3, 60.0),
+        watchdog_steps=declare(node, 'watchdog_steps', d.watchdog_steps, 'wall clock: consecutive late answers '
+                               'of one peer held before the watchdog aborts [steps]', 1, 100000),
+        growth_window=declare(node, 'growth_window', d.growth_window, 'window of the feedback growth detector '
+                              '[s]', 1e-3, 60.0),
+        growth_factor=declare(node, 'growth_factor', d.growth_factor, 'feedback peak growth per window that '
+                              'counts (0 = detector off)', 0.0, 1e3),
+        growth_windows=declare(node, 'growth_windows', d.growth_windows, 'consecutive growing windows that '
+                               'abort', 1, 1000),
+        growth_floor=declare(node, 'growth_floor', d.growth_floor, 'feedback peak below which growth is '
+                             'ignored [m]', 0.0, 10.0))
 
 
 class TablePlantNode(Node):
@@ -72,16 +107,26 @@ class TablePlantNode(Node):
         self.linger = declare(self, 'linger', 1.0, 'time to stay up after the end [s]', 0.0, 60.0)
         self.answer_timeout = declare(self, 'answer_timeout', 5.0, 'lockstep: abort when an answer is later '
                                       'than this [s]', 0.01, 3600.0)
+        safety = declare_safety(self)
         self.dt = 1.0 / rate
         self.plant = TablePlant(table, self.dt, structure=structure, noise=noise, stroke=stroke,
                                 substeps=substeps)
+        self.monitor = SafetyMonitor(safety, self.dt)
         self.nde = self.mode == 'nde'
+        self.watchdogs = [Watchdog('nsbc_controller', safety.watchdog_steps)]
+        if self.nde:
+            self.watchdogs.append(Watchdog('numerical_structure', safety.watchdog_steps))
+        self._ramp_steps = max(1, round(safety.ramp_time / self.dt))
+        self._ramp: NeutralRamp | None = None
+        self._abort: tuple[str, int, int] | None = None     # reason, exit code, step that tripped
+        self._last_input = 0.0                                # command + disturbance entering the loop
 
         self.done = False
         self.exit_code = 0
         self.k = 0
         self.late_steps = 0
         self._cmd_target, self._cmd, self._cmd_standin = -1, 0.0, 0.0
+        self._cmd_feedback, self._cmd_sigma = 0.0, 0.0
         self._dist_target, self._dist = -1, 0.0
         self._state = TableState()
         self._state.header.frame_id = 'table'
@@ -89,6 +134,7 @@ class TablePlantNode(Node):
         self._running = False
         self._settle_until: float | None = None
         self._next_tick = 0.0
+        self._await_since = 0.0
         self._last_answer = 0.0
         self._end_time = None
         self._last_progress = time.monotonic()
@@ -105,16 +151,17 @@ class TablePlantNode(Node):
         self._t_start = time.monotonic()
         self._wait_timer = self.create_timer(0.05, self._wait_for_peers)
         self._watch_timer = None
+        self._peer_timer = None
         self.get_logger().info(f'table_plant ready: mode={self.mode}, clock={self.clock_mode}, '
                                f'{rate:g} Hz, {self.steps} steps')
 
     # -- life cycle --------------------------------------------------------------------------------------
-    def _publish_status(self, state: int, reason: str) -> None:
+    def _publish_status(self, state: int, reason: str, step: int | None = None) -> None:
         s = self._status
         s.header.stamp = self.get_clock().now().to_msg()
         s.state = state
         s.reason = reason
-        s.step = self.k
+        s.step = self.k if step is None else step
         s.total_steps = self.steps
         self.status_pub.publish(s)
 
@@ -139,7 +186,7 @@ class TablePlantNode(Node):
             if waited > self.peer_timeout:
                 self._wait_timer.cancel()
                 self._end(ExperimentStatus.ABORTED, f'peers missing after {self.peer_timeout:g} s: '
-                          + '; '.join(missing), code=4)
+                          + '; '.join(missing), code=EXIT_PEERS)
             return
         if self._settle_until is None:
             self._settle_until = time.monotonic() + self.settle
@@ -153,6 +200,7 @@ class TablePlantNode(Node):
         self._running = True
         self._publish_status(ExperimentStatus.RUNNING, '')
         self.get_logger().info('all peers matched: running')
+        self._peer_timer = self.create_timer(0.05, self._check_peers)
         if self.clock_mode == 'wall':
             self._next_tick = time.perf_counter()     # drive() takes over: absolute deadlines
         else:
@@ -160,16 +208,63 @@ class TablePlantNode(Node):
             self._watch_timer = self.create_timer(0.1, self._watchdog)
             self._advance_lockstep()
 
-    def _end(self, state: int, reason: str, code: int = 0) -> None:
+    def _check_peers(self) -> None:
+        """A peer that leaves during the run (its process died or was stopped) aborts it."""
+        if not self._running:
+            return
+        missing = self._missing_peers()
+        if missing:
+            self.trip(f'peer lost at step {self.k}: ' + '; '.join(missing), EXIT_WATCHDOG)
+
+    def trip(self, reason: str, code: int) -> None:
+        """The interlock: stop applying answers, publish STOPPING, ramp the table input to neutral.
+
+        Idempotent: only the first trip of a run counts. The ramp runs on the wall clock (``drive``) in both
+        clock modes; ABORTED follows when it has reached neutral.
+        """
+        if not self._running or self._abort is not None:
+            return
+        self._running = False
+        self._abort = (reason, code, self.k)
+        for timer in (self._watch_timer, self._peer_timer):
+            if timer is not None:
+                timer.cancel()
+        self._publish_status(ExperimentStatus.STOPPING, reason)
+        self.get_logger().error(f'INTERLOCK at step {self.k}: {reason}; ramping the table input '
+                                f'{self._last_input * 1e3:+.1f} mm to neutral over {self._ramp_steps * self.dt:g} s')
+        self._ramp = NeutralRamp(self._last_input, self._ramp_steps)
+        self._next_tick = time.perf_counter()
+
+    def _ramp_step(self) -> None:
+        """One step of the ramp to neutral: the interlock drives, the answers are ignored."""
+        u = self._ramp.next()
+        try:
+            out = self.plant.step(u, 0.0)
+        except StrokeLimitError as err:
+            self.get_logger().error(f'ramp ended at the stroke: {err}')
+            self._ramp.i = self._ramp.steps
+        else:
+            self._publish_state(self.k, out, u, 0.0, 0, interlocked=True)
+            self.k += 1
+        if self._ramp.done:
+            reason, code, step = self._abort
+            self._ramp = None
+            self._end(ExperimentStatus.ABORTED, reason, code=code, step=step)
+
+    def _end(self, state: int, reason: str, code: int = 0, step: int | None = None) -> None:
         if self._end_time is not None:
             return
         self._running = False
-        if self._watch_timer is not None:
-            self._watch_timer.cancel()
-        self._publish_status(state, reason)
+        for timer in (self._watch_timer, self._peer_timer):
+            if timer is not None:
+                timer.cancel()
+        indicated = self.monitor.indication_summary()
+        if indicated:
+            reason = f'{reason}; limits indicated: {indicated}'
+        self._publish_status(state, reason, step)
         level = self.get_logger().info if state == ExperimentStatus.FINISHED else self.get_logger().error
-        level(f'{"finished" if state == ExperimentStatus.FINISHED else "ABORTED"} at step {self.k}: {reason} '
-              f'({self.late_steps} steps with late answers)')
+        level(f'{"finished" if state == ExperimentStatus.FINISHED else "ABORTED"} at step '
+              f'{self.k if step is None else step}: {reason} ({self.late_steps} steps with late answers)')
         self.exit_code = code
         self._end_time = time.monotonic()
         self.create_timer(max(self.linger, 0.01), self._finish)
@@ -183,6 +278,7 @@ class TablePlantNode(Node):
         target = msg.step + 1
         if target > self._cmd_target:
             self._cmd_target, self._cmd = target, msg.command
+            self._cmd_feedback, self._cmd_sigma = msg.feedback, msg.nonlinear_signal
             # Stand-in for the next answer should it be late: the known feed-forward with the last feedback.
             self._cmd_standin = msg.next_feedforward + msg.feedback
         if self.clock_mode == 'lockstep' and self._running:
@@ -208,8 +304,8 @@ class TablePlantNode(Node):
 
     def _watchdog(self) -> None:
         if self._running and time.monotonic() - self._last_answer > self.answer_timeout:
-            self._end(ExperimentStatus.ABORTED, f'no answer to step {self.k - 1} within '
-                      f'{self.answer_timeout:g} s', code=5)
+            self.trip(f'watchdog: no answer to step {self.k - 1} within {self.answer_timeout:g} s',
+                      EXIT_WATCHDOG)
 
     # -- the wall clock ---------------------------------------------------------------------------------
     def drive(self, executor, stop, context=None) -> None:
@@ -224,8 +320,20 @@ class TablePlantNode(Node):
         clock = time.perf_counter
         spins = 0
         cpu0 = time.process_time()
-        while not self.done and not stop and rclpy.ok(context=context):
-            if self._running and self.clock_mode == 'wall':
+        while not self.done and rclpy.ok(context=context):
+            if stop:
+                if self._running:           # a signal mid-run: the interlock takes the table to neutral
+                    self.trip(f'{stop.signal_name} received', EXIT_SIGNAL)
+                elif (self._ramp is None and self._end_time is None) or getattr(stop, 'count', 1) > 1:
+                    break                   # before the run, or a second signal during the ramp or linger
+            if self._ramp is not None:
+                now = clock()
+                if now >= self._next_tick:
+                    self._next_tick += dt
+                    self._ramp_step()
+                    continue
+                executor.spin_once(timeout_sec=self._next_tick - now)
+            elif self._running and self.clock_mode == 'wall':
                 now = clock()
                 if now >= self._next_tick:
                     # Answers may be queued but not yet taken (a descheduled process, or the other nodes of a
@@ -234,8 +342,16 @@ class TablePlantNode(Node):
                     while not self._answers_in() and drain < 8:
                         executor.spin_once(timeout_sec=0.0)
                         drain += 1
+                    # Catching up after a stall of this process: the missed ticks are taken faster than the
+                    # period, but each still waits (up to one period) for its answers - stepping without them
+                    # would make the stall of the table's own clock look like late answers from its peers.
+                    if (not self._answers_in() and now - self._next_tick > dt
+                            and now - self._await_since < dt):
+                        executor.spin_once(timeout_sec=0.0001)
+                        continue
                     self._next_tick += dt
                     self._step()
+                    self._await_since = clock()
                     continue
                 executor.spin_once(timeout_sec=self._next_tick - now)
                 spins += 1
@@ -246,36 +362,44 @@ class TablePlantNode(Node):
 
     # -- the step ----------------------------------------------------------------------------------------
     def _step(self) -> None:
+        if not self._running:          # an interlock tripped in a callback while the answers were drained
+            return
         k = self.k
         late = 0
         command = self._cmd
+        disturbance = self._dist if self.nde else 0.0
         if k > 0:
-            if self._cmd_target < k:
+            cmd_late = self._cmd_target < k
+            if cmd_late:
                 late += 1
                 if self._cmd_target == k - 1:
                     command = self._cmd_standin
-            if self.nde and self._dist_target < k:
-                late += 1
+            dist_late = self.nde and self._dist_target < k
+            late += dist_late
+            if self.clock_mode == 'wall':
+                for watchdog, is_late in zip(self.watchdogs, (cmd_late, dist_late)):
+                    if watchdog.update(is_late):
+                        self.trip(watchdog.reason(k, self.dt), EXIT_WATCHDOG)
+                        return
         if late:
             self.late_steps += 1
-        try:
-            out = self.plant.step(command, self._dist if self.nde else 0.0)
-        except StrokeLimitError as err:
-            self._end(ExperimentStatus.ABORTED, str(err), code=3)
+        # Interlock before the step: what is about to be applied never reaches the table if it trips.
+        trip = self.monitor.check_inputs(k, command, disturbance, self._cmd_feedback, self._cmd_sigma)
+        if trip is not None:
+            self.trip(trip.reason, EXIT_LIMIT)
             return
-        msg = self._state
-        stamp_now(msg.header)
-        msg.step = k
-        msg.displacement = out.displacement
-        msg.acceleration = out.acceleration
-        msg.command = command
-        msg.disturbance = self._dist if self.nde else 0.0
-        msg.structure_force = out.structure_force
-        msg.structure_drift = out.drift
-        msg.structure_restoring_force = out.restoring_force
-        msg.late_answers = late
-        self.state_pub.publish(msg)
+        try:
+            out = self.plant.step(command, disturbance)
+        except StrokeLimitError as err:
+            self.trip(str(err), EXIT_LIMIT)
+            return
+        self._last_input = command + disturbance
+        self._publish_state(k, out, command, disturbance, late)
         self.k = k + 1
+        trip = self.monitor.check_outputs(k, out.displacement, out.acceleration)
+        if trip is not None:
+            self.trip(trip.reason, EXIT_LIMIT)
+            return
         if self.k >= self.steps:
             self._end(ExperimentStatus.FINISHED, 'reference exhausted')
             return
@@ -287,6 +411,22 @@ class TablePlantNode(Node):
             self._last_progress = mono
             self._publish_status(ExperimentStatus.RUNNING, '')
             self._publish_diagnostics()
+
+    def _publish_state(self, k: int, out, command: float, disturbance: float, late: int,
+                       interlocked: bool = False) -> None:
+        msg = self._state
+        stamp_now(msg.header)
+        msg.step = k
+        msg.displacement = out.displacement
+        msg.acceleration = out.acceleration
+        msg.command = command
+        msg.disturbance = disturbance
+        msg.structure_force = out.structure_force
+        msg.structure_drift = out.drift
+        msg.structure_restoring_force = out.restoring_force
+        msg.late_answers = late
+        msg.interlocked = interlocked
+        self.state_pub.publish(msg)
 
     def _publish_diagnostics(self) -> None:
         """Timing of the last second as diagnostic_msgs/DiagnosticArray, for standard tools to watch."""

@@ -1,0 +1,69 @@
+"""Pre-flight checks: everything that can be known to be wrong before the table moves.
+
+Run by ``run_graph`` before any node starts or any file is written, so a failed check leaves nothing behind.
+Each failure is one exception with one message naming the parameter or file and its allowed range.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from numerical_structure.velocity import VelocityFusion
+from shake_table_bringup.case import DT, Case
+from shake_table_bringup.errors import PreflightError
+from shake_table_bringup.simulation import build_controller
+
+
+@dataclass(frozen=True)
+class Preflight:
+    """What the checks established."""
+
+    steps: int                  # steps of the prepared reference
+    peak_command: float         # largest |prepared command| (the feed-forward) [m]
+    peak_command_time: float    # when it occurs [s]
+    command_bound: float        # the bound it was checked against [m]
+
+
+def preflight(case: Case) -> Preflight:
+    """Check ``case`` before anything moves.
+
+    Checks: the case's options; the table, structure, noise, controller and interlock parameters (positive masses
+    and stiffnesses, damping >= 0, bands inside (0, Nyquist), delays >= 0 and whole steps); the record (read and
+    prepared); limits that fit inside the stroke; and the prepared command (the feed-forward, which the run
+    plays whatever the feedback does) inside the command limit and the stroke.
+
+    Raises
+    ------
+    CaseError, TablePlantError, StructureError, ControllerError
+        The first failed check, with its parameter or file and allowed range.
+    """
+    case.validate()
+    case.table.validate(DT)
+    case.structure_model.validate()
+    if case.noise is not None:
+        case.noise.validate()
+    if case.model is not None:
+        case.model.validate()
+    case.safety.validate(DT)
+    VelocityFusion(DT, case.velocity_switching_hz)
+    if not 0.0 < case.stroke <= 10.0:
+        raise PreflightError(f'stroke must be in (0, 10] m, got {case.stroke}')
+    limits = case.safety.limits
+    for name in ('displacement', 'command'):
+        if limits[name].bound > case.stroke:
+            raise PreflightError(f'limit_{name} {limits[name].bound:g} m is beyond the stroke {case.stroke:g} m: '
+                                 f'it must be in (0, {case.stroke:g}] m')
+    reference = case.reference().acceleration
+    controller = build_controller(case, reference)      # validates the settings, builds K_sigma and the ff
+    ff = np.asarray(controller.feedforward)
+    i = int(np.argmax(np.abs(ff))) if ff.size else 0
+    peak = float(abs(ff[i])) if ff.size else 0.0
+    bound = min(limits['command'].bound, case.stroke)
+    if peak > bound:
+        raise PreflightError(
+            f'the prepared command peaks at {peak * 1e3:.1f} mm at t = {i * DT:.3f} s, beyond the command limit '
+            f'{bound * 1e3:.1f} mm (limit_command, stroke {case.stroke * 1e3:.0f} mm): lower the amplitude to at '
+            f'most {case.amplitude * bound / peak:.3f} or shorten the window')
+    return Preflight(steps=int(reference.size), peak_command=peak, peak_command_time=i * DT, command_bound=bound)

@@ -1,0 +1,193 @@
+"""Fault injection for the safety tests: faulty versions of the graph's nodes, and helpers to run a graph with
+them composed in-process or with the real nodes one process per node (to kill or signal one of them).
+
+The faulty nodes are subclasses of the real ones that change only what they publish, from ``fault_step`` on.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import deque
+from pathlib import Path
+
+import rclpy
+import yaml
+from rclpy.signals import SignalHandlerOptions
+
+from metrics.node_main import StopFlag, close_nodes, make_executor, spin_nodes
+from nsbc_controller.node import NSBCControllerNode
+from numerical_structure.node import NumericalStructureNode
+from shake_table_bringup.case import Case
+from shake_table_bringup.compose import create
+from shake_table_bringup.launch import graph_parameters, summarize_run
+
+ROOT = Path(__file__).resolve().parents[1]
+GRAPH = ('recorder', 'scorer', 'numerical_structure', 'nsbc_controller', 'table_plant')
+
+
+class DelayedStructure(NumericalStructureNode):
+    """Holds back the disturbances answering states ``fault_step .. fault_step + fault_delay_steps - 1`` and
+    publishes them together with the next one: a stall of the structure of that many steps."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.fault_step = self.declare_parameter('fault_step', 1000).value
+        self.delay = self.declare_parameter('fault_delay_steps', 20).value
+        self._held: deque = deque()
+        real = self.pub.publish
+
+        def publish(msg) -> None:
+            if self.fault_step <= msg.step < self.fault_step + self.delay:
+                self._held.append(copy.deepcopy(msg))       # the node reuses its message object
+                return
+            while self._held:
+                real(self._held.popleft())
+            real(msg)
+        self.pub.publish = publish
+
+
+class NaNStructure(NumericalStructureNode):
+    """Answers the state of ``fault_step`` with a NaN disturbance."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.fault_step = self.declare_parameter('fault_step', 1000).value
+        real = self.pub.publish
+
+        def publish(msg) -> None:
+            if msg.step == self.fault_step:
+                msg.disturbance = float('nan')
+            real(msg)
+        self.pub.publish = publish
+
+
+class JumpController(NSBCControllerNode):
+    """Adds ``fault_offset`` metres to the command answering the state of ``fault_step``."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.fault_step = self.declare_parameter('fault_step', 1000).value
+        self.offset = self.declare_parameter('fault_offset', 0.5).value
+        real = self.pub.publish
+
+        def publish(msg) -> None:
+            if msg.step == self.fault_step:
+                msg.command += self.offset
+            real(msg)
+        self.pub.publish = publish
+
+
+def write_params(case: Case, clock: str, steps: int, out: Path, overrides: dict | None = None) -> Path:
+    """The graph's parameter file for ``case``, with per-node ``overrides`` merged in."""
+    params = graph_parameters(case, clock, steps, out / 'bag')
+    for node, values in (overrides or {}).items():
+        params.setdefault(node, {}).update(values)
+    path = out / 'params.yaml'
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump({n: {'ros__parameters': p} for n, p in params.items()}))
+    return path
+
+
+def run_composed(case: Case, clock: str, steps: int, out: Path, faulty: dict | None = None,
+                 overrides: dict | None = None) -> tuple[dict, dict]:
+    """Run the graph composed in this process with some nodes replaced by ``faulty`` classes.
+
+    Returns the exit code of each node and the run's summary (from its bag).
+    """
+    params = write_params(case, clock, steps, out, overrides)
+    context = rclpy.context.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(params)], context=context,
+               domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')), signal_handler_options=SignalHandlerOptions.NO)
+    executor = make_executor(context)
+    stop = StopFlag()
+    nodes = []
+    try:
+        for name in GRAPH:
+            cls = (faulty or {}).get(name)
+            nodes.append(cls(context=context) if cls is not None else create(name, context))
+        spin_nodes(nodes, executor, stop, context)
+        codes = {n.get_name(): int(getattr(n, 'exit_code', 0)) for n in nodes}
+    finally:
+        close_nodes(nodes, executor, stop)
+        rclpy.shutdown(context=context)
+    return codes, summarize_run(out / 'bag', codes)
+
+
+def wait_for_step(step: int, timeout: float = 60.0, describe=lambda: '') -> None:
+    """Block until the plant's /experiment/status reports ``step`` or more (it comes once per second)."""
+    from metrics.graph import STATUS_TOPIC, latched_qos
+    from shake_table_msgs.msg import ExperimentStatus
+    context = rclpy.context.Context()
+    rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')))
+    node = rclpy.create_node('fault_probe', context=context)
+    seen = []
+    node.create_subscription(ExperimentStatus, STATUS_TOPIC, lambda m: seen.append(int(m.step)), latched_qos())
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    try:
+        while not (seen and seen[-1] >= step):
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'the plant did not reach step {step} in {timeout:g} s: {describe()}')
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        executor.shutdown()
+        rclpy.shutdown(context=context)
+
+
+class ProcessGraph:
+    """The real nodes, one process each through ``scripts/run-node``; a status probe tells the step."""
+
+    def __init__(self, params: Path) -> None:
+        self.params = params
+        self.logs = {}
+        self.procs: dict[str, subprocess.Popen] = {}
+        packages = {'recorder': 'metrics', 'scorer': 'metrics'}
+        for name in GRAPH:
+            log = open(params.parent / f'{name}.log', 'w')
+            self.logs[name] = log
+            self.procs[name] = subprocess.Popen(
+                [str(ROOT / 'scripts' / 'run-node'), packages.get(name, name), name, '--ros-args',
+                 '--params-file', str(params)], stdout=log, stderr=subprocess.STDOUT)
+
+    def wait_for_step(self, step: int, timeout: float = 60.0) -> None:
+        """Block until the plant's status reports ``step`` or more."""
+        wait_for_step(step, timeout, self.log_tail)
+
+    def signal(self, name: str, sig: int = signal.SIGKILL) -> float:
+        """Send ``sig`` to one node; return the wall time at which it was sent."""
+        t = time.time()
+        self.procs[name].send_signal(sig)
+        return t
+
+    def wait(self, timeout: float = 90.0) -> dict[str, int]:
+        """Exit code of every node (negative: killed by that signal)."""
+        deadline = time.monotonic() + timeout
+        codes = {}
+        try:
+            for name, proc in self.procs.items():
+                codes[name] = proc.wait(timeout=max(1.0, deadline - time.monotonic()))
+        finally:
+            for name, proc in self.procs.items():
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
+            for log in self.logs.values():
+                log.close()
+        return codes
+
+    def log_tail(self, name: str = 'table_plant', lines: int = 15) -> str:
+        """The last lines a node printed."""
+        path = self.params.parent / f'{name}.log'
+        return '\n'.join(path.read_text().splitlines()[-lines:]) if path.exists() else ''
+
+
+if __name__ == '__main__':
+    sys.exit('fault_nodes.py is a test helper; run the tests: scripts/test test/test_faults.py')

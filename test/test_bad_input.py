@@ -1,0 +1,110 @@
+"""Bad input: malformed records and parameter sets each give one clear message, a non-zero exit and no files.
+
+Every case goes through ``shake-table run`` (pre-flight, before any node starts), or through a node started by
+``scripts/run-node`` with bad ROS parameters.
+"""
+
+from __future__ import annotations
+
+import subprocess
+
+import pytest
+
+from conftest import ROOT
+from shake_table_bringup.cli import main
+
+GOOD_CSV = ''.join(f'{i * 0.01:.2f},{0.1 * (i % 7 - 3):.3f}\n' for i in range(400))
+
+#: (id, file name, file text or None for no file, extra options, expected message)
+RECORDS = [
+    ('missing-file', 'nothing.csv', None, [], 'record file not found'),
+    ('empty-file', 'empty.csv', '', [], 'the file is empty'),
+    ('not-a-number', 'text.csv', '0.0,0.1\n0.01,abc\n', [], ':2: not a number'),
+    ('nan-value', 'nan.csv', '0.0,0.1\n0.01,nan\n0.02,0.0\n', [], ':2: non-finite value'),
+    ('three-columns', 'cols.csv', '0.0,0.1,5\n0.01,0.2,5\n', [], ':1: expected 2 columns'),
+    ('time-goes-back', 'back.csv', '0.0,0.1\n0.01,0.2\n0.005,0.3\n', [], ':3: time 0.005 does not increase'),
+    ('one-sample', 'one.csv', '0.0,0.1\n', [], 'needs at least 2 samples'),
+    ('uneven-time-step', 'uneven.csv', '0.0,0.1\n0.01,0.2\n0.03,0.3\n0.04,0.1\n', [], 'time step is not uniform'),
+    ('at2-bad-header', 'bad.AT2', 'a\nb\nc\nnot a header\n0.1 0.2\n', [], ':4: expected "NPTS = n, DT = dt SEC"'),
+    ('at2-npts-mismatch', 'short.AT2', 'a\nb\nc\nNPTS=   5, DT=   .0100 SEC\n0.1 0.2 0.3\n', [],
+     'header says NPTS = 5 but the file holds 3 values'),
+    ('at2-zero-dt', 'dt.AT2', 'a\nb\nc\nNPTS=   2, DT=   0.0 SEC\n0.1 0.2\n', [], ':4: DT must be > 0 s'),
+    ('window-past-the-end', 'good.csv', GOOD_CSV, ['--window', '10', '12'], 'window starts at 10.0 s but the record'),
+    ('unknown-units', 'good.csv', GOOD_CSV, ['--units', 'furlongs'], None),
+]
+
+
+@pytest.mark.parametrize('name,text,options,message', [r[1:] for r in RECORDS], ids=[r[0] for r in RECORDS])
+def test_malformed_record_is_refused_before_anything_runs(tmp_path, capfd, name, text, options, message):
+    record = tmp_path / name
+    if text is not None:
+        record.write_text(text)
+    out = tmp_path / 'run'
+    if message is None:                                  # argparse rejects it: exit 2 with the allowed choices
+        with pytest.raises(SystemExit) as exc:
+            main(['run', '--record', str(record), '--out', str(out), *options])
+        assert exc.value.code == 2
+        assert "invalid choice: 'furlongs'" in capfd.readouterr().err
+    else:
+        assert main(['run', '--record', str(record), '--out', str(out), *options]) == 2
+        err = capfd.readouterr().err
+        assert message in err, err
+        assert str(record) in err, 'the message names the file'
+    assert not out.exists(), 'nothing may be written for a refused run'
+
+
+#: (id, options, expected message)
+PARAMETERS = [
+    ('amplitude-zero', ['--amplitude', '0'], 'amplitude must be in (0, 10]'),
+    ('command-beyond-stroke', ['--amplitude', '3'], 'the prepared command peaks at'),
+    ('duration-negative', ['--duration', '-1'], 'duration must be > 0 s'),
+    ('limit-negative', ['--limit', 'velocity=-1'], 'limit_velocity must be a finite bound > 0 m/s'),
+    ('limit-unknown', ['--limit', 'speed=1'], 'NAME one of displacement, velocity'),
+    ('limit-not-a-number', ['--limit', 'velocity=fast'], 'BOUND must be a number in m/s'),
+    ('limit-beyond-stroke', ['--limit', 'displacement=0.5'], 'limit_displacement 0.5 m is beyond the stroke 0.3 m'),
+    ('limit-bad-action', ['--limit', 'command=0.2:hold'], 'ACTION must be one of indicate, abort'),
+    ('ramp-time-zero', ['--ramp-time', '0'], 'abort_ramp_time must be >= one step'),
+    ('watchdog-zero', ['--watchdog-steps', '0'], 'watchdog_steps must be >= 1'),
+    ('feedback-gain-huge', ['--feedback-gain', '20'], 'feedback_gain must be in [-10, 10]'),
+]
+
+
+@pytest.mark.parametrize('options,message', [p[1:] for p in PARAMETERS], ids=[p[0] for p in PARAMETERS])
+def test_bad_parameters_are_refused_before_anything_runs(tmp_path, capfd, options, message):
+    out = tmp_path / 'run'
+    assert main(['run', '--out', str(out), *options]) == 2
+    err = capfd.readouterr().err
+    assert message in err, err
+    assert not out.exists(), 'nothing may be written for a refused run'
+
+
+def test_bad_model_file_is_named(tmp_path, capfd):
+    model = tmp_path / 'model.yaml'
+    model.write_text('numerator: [1.0]\ndenominator: [1.0, -1.0, 100.0]\ndelay_s: 0.004\n')
+    out = tmp_path / 'run'
+    assert main(['run', '--model', str(model), '--out', str(out)]) == 2
+    err = capfd.readouterr().err
+    assert 'model.yaml' in err and 'not stable' in err, err
+    assert not out.exists()
+
+
+#: (id, node, parameter assignment, expected message)
+NODE_PARAMETERS = [
+    ('plant-negative-mass', 'table_plant', 'm0:=-1.0', 'm0'),
+    ('plant-unknown-action', 'table_plant', 'limit_velocity_action:=hold', "limit_velocity_action = 'hold' is not one "
+                                                                         "of ('indicate', 'abort')"),
+    ('controller-band-beyond-nyquist', 'nsbc_controller', 'feedback_high_hz:=600.0',
+     'feedback band must satisfy 0 < low < high < Nyquist (500 Hz)'),
+]
+
+
+@pytest.mark.parametrize('node,assignment,message', [p[1:] for p in NODE_PARAMETERS],
+                         ids=[p[0] for p in NODE_PARAMETERS])
+def test_node_started_with_bad_parameters_exits_2_naming_the_parameter(node, assignment, message):
+    pytest.importorskip('rclpy')
+    proc = subprocess.run([str(ROOT / 'scripts' / 'run-node'), node, node, '--ros-args', '-p', assignment],
+                          capture_output=True, text=True, timeout=60)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2, out
+    assert message in out, out
+    assert 'Traceback' not in out, 'one clear message, not a traceback'

@@ -1,0 +1,185 @@
+"""Fault injection: each fault stops the run through the interlock, with the right status, reason and exit codes,
+the table ramped to neutral, and a readable bag holding every message up to the fault (docs/reliability.md)."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from fault_nodes import (DelayedStructure, JumpController, NaNStructure, ProcessGraph, run_composed, wait_for_step,
+                         write_params)
+from metrics.analysis import read_run
+from shake_table_bringup.case import Case
+from table_plant.node import EXIT_LIMIT, EXIT_SIGNAL, EXIT_WATCHDOG
+
+pytest.importorskip('rclpy')
+
+CASE = Case(mode='nde', window=(0.0, 6.0), amplitude=0.5)
+STROKE_LIMIT = 0.28
+RAMP_STEPS = 1000
+
+
+def _assert_ramped_bag(bag, trip_step: int, complete=('/table/state', '/controller/command')) -> None:
+    """Every state and answer up to the trip is in the bag once; then the ramp to neutral; never near the stroke."""
+    run = read_run(bag)
+    assert run.status == 'aborted' and run.steps_run == trip_step
+    state = run.topics['/table/state']
+    for topic in complete:
+        data = run.topics[topic]
+        assert data.duplicates == 0, topic
+        assert not np.any(np.isnan(data.stamps[:trip_step])), f'{topic}: a message before the abort is missing'
+    flags = state.fields['interlocked']
+    assert not np.any(flags[:trip_step]), 'the interlock drove before it tripped'
+    assert np.all(flags[trip_step:] == 1.0) and flags.size == trip_step + RAMP_STEPS
+    # The table input w = u + u_d: during the ramp, ``command`` carries all of it.
+    w = state.fields['command'] + state.fields['disturbance']
+    start = w[trip_step - 1]
+    assert w[-1] == 0.0
+    assert abs(w[trip_step] - start) <= 2.5e-3, 'the ramp starts where the input was (no step)'
+    assert np.max(np.abs(np.diff(w[trip_step:]))) <= np.pi / 2 * abs(start) / RAMP_STEPS * 1.01
+    assert np.max(np.abs(state.fields['displacement'])) < STROKE_LIMIT
+
+
+def _assert_composed_abort(codes, summary, plant_code: int, reason: str) -> int:
+    assert summary['status'] == 'aborted', summary
+    assert reason in summary['reason'], summary['reason']
+    assert codes['table_plant'] == plant_code, codes
+    assert all(code == 0 for name, code in codes.items() if name != 'table_plant'), codes
+    return int(summary['steps'])
+
+
+# -- faults of the answers (composed in-process: the real nodes with one of them replaced) --------------------
+
+def test_nan_disturbance_aborts_before_it_is_applied(tmp_path):
+    codes, s = run_composed(CASE, 'lockstep', 6000, tmp_path, faulty={'numerical_structure': NaNStructure},
+                            overrides={'numerical_structure': {'fault_step': 2000}})
+    trip = _assert_composed_abort(codes, s, EXIT_LIMIT, 'disturbance is nan (not finite) at step 2001')
+    assert trip == 2001
+    _assert_ramped_bag(tmp_path / 'bag', trip, complete=('/table/state', '/controller/command',
+                                                          '/structure/disturbance'))
+    state = read_run(tmp_path / 'bag').topics['/table/state']
+    assert np.all(np.isfinite(state.fields['displacement'])), 'the NaN reached the table'
+
+
+def test_command_beyond_the_stroke_is_never_applied(tmp_path):
+    codes, s = run_composed(CASE, 'lockstep', 6000, tmp_path, faulty={'nsbc_controller': JumpController},
+                            overrides={'nsbc_controller': {'fault_step': 2500, 'fault_offset': 0.5}})
+    trip = _assert_composed_abort(codes, s, EXIT_LIMIT, 'command limit')
+    assert trip == 2501
+    _assert_ramped_bag(tmp_path / 'bag', trip)
+    assert np.max(np.abs(read_run(tmp_path / 'bag').topics['/table/state'].fields['command'])) < STROKE_LIMIT
+
+
+def test_unstable_controller_aborts_before_the_stroke(tmp_path):
+    """A wrong-sign NSBC feedback gain grows sigma and the feedback; the interlock stops it at its bound."""
+    case = Case(mode='nde', window=(0.0, 20.0), amplitude=0.5)
+    codes, s = run_composed(case, 'lockstep', 20000, tmp_path, overrides={'nsbc_controller': {'feedback_gain': -2.0}})
+    assert codes['table_plant'] == EXIT_LIMIT, codes
+    assert 'feedback limit' in s['reason'] or 'nonlinear_signal limit' in s['reason'], s['reason']
+    _assert_ramped_bag(tmp_path / 'bag', int(s['steps']))
+
+
+def test_answers_delayed_past_the_watchdog_abort(tmp_path):
+    codes, s = run_composed(CASE, 'wall', 3000, tmp_path, faulty={'numerical_structure': DelayedStructure},
+                            overrides={'numerical_structure': {'fault_step': 1000, 'fault_delay_steps': 30}})
+    trip = _assert_composed_abort(codes, s, EXIT_WATCHDOG, 'watchdog: no answer from numerical_structure for 11 '
+                                                          'consecutive steps')
+    assert 1000 < trip <= 1012
+    _assert_ramped_bag(tmp_path / 'bag', trip)
+
+
+def test_answers_delayed_within_the_watchdog_are_held(tmp_path):
+    codes, s = run_composed(CASE, 'wall', 3000, tmp_path, faulty={'numerical_structure': DelayedStructure},
+                            overrides={'numerical_structure': {'fault_step': 1000, 'fault_delay_steps': 5}})
+    assert s['status'] == 'finished' and all(c == 0 for c in codes.values()), (codes, s)
+    late = read_run(tmp_path / 'bag').topics['/table/state'].fields['late_answers']
+    assert np.all(late[1001:1006] >= 1), 'the held steps are counted as late'
+    assert s['lost_messages'] == 0
+
+
+def test_lockstep_answer_timeout_aborts(tmp_path):
+    codes, s = run_composed(CASE, 'lockstep', 6000, tmp_path, faulty={'numerical_structure': DelayedStructure},
+                            overrides={'numerical_structure': {'fault_step': 3000, 'fault_delay_steps': 10**6},
+                                       'table_plant': {'answer_timeout': 1.0}})
+    trip = _assert_composed_abort(codes, s, EXIT_WATCHDOG, 'watchdog: no answer to step 3000 within 1 s')
+    assert trip == 3001
+    _assert_ramped_bag(tmp_path / 'bag', trip)
+
+
+# -- nodes killed or signalled (one process per node, wall clock) ---------------------------------------------
+
+#: One process per node stalls for 10-90 ms now and then on 2 cores (docs/reliability.md); a watchdog of 50 steps
+#: keeps those from ending the run before the fault under test, and still trips 50 ms after it.
+PROCESS_WATCHDOG = 50
+
+
+@pytest.mark.parametrize('victim,sig', [('numerical_structure', signal.SIGKILL), ('nsbc_controller', signal.SIGTERM)],
+                         ids=['structure-SIGKILL', 'controller-SIGTERM'])
+def test_answering_node_lost_mid_run_aborts_through_the_watchdog(tmp_path, victim, sig):
+    graph = ProcessGraph(write_params(CASE, 'wall', 6000, tmp_path,
+                                      {'table_plant': {'watchdog_steps': PROCESS_WATCHDOG}}))
+    graph.wait_for_step(1000)
+    graph.signal(victim, sig)
+    codes = graph.wait()
+    assert codes['table_plant'] == EXIT_WATCHDOG, (codes, graph.log_tail())
+    assert codes[victim] == (-signal.SIGKILL if sig == signal.SIGKILL else 0), codes
+    assert all(code == 0 for name, code in codes.items() if name not in ('table_plant', victim)), codes
+    run = read_run(tmp_path / 'bag')
+    assert run.status == 'aborted' and victim in run.reason, run.reason
+    trip = run.steps_run
+    assert 1000 < trip < 6000
+    answers = '/structure/disturbance' if victim == 'numerical_structure' else '/controller/command'
+    present = np.flatnonzero(~np.isnan(run.topics[answers].stamps[:trip]))
+    assert present.size == present[-1] + 1, 'the answers that were sent form a gap-free prefix'
+    assert trip - present.size <= PROCESS_WATCHDOG + 2, 'the watchdog trips within its steps (+ one in flight)'
+    _assert_ramped_bag(tmp_path / 'bag', trip, complete=('/table/state',))
+
+
+def test_recorder_killed_loses_at_most_the_last_flush_interval(tmp_path):
+    graph = ProcessGraph(write_params(CASE, 'wall', 5000, tmp_path, {'table_plant': {'watchdog_steps': 500}}))
+    graph.wait_for_step(2000)
+    killed_at = graph.signal('recorder', signal.SIGKILL)
+    codes = graph.wait()
+    assert codes['recorder'] == -signal.SIGKILL
+    from shake_table_bringup.launch import summarize_run
+    s = summarize_run(tmp_path / 'bag', codes)
+    assert s['status'] == 'aborted' and 'recorder killed by SIGKILL' in s['reason'], s
+    assert s['bag_recovered']['chunks'] >= 2
+    assert (tmp_path / 'bag' / 'metadata.yaml').is_file() and (tmp_path / 'bag.killed').is_dir()
+    state = read_run(tmp_path / 'bag').topics['/table/state']
+    stamps = state.stamps
+    assert not np.any(np.isnan(stamps)), 'the recovered states form a gap-free prefix'
+    lost_s = killed_at - stamps[-1]
+    assert lost_s <= 0.5 + 0.3, f'{lost_s:.3f} s of states lost: more than the 0.5 s flush interval'
+
+
+@pytest.mark.parametrize('sig,launch', [(signal.SIGINT, 'grouped'), (signal.SIGTERM, 'processes')],
+                         ids=['SIGINT-grouped', 'SIGTERM-processes'])
+def test_signal_to_the_run_ramps_to_neutral_and_finalises_the_bag(tmp_path, sig, launch):
+    out = tmp_path / 'run'
+    proc = subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'run', '--duration', '10', '--amplitude', '0.5',
+                             '--launch', launch, '--watchdog-steps', '500', '--out', str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        wait_for_step(1500, 90.0)
+        proc.send_signal(sig)
+        output, _ = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == EXIT_SIGNAL, output
+    name = signal.Signals(sig).name
+    assert f'the run aborted: {name} received' in output, output
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['status'] == 'aborted' and summary['reason'].startswith(f'{name} received')
+    plant = 'loop' if launch == 'grouped' else 'table_plant'
+    assert summary['lost_messages'] == 0 and summary['exit_codes'][plant] == EXIT_SIGNAL
+    assert all(code == 0 for n, code in summary['exit_codes'].items() if n != plant), summary['exit_codes']
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    _assert_ramped_bag(out / 'bag', int(summary['steps']), complete=('/table/state', '/controller/command',
+                                                                      '/structure/disturbance'))
