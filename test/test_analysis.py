@@ -37,7 +37,7 @@ def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool =
             put('TableState', T[f'{MSG_PACKAGE}/msg/TableState'](
                 header=header(k), step=k, displacement=0.0, acceleration=acc[k], command=0.0, disturbance=0.0,
                 structure_force=0.0, structure_drift=0.001 * ref[k], structure_restoring_force=37.18 * ref[k],
-                late_answers=0), k)
+                late_answers=0, interlocked=False), k)
             put('ControllerCommand', T[f'{MSG_PACKAGE}/msg/ControllerCommand'](
                 header=header(k), step=k, command=0.0, reference_acceleration=ref[k], feedforward=0.0,
                 feedback=0.0, model_acceleration=0.0, nonlinear_signal=0.0, next_feedforward=0.0,

@@ -13,7 +13,8 @@ msgs = pytest.importorskip('shake_table_msgs.msg')
 
 SAMPLES = {
     'TableState': dict(step=7, displacement=0.012, acceleration=-3.5, command=0.011, disturbance=0.001,
-                       structure_force=0.0, structure_drift=0.0, structure_restoring_force=0.0, late_answers=0),
+                       structure_force=0.0, structure_drift=0.0, structure_restoring_force=0.0, late_answers=0,
+                       interlocked=False),
     'ControllerCommand': dict(step=7, command=0.02, reference_acceleration=1.5, feedforward=0.019,
                               feedback=0.001, model_acceleration=1.4, nonlinear_signal=0.1,
                               next_feedforward=0.021, measured_acceleration=1.5),

@@ -81,12 +81,13 @@ def spin_nodes(nodes: Sequence[Node], executor, stop: StopFlag, context=None) ->
     """
     for node in nodes:
         executor.add_node(node)
-    graceful = any(hasattr(node, 'drive') for node in nodes)
     try:
         for node in nodes:
             if hasattr(node, 'drive'):
                 node.drive(executor, stop, context)
         while rclpy.ok(context=context) and not all(getattr(n, 'done', False) for n in nodes):
+            # A plant that is ending a run (``finishing``) lets the others of its process finish with it.
+            graceful = any(getattr(n, 'finishing', False) for n in nodes)
             if stop and (not graceful or stop.count > 1 or time.monotonic() - stop.time > GRACE_S):
                 break
             executor.spin_once(timeout_sec=0.05)

@@ -20,3 +20,15 @@ class StrokeLimitError(TablePlantError):
         self.step = step
         self.displacement = displacement
         self.stroke = stroke
+
+
+class TargetError(TablePlantError):
+    """The real-time table target did something the protocol does not allow, or reported a fault."""
+
+
+class TargetProtocolError(TargetError):
+    """A malformed or out-of-sequence packet from the target."""
+
+
+class TargetFaultError(TargetError):
+    """The target reported a fault in its status (its own interlock, stroke or watchdog)."""

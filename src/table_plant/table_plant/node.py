@@ -156,6 +156,11 @@ class TablePlantNode(Node):
                                f'{rate:g} Hz, {self.steps} steps')
 
     # -- life cycle --------------------------------------------------------------------------------------
+    @property
+    def finishing(self) -> bool:
+        """True once a run is being ended (ramp, ABORTED or FINISHED): the process should let it end."""
+        return self._ramp is not None or self._end_time is not None
+
     def _publish_status(self, state: int, reason: str, step: int | None = None) -> None:
         s = self._status
         s.header.stamp = self.get_clock().now().to_msg()

@@ -1,0 +1,180 @@
+"""The hardware path: the UDP packet codec, the UDP backend against the stand-in target, and the graph with it."""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import zlib
+
+import numpy as np
+import pytest
+
+from table_plant.backends import UDPTable
+from table_plant.errors import TablePlantError, TargetFaultError, TargetProtocolError
+from table_plant.models import PAPER_NOISE, TableParameters, TablePlant
+from table_plant.target import Fault, StandInTarget
+from table_plant.udp_protocol import (FLAG_INTERLOCKED, PACKET_SIZE, STATUS_RUNNING, STATUS_STROKE, CommandPacket,
+                                      MalformedPacketError, MeasurementPacket, decode_command, decode_measurement,
+                                      encode_command, encode_measurement, parse_address)
+
+
+# -- the codec -------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize('packet', [CommandPacket(0, 0, 0.0, 0.0), CommandPacket(2**63, -5, -0.25, 1e-9,
+                                                                                    FLAG_INTERLOCKED),
+                                    CommandPacket(123456, 1797126143067642227, math.pi, -math.e, 3)],
+                         ids=['zeros', 'extremes', 'typical'])
+def test_command_packet_round_trip(packet):
+    data = encode_command(packet)
+    assert len(data) == PACKET_SIZE == 44
+    assert decode_command(data) == packet
+
+
+def test_measurement_packet_round_trip_and_layout():
+    p = MeasurementPacket(step=7, target_time_ns=11, displacement=0.012, acceleration=-3.5,
+                          status=STATUS_RUNNING | STATUS_STROKE)
+    data = encode_measurement(p)
+    assert decode_measurement(data) == p
+    # the documented layout: magic, version, status, step, time, y0, y0'', crc32 of the first 40 bytes
+    magic, version, status, step, t, y, a = struct.unpack_from('<4sHHQqdd', data)
+    assert (magic, version, status, step, t, y, a) == (b'NDEM', 1, 5, 7, 11, 0.012, -3.5)
+    assert struct.unpack_from('<I', data, 40)[0] == zlib.crc32(data[:40])
+
+
+def _flip(data: bytes, i: int) -> bytes:
+    return data[:i] + bytes([data[i] ^ 0x01]) + data[i + 1:]
+
+
+GOOD = encode_measurement(MeasurementPacket(1, 2, 0.1, 0.2))
+WRONG_VERSION_BODY = struct.pack('<4sHHQqdd', b'NDEM', 2, 1, 1, 2, 0.1, 0.2)
+
+
+@pytest.mark.parametrize('data,match', [
+    (b'', 'packet of 0 bytes'),
+    (GOOD[:-1], 'packet of 43 bytes'),
+    (GOOD + b'\x00', 'packet of 45 bytes'),
+    (_flip(GOOD, 30), 'CRC mismatch'),
+    (encode_command(CommandPacket(1, 2, 0.1, 0.2)), "magic b'NDEC', expected b'NDEM'"),
+    (WRONG_VERSION_BODY + struct.pack('<I', zlib.crc32(WRONG_VERSION_BODY)), 'protocol version 2'),
+    (bytes(44), 'CRC mismatch'),
+], ids=['empty', 'short', 'long', 'bit-flip', 'command-as-measurement', 'version', 'zeros'])
+def test_malformed_measurements_are_rejected(data, match):
+    with pytest.raises(MalformedPacketError, match=match):
+        decode_measurement(data)
+
+
+@pytest.mark.parametrize('text', ['localhost', 'host:', ':80', 'h:0', 'h:70000', 'h:port'])
+def test_bad_target_address_is_named(text):
+    with pytest.raises(TablePlantError, match='expected HOST:PORT'):
+        parse_address(text)
+
+
+def test_fault_specification_is_checked():
+    assert Fault.parse('delay:100:5') == Fault('delay', 100, 5.0)
+    for bad in ('delay:100', 'noise:5', 'silent', 'silent:-1', 'garbage:x'):
+        with pytest.raises(TablePlantError, match='--fault'):
+            Fault.parse(bad)
+
+
+# -- the backend against the stand-in target (in a thread of this process) --------------------------------------
+
+class _Target:
+    def __init__(self, fault: Fault | None = None) -> None:
+        self.target = StandInTarget(('127.0.0.1', 0), fault=fault)
+        self.stop = False
+        self.thread = threading.Thread(target=self.target.serve, kwargs={'stop': lambda: self.stop}, daemon=True)
+        self.thread.start()
+
+    def backend(self, timeout: float = 0.5) -> UDPTable:
+        host, port = self.target.address
+        table = UDPTable(host, port, timeout)
+        for _ in range(100):
+            if table.ready():
+                return table
+        raise AssertionError('the stand-in target did not answer the handshake')
+
+    def close(self) -> None:
+        self.stop = True
+        self.thread.join(timeout=5)
+        self.target.close()
+
+
+@pytest.fixture
+def target():
+    made = []
+
+    def start(fault: Fault | None = None) -> _Target:
+        made.append(_Target(fault))
+        return made[-1]
+    yield start
+    for t in made:
+        t.close()
+
+
+def test_backend_against_the_stand_in_equals_the_simulated_table(target):
+    """The same commands through UDP and through the model in-process: the same measurements, bit for bit."""
+    table = target().backend()
+    model = TablePlant(TableParameters(), 0.001, noise=PAPER_NOISE)
+    rng = np.random.default_rng(3)
+    for k in range(2000):
+        u, ud = 0.01 * math.sin(2 * math.pi * 1.5 * k * 0.001), 1e-4 * rng.standard_normal()
+        got, want = table.step(u, ud), model.step(u, ud)
+        assert got is not None
+        assert (got.displacement, got.acceleration) == (want.displacement, want.acceleration)
+    stats = table.statistics()
+    assert stats['udp_timeouts'] == '0' and float(stats['udp_rtt_p50_ms']) < 5.0
+    table.close()
+
+
+def test_silent_target_times_out_and_late_packets_are_dropped(target):
+    table = target(Fault('delay', 10, 30.0)).backend(timeout=0.01)
+    for _ in range(10):
+        assert table.step(0.0, 0.0) is not None
+    assert table.step(0.0, 0.0) is None                  # step 10 answers 30 ms late: a timeout
+    assert table.timeouts == 1
+    assert table.step(0.0, 0.0) is None                  # step 11: late as well
+    import time
+    time.sleep(0.1)                                       # the answers to 10 and 11 arrive meanwhile
+    assert table.step(0.0, 0.0) is None                  # step 12: they are dropped as late packets
+    assert table.late_packets >= 2 and table.timeouts == 3
+    table.close()
+
+
+@pytest.mark.parametrize('fault,error,match', [
+    (Fault('sequence', 5), TargetProtocolError, 'answered step 8 while step 5 was awaited'),
+    (Fault('garbage', 5), TargetProtocolError, 'malformed packet at step 5'),
+], ids=['out-of-sequence', 'garbage'])
+def test_protocol_violations_raise(target, fault, error, match):
+    table = target(fault).backend()
+    for _ in range(5):
+        table.step(0.0, 0.0)
+    with pytest.raises(error, match=match):
+        table.step(0.0, 0.0)
+    table.close()
+
+
+def test_target_fault_status_raises(target):
+    t = target()
+    table = t.backend()
+    t.target.status |= STATUS_STROKE
+    with pytest.raises(TargetFaultError, match='reports stroke limit at step 0'):
+        table.step(0.0, 0.0)
+    table.close()
+
+
+def test_target_ramps_to_neutral_by_itself_when_commands_stop(target):
+    t = target()
+    t.target.ramp_time = 0.05
+    table = t.backend()
+    for k in range(300):
+        table.step(0.05 * min(1.0, k / 200), 0.0)
+    assert abs(t.target.last_input) > 0.04
+    import time
+    time.sleep(0.4)                                       # > idle_timeout + ramp
+    assert t.target.runs_done == 1 and t.target.expected == 0, 'the target ramped and reset'
+    table.sock.close()
