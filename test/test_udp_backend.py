@@ -169,7 +169,7 @@ def test_target_fault_status_raises(target):
 
 def test_target_ramps_to_neutral_by_itself_when_commands_stop(target):
     t = target()
-    t.target.ramp_time = 0.05
+    t.target.ramp_time, t.target.idle_timeout = 0.05, 0.1
     table = t.backend()
     for k in range(300):
         table.step(0.05 * min(1.0, k / 200), 0.0)
@@ -178,3 +178,106 @@ def test_target_ramps_to_neutral_by_itself_when_commands_stop(target):
     time.sleep(0.4)                                       # > idle_timeout + ramp
     assert t.target.runs_done == 1 and t.target.expected == 0, 'the target ramped and reset'
     table.sock.close()
+
+
+# -- the graph with the UDP backend against the stand-in target in its own process ------------------------------
+
+class _TargetProcess:
+    """``shake-table target`` on a free loopback port, for one run."""
+
+    def __init__(self, *options: str) -> None:
+        from conftest import ROOT
+        self.proc = subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'target', '--listen', '127.0.0.1:0',
+                                      '--runs', '1', *options], stderr=subprocess.PIPE, text=True)
+        line = self.proc.stderr.readline()
+        assert 'listening on' in line, line
+        self.address = line.split('listening on ')[1].split()[0]
+
+    def stop(self) -> str:
+        if self.proc.poll() is None:
+            self.proc.send_signal(2)
+        _, err = self.proc.communicate(timeout=30)
+        return err
+
+
+SHORT = dict(mode='nde', window=(0.0, 5.0), amplitude=0.5)
+
+
+def _case(**changes):
+    """The short case; with the wall clock a 50-step watchdog: the Python stand-in target, a third busy process
+    on these 2 shared cores, now and then misses 10 consecutive steps (docs/hardware.md)."""
+    from dataclasses import replace
+
+    from shake_table_bringup.case import Case
+    from table_plant.safety import SafetySettings
+    return Case(**SHORT, safety=replace(SafetySettings(), watchdog_steps=50), **changes)
+
+
+def test_lockstep_run_through_udp_equals_the_simulated_backend(tmp_path):
+    pytest.importorskip('rclpy')
+    from metrics.analysis import read_run
+    from shake_table_bringup.case import Case
+    from shake_table_bringup.launch import run_graph
+    target = _TargetProcess('--idle-timeout', '10')
+    try:
+        udp = run_graph(Case(**SHORT), tmp_path / 'udp', clock='lockstep', launch='composed', table_backend='udp',
+                        target=target.address)
+    finally:
+        log = target.stop()
+    sim = run_graph(Case(**SHORT), tmp_path / 'sim', clock='lockstep', launch='composed')
+    assert udp.summary['status'] == 'finished' and all(c == 0 for c in udp.exit_codes.values()), (udp.summary, log)
+    assert udp.summary['S_t'] == sim.summary['S_t'] and udp.summary['S_f'] == sim.summary['S_f']
+    a = read_run(tmp_path / 'udp' / 'bag').topics['/table/state'].fields
+    b = read_run(tmp_path / 'sim' / 'bag').topics['/table/state'].fields
+    np.testing.assert_array_equal(a['acceleration'], b['acceleration'])
+    np.testing.assert_array_equal(a['displacement'], b['displacement'])
+    assert 'stopped after 1 run(s), 0 malformed packets' in log
+
+
+def test_wall_clock_run_through_udp_scores_like_the_simulated_backend(tmp_path):
+    pytest.importorskip('rclpy')
+    from shake_table_bringup.launch import run_graph
+    target = _TargetProcess()
+    try:
+        udp = run_graph(_case(), tmp_path / 'udp', clock='wall', launch='grouped', table_backend='udp',
+                        target=target.address)
+    finally:
+        log = target.stop()
+    sim = run_graph(_case(), tmp_path / 'sim', clock='wall', launch='grouped')
+    for run in (udp, sim):
+        assert run.summary['status'] == 'finished', (run.summary, log)
+        assert run.summary['lost_messages'] == 0
+    assert udp.summary['S_t'] == pytest.approx(sim.summary['S_t'], abs=0.5)
+    assert udp.summary['S_f'] == pytest.approx(sim.summary['S_f'], abs=0.5)
+    assert udp.summary['mean_rate_hz'] == pytest.approx(1000.0, abs=1.0)
+    assert 'no command for' not in log, 'the run ended with an end-of-run packet, not by the target watchdog'
+
+
+@pytest.mark.parametrize('fault,code,reason,ramped', [
+    ('silent:2000', 5, 'watchdog: no answer from udp target', True),
+    ('delay:2000:20', 5, 'watchdog: no answer from udp target', True),
+    ('sequence:2000', 7, 'answered step 2003 while step 2000 was awaited (out of sequence)', False),
+    ('garbage:2000', 7, 'sent a malformed packet at step 2000', False),
+], ids=['target-stops', 'late-packets', 'out-of-sequence', 'garbage'])
+def test_table_faults_through_udp_abort_cleanly(tmp_path, fault, code, reason, ramped):
+    pytest.importorskip('rclpy')
+    from metrics.analysis import read_run
+    from shake_table_bringup.launch import run_graph
+    target = _TargetProcess('--fault', fault)
+    try:
+        out = run_graph(_case(), tmp_path / 'run', clock='wall', launch='composed', table_backend='udp',
+                        target=target.address)
+    finally:
+        target.stop()
+    s = out.summary
+    assert s['status'] == 'aborted' and reason in s['reason'], s
+    assert out.exit_codes['table_plant'] == code, out.exit_codes
+    assert all(c == 0 for n, c in out.exit_codes.items() if n != 'table_plant'), out.exit_codes
+    assert s['lost_messages'] == 0, s['lost_by_topic']
+    run = read_run(tmp_path / 'run' / 'bag')
+    trip = run.steps_run
+    assert 2000 <= trip <= 2052
+    state = run.topics['/table/state']
+    assert not np.any(np.isnan(state.stamps)) and not np.any(state.fields['interlocked'][:trip])
+    ramp_states = int(np.sum(state.fields['interlocked']))
+    assert ramp_states == (1000 if ramped else 0)

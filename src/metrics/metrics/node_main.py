@@ -57,12 +57,24 @@ def finish_when_acked(node: Node, publishers, timeout: float = 5.0) -> None:
     """Mark ``node`` done once every subscriber has acknowledged what ``publishers`` sent (reliable QoS).
 
     A process that exits right after the end would otherwise take its unacknowledged samples with it, and a
-    subscriber that lags (the recorder) would lose the tail of the run.
+    subscriber that lags (the recorder) would lose the tail of the run. The wait is a 10 ms poll on a timer, not
+    a blocking call: in a composed process a blocked callback would stop the table's clock (the ramp to neutral
+    after an abort ran 2.5 s late that way).
     """
-    for pub in publishers:
-        if not pub.wait_for_all_acked(Duration(seconds=timeout)):
+    if getattr(node, '_ack_timer', None) is not None:
+        return
+    deadline = time.monotonic() + timeout
+    now = Duration(nanoseconds=0)
+
+    def poll() -> None:
+        pending = [pub for pub in publishers if not pub.wait_for_all_acked(now)]
+        if pending and time.monotonic() < deadline:
+            return
+        for pub in pending:
             node.get_logger().warning(f'{pub.topic_name}: not all samples acknowledged within {timeout:g} s')
-    node.done = True
+        node._ack_timer.cancel()
+        node.done = True
+    node._ack_timer = node.create_timer(0.01, poll)
 
 
 def make_executor(context=None):

@@ -131,6 +131,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0 if result.status == 'finished' else 3
 
 
+def cmd_target(args: argparse.Namespace) -> int:
+    """The stand-in real-time target (its own options: shake-table target --help)."""
+    from table_plant.target import main as target_main
+    return target_main(args.target_args)
+
+
 def cmd_analyze(args: argparse.Namespace) -> int:
     """Analyse a run from its bag: analysis.json, signals.csv and PNG figures."""
     from metrics.analysis import analyze_bag
@@ -218,7 +224,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f'  step {step:7d} of {total} ({100.0 * step / total:3.0f} %)', end=end, file=sys.stderr,
               flush=True)
     outcome = run_graph(case, args.out, clock=args.clock, launch=args.launch, duration=args.duration,
-                        progress=progress)
+                        progress=progress, table_backend=args.table_backend, target=args.target)
     if show:
         print(file=sys.stderr)
     s = outcome.summary
@@ -231,10 +237,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         return plant if plant > 0 else 3
     within = s.get('answered_within_tick')
     if within is not None and within < 0.995:
+        hint = ('--clock lockstep' if args.launch == 'grouped' else
+                '--launch grouped (the loop in one process, the metrics in another) or --clock lockstep')
         print(f"warning: {100 * (1 - within):.1f} % of the steps had late answers, so the scores include timing "
-              f"errors of this machine, not only the controller's; on 2 cores use --launch grouped (the loop "
-              f"in one process, the metrics in another; the default) or --clock lockstep (see "
-              f"docs/performance.md)", file=sys.stderr)
+              f"errors of this machine, not only the controller's; on 2 cores try {hint} "
+              f"(docs/performance.md)", file=sys.stderr)
     return 0
 
 
@@ -333,7 +340,21 @@ def build_parser() -> argparse.ArgumentParser:
     safety.add_argument('--feedback-gain', type=float, metavar='G',
                         help='scale of the NSBC feedback K_sigma (default 1; a negative gain makes the controller '
                              'unstable, to try the instability interlock)')
+    hw = p.add_argument_group('the table', 'a simulated table (default) or a real-time target over UDP '
+                              '(docs/hardware.md)')
+    hw.add_argument('--table-backend', choices=('simulated', 'udp'), default='simulated',
+                    help='simulated: the table model inside table_plant (default); udp: a real-time target')
+    hw.add_argument('--target', default='127.0.0.1:9870', metavar='HOST:PORT',
+                    help='address of the target for --table-backend udp (default 127.0.0.1:9870; '
+                         '"shake-table target" starts a stand-in there)')
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser('target', help='the stand-in real-time target: the simulated table behind UDP',
+                       description='Serve the simulated table (paper Eq. 16, the paper\'s noise) behind the UDP '
+                                   'protocol of docs/hardware.md, for --table-backend udp. Run it in another '
+                                   'terminal: shake-table target, then shake-table run --table-backend udp.',
+                       add_help=False)
+    p.set_defaults(func=cmd_target)
 
     p = sub.add_parser('analyze', help='analyse a run from its bag: scores, CSV and figures',
                        description='Read BAG_DIR with rosbags (no ROS needed), recompute S_t and S_f, and write '
@@ -390,7 +411,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ['target']:                 # the target parses its own options
+        args = argparse.Namespace(command='target', func=cmd_target, target_args=argv[1:])
+    else:
+        args = parser.parse_args(argv)
     try:
         return int(args.func(args))
     except USER_ERRORS as err:

@@ -62,8 +62,13 @@ def safety_parameters(case: Case) -> dict:
     return out
 
 
-def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_timeout: float = 30.0) -> dict:
-    """Parameters of every node for ``case`` (the same physics as the offline simulation)."""
+def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_timeout: float = 30.0,
+                     table_backend: str = 'simulated', target: str = '127.0.0.1:9870') -> dict:
+    """Parameters of every node for ``case`` (the same physics as the offline simulation).
+
+    With ``table_backend='udp'`` the plant drives the target at ``target`` instead of its model; the table's
+    physics are then the target's.
+    """
     noise = case.noise
     t = case.table
     plant = {'mode': case.mode, 'clock': clock, 'steps': steps, 'm0': t.m0, 'c0': t.c0, 'k0': t.k0,
@@ -74,6 +79,7 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
              'noise_seed': noise.seed if noise else 0, 'peer_timeout': peer_timeout,
              'state_subscribers': 3 if case.mode == 'nde' else 2}
     plant.update(safety_parameters(case))
+    plant.update({'table_backend': table_backend, 'target': target})
     if case.mode == 'mounted':
         plant.update(_structure_parameters(case))
     st = case.controller_settings
@@ -135,7 +141,8 @@ def _executable(package: str, exe: str) -> str:
 
 def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str = 'processes',
               duration: float | None = None, progress: Callable[[int, int], None] | None = None,
-              peer_timeout: float = 30.0, realtime: bool = True) -> RunOutcome:
+              peer_timeout: float = 30.0, realtime: bool = True, table_backend: str = 'simulated',
+              target: str = '127.0.0.1:9870') -> RunOutcome:
     """Run ``case`` as a ROS 2 graph and summarise it from its bag.
 
     Parameters
@@ -154,12 +161,24 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         ``progress(step, total)`` on every status update.
     realtime : bool
         Run the plant, controller and structure processes at a higher priority (negative nice) where permitted.
+    table_backend, target : str
+        ``simulated`` (the model inside the plant node) or ``udp`` (a real-time target at ``target``,
+        HOST:PORT; ``shake-table target`` starts the stand-in).
     """
     if clock not in CLOCKS:
         raise CaseError(f'clock must be one of {CLOCKS}, got {clock!r}')
     if launch not in LAUNCHES:
         raise CaseError(f'launch must be one of {LAUNCHES}, got {launch!r}')
     steps = preflight(case).steps
+    from table_plant.backends import BACKENDS
+    from table_plant.udp_protocol import parse_address
+    if table_backend not in BACKENDS:
+        raise CaseError(f'table backend must be one of {BACKENDS}, got {table_backend!r}')
+    if table_backend == 'udp':
+        parse_address(target)
+        if case.mode == 'mounted':
+            raise CaseError('--table-backend udp runs the bare table (--mode nde or bare); a mounted structure '
+                            'would have to be on the target')
     if duration is not None:
         if not duration > 0.0:
             raise CaseError(f'duration must be > 0 s, got {duration}')
@@ -169,7 +188,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     if bag.exists():
         raise CaseError(f'{bag} exists already: choose another --out or remove it')
     out.mkdir(parents=True, exist_ok=True)
-    params = graph_parameters(case, clock, steps, bag, peer_timeout)
+    params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target)
     params_file = out / 'params.yaml'
     _write_params(params, params_file)
     nodes = [n for n in NODES if n[2] in params]

@@ -122,9 +122,9 @@ class UDPTable:
     def _receive(self, deadline: float, step: int):
         """The next valid measurement packet before ``deadline`` (perf_counter), or None."""
         while True:
-            wait = deadline - time.perf_counter()
-            if wait <= 0.0:
-                return None
+            # Past the deadline, still take what has arrived: this process may have been descheduled while the
+            # answer came in time.
+            wait = max(0.0, deadline - time.perf_counter())
             readable, _, _ = select.select([self.sock], [], [], wait)
             if not readable:
                 return None

@@ -18,7 +18,13 @@ ramps the table input to neutral over ``abort_ramp_time`` on the wall clock (sta
 then publishes ABORTED with the reason and the step that tripped.
 
 Exit status: 0 finished (or signalled before the run started), 3 limit or non-finite value, 4 peers missing at
-the start, 5 watchdog or a peer lost during the run, 6 stopped by SIGINT/SIGTERM during the run.
+the start, 5 watchdog or a peer lost during the run, 6 stopped by SIGINT/SIGTERM during the run, 7 the table
+target broke the protocol or reported a fault.
+
+The table itself is a backend (``table_backend``: ``simulated``, the model in this process, or ``udp``, a
+real-time target; ``table_plant.backends``); the node does not depend on which. A target measurement that is
+late is held (the state repeats the last measurement and counts as late) and the ``table target`` watchdog
+counts it like a late answer.
 """
 
 from __future__ import annotations
@@ -35,12 +41,14 @@ from metrics.node_main import finish_when_acked, run_node
 from metrics.parameters import declare
 from numerical_structure.parameters import declare_structure
 from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, StructureDisturbance, TableState
-from table_plant.errors import StrokeLimitError
-from table_plant.models import FIDELITIES, SensorNoise, TableParameters, TablePlant
+from table_plant.backends import BACKENDS, SimulatedTable, UDPTable
+from table_plant.errors import StrokeLimitError, TargetError
+from table_plant.models import FIDELITIES, SensorNoise, TableOutput, TableParameters, TablePlant
+from table_plant.udp_protocol import parse_address
 from table_plant.safety import ACTIONS, DEFAULT_LIMITS, Limit, NeutralRamp, SafetyMonitor, SafetySettings, Watchdog
 
 #: Exit status of the plant node per way of ending (module docstring).
-EXIT_LIMIT, EXIT_PEERS, EXIT_WATCHDOG, EXIT_SIGNAL = 3, 4, 5, 6
+EXIT_LIMIT, EXIT_PEERS, EXIT_WATCHDOG, EXIT_SIGNAL, EXIT_TARGET = 3, 4, 5, 6, 7
 
 
 def declare_safety(node: Node) -> SafetySettings:
@@ -108,12 +116,28 @@ class TablePlantNode(Node):
         self.answer_timeout = declare(self, 'answer_timeout', 5.0, 'lockstep: abort when an answer is later '
                                       'than this [s]', 0.01, 3600.0)
         safety = declare_safety(self)
+        backend = declare(self, 'table_backend', 'simulated', 'the table: the model in this process, or a '
+                          'real-time target over UDP', choices=BACKENDS)
+        target = declare(self, 'target', '127.0.0.1:9870', 'udp backend: the target\'s HOST:PORT')
+        target_timeout = declare(self, 'target_timeout', 0.0005, 'udp backend, wall clock: longest wait for the '
+                                 'measurement of a step [s] (lockstep waits answer_timeout)', 1e-5, 1.0)
         self.dt = 1.0 / rate
-        self.plant = TablePlant(table, self.dt, structure=structure, noise=noise, stroke=stroke,
-                                substeps=substeps)
+        if backend == 'udp':
+            if self.mode == 'mounted':
+                raise ValueError('table_backend udp: the mounted mode needs a target carrying the structure; '
+                                 'use mode nde or bare with the stand-in target')
+            host, port = parse_address(target)
+            self.table = UDPTable(host, port, target_timeout if self.clock_mode == 'wall' else self.answer_timeout)
+        else:
+            self.table = SimulatedTable(TablePlant(table, self.dt, structure=structure, noise=noise,
+                                                   stroke=stroke, substeps=substeps))
         self.monitor = SafetyMonitor(safety, self.dt)
         self.nde = self.mode == 'nde'
         self.watchdogs = [Watchdog('nsbc_controller', safety.watchdog_steps)]
+        # Lockstep waits answer_timeout for each measurement: one timeout is already too many.
+        self.table_watchdog = Watchdog(self.table.hardware_id,
+                                       safety.watchdog_steps if self.clock_mode == 'wall' else 0)
+        self._last_output = TableOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         if self.nde:
             self.watchdogs.append(Watchdog('numerical_structure', safety.watchdog_steps))
         self._ramp_steps = max(1, round(safety.ramp_time / self.dt))
@@ -182,6 +206,8 @@ class TablePlantNode(Node):
             missing.append(f'{COMMAND_TOPIC} publisher (nsbc_controller)')
         if self.nde and self.dist_sub.get_publisher_count() < 1:
             missing.append(f'{DISTURBANCE_TOPIC} publisher (numerical_structure)')
+        if not self.table.ready():
+            missing.append(f'{self.table.hardware_id} (no answer to the handshake)')
         return missing
 
     def _wait_for_peers(self) -> None:
@@ -244,13 +270,18 @@ class TablePlantNode(Node):
         """One step of the ramp to neutral: the interlock drives, the answers are ignored."""
         u = self._ramp.next()
         try:
-            out = self.plant.step(u, 0.0)
-        except StrokeLimitError as err:
-            self.get_logger().error(f'ramp ended at the stroke: {err}')
+            out = self.table.step(u, 0.0, interlocked=True)
+        except (StrokeLimitError, TargetError) as err:
+            self.get_logger().error(f'ramp ended by the table: {err}')
             self._ramp.i = self._ramp.steps
         else:
-            self._publish_state(self.k, out, u, 0.0, 0, interlocked=True)
-            self.k += 1
+            late = out is None
+            if late:
+                out = self._last_output
+            if out is not None:
+                self._last_output = out
+                self._publish_state(self.k, out, u, 0.0, int(late), interlocked=True)
+                self.k += 1
         if self._ramp.done:
             reason, code, step = self._abort
             self._ramp = None
@@ -267,6 +298,7 @@ class TablePlantNode(Node):
         if indicated:
             reason = f'{reason}; limits indicated: {indicated}'
         self._publish_status(state, reason, step)
+        self.table.close()             # a target learns at once that the run is over (it may reset)
         level = self.get_logger().info if state == ExperimentStatus.FINISHED else self.get_logger().error
         level(f'{"finished" if state == ExperimentStatus.FINISHED else "ABORTED"} at step '
               f'{self.k if step is None else step}: {reason} ({self.late_steps} steps with late answers)')
@@ -386,22 +418,33 @@ class TablePlantNode(Node):
                     if watchdog.update(is_late):
                         self.trip(watchdog.reason(k, self.dt), EXIT_WATCHDOG)
                         return
-        if late:
-            self.late_steps += 1
         # Interlock before the step: what is about to be applied never reaches the table if it trips.
         trip = self.monitor.check_inputs(k, command, disturbance, self._cmd_feedback, self._cmd_sigma)
         if trip is not None:
             self.trip(trip.reason, EXIT_LIMIT)
             return
         try:
-            out = self.plant.step(command, disturbance)
+            out = self.table.step(command, disturbance)
         except StrokeLimitError as err:
             self.trip(str(err), EXIT_LIMIT)
             return
+        except TargetError as err:
+            self.trip(str(err), EXIT_TARGET)
+            return
         self._last_input = command + disturbance
+        table_late = out is None
+        if table_late:                  # the target's measurement is late: hold the last one, count the step
+            out = self._last_output
+            late += 1
+        if late:
+            self.late_steps += 1
+        if self.table_watchdog.update(table_late):
+            self.trip(self.table_watchdog.reason(k, self.dt), EXIT_WATCHDOG)
+            return
+        self._last_output = out
         self._publish_state(k, out, command, disturbance, late)
         self.k = k + 1
-        trip = self.monitor.check_outputs(k, out.displacement, out.acceleration)
+        trip = None if table_late else self.monitor.check_outputs(k, out.displacement, out.acceleration)
         if trip is not None:
             self.trip(trip.reason, EXIT_LIMIT)
             return
@@ -437,7 +480,7 @@ class TablePlantNode(Node):
         """Timing of the last second as diagnostic_msgs/DiagnosticArray, for standard tools to watch."""
         ticks = self._tick_times
         periods = sorted(b - a for a, b in zip(ticks, ticks[1:]))
-        status = DiagnosticStatus(name='table_plant: loop timing', hardware_id='simulated table')
+        status = DiagnosticStatus(name='table_plant: loop timing', hardware_id=self.table.hardware_id)
         if periods:
             p50 = periods[len(periods) // 2] * 1e3
             p99 = periods[min(len(periods) - 1, int(0.99 * len(periods)))] * 1e3
@@ -448,12 +491,18 @@ class TablePlantNode(Node):
                 ('rate_hz', f'{rate:.2f}'), ('period_p50_ms', f'{p50:.3f}'), ('period_p99_ms', f'{p99:.3f}'),
                 ('period_max_ms', f'{periods[-1] * 1e3:.3f}'), ('late_steps', str(self._late_in_window)),
                 ('late_steps_total', str(self.late_steps)), ('step', str(self.k)))]
+            status.values += [KeyValue(key=k, value=v) for k, v in self.table.statistics().items()]
         out = DiagnosticArray()
         out.header.stamp = self.get_clock().now().to_msg()
         out.status = [status]
         self.diag_pub.publish(out)
         self._tick_times = ticks[-1:]
         self._late_in_window = 0
+
+
+    def destroy_node(self) -> None:
+        self.table.close()             # a target is told that the run is over
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

@@ -5,7 +5,7 @@
 For tests and for labs to try the hardware path before connecting their own target. It answers every command
 packet (``table_plant.udp_protocol``) by applying it to the table model for one period and sending the
 measurement of that step, so it runs at the host's 1 kHz. Like a real target it guards itself: when commands stop
-arriving during a run for ``idle_timeout`` (100 ms) it ramps the table input to neutral on its own 1 kHz clock and
+arriving during a run for ``idle_timeout`` (0.5 s) it ramps the table input to neutral on its own 1 kHz clock and
 reports the watchdog bit; at the end-of-run flag it starts afresh for the next run.
 
 Faults it can inject (``--fault``), from step STEP on: ``silent`` (stops answering), ``delay:STEP:MS`` (answers MS
@@ -32,6 +32,9 @@ from table_plant.udp_protocol import (FLAG_END, STATUS_RUNNING, STATUS_STROKE, S
 
 FAULTS = ('silent', 'delay', 'sequence', 'garbage')
 DEFAULT_ADDRESS = '127.0.0.1:9870'
+#: Nice value of the stand-in where permitted: that of the plant (shake_table_bringup.launch.LOOP_NICE), so it is
+#: not starved by the graph on 2 cores (stalls of 10 ms at normal priority tripped the host's watchdog).
+TARGET_NICE = -15
 
 
 @dataclass(frozen=True)
@@ -74,7 +77,7 @@ class StandInTarget:
 
     def __init__(self, address: tuple[str, int], table: TableParameters = TableParameters(),
                  noise: SensorNoise = PAPER_NOISE, stroke: float = 0.3, fault: Fault | None = None,
-                 idle_timeout: float = 0.1, ramp_time: float = 1.0, dt: float = 0.001) -> None:
+                 idle_timeout: float = 0.5, ramp_time: float = 1.0, dt: float = 0.001) -> None:
         self.table, self.noise, self.stroke, self.dt = table, noise, stroke, dt
         self.fault = fault
         self.idle_timeout, self.ramp_time = idle_timeout, ramp_time
@@ -192,16 +195,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--noise-seed', type=int, default=PAPER_NOISE.seed, metavar='N',
                         help=f'seed of the measurement noise (default {PAPER_NOISE.seed})')
     parser.add_argument('--no-noise', action='store_true', help='no measurement noise')
+    parser.add_argument('--idle-timeout', type=float, default=0.5, metavar='S',
+                        help='ramp to neutral when no command came for S seconds during a run (default 0.5: the '
+                             'Python host loop stalls up to ~0.1 s on a busy 2-core machine; a host in --clock '
+                             'lockstep may pause longer: give it 10)')
     args = parser.parse_args(argv)
     try:
-        address = parse_address(args.listen)
+        address = parse_address(args.listen, listen=True)
         fault = Fault.parse(args.fault) if args.fault else None
         noise = SensorNoise() if args.no_noise else SensorNoise(PAPER_NOISE.displacement_std,
                                                                  PAPER_NOISE.acceleration_std, args.noise_seed)
-        target = StandInTarget(address, noise=noise, fault=fault)
+        if not args.idle_timeout > 0.0:
+            raise TablePlantError(f'--idle-timeout must be > 0 s, got {args.idle_timeout}')
+        target = StandInTarget(address, noise=noise, fault=fault, idle_timeout=args.idle_timeout)
     except (TablePlantError, OSError) as err:
         print(f'shake-table target: error: {err}', file=sys.stderr)
         return 2
+    try:        # a real-time target would run at real-time priority; here the loop nodes' nice level
+        os.setpriority(os.PRIO_PROCESS, 0, TARGET_NICE)
+    except OSError as err:
+        print(f'target: cannot raise its priority ({err}); running at normal priority', file=sys.stderr)
     stopped = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _f: stopped.append(signum))

@@ -123,13 +123,17 @@ def decode_measurement(data: bytes) -> MeasurementPacket:
     return MeasurementPacket(step=step, target_time_ns=t, displacement=y, acceleration=a, status=status)
 
 
-def parse_address(text: str) -> tuple[str, int]:
-    """``'HOST:PORT'`` -> ``(host, port)``; raise TablePlantError naming the expected form."""
+def parse_address(text: str, listen: bool = False) -> tuple[str, int]:
+    """``'HOST:PORT'`` -> ``(host, port)``; raise TablePlantError naming the expected form.
+
+    ``listen=True`` also allows port 0 (the system picks a free one).
+    """
     host, sep, port = text.rpartition(':')
     try:
         number = int(port)
     except ValueError:
         number = -1
-    if not sep or not host or not 0 < number < 65536:
-        raise TablePlantError(f'target address {text!r}: expected HOST:PORT with PORT in 1..65535')
+    low = 0 if listen else 1
+    if not sep or not host or not low <= number < 65536:
+        raise TablePlantError(f'address {text!r}: expected HOST:PORT with PORT in {low}..65535')
     return host, number
