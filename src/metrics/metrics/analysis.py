@@ -110,6 +110,11 @@ def read_run(bag: str | Path) -> RunData:
         topics[topic] = TopicData(steps=np.arange(n), stamps=table[:, 0],
                                   fields={f: table[:, i + 1] for i, f in enumerate(_FIELDS[topic])},
                                   duplicates=dup.get(topic, 0))
+    if status not in ('finished', 'aborted', 'stopping') and STATE_TOPIC in topics:
+        # No end status (a recovered bag of a killed recorder): the run is the gap-free prefix of the states.
+        missing = np.flatnonzero(np.isnan(topics[STATE_TOPIC].stamps))
+        steps_run = int(missing[0]) if missing.size else int(topics[STATE_TOPIC].steps.size)
+        reason = ''
     return RunData(path=path, topics=topics, status=status, reason=reason, steps_run=steps_run,
                    total_steps=total, online_score=online, message_counts=counts)
 

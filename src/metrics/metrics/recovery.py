@@ -4,7 +4,8 @@ The recorder writes MCAP and closes a chunk every ``flush_interval`` (0.5 s by d
 leaves a file of complete chunks followed by at most one partial record, and no summary, footer or
 ``metadata.yaml``. rosbags cannot open such a file; :func:`recover_bag` reads it record by record (MCAP
 specification: opcode u8, length u64, content), keeps every message of the complete chunks, and writes them to
-a new, finalised bag. The original directory is kept next to it as ``<bag>.killed`` for inspection.
+a new, finalised bag (``shake-table recover BAG``; ``shake-table run`` does it by itself). The original directory
+is kept next to it as ``<bag>.killed`` for inspection.
 
 Loss bound: the messages received after the last closed chunk - at most one flush interval of the run, plus what
 was still queued in the recorder's DDS reader.

@@ -51,6 +51,16 @@ def _case_options(p: argparse.ArgumentParser) -> None:
     noise.add_argument('--no-noise', action='store_true', help='no measurement noise')
 
 
+def _table_options(p: argparse.ArgumentParser) -> None:
+    hw = p.add_argument_group('the table', 'a simulated table (default) or a real-time target over UDP '
+                              '(docs/hardware.md)')
+    hw.add_argument('--table-backend', choices=('simulated', 'udp'), default='simulated',
+                    help='simulated: the table model inside table_plant (default); udp: a real-time target')
+    hw.add_argument('--target', default='127.0.0.1:9870', metavar='HOST:PORT',
+                    help='address of the target for --table-backend udp (default 127.0.0.1:9870; '
+                         '"shake-table target" starts a stand-in there)')
+
+
 def _case_from(args: argparse.Namespace, mode: str) -> Case:
     if args.no_noise:
         noise: SensorNoise | None = None
@@ -131,6 +141,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0 if result.status == 'finished' else 3
 
 
+def cmd_recover(args: argparse.Namespace) -> int:
+    """Rebuild the bag of a recorder that was killed (docs/reliability.md)."""
+    from metrics.errors import BagError
+    from metrics.recovery import recover_bag
+    try:
+        r = recover_bag(args.bag)
+    except BagError as err:
+        raise CaseError(str(err)) from err
+    print(f'recovered {r.messages} messages from {r.chunks} complete chunks ({r.truncated_bytes} bytes of a '
+          f'partial record dropped): {r.bag}; the original is kept as {r.bag}.killed')
+    for topic, n in sorted(r.per_topic.items()):
+        print(f'  {topic}: {n}')
+    return 0
+
+
 def cmd_target(args: argparse.Namespace) -> int:
     """The stand-in real-time target (its own options: shake-table target --help)."""
     from table_plant.target import main as target_main
@@ -197,7 +222,7 @@ def cmd_sysid(args: argparse.Namespace) -> int:
 
     from shake_table_bringup.sysid import identify
     r = identify(args.plant, Path(args.out), args.amplitude_mm, tuple(args.band), args.duration, args.order,
-                 args.clock, friction=args.friction)
+                 args.clock, friction=args.friction, table_backend=args.table_backend, target=args.target)
     num = ' '.join(f'{v:.4g}' for v in r['numerator'])
     den = ' '.join(f'{v:.4g}' for v in r['denominator'])
     print(f"fitted    G0d(s) = [{num}] / [{den}], delay {r['delay_s'] * 1e3:.2f} ms "
@@ -340,13 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
     safety.add_argument('--feedback-gain', type=float, metavar='G',
                         help='scale of the NSBC feedback K_sigma (default 1; a negative gain makes the controller '
                              'unstable, to try the instability interlock)')
-    hw = p.add_argument_group('the table', 'a simulated table (default) or a real-time target over UDP '
-                              '(docs/hardware.md)')
-    hw.add_argument('--table-backend', choices=('simulated', 'udp'), default='simulated',
-                    help='simulated: the table model inside table_plant (default); udp: a real-time target')
-    hw.add_argument('--target', default='127.0.0.1:9870', metavar='HOST:PORT',
-                    help='address of the target for --table-backend udp (default 127.0.0.1:9870; '
-                         '"shake-table target" starts a stand-in there)')
+    _table_options(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser('target', help='the stand-in real-time target: the simulated table behind UDP',
@@ -355,6 +374,13 @@ def build_parser() -> argparse.ArgumentParser:
                                    'terminal: shake-table target, then shake-table run --table-backend udp.',
                        add_help=False)
     p.set_defaults(func=cmd_target)
+
+    p = sub.add_parser('recover', help='rebuild the bag of a recorder that was killed',
+                       description='Read the complete MCAP chunks of a bag whose recorder died before finalising '
+                                   'it (SIGKILL, power loss) and write a finalised bag in its place; the original '
+                                   'directory is kept as BAG_DIR.killed. shake-table run does this by itself.')
+    p.add_argument('bag', metavar='BAG_DIR')
+    p.set_defaults(func=cmd_recover)
 
     p = sub.add_parser('analyze', help='analyse a run from its bag: scores, CSV and figures',
                        description='Read BAG_DIR with rosbags (no ROS needed), recompute S_t and S_f, and write '
@@ -380,6 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--friction', type=float, default=0.0, metavar='N',
                    help='Coulomb friction on the simulated table [N] (default 0: a linear table)')
     p.add_argument('--out', required=True, metavar='DIR')
+    _table_options(p)
     p.set_defaults(func=cmd_sysid)
 
     p = sub.add_parser('campaign', help='run a matrix of cases and tabulate them beside the paper',

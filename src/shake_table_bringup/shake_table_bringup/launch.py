@@ -232,7 +232,8 @@ def summarize_run(bag: Path, codes: dict[str, int]) -> dict:
     if recorder is not None and recorder < 0:
         summary['status'] = 'aborted'
         summary['reason'] = (f'recorder killed by {signal.Signals(-recorder).name}; the bag was recovered up to '
-                             f'its last flush' + (f' ({summary["reason"]})' if summary.get('reason') else ''))
+                             f'its last flush (step {summary["steps"]})'
+                             + (f'; the run: {summary["reason"]}' if summary.get('reason') else ''))
     elif summary['status'] not in ('finished', 'aborted'):
         summary['reason'] = f'the run ended in state {summary["status"]!r} (exit codes {codes})'
         summary['status'] = 'aborted'

@@ -43,8 +43,12 @@ def sysid_case(plant: str, playback: Path, friction: float = 0.0) -> Case:
 
 def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[float, float] = (0.1, 50.0),
              duration: float = 180.0, order: int | None = None, clock: str = 'lockstep', seed: int = 0,
-             segment: float = 20.0, friction: float = 0.0) -> dict:
-    """Run an identification and write ``model.yaml``, ``sysid.json`` and ``frf.png`` into ``out_dir``."""
+             segment: float = 20.0, friction: float = 0.0, table_backend: str = 'simulated',
+             target: str = '127.0.0.1:9870') -> dict:
+    """Run an identification and write ``model.yaml``, ``sysid.json`` and ``frf.png`` into ``out_dir``.
+
+    With ``table_backend='udp'`` the excitation is played on the target at ``target`` (a real table).
+    """
     from shake_table_bringup.launch import run_graph
     if not 0.0 < amplitude_mm <= 200.0:
         raise CaseError(f'--amplitude-mm must be in (0, 200], got {amplitude_mm}')
@@ -53,7 +57,8 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
     playback = out_dir / 'excitation.npy'
     np.save(playback, u)
     case = sysid_case(plant, playback, friction)
-    outcome = run_graph(case, out_dir / 'run', clock=clock, launch='composed')
+    outcome = run_graph(case, out_dir / 'run', clock=clock, launch='composed', table_backend=table_backend,
+                        target=target)
     if outcome.summary.get('status') != 'finished':
         raise CaseError(f'identification run did not finish: {outcome.summary.get("reason")}')
     state = read_run(outcome.out_dir / 'bag').topics[STATE_TOPIC].fields
