@@ -30,25 +30,32 @@ ROOT = Path(__file__).resolve().parents[1]
 GRAPH = ('recorder', 'scorer', 'numerical_structure', 'nsbc_controller', 'table_plant')
 
 
-class DelayedStructure(NumericalStructureNode):
-    """Holds back the disturbances answering states ``fault_step .. fault_step + fault_delay_steps - 1`` and
-    publishes them together with the next one: a stall of the structure of that many steps."""
+def _stalling(base):
+    """``base`` holding back the answers to states ``fault_step .. fault_step + fault_delay_steps - 1`` and
+    publishing them together with the next one: a stall of that many steps."""
 
-    def __init__(self, **kwargs) -> None:
-        super().__init__(**kwargs)
-        self.fault_step = self.declare_parameter('fault_step', 1000).value
-        self.delay = self.declare_parameter('fault_delay_steps', 20).value
-        self._held: deque = deque()
-        real = self.pub.publish
+    class Stalling(base):
+        def __init__(self, **kwargs) -> None:
+            super().__init__(**kwargs)
+            self.fault_step = self.declare_parameter('fault_step', 1000).value
+            self.delay = self.declare_parameter('fault_delay_steps', 20).value
+            self._held: deque = deque()
+            real = self.pub.publish
 
-        def publish(msg) -> None:
-            if self.fault_step <= msg.step < self.fault_step + self.delay:
-                self._held.append(copy.deepcopy(msg))       # the node reuses its message object
-                return
-            while self._held:
-                real(self._held.popleft())
-            real(msg)
-        self.pub.publish = publish
+            def publish(msg) -> None:
+                if self.fault_step <= msg.step < self.fault_step + self.delay:
+                    self._held.append(copy.deepcopy(msg))       # the node reuses its message object
+                    return
+                while self._held:
+                    real(self._held.popleft())
+                real(msg)
+            self.pub.publish = publish
+    Stalling.__name__ = f'Stalling{base.__name__}'
+    return Stalling
+
+
+DelayedStructure = _stalling(NumericalStructureNode)
+DelayedController = _stalling(NSBCControllerNode)
 
 
 class NaNStructure(NumericalStructureNode):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from fault_nodes import (DelayedStructure, JumpController, NaNStructure, ProcessGraph, run_composed, wait_for_step,
+from fault_nodes import (DelayedController, DelayedStructure, JumpController, NaNStructure, ProcessGraph, run_composed, wait_for_step,
                          write_params)
 from metrics.analysis import read_run
 from shake_table_bringup.case import Case
@@ -100,6 +100,21 @@ def test_answers_delayed_within_the_watchdog_are_held(tmp_path):
     late = read_run(tmp_path / 'bag').topics['/table/state'].fields['late_answers']
     assert np.all(late[1001:1006] >= 1), 'the held steps are counted as late'
     assert s['lost_messages'] == 0
+
+
+def test_controller_stall_within_the_watchdog_is_bridged_smoothly(tmp_path):
+    """Late commands are stood in for by the feed-forward continued along its slope. Stalled for 8 steps where
+    the table moves fastest (0.56 m/s at step 4785), a held command would end in a 4-5 mm jump when the answers
+    return - beyond the 2.5 m/s command-rate limit, an abort; the stand-in keeps the command smooth."""
+    codes, s = run_composed(CASE, 'wall', 6000, tmp_path, faulty={'nsbc_controller': DelayedController},
+                            overrides={'nsbc_controller': {'fault_step': 4780, 'fault_delay_steps': 8}})
+    assert s['status'] == 'finished' and all(c == 0 for c in codes.values()), (codes, s)
+    state = read_run(tmp_path / 'bag').topics['/table/state']
+    assert np.all(state.fields['late_answers'][4781:4789] >= 1)
+    u = state.fields['command']
+    rate = np.abs(np.diff(u[4770:4800])) / 1e-3
+    typical = np.abs(np.diff(u[4700:4770])).max() / 1e-3
+    assert rate.max() < 1.5 * typical, (rate.max(), typical)
 
 
 def test_lockstep_answer_timeout_aborts(tmp_path):

@@ -3,10 +3,11 @@
 At tick k the node applies the newest command and disturbance, advances the plant core by one period and
 publishes ``TableState(step=k)``. The controller (and in NDE mode the numerical structure) answer each state
 with the values for step k + 1; an answer that has not arrived by the tick is *late* and the step's
-``late_answers`` counts it. A late command is replaced by the controller's stand-in (the known feed-forward of
-that step plus the last feedback, sent with the previous answer): holding the previous command instead would be
-a 1 ms jump of the command, which the table's direct acceleration feed-through turns into a spike of ~1.5 m/s^2
-per mm. A late disturbance is held.
+``late_answers`` counts it. A late command is replaced by the controller's stand-in: the known feed-forward of
+that step plus the last feedback (sent with the previous answer), and for further late steps the feed-forward
+continued along its last slope. Holding the previous command instead would be a 1 ms jump of the command per
+step - at 1 m/s, 1 mm per step, which the table's direct acceleration feed-through turns into ~1.5 m/s^2 per mm
+when the answers return (and the command-rate interlock would abort). A late disturbance is held.
 
 Clock modes: ``wall`` - a 1 kHz wall timer; ``lockstep`` - step k + 1 runs as soon as the answers to state k are
 in (deterministic, as fast as the graph answers; the same physics and code).
@@ -149,7 +150,8 @@ class TablePlantNode(Node):
         self.exit_code = 0
         self.k = 0
         self.late_steps = 0
-        self._cmd_target, self._cmd, self._cmd_standin = -1, 0.0, 0.0
+        self._cmd_target, self._cmd = -1, 0.0
+        self._standin_base, self._standin_slope = 0.0, 0.0
         self._cmd_feedback, self._cmd_sigma = 0.0, 0.0
         self._dist_target, self._dist = -1, 0.0
         self._state = TableState()
@@ -316,8 +318,10 @@ class TablePlantNode(Node):
         if target > self._cmd_target:
             self._cmd_target, self._cmd = target, msg.command
             self._cmd_feedback, self._cmd_sigma = msg.feedback, msg.nonlinear_signal
-            # Stand-in for the next answer should it be late: the known feed-forward with the last feedback.
-            self._cmd_standin = msg.next_feedforward + msg.feedback
+            # Stand-ins should the next answers be late: the known next feed-forward with the last feedback,
+            # continued along the feed-forward's slope for further late steps.
+            self._standin_base = msg.next_feedforward + msg.feedback
+            self._standin_slope = msg.next_feedforward - msg.feedforward
         if self.clock_mode == 'lockstep' and self._running:
             self._advance_lockstep()
 
@@ -409,8 +413,7 @@ class TablePlantNode(Node):
             cmd_late = self._cmd_target < k
             if cmd_late:
                 late += 1
-                if self._cmd_target == k - 1:
-                    command = self._cmd_standin
+                command = self._standin_base + (k - self._cmd_target - 1) * self._standin_slope
             dist_late = self.nde and self._dist_target < k
             late += dist_late
             if self.clock_mode == 'wall':
