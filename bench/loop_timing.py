@@ -14,10 +14,12 @@ import json
 import os
 import platform
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 from shake_table_bringup.case import Case
 from shake_table_bringup.launch import run_graph
+from table_plant.safety import SafetySettings
 
 CONFIGS = [('processes', 'events'), ('composed', 'events'), ('processes', 'single'), ('composed', 'single')]
 COLUMNS = [('mean_rate_hz', 'rate Hz', '.2f'), ('period_p50_ms', 'p50 ms', '.3f'), ('period_p99_ms', 'p99 ms', '.3f'),
@@ -36,7 +38,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for launch, executor in CONFIGS:
             os.environ['SHAKE_TABLE_EXECUTOR'] = executor
-            s = run_graph(Case(mode='nde'), Path(tmp) / f'{launch}-{executor}', clock='wall', launch=launch,
+            # The timing is measured, not guarded: a watchdog of 100 s lets every configuration run its course.
+            case = Case(mode='nde', safety=replace(SafetySettings(), watchdog_steps=100_000))
+            s = run_graph(case, Path(tmp) / f'{launch}-{executor}', clock='wall', launch=launch,
                           duration=args.duration).summary
             results[f'{launch}/{executor}'] = {k: s.get(k) for k, _, _ in COLUMNS} | {'cpu_s': s.get('cpu_s'),
                                                                                      'S_t': s.get('S_t')}

@@ -1,6 +1,6 @@
 """Campaign (not a test): the nine cases of paper Table 1 run as NDE on the wall-clock graph (paper Table 2).
 
-    scripts/bench bench/table2_nde.py [--launch composed|processes] [--out DIR]
+    scripts/bench bench/table2_nde.py [--launch grouped|composed|processes] [--out DIR]
 
 JMA Kobe NS from ../shared, 0-40 s, amplitudes 50/80/100 %, linear IBC, nonlinear IBC, nonlinear NSBC, NDE
 mode, the graph's equivalent table, no added measurement noise (the paper's NDE had the real sensors' noise
@@ -23,7 +23,7 @@ KOBE = kobe_ns_path()
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--launch', choices=('composed', 'processes'), default='composed')
+    parser.add_argument('--launch', choices=('grouped', 'composed', 'processes'), default='grouped')
     parser.add_argument('--out', default='runs/table2')
     args = parser.parse_args()
     rows = []

@@ -136,7 +136,9 @@ def _run_one(item: CampaignCase, out_dir: Path) -> dict:
     else:
         from shake_table_bringup.launch import run_graph
         clock = 'lockstep' if item.runner == 'lockstep' else 'wall'
-        s = run_graph(item.case, case_dir / 'run', clock=clock, launch='composed').summary
+        # Wall clock: grouped, the launch that keeps every answer within its tick (and the 10 ms watchdog).
+        s = run_graph(item.case, case_dir / 'run', clock=clock,
+                      launch='grouped' if clock == 'wall' else 'composed').summary
         result = {k: s.get(k) for k in ('S_f', 'S_t', 'status', 'steps', 'late_steps', 'lost_messages',
                                          'mean_rate_hz')}
     result.update({'id': item.case_id, 'amplitude': item.case.amplitude, 'label': item.label,
