@@ -95,6 +95,7 @@ NODE_PARAMETERS = [
                                                                          "of ('indicate', 'abort')"),
     ('controller-band-beyond-nyquist', 'nsbc_controller', 'feedback_high_hz:=600.0',
      'feedback band must satisfy 0 < low < high < Nyquist (500 Hz)'),
+    ('plant-bad-target-address', 'table_plant', 'target:=192.168.1.5', "address '192.168.1.5': expected HOST:PORT"),
 ]
 
 
@@ -102,7 +103,8 @@ NODE_PARAMETERS = [
                          ids=[p[0] for p in NODE_PARAMETERS])
 def test_node_started_with_bad_parameters_exits_2_naming_the_parameter(node, assignment, message):
     pytest.importorskip('rclpy')
-    proc = subprocess.run([str(ROOT / 'scripts' / 'run-node'), node, node, '--ros-args', '-p', assignment],
+    extra = ['-p', 'table_backend:=udp'] if assignment.startswith('target:=') else []
+    proc = subprocess.run([str(ROOT / 'scripts' / 'run-node'), node, node, '--ros-args', '-p', assignment, *extra],
                           capture_output=True, text=True, timeout=60)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 2, out

@@ -36,7 +36,7 @@ import struct
 import zlib
 from dataclasses import dataclass
 
-from table_plant.errors import TablePlantError
+from table_plant.errors import TableParameterError, TablePlantError
 
 VERSION = 1
 COMMAND_MAGIC = b'NDEC'
@@ -124,7 +124,7 @@ def decode_measurement(data: bytes) -> MeasurementPacket:
 
 
 def parse_address(text: str, listen: bool = False) -> tuple[str, int]:
-    """``'HOST:PORT'`` -> ``(host, port)``; raise TablePlantError naming the expected form.
+    """``'HOST:PORT'`` -> ``(host, port)``; raise TableParameterError naming the expected form.
 
     ``listen=True`` also allows port 0 (the system picks a free one).
     """
@@ -135,5 +135,5 @@ def parse_address(text: str, listen: bool = False) -> tuple[str, int]:
         number = -1
     low = 0 if listen else 1
     if not sep or not host or not low <= number < 65536:
-        raise TablePlantError(f'address {text!r}: expected HOST:PORT with PORT in {low}..65535')
+        raise TableParameterError(f'address {text!r}: expected HOST:PORT with PORT in {low}..65535')
     return host, number
