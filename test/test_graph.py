@@ -58,6 +58,9 @@ def test_each_node_as_its_own_process_through_run_node(tmp_path):
     """scripts/run-node per node, wall clock, 2 s: every process exits 0 and the bag holds every step."""
     case = Case(mode='nde', window=(0.0, 2.0), amplitude=0.5)
     params = graph_parameters(case, 'wall', 2000, tmp_path / 'bag')
+    # One process per node stalls for 10-90 ms now and then on 2 cores: this test is about the per-process path,
+    # not the 10 ms watchdog (test_faults.py), so the watchdog gets 100 steps.
+    params['table_plant']['watchdog_steps'] = 100
     params_file = tmp_path / 'params.yaml'
     params_file.write_text(yaml.safe_dump({n: {'ros__parameters': p} for n, p in params.items()}))
     nodes = [('metrics', 'recorder'), ('metrics', 'scorer'), ('numerical_structure', 'numerical_structure'),
