@@ -128,9 +128,9 @@ def test_lockstep_answer_timeout_aborts(tmp_path):
 
 # -- nodes killed or signalled (one process per node, wall clock) ---------------------------------------------
 
-#: One process per node stalls for 10-90 ms now and then on 2 cores (docs/reliability.md); a watchdog of 50 steps
-#: keeps those from ending the run before the fault under test, and still trips 50 ms after it.
-PROCESS_WATCHDOG = 50
+#: One process per node stalls for 10-90 ms now and then on 2 cores (docs/reliability.md); a watchdog of 100 steps
+#: keeps those from ending the run before the fault under test, and still trips 100 ms after it.
+PROCESS_WATCHDOG = 100
 
 
 @pytest.mark.parametrize('victim,sig', [('numerical_structure', signal.SIGKILL), ('nsbc_controller', signal.SIGTERM)],
