@@ -280,4 +280,7 @@ def test_table_faults_through_udp_abort_cleanly(tmp_path, fault, code, reason, r
     state = run.topics['/table/state']
     assert not np.any(np.isnan(state.stamps)) and not np.any(state.fields['interlocked'][:trip])
     ramp_states = int(np.sum(state.fields['interlocked']))
-    assert ramp_states == (1000 if ramped else 0)
+    if ramped:
+        assert ramp_states == 1000
+    else:       # the target keeps breaking the protocol: the ramp ends at its next packet (after any timeouts)
+        assert ramp_states < 10, ramp_states
