@@ -384,10 +384,11 @@ class TablePlantNode(Node):
                         executor.spin_once(timeout_sec=0.0)
                         drain += 1
                     # Catching up after a stall of this process: the missed ticks are taken faster than the
-                    # period, but each still waits (up to one period) for its answers - stepping without them
-                    # would make the stall of the table's own clock look like late answers from its peers.
+                    # period, but each still waits (up to half a period) for its answers - stepping without them
+                    # would make the stall of the table's own clock look like late answers from its peers. Half
+                    # a period keeps the catch-up at least twice as fast as the clock.
                     if (not self._answers_in() and now - self._next_tick > dt
-                            and now - self._await_since < dt):
+                            and now - self._await_since < 0.5 * dt):
                         executor.spin_once(timeout_sec=0.0001)
                         continue
                     self._next_tick += dt
