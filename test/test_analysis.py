@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from metrics.analysis import analyze_bag, tracking_criteria
+from metrics.analysis import analyze_bag, read_run, summarize, tracking_criteria
 from metrics.bag import MSG_PACKAGE, project_typestore
 from metrics.scores import score
 
@@ -106,3 +106,11 @@ def test_analyze_missing_bag_is_a_clear_error(tmp_path, capfd):
     from shake_table_bringup.cli import main
     assert main(['analyze', str(tmp_path / 'nope'), '--out', str(tmp_path / 'o')]) == 2
     assert 'no such bag' in capfd.readouterr().err
+
+
+def test_a_run_aborted_in_its_first_steps_is_summarised_without_scores(tmp_path):
+    """11 steps are too few for S_f: the summary says so instead of failing (an abort at step 11 did)."""
+    write_bag(tmp_path / 'bag', 11, 3000, finished=False)
+    s = summarize(read_run(tmp_path / 'bag'))
+    assert s['S_t'] is None and s['S_f'] is None and 'no FFT bin' in s['score_error']
+    assert s['steps'] == 11

@@ -14,7 +14,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from metrics.bag import project_typestore
-from metrics.errors import BagError
+from metrics.errors import BagError, SignalMismatchError
 from metrics.graph import COMMAND_TOPIC, DISTURBANCE_TOPIC, SCORE_TOPIC, STATE_TOPIC, STATUS_TOPIC
 from metrics.scores import score
 
@@ -129,12 +129,15 @@ def summarize(run: RunData, dt: float = 0.001) -> dict:
     out: dict = {'status': run.status, 'reason': run.reason, 'steps': run.steps_run,
                  'total_steps': run.total_steps}
     ref = run.topics[COMMAND_TOPIC].fields['reference_acceleration'][:n] if n > 0 else None
+    out.update({'S_t': None, 'S_f': None, 'scored_steps': 0})   # nothing to score: no step, or identification
     if n > 0 and np.any(ref != 0.0):
         acc = run.topics[STATE_TOPIC].fields['acceleration'][:n]
-        s = score(ref, acc, dt)
-        out.update({'S_t': s.s_t, 'S_f': s.s_f, 'scored_steps': n})
-    else:                                   # nothing to score (no step, or an identification run)
-        out.update({'S_t': None, 'S_f': None, 'scored_steps': 0})
+        try:
+            s = score(ref, acc, dt)
+        except SignalMismatchError as err:      # a run aborted within its first steps is too short for S_f
+            out['score_error'] = str(err)
+        else:
+            out.update({'S_t': s.s_t, 'S_f': s.s_f, 'scored_steps': n})
     out['online_score'] = run.online_score
     lost = {}
     for topic, data in run.topics.items():

@@ -249,6 +249,11 @@ class TablePlantNode(Node):
         if missing:
             self.trip(f'peer lost at step {self.k}: ' + '; '.join(missing), EXIT_WATCHDOG)
 
+    def _cancel_run_timers(self) -> None:
+        for timer in (self._watch_timer, self._peer_timer):
+            if timer is not None:
+                timer.cancel()
+
     def trip(self, reason: str, code: int) -> None:
         """The interlock: stop applying answers, publish STOPPING, ramp the table input to neutral.
 
@@ -259,9 +264,7 @@ class TablePlantNode(Node):
             return
         self._running = False
         self._abort = (reason, code, self.k)
-        for timer in (self._watch_timer, self._peer_timer):
-            if timer is not None:
-                timer.cancel()
+        self._cancel_run_timers()
         self._publish_status(ExperimentStatus.STOPPING, reason)
         self.get_logger().error(f'INTERLOCK at step {self.k}: {reason}; ramping the table input '
                                 f'{self._last_input * 1e3:+.1f} mm to neutral over {self._ramp_steps * self.dt:g} s')
@@ -277,13 +280,11 @@ class TablePlantNode(Node):
             self.get_logger().error(f'ramp ended by the table: {err}')
             self._ramp.i = self._ramp.steps
         else:
-            late = out is None
-            if late:
-                out = self._last_output
-            if out is not None:
+            late = out is None          # a late target measurement: hold the last one
+            if not late:
                 self._last_output = out
-                self._publish_state(self.k, out, u, 0.0, int(late), interlocked=True)
-                self.k += 1
+            self._publish_state(self.k, self._last_output, u, 0.0, int(late), interlocked=True)
+            self.k += 1
         if self._ramp.done:
             reason, code, step = self._abort
             self._ramp = None
@@ -293,9 +294,7 @@ class TablePlantNode(Node):
         if self._end_time is not None:
             return
         self._running = False
-        for timer in (self._watch_timer, self._peer_timer):
-            if timer is not None:
-                timer.cancel()
+        self._cancel_run_timers()
         indicated = self.monitor.indication_summary()
         if indicated:
             reason = f'{reason}; limits indicated: {indicated}'
@@ -365,7 +364,7 @@ class TablePlantNode(Node):
             if stop:
                 if self._running:           # a signal mid-run: the interlock takes the table to neutral
                     self.trip(f'{stop.signal_name} received', EXIT_SIGNAL)
-                elif (self._ramp is None and self._end_time is None) or getattr(stop, 'count', 1) > 1:
+                elif (self._ramp is None and self._end_time is None) or stop.count > 1:
                     break                   # before the run, or a second signal during the ramp or linger
             if self._ramp is not None:
                 now = clock()

@@ -88,7 +88,6 @@ class Trip:
     bound: float
     unit: str
     step: int
-    action: str = 'abort'
 
     @property
     def reason(self) -> str:
@@ -210,16 +209,19 @@ class SafetyMonitor:
         self._fusion = VelocityFusion(dt, switching_hz)
         self.velocity = 0.0
         lim = settings.limits
-        # Pre-bound (name, bound, unit, action) tuples: the checks run at 1 kHz in Python.
-        self._inputs = [(n, lim[n].bound, lim[n].unit, lim[n].action) for n in INPUT_SIGNALS if n in lim]
-        self._outputs = [(n, lim[n].bound, lim[n].unit, lim[n].action) for n in OUTPUT_SIGNALS if n in lim]
+        # Pre-bound (index into the values, name, bound, unit, action): the checks run at 1 kHz in Python.
+        self._inputs = [(i, n, lim[n].bound, lim[n].unit, lim[n].action)
+                        for i, n in enumerate(INPUT_SIGNALS) if n in lim]
+        self._outputs = [(i, n, lim[n].bound, lim[n].unit, lim[n].action)
+                         for i, n in enumerate(OUTPUT_SIGNALS) if n in lim]
         self._growth = (GrowthDetector(max(1, round(settings.growth_window / dt)), settings.growth_factor,
                                        settings.growth_windows, settings.growth_floor)
                         if settings.growth_factor else None)
 
-    def _check(self, checks, values: dict[str, float], step: int) -> Trip | None:
-        for name, bound, unit, action in checks:
-            v = values[name]
+    def _check(self, checks, values: tuple[float, ...], step: int) -> Trip | None:
+        """``values`` in the order of INPUT_SIGNALS or OUTPUT_SIGNALS."""
+        for i, name, bound, unit, action in checks:
+            v = values[i]
             if abs(v) <= bound:
                 continue
             if not math.isfinite(v) or action == 'abort':
@@ -233,8 +235,7 @@ class SafetyMonitor:
                      nonlinear_signal: float = 0.0) -> Trip | None:
         """Check what is about to be applied at ``step``; the command counts as applied unless it trips."""
         rate = (command - self._last_command) / self.dt
-        trip = self._check(self._inputs, {'command': command, 'command_rate': rate, 'disturbance': disturbance,
-                                          'feedback': feedback, 'nonlinear_signal': nonlinear_signal}, step)
+        trip = self._check(self._inputs, (command, rate, disturbance, feedback, nonlinear_signal), step)
         if trip is None and self._growth is not None:
             peak = self._growth.update(feedback)
             if peak is not None:
@@ -249,8 +250,7 @@ class SafetyMonitor:
             self.velocity = self._fusion.update(displacement, acceleration)
         else:
             self.velocity = float('nan')
-        return self._check(self._outputs, {'displacement': displacement, 'velocity': self.velocity,
-                                           'acceleration': acceleration}, step)
+        return self._check(self._outputs, (displacement, self.velocity, acceleration), step)
 
     def indication_summary(self) -> str:
         """``'velocity x12 (peak 2.1 m/s, first at step 345)'``-style text of the indicated limits, or ''."""
