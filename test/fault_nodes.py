@@ -101,8 +101,9 @@ def write_params(case: Case, clock: str, steps: int, out: Path, overrides: dict 
 
 
 def run_composed(case: Case, clock: str, steps: int, out: Path, faulty: dict | None = None,
-                 overrides: dict | None = None) -> tuple[dict, dict]:
-    """Run the graph composed in this process with some nodes replaced by ``faulty`` classes.
+                 overrides: dict | None = None, extra=()) -> tuple[dict, dict]:
+    """Run the graph composed in this process with some nodes replaced by ``faulty`` classes (and ``extra``
+    node factories ``f(context)`` spun beside them).
 
     Returns the exit code of each node and the run's summary (from its bag).
     """
@@ -117,7 +118,13 @@ def run_composed(case: Case, clock: str, steps: int, out: Path, faulty: dict | N
         for name in GRAPH:
             cls = (faulty or {}).get(name)
             nodes.append(cls(context=context) if cls is not None else create(name, context))
+        others = [make(context) for make in extra]
+        for node in others:
+            executor.add_node(node)
         spin_nodes(nodes, executor, stop, context)
+        for node in others:
+            executor.remove_node(node)
+            node.destroy_node()
         codes = {n.get_name(): int(getattr(n, 'exit_code', 0)) for n in nodes}
     finally:
         close_nodes(nodes, executor, stop)

@@ -126,6 +126,24 @@ def test_lockstep_answer_timeout_aborts(tmp_path):
     _assert_ramped_bag(tmp_path / 'bag', trip)
 
 
+def test_another_experiment_on_the_same_domain_is_refused_before_anything_moves(tmp_path):
+    """A second command publisher (another experiment's controller) would mix its commands into this run."""
+    import rclpy
+
+    from metrics.graph import COMMAND_TOPIC, step_qos
+    from shake_table_msgs.msg import ControllerCommand
+
+    def intruder(context):
+        node = rclpy.create_node('other_experiment_controller', context=context)
+        node.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos())
+        return node
+    codes, s = run_composed(CASE, 'lockstep', 6000, tmp_path, extra=[intruder])
+    assert codes['table_plant'] == 4, codes
+    assert 'another experiment is running on this ROS domain' in s['reason'], s
+    assert '2 publishers of /controller/command' in s['reason']
+    assert s['steps'] == 0, 'the table never moved'
+
+
 # -- nodes killed or signalled (one process per node, wall clock) ---------------------------------------------
 
 #: One process per node stalls for 10-90 ms now and then on 2 cores (docs/reliability.md); a watchdog of 100 steps

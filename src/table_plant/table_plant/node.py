@@ -19,7 +19,7 @@ ramps the table input to neutral over ``abort_ramp_time`` on the wall clock (sta
 then publishes ABORTED with the reason and the step that tripped.
 
 Exit status: 0 finished (or signalled before the run started), 3 limit or non-finite value, 4 peers missing at
-the start, 5 watchdog or a peer lost during the run, 6 stopped by SIGINT/SIGTERM during the run, 7 the table
+the start (or another experiment's nodes on the same ROS domain), 5 watchdog or a peer lost during the run, 6 stopped by SIGINT/SIGTERM during the run, 7 the table
 target broke the protocol or reported a fault.
 
 The table itself is a backend (``table_backend``: ``simulated``, the model in this process, or ``udp``, a
@@ -212,7 +212,25 @@ class TablePlantNode(Node):
             missing.append(f'{self.table.hardware_id} (no answer to the handshake)')
         return missing
 
+    def _intruders(self) -> list[str]:
+        """Nodes of another experiment on this ROS domain: their answers or states would mix with this run's."""
+        found = []
+        if self.count_publishers(STATE_TOPIC) > 1:
+            found.append(f'{self.count_publishers(STATE_TOPIC)} publishers of {STATE_TOPIC} (another table_plant)')
+        if self.cmd_sub.get_publisher_count() > 1:
+            found.append(f'{self.cmd_sub.get_publisher_count()} publishers of {COMMAND_TOPIC}')
+        if self.nde and self.dist_sub.get_publisher_count() > 1:
+            found.append(f'{self.dist_sub.get_publisher_count()} publishers of {DISTURBANCE_TOPIC}')
+        return found
+
     def _wait_for_peers(self) -> None:
+        intruders = self._intruders()
+        if intruders:
+            self._wait_timer.cancel()
+            self._end(ExperimentStatus.ABORTED, 'another experiment is running on this ROS domain '
+                      f'(ROS_DOMAIN_ID={self.context.get_domain_id()}): ' + '; '.join(intruders)
+                      + '; wait for it or give this run another ROS_DOMAIN_ID', code=EXIT_PEERS)
+            return
         missing = self._missing_peers()
         waited = time.monotonic() - self._t_start
         if missing:
@@ -248,6 +266,11 @@ class TablePlantNode(Node):
         missing = self._missing_peers()
         if missing:
             self.trip(f'peer lost at step {self.k}: ' + '; '.join(missing), EXIT_WATCHDOG)
+            return
+        intruders = self._intruders()
+        if intruders:
+            self.trip(f'another experiment joined this ROS domain at step {self.k}: ' + '; '.join(intruders),
+                      EXIT_PEERS)
 
     def _cancel_run_timers(self) -> None:
         for timer in (self._watch_timer, self._peer_timer):
