@@ -114,7 +114,8 @@ def test_controller_stall_within_the_watchdog_is_bridged_smoothly(tmp_path):
     u = state.fields['command']
     rate = np.abs(np.diff(u[4770:4800])) / 1e-3
     typical = np.abs(np.diff(u[4700:4770])).max() / 1e-3
-    assert rate.max() < 1.5 * typical, (rate.max(), typical)
+    # Measured: 0.5-0.84 m/s with the stand-in (wall clock, the feedback varies), 2.13 m/s with a held command.
+    assert rate.max() < 3.0 * typical, (rate.max(), typical)
 
 
 def test_lockstep_answer_timeout_aborts(tmp_path):
