@@ -62,6 +62,50 @@ def test_substep_convergence_when_yielding():
     assert scale > TrilinearParameters().delta12       # the case does yield
 
 
+def _substepped_reference(integ: HoldIntegrator, spring, x, u_start, u_end, a, b, e, c, d):
+    """One yielding step the direct way: ``substeps`` ZOH sub-steps of the state with numpy, q after each."""
+    n = integ.substeps
+    sysd = signal.cont2discrete((a, np.column_stack([b, e]), np.eye(len(x)), 0.0), integ.dt / n, method='zoh')
+    ads, bds = sysd[0], sysd[1]
+    u_start, u_end = np.asarray(u_start), np.asarray(u_end)
+    q = spring.excess()
+    for i in range(n):
+        u_mid = u_start + (i + 0.5) / n * (u_end - u_start)
+        x = ads @ x + bds @ np.append(u_mid, q)
+        spring.update(float(c @ x + d @ (u_start + (i + 1.0) / n * (u_end - u_start))))
+        q = spring.excess()
+    return x
+
+
+@pytest.mark.parametrize('ramp', [False, True], ids=['held', 'ramped'])
+def test_composed_substeps_equal_stepping_the_state(ramp):
+    """The precomputed composition of the sub-steps equals sub-stepping the state one by one (to rounding)."""
+    p = StructureParameters(nonlinear=True)
+    m1, c1, k1 = p.m1, p.c1, p.k1
+    a = np.array([[0.0, 1.0], [-k1 / m1, -c1 / m1]])
+    b = np.array([[0.0, 0.0], [k1 / m1, c1 / m1]])
+    e, c, d = np.array([0.0, -1.0 / m1]), np.array([1.0, 0.0]), np.array([-1.0, 0.0])
+    integ = HoldIntegrator(a, b, DT, spring=p.make_spring(), e=e, c_delta=c, d_delta=d)
+    ref_spring = p.make_spring()
+    y0, _ = table_motion(6000, amp=0.15, f=1.5)
+    v0 = np.gradient(y0, DT)
+    x_ref = np.zeros(2)
+    prev = (0.0, 0.0)
+    yielded = 0
+    for u in zip(y0, v0):
+        before = integ.yielded_steps
+        x = integ.step(u, prev if ramp else None)
+        if integ.yielded_steps > before:
+            yielded += 1
+            x_ref = _substepped_reference(integ, ref_spring, x_ref, prev if ramp else u, u, a, b, e, c, d)
+        else:
+            x_ref = np.asarray(x, dtype=float)         # an elastic step is the exact full step in both
+            ref_spring.update(float(c @ x_ref + d @ np.asarray(u)))
+        np.testing.assert_allclose(x, x_ref, rtol=1e-9, atol=1e-12)
+        prev = u
+    assert yielded > 500                                # the case yields often
+
+
 def test_hysteretic_sdof_dissipates_energy():
     p = StructureParameters(nonlinear=True)
     y0, _ = table_motion(8000, amp=0.15, f=1.5)

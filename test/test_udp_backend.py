@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import socket
 import struct
 import subprocess
@@ -254,10 +255,12 @@ def test_wall_clock_run_through_udp_scores_like_the_simulated_backend(tmp_path):
 
 
 @pytest.mark.parametrize('fault,code,reason,ramped', [
-    ('silent:2000', 5, 'watchdog: no answer from udp target', True),
-    ('delay:2000:20', 5, 'watchdog: no answer from udp target', True),
-    ('sequence:2000', 7, 'answered step 2003 while step 2000 was awaited (out of sequence)', False),
-    ('garbage:2000', 7, 'sent a malformed packet at step 2000', False),
+    ('silent:2000', 5, r'watchdog: no answer from udp target', True),
+    ('delay:2000:20', 5, r'watchdog: no answer from udp target', True),
+    ('sequence:2000', 7, r'answered step 2003 while step 2000 was awaited \(out of sequence\)', False),
+    # A malformed packet carries no step it can be trusted for: it is reported at the step awaited when it came,
+    # 2001 when the answer to step 2000 was late (the stand-in lags a step now and then on 2 shared cores).
+    ('garbage:2000', 7, r'sent a malformed packet at step 200[01]:', False),
 ], ids=['target-stops', 'late-packets', 'out-of-sequence', 'garbage'])
 def test_table_faults_through_udp_abort_cleanly(tmp_path, fault, code, reason, ramped):
     pytest.importorskip('rclpy')
@@ -270,7 +273,7 @@ def test_table_faults_through_udp_abort_cleanly(tmp_path, fault, code, reason, r
     finally:
         target.stop()
     s = out.summary
-    assert s['status'] == 'aborted' and reason in s['reason'], s
+    assert s['status'] == 'aborted' and re.search(reason, s['reason']), s
     assert out.exit_codes['table_plant'] == code, out.exit_codes
     assert all(c == 0 for n, c in out.exit_codes.items() if n != 'table_plant'), out.exit_codes
     assert s['lost_messages'] == 0, s['lost_by_topic']

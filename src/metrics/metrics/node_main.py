@@ -24,6 +24,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 
 #: After a signal, how long the other nodes of a plant's process may take to finish the run [s].
@@ -85,6 +86,20 @@ def make_executor(context=None):
     return cls(context=context) if context is not None else cls()
 
 
+def spin_for(executor, timeout_sec: float) -> None:
+    """Handle every event of ``executor`` for ``timeout_sec`` seconds.
+
+    ``EventsExecutor`` stays in C++ for the whole span when it spins until a future (one that never completes)
+    with a timeout - Jazzy's ``EventsExecutor.spin()`` takes no timeout. A ``spin_once`` returns to Python after
+    each event, which cost ~40-100 us of CPU per call here: per message of a 1 kHz topic.
+    SingleThreadedExecutor has no such loop; it takes one event per ``spin_once``.
+    """
+    if isinstance(executor, SingleThreadedExecutor):
+        executor.spin_once(timeout_sec=timeout_sec)
+    else:
+        executor.spin_until_future_complete(Future(), timeout_sec=timeout_sec)
+
+
 def spin_nodes(nodes: Sequence[Node], executor, stop: StopFlag, context=None) -> None:
     """Spin until every node is done, the flag is set or the context shuts down.
 
@@ -102,7 +117,7 @@ def spin_nodes(nodes: Sequence[Node], executor, stop: StopFlag, context=None) ->
             graceful = any(getattr(n, 'finishing', False) for n in nodes)
             if stop and (not graceful or stop.count > 1 or time.monotonic() - stop.time > GRACE_S):
                 break
-            executor.spin_once(timeout_sec=0.05)
+            spin_for(executor, 0.05)
     except ExternalShutdownException:
         pass
 
