@@ -85,6 +85,9 @@ class HoldIntegrator:
         self._sub = _rows(ads, bds)
         self._c = tuple(float(v) for v in (np.zeros(n) if c_delta is None else np.asarray(c_delta, float)))
         self._d = tuple(float(v) for v in (np.zeros(m) if d_delta is None else np.asarray(d_delta, float)))
+        # With the inputs held, the drift at the end of a full step is one row times [x, u, q].
+        self._delta_held = tuple(float(v) for v in np.asarray(self._c) @ np.hstack([ad, bd])
+                                 + np.concatenate([np.zeros(n), self._d, [0.0]]))
         self._delta_rows, self._h_desc, self._end_rows = _composed_substeps(
             ads, bds[:, :m], bds[:, m], np.asarray(self._c), np.asarray(self._d), self.substeps)
         self.x: list[float] = [0.0] * n
@@ -127,7 +130,10 @@ class HoldIntegrator:
         v = self.x + u_mid
         v.append(q)
         x_new = [sum(map(mul, row, v)) for row in self._full]
-        delta = sum(map(mul, self._c, x_new)) + sum(map(mul, self._d, u))
+        if u_start is None:
+            delta = sum(map(mul, self._delta_held, v))
+        else:
+            delta = sum(map(mul, self._c, x_new)) + sum(map(mul, self._d, u))
         if spring.stays_elastic(delta):
             spring.update(delta)
             self.x = x_new

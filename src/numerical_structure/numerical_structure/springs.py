@@ -98,6 +98,7 @@ class ParallelElastoPlasticSpring:
             raise StructureParameterError('the spring has no stiffness')
         self._z = [0.0] * len(self._weights)
         self._delta = 0.0
+        self._q = 0.0
 
     @property
     def stiffness(self) -> float:
@@ -109,17 +110,21 @@ class ParallelElastoPlasticSpring:
         return tuple(self._z)
 
     def excess(self) -> float:
-        d = self._delta
-        return sum(w * (z - d) for w, z in zip(self._weights, self._z))
+        # Kept from the last update: the integrators ask for it two or three times a step.
+        return self._q
 
     def stays_elastic(self, delta: float) -> bool:
         inc = delta - self._delta
-        return all(-lim <= z + inc <= lim for z, lim in zip(self._z, self._limits))
+        for z, lim in zip(self._z, self._limits):
+            if not -lim <= z + inc <= lim:
+                return False
+        return True
 
     def update(self, delta: float) -> float:
         inc = delta - self._delta
         z = self._z
         force = self._k_lin * delta
+        q = 0.0
         for i, (w, lim) in enumerate(zip(self._weights, self._limits)):
             zi = z[i] + inc
             if zi > lim:
@@ -128,12 +133,15 @@ class ParallelElastoPlasticSpring:
                 zi = -lim
             z[i] = zi
             force += w * zi
+            q += w * (zi - delta)
         self._delta = delta
+        self._q = q
         return force
 
     def reset(self) -> None:
         self._z = [0.0] * len(self._weights)
         self._delta = 0.0
+        self._q = 0.0
 
 
 @dataclass(frozen=True)

@@ -263,6 +263,9 @@ class TablePlant:
         self._line: deque[float] = deque([0.0] * self._nd)
         self._noise = _NoiseSource(noise)
         self.step_index = 0
+        # Read once: the step runs 1000 times a second of experiment.
+        self._friction = (table.friction, table.friction_velocity)
+        self._c1 = structure.c1 if structure is not None else 0.0
 
     @property
     def yielded_steps(self) -> int:
@@ -287,8 +290,8 @@ class TablePlant:
         w = line.popleft()
         integ = self._integrator
         v_start = integ.x[1]
-        t = self.table
-        friction = -t.friction * math.tanh(v_start / t.friction_velocity) if t.friction else 0.0
+        f_max, f_velocity = self._friction
+        friction = -f_max * math.tanh(v_start / f_velocity) if f_max else 0.0
         x = integ.step((w, friction))
         y0 = x[0]
         acc = (x[1] - v_start) / self.dt
@@ -301,7 +304,7 @@ class TablePlant:
             drift = x[2] - y0
             spring = self._spring
             fk = spring.stiffness * drift + spring.excess()
-            fd = self.structure.c1 * (x[3] - x[1]) + fk
+            fd = self._c1 * (x[3] - x[1]) + fk
         nd, na = self._noise.next() if self._noise.enabled else (0.0, 0.0)
         return TableOutput(displacement=y0 + nd, acceleration=acc + na, true_displacement=y0,
                            true_acceleration=acc, velocity=x[1], structure_force=fd, drift=drift,
