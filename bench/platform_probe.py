@@ -2,8 +2,11 @@
 
     scripts/bench bench/platform_probe.py [--duration S] [--json FILE]
 
-Three measurements of the machine itself, without the NDE graph, that bound what the graph can reach:
+Four measurements of the machine itself, without the NDE graph, that bound what the graph can reach:
 
+0. **Speed.** A fixed pure-Python loop (ns per iteration, wall and CPU): the same kind of machine has given
+   figures several times apart on different days (docs/performance.md), and every other figure of the graph
+   scales with it, so quote it beside them.
 1. **Pauses.** One busy loop per CPU, pinned, records every gap of more than 1 ms between two reads of the
    clock, and whether the loop's own CPU time advanced in it (if not, the process was not running: the kernel or
    the hypervisor had taken the CPU). Gaps that start within 1 ms of a gap on another CPU are counted as
@@ -15,8 +18,8 @@ Three measurements of the machine itself, without the NDE graph, that bound what
    callback, and the CPU each side spends per message. A step of the graph needs two such hops (state out,
    answer back) inside one period.
 
-On the development machine (docs/performance.md, session 3) a busy loop alone lost the CPU 2-3 times a second
-for 5-60 ms, on both CPUs at the same instants; that is why one process per node cannot answer every step
+On the development machine (docs/performance.md, session 3) a busy loop alone lost the CPU about 10 times a
+second for more than 1 ms (up to 45-73 ms), on both CPUs at the same instants; that is why one process per node cannot answer every step
 within its tick there while the same nodes grouped in one process can.
 """
 
@@ -34,6 +37,20 @@ import time
 import numpy as np
 
 GAP_S = 0.001
+
+
+def speed(iterations: int = 2_000_000, repeat: int = 5) -> dict:
+    """Median wall and CPU time per iteration of a fixed pure-Python loop (the kind of work a node does)."""
+    walls, cpus = [], []
+    for _ in range(repeat):
+        t, c = time.perf_counter(), time.process_time()
+        total = 0
+        for i in range(iterations):
+            total += i
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    return {'loop_ns_per_iteration': float(np.median(walls)) / iterations * 1e9,
+            'loop_cpu_ns_per_iteration': float(np.median(cpus)) / iterations * 1e9}
 
 
 def _busy(cpu: int, duration: float, queue) -> None:
@@ -157,7 +174,8 @@ def one_hop(duration: float) -> dict:
         fields = sub_out.split()
         sub_cpu, lat = float(fields[1]), np.array([int(v) for v in fields[2:]]) / 1e3
     except (ValueError, IndexError) as err:
-        raise RuntimeError(f'the hop probe failed: publisher said {pub.stdout!r} {pub.stderr[-500:]!r}, '
+        raise RuntimeError(f'the hop probe failed (run it as scripts/bench bench/platform_probe.py, so that the '
+                           f'project is importable): publisher said {pub.stdout!r} {pub.stderr[-500:]!r}, '
                            f'subscriber said {sub_out[:200]!r}') from err
     return {'sent': int(n), 'received': int(lat.size), 'latency_p50_us': float(np.percentile(lat, 50)),
             'latency_p90_us': float(np.percentile(lat, 90)), 'latency_p99_us': float(np.percentile(lat, 99)),
@@ -172,8 +190,12 @@ def main() -> None:
     args = parser.parse_args()
     print(f'machine: {platform.machine()}, {os.cpu_count()} CPUs, {platform.release()}, '
           f'Python {platform.python_version()}')
+    print('0. speed: a fixed pure-Python loop ...', flush=True)
+    result = {'speed': speed()}
+    print(f"   {result['speed']['loop_ns_per_iteration']:.0f} ns per iteration "
+          f"({result['speed']['loop_cpu_ns_per_iteration']:.0f} ns of CPU)")
     print(f'1. pauses: one busy loop per CPU for {args.duration:g} s ...', flush=True)
-    result = {'pauses': pauses(args.duration)}
+    result['pauses'] = pauses(args.duration)
     print('   cpu  gaps>1ms  per s  p50 ms  max ms  >5ms  lost  not running  at the same time on another CPU')
     for c, r in result['pauses']['cpus'].items():
         if r['gaps']:

@@ -12,7 +12,7 @@ from shake_table_bringup.case import Case
 from shake_table_bringup.simulation import simulate
 from table_plant.errors import TableParameterError
 from table_plant.safety import (DEFAULT_LIMITS, GrowthDetector, NeutralRamp, SafetyMonitor, SafetySettings,
-                                Watchdog)
+                                Watchdog, watchdog_reason)
 
 DT = 0.001
 
@@ -112,6 +112,16 @@ def test_watchdog_holds_within_its_limit_then_trips():
         [False, False, False, False, False, False, False, True]
     assert dog.total == 7 and dog.consecutive == 4
     assert 'numerical_structure for 4 consecutive steps (4 ms > 3 ms)' in dog.reason(99, DT)
+
+
+def test_peers_silent_together_are_all_named_longest_silence_first():
+    controller, structure = Watchdog('nsbc_controller', 3), Watchdog('numerical_structure', 3)
+    for late_c, late_s in ((False, True), (True, True), (True, True), (True, True)):
+        controller.update(late_c), structure.update(late_s)
+    assert [controller.update(True), structure.update(True)] == [True, True]
+    assert watchdog_reason([controller, structure], 104, DT) == (
+        'watchdog: no answer from numerical_structure for 5 consecutive steps (5 ms > 3 ms) and from '
+        'nsbc_controller for 4 consecutive steps (4 ms > 3 ms) at step 104')
 
 
 def test_growth_detector_trips_on_sustained_growth_only():

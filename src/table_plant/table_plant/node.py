@@ -46,7 +46,8 @@ from table_plant.backends import BACKENDS, SimulatedTable, UDPTable
 from table_plant.errors import StrokeLimitError, TargetError
 from table_plant.models import FIDELITIES, SensorNoise, TableOutput, TableParameters, TablePlant
 from table_plant.udp_protocol import parse_address
-from table_plant.safety import ACTIONS, DEFAULT_LIMITS, Limit, NeutralRamp, SafetyMonitor, SafetySettings, Watchdog
+from table_plant.safety import (ACTIONS, DEFAULT_LIMITS, Limit, NeutralRamp, SafetyMonitor, SafetySettings, Watchdog,
+                                watchdog_reason)
 
 #: Exit status of the plant node per way of ending (module docstring).
 EXIT_LIMIT, EXIT_PEERS, EXIT_WATCHDOG, EXIT_SIGNAL, EXIT_TARGET = 3, 4, 5, 6, 7
@@ -440,10 +441,11 @@ class TablePlantNode(Node):
             dist_late = self.nde and self._dist_target < k
             late += dist_late
             if self.clock_mode == 'wall':
-                for watchdog, is_late in zip(self.watchdogs, (cmd_late, dist_late)):
-                    if watchdog.update(is_late):
-                        self.trip(watchdog.reason(k, self.dt), EXIT_WATCHDOG)
-                        return
+                tripped = [watchdog for watchdog, is_late in zip(self.watchdogs, (cmd_late, dist_late))
+                           if watchdog.update(is_late)]
+                if tripped:
+                    self.trip(watchdog_reason(tripped, k, self.dt), EXIT_WATCHDOG)
+                    return
         # Interlock before the step: what is about to be applied never reaches the table if it trips.
         trip = self.monitor.check_inputs(k, command, disturbance, self._cmd_feedback, self._cmd_sigma)
         if trip is not None:

@@ -283,8 +283,19 @@ class Watchdog:
 
     def reason(self, step: int, dt: float) -> str:
         """Why the watchdog tripped."""
-        return (f'watchdog: no answer from {self.peer} for {self.consecutive} consecutive steps '
-                f'({self.consecutive * dt * 1e3:.0f} ms > {self.limit_steps * dt * 1e3:.0f} ms) at step {step}')
+        return watchdog_reason([self], step, dt)
+
+
+def watchdog_reason(tripped: list[Watchdog], step: int, dt: float) -> str:
+    """Why the watchdogs in ``tripped`` (all tripped at ``step``) ended the run, the longest silence first.
+
+    Peers can fall silent together (a killed process can hold up another one's transport for a while), so every
+    peer that tripped is named: naming only the first one checked would point the user at the wrong node.
+    """
+    parts = [f'{w.peer} for {w.consecutive} consecutive steps '
+             f'({w.consecutive * dt * 1e3:.0f} ms > {w.limit_steps * dt * 1e3:.0f} ms)'
+             for w in sorted(tripped, key=lambda w: -w.consecutive)]
+    return f'watchdog: no answer from {" and from ".join(parts)} at step {step}'
 
 
 class NeutralRamp:
