@@ -5,7 +5,9 @@
 Runs the 40 s nonlinear NSBC case (JMA Kobe NS when ../shared has it, else the built-in synthetic motion) and
 the other Table 1 kinds side by side in one process, and prints median wall times and real-time factors; then
 the real-time factor of the lockstep graph. With --profile it also prints where the time goes (cProfile, top
-functions by own time).
+functions by own time). The machine's Python speed (``platform_probe.speed``, ns per loop iteration) is measured
+before and after: the real-time factors scale with it, and on the shared development machine it has varied 2-5x
+within an hour.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import statistics
 import time
 from pathlib import Path
 
+from platform_probe import speed
 from shake_table_bringup.case import Case
 from shake_table_bringup.simulation import simulate
 
@@ -48,7 +51,7 @@ def main() -> None:
     args = parser.parse_args()
     record = str(KOBE) if KOBE.is_file() else None
     kinds = [('nonlinear', 'nsbc'), ('nonlinear', 'ibc'), ('linear', 'ibc')]
-    results = {}
+    results: dict = {'speed_ns_before': speed(repeat=3)['loop_ns_per_iteration']}
     for structure, controller in kinds:
         case = Case(record=record, amplitude=1.0, structure=structure, controller=controller, window=(0.0, 40.0))
         walls, sims = [], []
@@ -67,10 +70,14 @@ def main() -> None:
             'real_time_factor_loop': duration / statistics.median(sims),
             'yielded_steps': r.yielded_steps,
         }
+    results['speed_ns_after'] = speed(repeat=3)['loop_ns_per_iteration']
     print(f'machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, '
+          f'{results["speed_ns_before"]:.0f} ns per loop iteration before, {results["speed_ns_after"]:.0f} after; '
           f'record: {"JMA Kobe NS 0-40 s" if record else "built-in synthetic 40 s"}, 100 %')
     print(f'{"case":16s} {"total [s]":>10s} {"loop [s]":>9s} {"RTF total":>10s} {"RTF loop":>9s} {"yield steps":>12s}')
     for key, v in results.items():
+        if not isinstance(v, dict):
+            continue
         print(f'{key:16s} {v["median_total_wall_s"]:10.3f} {v["median_loop_wall_s"]:9.3f} '
               f'{v["real_time_factor_total"]:10.0f} {v["real_time_factor_loop"]:9.0f} {v["yielded_steps"]:12d}')
     lockstep = lockstep_factor()

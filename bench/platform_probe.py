@@ -130,7 +130,7 @@ if role == 'pub':
     deadline = time.monotonic() + 30.0
     while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
         ex.spin_once(timeout_sec=0.05)
-    time.sleep(0.5)
+    time.sleep(2.0)    # let the subscriber discover the publisher too
     msg = StructureDisturbance()
     n, c0 = 0, time.process_time()
     t0 = nxt = time.perf_counter()
@@ -148,15 +148,22 @@ if role == 'pub':
     print('pub', n, (time.process_time() - c0) / max(n, 1), flush=True)
     time.sleep(1.0)
 else:
-    lat = []
+    lat, last, first = [], [time.monotonic() + 30.0], []
     def on_msg(m):
         lat.append(time.time_ns() - (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec))
+        last[0] = time.monotonic()
+        if not first:
+            first.append(m.step)
     node.create_subscription(StructureDisturbance, '/probe/hop', on_msg, step_qos())
     done = Future()
-    node.create_timer(duration + 3.0, lambda: done.set_result(True))
+    def quiet():    # the publisher has finished (or never came): 1 s without a message
+        if time.monotonic() - last[0] > 1.0 and not done.done():
+            done.set_result(True)
+    node.create_timer(0.2, quiet)
     c0 = time.process_time()
-    ex.spin_until_future_complete(done, timeout_sec=duration + 40.0)
-    print('sub', (time.process_time() - c0) / max(len(lat), 1), ' '.join(str(v) for v in lat), flush=True)
+    ex.spin_until_future_complete(done, timeout_sec=duration + 60.0)
+    print('sub', (first or [0])[0], (time.process_time() - c0) / max(len(lat), 1), ' '.join(str(v) for v in lat),
+          flush=True)
 '''
 
 
@@ -172,12 +179,14 @@ def one_hop(duration: float) -> dict:
     try:
         _, n, pub_cpu = pub.stdout.split()
         fields = sub_out.split()
-        sub_cpu, lat = float(fields[1]), np.array([int(v) for v in fields[2:]]) / 1e3
+        first, sub_cpu, lat = int(fields[1]), float(fields[2]), np.array([int(v) for v in fields[3:]]) / 1e3
     except (ValueError, IndexError) as err:
         raise RuntimeError(f'the hop probe failed (run it as scripts/bench bench/platform_probe.py, so that the '
                            f'project is importable): publisher said {pub.stdout!r} {pub.stderr[-500:]!r}, '
                            f'subscriber said {sub_out[:200]!r}') from err
-    return {'sent': int(n), 'received': int(lat.size), 'latency_p50_us': float(np.percentile(lat, 50)),
+    # The publisher sees the match before the subscriber does; a reader drops what comes from a writer it has not
+    # discovered yet, so the hop is counted from the first message received.
+    return {'sent': int(n) - first, 'received': int(lat.size), 'first_step_received': first, 'latency_p50_us': float(np.percentile(lat, 50)),
             'latency_p90_us': float(np.percentile(lat, 90)), 'latency_p99_us': float(np.percentile(lat, 99)),
             'over_500us': int(np.count_nonzero(lat > 500.0)), 'pub_cpu_per_msg_us': float(pub_cpu) * 1e6,
             'sub_cpu_per_msg_us': sub_cpu * 1e6}
@@ -210,7 +219,7 @@ def main() -> None:
           f"{tw['late_p99_us']:.0f} us (p99); {tw['cpu_per_wait_us']:.0f} us CPU per wait")
     print(f'3. one hop at 1 kHz between two processes for {args.duration:g} s ...', flush=True)
     result['one_hop'] = h = one_hop(args.duration)
-    print(f"   {h['received']}/{h['sent']} received; one-way latency p50 {h['latency_p50_us']:.0f} us, "
+    print(f"   {h['received']}/{h['sent']} received after the first (step {h['first_step_received']}); one-way latency p50 {h['latency_p50_us']:.0f} us, "
           f"p90 {h['latency_p90_us']:.0f} us, p99 {h['latency_p99_us']:.0f} us, {h['over_500us']} over 500 us; "
           f"CPU per message: publisher {h['pub_cpu_per_msg_us']:.0f} us, subscriber {h['sub_cpu_per_msg_us']:.0f} us")
     if args.json:
