@@ -25,7 +25,8 @@ from shake_table_bringup.launch import run_graph
 from table_plant.safety import SafetySettings
 
 CONFIGS = [('processes', 'events'), ('composed', 'events'), ('processes', 'single'), ('composed', 'single')]
-COLUMNS = [('speed_ns', 'speed ns', '.0f'), ('mean_rate_hz', 'rate Hz', '.2f'), ('period_p50_ms', 'p50 ms', '.3f'), ('period_p99_ms', 'p99 ms', '.3f'),
+COLUMNS = [('speed_ns', 'speed ns', '.0f'), ('mean_rate_hz', 'rate Hz', '.2f'), ('period_p50_ms', 'p50 ms', '.3f'),
+           ('period_p99_ms', 'p99 ms', '.3f'),
            ('period_max_ms', 'max ms', '.1f'), ('periods_over_1_5ms', '>1.5ms', 'd'), ('periods_over_2ms', '>2ms', 'd'),
            ('answered_within_tick', 'in tick', '.4f'), ('hop_structure_p50_ms', 'str p50', '.3f'),
            ('hop_structure_p99_ms', 'str p99', '.3f'), ('hop_controller_p50_ms', 'ctl p50', '.3f'),

@@ -19,8 +19,8 @@ Four measurements of the machine itself, without the NDE graph, that bound what 
    answer back) inside one period.
 
 On the development machine (docs/performance.md, session 3) a busy loop alone lost the CPU about 10 times a
-second for more than 1 ms (up to 45-73 ms), on both CPUs at the same instants; that is why one process per node cannot answer every step
-within its tick there while the same nodes grouped in one process can.
+second for more than 1 ms (up to 45-73 ms), on both CPUs at the same instants; that is why one process per
+node cannot answer every step within its tick there while the same nodes grouped in one process can.
 """
 
 from __future__ import annotations
@@ -186,7 +186,8 @@ def one_hop(duration: float) -> dict:
                            f'subscriber said {sub_out[:200]!r}') from err
     # The publisher sees the match before the subscriber does; a reader drops what comes from a writer it has not
     # discovered yet, so the hop is counted from the first message received.
-    return {'sent': int(n) - first, 'received': int(lat.size), 'first_step_received': first, 'latency_p50_us': float(np.percentile(lat, 50)),
+    return {'sent': int(n) - first, 'received': int(lat.size), 'first_step_received': first,
+            'latency_p50_us': float(np.percentile(lat, 50)),
             'latency_p90_us': float(np.percentile(lat, 90)), 'latency_p99_us': float(np.percentile(lat, 99)),
             'over_500us': int(np.count_nonzero(lat > 500.0)), 'pub_cpu_per_msg_us': float(pub_cpu) * 1e6,
             'sub_cpu_per_msg_us': sub_cpu * 1e6}
@@ -219,7 +220,8 @@ def main() -> None:
           f"{tw['late_p99_us']:.0f} us (p99); {tw['cpu_per_wait_us']:.0f} us CPU per wait")
     print(f'3. one hop at 1 kHz between two processes for {args.duration:g} s ...', flush=True)
     result['one_hop'] = h = one_hop(args.duration)
-    print(f"   {h['received']}/{h['sent']} received after the first (step {h['first_step_received']}); one-way latency p50 {h['latency_p50_us']:.0f} us, "
+    print(f"   {h['received']}/{h['sent']} received after the first (step {h['first_step_received']}); "
+          f"one-way latency p50 {h['latency_p50_us']:.0f} us, "
           f"p90 {h['latency_p90_us']:.0f} us, p99 {h['latency_p99_us']:.0f} us, {h['over_500us']} over 500 us; "
           f"CPU per message: publisher {h['pub_cpu_per_msg_us']:.0f} us, subscriber {h['sub_cpu_per_msg_us']:.0f} us")
     if args.json:
