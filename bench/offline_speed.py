@@ -51,7 +51,8 @@ def main() -> None:
     args = parser.parse_args()
     record = str(KOBE) if KOBE.is_file() else None
     kinds = [('nonlinear', 'nsbc'), ('nonlinear', 'ibc'), ('linear', 'ibc')]
-    results: dict = {'speed_ns_before': speed(repeat=3)['loop_ns_per_iteration']}
+    speed_before = speed(repeat=3)['loop_ns_per_iteration']
+    cases = {}
     for structure, controller in kinds:
         case = Case(record=record, amplitude=1.0, structure=structure, controller=controller, window=(0.0, 40.0))
         walls, sims = [], []
@@ -62,7 +63,7 @@ def main() -> None:
             sims.append(r.wall_time)
         duration = r.steps * 0.001
         key = f'{structure} {controller}'
-        results[key] = {
+        cases[key] = {
             'experiment_s': duration,
             'median_total_wall_s': statistics.median(walls),
             'median_loop_wall_s': statistics.median(sims),
@@ -70,14 +71,12 @@ def main() -> None:
             'real_time_factor_loop': duration / statistics.median(sims),
             'yielded_steps': r.yielded_steps,
         }
-    results['speed_ns_after'] = speed(repeat=3)['loop_ns_per_iteration']
+    results = {'speed_ns_before': speed_before, **cases, 'speed_ns_after': speed(repeat=3)['loop_ns_per_iteration']}
     print(f'machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, '
           f'{results["speed_ns_before"]:.0f} ns per loop iteration before, {results["speed_ns_after"]:.0f} after; '
           f'record: {"JMA Kobe NS 0-40 s" if record else "built-in synthetic 40 s"}, 100 %')
     print(f'{"case":16s} {"total [s]":>10s} {"loop [s]":>9s} {"RTF total":>10s} {"RTF loop":>9s} {"yield steps":>12s}')
-    for key, v in results.items():
-        if not isinstance(v, dict):
-            continue
+    for key, v in cases.items():
         print(f'{key:16s} {v["median_total_wall_s"]:10.3f} {v["median_loop_wall_s"]:9.3f} '
               f'{v["real_time_factor_total"]:10.0f} {v["real_time_factor_loop"]:9.0f} {v["yielded_steps"]:12d}')
     lockstep = lockstep_factor()

@@ -441,10 +441,11 @@ class TablePlantNode(Node):
             dist_late = self.nde and self._dist_target < k
             late += dist_late
             if self.clock_mode == 'wall':
-                tripped = [watchdog for watchdog, is_late in zip(self.watchdogs, (cmd_late, dist_late))
-                           if watchdog.update(is_late)]
-                if tripped:
-                    self.trip(watchdog_reason(tripped, k, self.dt), EXIT_WATCHDOG)
+                tripped = False
+                for watchdog, is_late in zip(self.watchdogs, (cmd_late, dist_late)):
+                    tripped |= watchdog.update(is_late)
+                if tripped:             # the list is built only then: nothing is allocated per step
+                    self.trip(watchdog_reason([w for w in self.watchdogs if w.tripped], k, self.dt), EXIT_WATCHDOG)
                     return
         # Interlock before the step: what is about to be applied never reaches the table if it trips.
         trip = self.monitor.check_inputs(k, command, disturbance, self._cmd_feedback, self._cmd_sigma)

@@ -279,6 +279,11 @@ class Watchdog:
             self.total += 1
         else:
             self.consecutive = 0
+        return self.tripped
+
+    @property
+    def tripped(self) -> bool:
+        """More consecutive late answers than the limit."""
         return self.consecutive > self.limit_steps
 
     def reason(self, step: int, dt: float) -> str:
