@@ -106,8 +106,12 @@ def test_controller_stall_within_the_watchdog_is_bridged_smoothly(tmp_path):
     """Late commands are stood in for by the feed-forward continued along its slope. Stalled for 8 steps where
     the table moves fastest (0.56 m/s at step 4785), a held command would end in a 4-5 mm jump when the answers
     return - beyond the 2.5 m/s command-rate limit, an abort; the stand-in keeps the command smooth."""
+    # The 10-step default watchdog left 2 steps of margin over the 8-step stall; on a slow machine the backlog's
+    # answers came 1-3 steps late after it (trip at 4791) and 10-20 ms pauses of the machine tripped it earlier
+    # (3510). The watchdog is not under test here: 50 steps keep the 8-step stall within it.
     codes, s = run_composed(CASE, 'wall', 6000, tmp_path, faulty={'nsbc_controller': DelayedController},
-                            overrides={'nsbc_controller': {'fault_step': 4780, 'fault_delay_steps': 8}})
+                            overrides={'nsbc_controller': {'fault_step': 4780, 'fault_delay_steps': 8},
+                                       'table_plant': {'watchdog_steps': 50}})
     assert s['status'] == 'finished' and all(c == 0 for c in codes.values()), (codes, s)
     state = read_run(tmp_path / 'bag').topics['/table/state']
     assert np.all(state.fields['late_answers'][4781:4789] >= 1)
