@@ -94,8 +94,11 @@ def test_answers_delayed_past_the_watchdog_abort(tmp_path):
 
 
 def test_answers_delayed_within_the_watchdog_are_held(tmp_path):
+    # Not the watchdog under test (the test above is): a pause of the machine tripped the 10-step default at step
+    # 2210 in one full-suite run (controller silent 11 steps); 50 steps still hold the 5-step stall within it.
     codes, s = run_composed(CASE, 'wall', 3000, tmp_path, faulty={'numerical_structure': DelayedStructure},
-                            overrides={'numerical_structure': {'fault_step': 1000, 'fault_delay_steps': 5}})
+                            overrides={'numerical_structure': {'fault_step': 1000, 'fault_delay_steps': 5},
+                                       'table_plant': {'watchdog_steps': 50}})
     assert s['status'] == 'finished' and all(c == 0 for c in codes.values()), (codes, s)
     late = read_run(tmp_path / 'bag').topics['/table/state'].fields['late_answers']
     assert np.all(late[1001:1006] >= 1), 'the held steps are counted as late'
