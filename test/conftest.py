@@ -27,3 +27,28 @@ def rclpy_context():
     rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')))
     yield context
     rclpy.shutdown(context=context)
+
+
+#: The test tiers (README "Tests"): every test carries exactly one.
+TIERS = {
+    'unit': 'pure cores and commands that start no DDS participant: ./scripts/test -m unit runs in under a minute',
+    'graph': 'the real nodes on DDS, in-process or as processes, on the lockstep clock (deterministic)',
+    'wallclock': 'the graph on the 1 kHz wall clock: timing-dependent, one process per node included',
+}
+
+
+def pytest_configure(config) -> None:
+    for name, text in TIERS.items():
+        config.addinivalue_line('markers', f'{name}: {text}')
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Every test is in exactly one tier, so that ``-m unit``, ``-m graph`` and ``-m wallclock`` split the suite."""
+    wrong = []
+    for item in items:
+        tiers = {m.name for m in item.iter_markers() if m.name in TIERS}
+        if len(tiers) != 1:
+            wrong.append(f'{item.nodeid}: {sorted(tiers) or "no tier"}')
+    if wrong:
+        raise pytest.UsageError('each test needs exactly one tier marker (' + ', '.join(TIERS) + '):\n  '
+                                + '\n  '.join(wrong))

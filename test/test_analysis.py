@@ -12,6 +12,7 @@ from metrics.bag import MSG_PACKAGE, project_typestore
 from metrics.scores import score
 
 DT = 0.001
+RUN = 7
 
 
 def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool = False):
@@ -32,27 +33,28 @@ def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool =
         def put(name, msg, k):
             w.write(conns[name], 1_000_000 * (k + 1), store.serialize_cdr(msg, f'{MSG_PACKAGE}/msg/{name}'))
         put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
-            header=header(0), state=1, reason='', step=0, total_steps=total), 0)
+            run=RUN, run_id='tiny', header=header(0), state=1, reason='', step=0, total_steps=total), 0)
         for k in range(n_steps):
             put('TableState', T[f'{MSG_PACKAGE}/msg/TableState'](
-                header=header(k), step=k, displacement=0.0, acceleration=acc[k], command=0.0, disturbance=0.0,
+                run=RUN, header=header(k), step=k, displacement=0.0, acceleration=acc[k], command=0.0, disturbance=0.0,
                 structure_force=0.0, structure_drift=0.001 * ref[k], structure_restoring_force=37.18 * ref[k],
                 late_answers=0, interlocked=False), k)
             put('ControllerCommand', T[f'{MSG_PACKAGE}/msg/ControllerCommand'](
-                header=header(k), step=k, command=0.0, reference_acceleration=ref[k], feedforward=0.0,
+                run=RUN, header=header(k), step=k, command=0.0, reference_acceleration=ref[k], feedforward=0.0,
                 feedback=0.0, model_acceleration=0.0, nonlinear_signal=0.0, next_feedforward=0.0,
                 measured_acceleration=acc[k]), k)
         if finished:
             put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
-                header=header(n_steps), state=2, reason='reference exhausted', step=n_steps, total_steps=total),
+                run=RUN, run_id='tiny', header=header(n_steps), state=2, reason='reference exhausted', step=n_steps, total_steps=total),
                 n_steps)
         if with_score:
             s = score(ref, acc, DT)
-            put('Score', T[f'{MSG_PACKAGE}/msg/Score'](header=header(n_steps), s_t=s.s_t, s_f=s.s_f,
+            put('Score', T[f'{MSG_PACKAGE}/msg/Score'](run=RUN, header=header(n_steps), s_t=s.s_t, s_f=s.s_f,
                                                       samples=n_steps, controller='nsbc'), n_steps)
     return ref, acc
 
 
+@pytest.mark.unit
 def test_analysis_of_a_tiny_bag_matches_the_metrics_core(tmp_path):
     ref, acc = write_bag(tmp_path / 'bag', 3000, 3000, finished=True, with_score=True)
     result = analyze_bag(tmp_path / 'bag', tmp_path / 'out')
@@ -70,6 +72,7 @@ def test_analysis_of_a_tiny_bag_matches_the_metrics_core(tmp_path):
     assert json.loads((tmp_path / 'out' / 'analysis.json').read_text())['scored_steps'] == 3000
 
 
+@pytest.mark.unit
 def test_truncated_run_is_analysed_up_to_its_last_message_with_a_warning(tmp_path):
     write_bag(tmp_path / 'bag', 1200, 5000, finished=False)
     result = analyze_bag(tmp_path / 'bag', tmp_path / 'out')
@@ -77,6 +80,7 @@ def test_truncated_run_is_analysed_up_to_its_last_message_with_a_warning(tmp_pat
     assert any("status is 'running'" in w for w in result['warnings'])
 
 
+@pytest.mark.unit
 def test_tracking_criteria_find_a_known_delay_and_error():
     t = np.arange(20000) * DT
     ref = np.sin(2 * np.pi * 1.5 * t)
@@ -87,6 +91,7 @@ def test_tracking_criteria_find_a_known_delay_and_error():
     assert tracking_criteria(ref, 1.1 * ref, DT)['normalized_rms_error_pct'] == pytest.approx(10.0)
 
 
+@pytest.mark.graph
 def test_analyze_command_on_a_graph_run(tmp_path, capfd):
     """The README flow: run the graph (lockstep, composed), then analyse its bag."""
     pytest.importorskip('rclpy')
@@ -102,12 +107,14 @@ def test_analyze_command_on_a_graph_run(tmp_path, capfd):
     assert (tmp_path / 'an' / 'hysteresis.png').stat().st_size > 10_000
 
 
+@pytest.mark.unit
 def test_analyze_missing_bag_is_a_clear_error(tmp_path, capfd):
     from shake_table_bringup.cli import main
     assert main(['analyze', str(tmp_path / 'nope'), '--out', str(tmp_path / 'o')]) == 2
     assert 'no such bag' in capfd.readouterr().err
 
 
+@pytest.mark.unit
 def test_a_run_aborted_in_its_first_steps_is_summarised_without_scores(tmp_path):
     """11 steps are too few for S_f: the summary says so instead of failing (an abort at step 11 did)."""
     write_bag(tmp_path / 'bag', 11, 3000, finished=False)

@@ -34,6 +34,7 @@ RECORDS = [
 ]
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('name,text,options,message', [r[1:] for r in RECORDS], ids=[r[0] for r in RECORDS])
 def test_malformed_record_is_refused_before_anything_runs(tmp_path, capfd, name, text, options, message):
     record = tmp_path / name
@@ -69,6 +70,7 @@ PARAMETERS = [
 ]
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('options,message', [p[1:] for p in PARAMETERS], ids=[p[0] for p in PARAMETERS])
 def test_bad_parameters_are_refused_before_anything_runs(tmp_path, capfd, options, message):
     out = tmp_path / 'run'
@@ -78,6 +80,7 @@ def test_bad_parameters_are_refused_before_anything_runs(tmp_path, capfd, option
     assert not out.exists(), 'nothing may be written for a refused run'
 
 
+@pytest.mark.unit
 def test_bad_model_file_is_named(tmp_path, capfd):
     model = tmp_path / 'model.yaml'
     model.write_text('numerator: [1.0]\ndenominator: [1.0, -1.0, 100.0]\ndelay_s: 0.004\n')
@@ -99,6 +102,7 @@ NODE_PARAMETERS = [
 ]
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize('node,assignment,message', [p[1:] for p in NODE_PARAMETERS],
                          ids=[p[0] for p in NODE_PARAMETERS])
 def test_node_started_with_bad_parameters_exits_2_naming_the_parameter(node, assignment, message):

@@ -14,6 +14,7 @@ from shake_table_bringup.paper import TABLE1
 from shake_table_bringup.simulation import simulate
 
 
+@pytest.mark.unit
 def test_table1_campaign_equals_simulate_case_by_case(tmp_path, kobe_ns):
     items = paper_matrix('table1', str(kobe_ns))
     rows = run_campaign(items, tmp_path / 'c', jobs=2, paper=TABLE1)
@@ -26,6 +27,7 @@ def test_table1_campaign_equals_simulate_case_by_case(tmp_path, kobe_ns):
     assert (tmp_path / 'c' / 'table.png').stat().st_size > 10_000
 
 
+@pytest.mark.unit
 def test_campaign_resumes_finished_cases(tmp_path):
     spec = tmp_path / 'm.yaml'
     spec.write_text('window: [0, 3]\ncases:\n  - {amplitude: 0.5, structure: linear, controller: ibc}\n'
@@ -48,6 +50,7 @@ def test_campaign_resumes_finished_cases(tmp_path):
     ('cases:\n  - {amplitude: 20}\n', 'case 1: amplitude must be in'),
     ('cases: [\n', 'cannot read the campaign file'),
 ], ids=['empty', 'unknown-field', 'runner', 'amplitude', 'yaml'])
+@pytest.mark.unit
 def test_bad_campaign_files(tmp_path, text, match):
     spec = tmp_path / 'bad.yaml'
     spec.write_text(text)
@@ -55,6 +58,7 @@ def test_bad_campaign_files(tmp_path, text, match):
         file_matrix(spec)
 
 
+@pytest.mark.graph
 def test_lockstep_graph_case_in_a_campaign_matches_simulate(tmp_path):
     pytest.importorskip('rclpy')
     spec = tmp_path / 'g.yaml'
@@ -66,6 +70,7 @@ def test_lockstep_graph_case_in_a_campaign_matches_simulate(tmp_path):
     assert row['lost_messages'] == 0
 
 
+@pytest.mark.graph
 def test_report_of_two_runs(tmp_path, capfd):
     pytest.importorskip('rclpy')
     for name, controller in (('ibc', 'ibc'), ('nsbc', 'nsbc')):

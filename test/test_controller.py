@@ -13,6 +13,8 @@ from nsbc_controller.filters import DiscreteFilter
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import synthetic_motion
 
+pytestmark = pytest.mark.unit
+
 DT = 0.001
 
 

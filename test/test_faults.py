@@ -15,7 +15,7 @@ from fault_nodes import (DelayedController, DelayedStructure, JumpController, Na
                          write_params)
 from metrics.analysis import read_run
 from shake_table_bringup.case import Case
-from table_plant.node import EXIT_LIMIT, EXIT_SIGNAL, EXIT_WATCHDOG
+from table_plant.loop import EXIT_LIMIT, EXIT_SIGNAL, EXIT_WATCHDOG
 
 pytest.importorskip('rclpy')
 
@@ -55,6 +55,7 @@ def _assert_composed_abort(codes, summary, plant_code: int, reason: str) -> int:
 
 # -- faults of the answers (composed in-process: the real nodes with one of them replaced) --------------------
 
+@pytest.mark.graph
 def test_nan_disturbance_aborts_before_it_is_applied(tmp_path):
     codes, s = run_composed(CASE, 'lockstep', 6000, tmp_path, faulty={'numerical_structure': NaNStructure},
                             overrides={'numerical_structure': {'fault_step': 2000}})
@@ -66,6 +67,7 @@ def test_nan_disturbance_aborts_before_it_is_applied(tmp_path):
     assert np.all(np.isfinite(state.fields['displacement'])), 'the NaN reached the table'
 
 
+@pytest.mark.graph
 def test_command_beyond_the_stroke_is_never_applied(tmp_path):
     codes, s = run_composed(CASE, 'lockstep', 6000, tmp_path, faulty={'nsbc_controller': JumpController},
                             overrides={'nsbc_controller': {'fault_step': 2500, 'fault_offset': 0.5}})
@@ -75,6 +77,7 @@ def test_command_beyond_the_stroke_is_never_applied(tmp_path):
     assert np.max(np.abs(read_run(tmp_path / 'bag').topics['/table/state'].fields['command'])) < STROKE_LIMIT
 
 
+@pytest.mark.graph
 def test_unstable_controller_aborts_before_the_stroke(tmp_path):
     """A wrong-sign NSBC feedback gain grows sigma and the feedback; the interlock stops it at its bound."""
     case = Case(mode='nde', window=(0.0, 20.0), amplitude=0.5)
@@ -84,6 +87,7 @@ def test_unstable_controller_aborts_before_the_stroke(tmp_path):
     _assert_ramped_bag(tmp_path / 'bag', int(s['steps']))
 
 
+@pytest.mark.wallclock
 def test_answers_delayed_past_the_watchdog_abort(tmp_path):
     codes, s = run_composed(CASE, 'wall', 3000, tmp_path, faulty={'numerical_structure': DelayedStructure},
                             overrides={'numerical_structure': {'fault_step': 1000, 'fault_delay_steps': 30}})
@@ -93,6 +97,7 @@ def test_answers_delayed_past_the_watchdog_abort(tmp_path):
     _assert_ramped_bag(tmp_path / 'bag', trip)
 
 
+@pytest.mark.wallclock
 def test_answers_delayed_within_the_watchdog_are_held(tmp_path):
     # Not the watchdog under test (the test above is): a pause of the machine tripped the 10-step default at step
     # 2210 in one full-suite run (controller silent 11 steps); 50 steps still hold the 5-step stall within it.
@@ -105,6 +110,7 @@ def test_answers_delayed_within_the_watchdog_are_held(tmp_path):
     assert s['lost_messages'] == 0
 
 
+@pytest.mark.wallclock
 def test_controller_stall_within_the_watchdog_is_bridged_smoothly(tmp_path):
     """Late commands are stood in for by the feed-forward continued along its slope. Stalled for 8 steps where
     the table moves fastest (0.56 m/s at step 4785), a held command would end in a 4-5 mm jump when the answers
@@ -125,6 +131,7 @@ def test_controller_stall_within_the_watchdog_is_bridged_smoothly(tmp_path):
     assert rate.max() < 3.0 * typical, (rate.max(), typical)
 
 
+@pytest.mark.graph
 def test_lockstep_answer_timeout_aborts(tmp_path):
     codes, s = run_composed(CASE, 'lockstep', 6000, tmp_path, faulty={'numerical_structure': DelayedStructure},
                             overrides={'numerical_structure': {'fault_step': 3000, 'fault_delay_steps': 10**6},
@@ -134,6 +141,7 @@ def test_lockstep_answer_timeout_aborts(tmp_path):
     _assert_ramped_bag(tmp_path / 'bag', trip)
 
 
+@pytest.mark.graph
 def test_another_experiment_on_the_same_domain_is_refused_before_anything_moves(tmp_path):
     """A second command publisher (another experiment's controller) would mix its commands into this run."""
     import rclpy
@@ -159,6 +167,7 @@ def test_another_experiment_on_the_same_domain_is_refused_before_anything_moves(
 PROCESS_WATCHDOG = 100
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize('victim,sig', [('numerical_structure', signal.SIGKILL), ('nsbc_controller', signal.SIGTERM)],
                          ids=['structure-SIGKILL', 'controller-SIGTERM'])
 def test_answering_node_lost_mid_run_aborts_through_the_watchdog(tmp_path, victim, sig):
@@ -181,6 +190,7 @@ def test_answering_node_lost_mid_run_aborts_through_the_watchdog(tmp_path, victi
     _assert_ramped_bag(tmp_path / 'bag', trip, complete=('/table/state',))
 
 
+@pytest.mark.wallclock
 def test_recorder_killed_loses_at_most_the_last_flush_interval(tmp_path):
     graph = ProcessGraph(write_params(CASE, 'wall', 5000, tmp_path, {'table_plant': {'watchdog_steps': 500}}))
     graph.wait_for_step(2000)
@@ -199,6 +209,7 @@ def test_recorder_killed_loses_at_most_the_last_flush_interval(tmp_path):
     assert lost_s <= 0.5 + 0.3, f'{lost_s:.3f} s of states lost: more than the 0.5 s flush interval'
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize('sig,launch', [(signal.SIGINT, 'grouped'), (signal.SIGTERM, 'processes')],
                          ids=['SIGINT-grouped', 'SIGTERM-processes'])
 def test_signal_to_the_run_ramps_to_neutral_and_finalises_the_bag(tmp_path, sig, launch):

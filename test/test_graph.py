@@ -33,6 +33,7 @@ def _assert_bag_complete(bag, steps: int, topics: tuple[str, ...]) -> None:
     assert run.status == 'finished'
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize('mode,controller', [('nde', 'nsbc'), ('nde', 'ibc'), ('mounted', 'nsbc')],
                          ids=['nde-nsbc', 'nde-ibc', 'mounted-nsbc'])
 def test_lockstep_composed_matches_offline_simulation(tmp_path, mode, controller):
@@ -56,6 +57,7 @@ def test_lockstep_composed_matches_offline_simulation(tmp_path, mode, controller
                                rtol=0, atol=1e-9)
 
 
+@pytest.mark.wallclock
 def test_each_node_as_its_own_process_through_run_node(tmp_path):
     """scripts/run-node per node, wall clock, 2 s: every process exits 0 and the bag holds every step."""
     case = Case(mode='nde', window=(0.0, 2.0), amplitude=0.5)
@@ -84,6 +86,7 @@ def test_each_node_as_its_own_process_through_run_node(tmp_path):
     assert 'S_f =' in outputs['scorer']
 
 
+@pytest.mark.graph
 def test_missing_peer_is_a_clear_error_not_a_hang(tmp_path):
     proc = subprocess.run([str(ROOT / 'scripts' / 'run-node'), 'table_plant', 'table_plant', '--ros-args',
                            '-p', 'peer_timeout:=1.0', '-p', 'linger:=0.0'],
@@ -94,6 +97,7 @@ def test_missing_peer_is_a_clear_error_not_a_hang(tmp_path):
     assert '/controller/command publisher (nsbc_controller)' in out
 
 
+@pytest.mark.graph
 def test_run_command_writes_bag_and_summary(tmp_path, capfd):
     from shake_table_bringup.cli import main
     out = tmp_path / 'r'
@@ -107,12 +111,14 @@ def test_run_command_writes_bag_and_summary(tmp_path, capfd):
     assert "S_f =" in capfd.readouterr().out
 
 
+@pytest.mark.unit
 def test_run_refuses_to_overwrite_a_bag(tmp_path):
     from shake_table_bringup.cli import main
     (tmp_path / 'bag').mkdir()
     assert main(['run', '--out', str(tmp_path), '--duration', '1']) == 2
 
 
+@pytest.mark.wallclock
 def test_wall_clock_run_publishes_diagnostics_and_hop_latency(tmp_path):
     """Wall clock, composed, 2.5 s: 1 kHz on average, timing on /diagnostics in the bag, hop latencies."""
     from rosbags.rosbag2 import Reader
@@ -137,6 +143,7 @@ def test_wall_clock_run_publishes_diagnostics_and_hop_latency(tmp_path):
     assert {'rate_hz', 'period_p50_ms', 'period_p99_ms', 'late_steps'} <= keys
 
 
+@pytest.mark.graph
 def test_grouped_launch_runs_the_loop_and_the_metrics_in_two_processes(tmp_path):
     outcome = run_graph(Case(mode='nde', window=(0.0, 2.0), amplitude=0.5), tmp_path / 'run', clock='lockstep',
                         launch='grouped')
@@ -147,6 +154,7 @@ def test_grouped_launch_runs_the_loop_and_the_metrics_in_two_processes(tmp_path)
                          ('/table/state', '/controller/command', '/structure/disturbance'))
 
 
+@pytest.mark.unit
 def test_compose_entry_point_rejects_unknown_nodes():
     import sys
     proc = subprocess.run([sys.executable, '-m', 'shake_table_bringup.compose', 'table_plant', 'nonsense'],

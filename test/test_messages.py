@@ -12,16 +12,17 @@ rclpy = pytest.importorskip('rclpy')
 msgs = pytest.importorskip('shake_table_msgs.msg')
 
 SAMPLES = {
-    'TableState': dict(step=7, displacement=0.012, acceleration=-3.5, command=0.011, disturbance=0.001,
+    'TableState': dict(run=0xDEADBEEF, step=7, displacement=0.012, acceleration=-3.5, command=0.011, disturbance=0.001,
                        structure_force=0.0, structure_drift=0.0, structure_restoring_force=0.0, late_answers=0,
                        interlocked=False),
-    'ControllerCommand': dict(step=7, command=0.02, reference_acceleration=1.5, feedforward=0.019,
+    'ControllerCommand': dict(run=0xDEADBEEF, step=7, command=0.02, reference_acceleration=1.5, feedforward=0.019,
                               feedback=0.001, model_acceleration=1.4, nonlinear_signal=0.1,
                               next_feedforward=0.021, measured_acceleration=1.5),
-    'StructureDisturbance': dict(step=7, disturbance=0.001, force=313.0, drift=0.03, restoring_force=1115.4,
+    'StructureDisturbance': dict(run=0xDEADBEEF, step=7, disturbance=0.001, force=313.0, drift=0.03, restoring_force=1115.4,
                                  table_velocity=0.2),
-    'ExperimentStatus': dict(state=2, reason='reference exhausted', step=40000, total_steps=40000),
-    'Score': dict(s_t=99.5, s_f=99.9, samples=40000, controller='nsbc'),
+    'ExperimentStatus': dict(run=0xDEADBEEF, run_id='20261216-165301-4f2a9c', state=2, reason='reference exhausted', step=40000, total_steps=40000),
+    'Score': dict(run=0xDEADBEEF, s_t=99.5, s_f=99.9, samples=40000, controller='nsbc'),
+    'RunProgress': dict(run=0xDEADBEEF, node='recorder', steps=1234, ignored=5),
 }
 
 
@@ -32,6 +33,7 @@ def build(name: str):
     return msg
 
 
+@pytest.mark.unit
 def test_required_field_names_exist():
     # Tools outside the project read bags by these names.
     assert {'step', 'displacement', 'acceleration'} <= set(msgs.TableState.get_fields_and_field_types())
@@ -44,6 +46,7 @@ def test_required_field_names_exist():
     assert msgs.ExperimentStatus.FINISHED != msgs.ExperimentStatus.ABORTED
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize('name', MESSAGE_TYPES)
 def test_publish_and_receive_in_process(rclpy_context, name):
     from rclpy.executors import SingleThreadedExecutor
@@ -65,12 +68,14 @@ def test_publish_and_receive_in_process(rclpy_context, name):
         assert getattr(got[0], field) == pytest.approx(value)
 
 
+@pytest.mark.unit
 def test_typestore_registers_every_message():
     store = project_typestore()
     for name in MESSAGE_TYPES:
         assert f'{MSG_PACKAGE}/msg/{name}' in store.types
 
 
+@pytest.mark.unit
 def test_bag_round_trip_of_every_message(tmp_path):
     from rosbags.rosbag2 import Reader, Writer
     store = project_typestore()
@@ -84,7 +89,11 @@ def test_bag_round_trip_of_every_message(tmp_path):
             fields = dict(SAMPLES[name])
             header_cls = store.types['std_msgs/msg/Header']
             stamp_cls = store.types['builtin_interfaces/msg/Time']
-            msg = cls(header=header_cls(stamp=stamp_cls(sec=1, nanosec=i), frame_id='table'), **fields)
+            if 'header' in cls.__dataclass_fields__:
+                fields_with_header = dict(fields, header=header_cls(stamp=stamp_cls(sec=1, nanosec=i), frame_id='t'))
+            else:
+                fields_with_header = fields
+            msg = cls(**fields_with_header)
             writer.write(conn, 1_000_000_000 + i, store.serialize_cdr(msg, typename))
             written[name] = fields
     with Reader(bag) as reader:
@@ -96,3 +105,17 @@ def test_bag_round_trip_of_every_message(tmp_path):
     for name, fields in written.items():
         for field, value in fields.items():
             assert getattr(seen[name], field) == pytest.approx(value)
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize('name', MESSAGE_TYPES)
+def test_the_run_tag_is_read_from_the_raw_bytes_of_every_message(name):
+    """The recorder keeps only its run's messages by reading the tag at a fixed offset, without deserialising."""
+    from rclpy.serialization import serialize_message
+
+    from metrics.graph import raw_run_tag
+    raw = serialize_message(build(name))
+    assert raw_run_tag(raw) == 0xDEADBEEF
+    store = project_typestore()
+    typename = f'{MSG_PACKAGE}/msg/{name}'
+    assert raw_run_tag(bytes(store.serialize_cdr(store.deserialize_cdr(raw, typename), typename))) == 0xDEADBEEF

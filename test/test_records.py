@@ -9,6 +9,8 @@ from nsbc_controller.errors import RecordError
 from nsbc_controller.records import (G, prepare_reference, read_at2, read_record, read_two_column, resample,
                                      synthetic_motion, GroundMotion)
 
+pytestmark = pytest.mark.unit
+
 AT2_HEADER = 'PEER NGA STRONG MOTION DATABASE RECORD\nTest, 1/1/2000\nACCELERATION TIME SERIES IN UNITS OF G\n'
 
 

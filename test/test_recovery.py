@@ -13,6 +13,8 @@ from metrics.errors import BagError
 from metrics.recovery import recover_bag
 from shake_table_bringup.cli import main
 
+pytestmark = pytest.mark.unit
+
 PER_CHUNK = 100
 
 
@@ -29,7 +31,7 @@ def _killed_bag(tmp_path, states: int, cut: int = 37):
     sizes = []
     for k in range(states + PER_CHUNK // 2):       # the last half chunk is never flushed
         msg = T[f'{MSG_PACKAGE}/msg/TableState'](
-            header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](sec=k // 1000,
+            run=7, header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](sec=k // 1000,
                                                                                    nanosec=(k % 1000) * 10**6),
                                             frame_id='table'),
             step=k, displacement=1e-3 * k, acceleration=0.0, command=0.0, disturbance=0.0, structure_force=0.0,

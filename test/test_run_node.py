@@ -14,6 +14,7 @@ NODES = [('table_plant', 'table_plant'), ('numerical_structure', 'numerical_stru
          ('nsbc_controller', 'nsbc_controller'), ('metrics', 'scorer'), ('metrics', 'recorder')]
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize('pkg,exe', NODES, ids=[f'{p}-{e}' for p, e in NODES])
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_node_starts_logs_and_exits_cleanly(pkg, exe, sig, tmp_path):
@@ -36,6 +37,7 @@ def test_node_starts_logs_and_exits_cleanly(pkg, exe, sig, tmp_path):
     assert 'shutting down' in out
 
 
+@pytest.mark.unit
 def test_unknown_executable_is_a_clear_error():
     proc = subprocess.run([str(ROOT / 'scripts' / 'run-node'), 'metrics', 'nope'], capture_output=True,
                           text=True, timeout=60)
@@ -43,6 +45,7 @@ def test_unknown_executable_is_a_clear_error():
     assert "no executable 'nope' in package 'metrics'" in proc.stderr
 
 
+@pytest.mark.graph
 def test_paper_parameter_file_is_accepted():
     cfg = ROOT / 'src' / 'shake_table_bringup' / 'config' / 'nde_paper.yaml'
     proc = subprocess.Popen([str(ROOT / 'scripts' / 'run-node'), 'numerical_structure', 'numerical_structure',

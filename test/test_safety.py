@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -13,6 +14,8 @@ from shake_table_bringup.simulation import simulate
 from table_plant.errors import TableParameterError
 from table_plant.safety import (DEFAULT_LIMITS, GrowthDetector, NeutralRamp, SafetyMonitor, SafetySettings,
                                 Watchdog, watchdog_reason)
+
+pytestmark = pytest.mark.unit
 
 DT = 0.001
 
@@ -168,11 +171,21 @@ def test_the_papers_cases_stay_inside_the_default_limits(kobe_ns, structure, con
 
 
 def test_a_wrong_sign_feedback_trips_the_interlock_before_the_stroke(kobe_ns):
-    result = simulate(Case(record=str(kobe_ns), window=(0.0, 40.0), amplitude=0.5, mode='nde',
-                           settings=ControllerSettings(feedback_gain=-1.0)))
-    assert result.status == 'aborted' and 'stroke' in result.reason       # unprotected, it reaches the stroke
-    stroke_step = result.steps
-    trip = _monitor_history(result)
-    assert trip is not None and trip.limit in ('feedback', 'nonlinear_signal')
-    assert trip.step < stroke_step - 2000                                  # seconds before the stroke
-    assert np.max(np.abs(result.displacement[:trip.step])) < DEFAULT_LIMITS['displacement'].bound
+    """Offline, through the experiment loop: with the default limits the instability aborts on the feedback or
+    the nonlinear signal; with those limits only indicating, the table runs into its stroke seconds later."""
+    case = Case(record=str(kobe_ns), window=(0.0, 40.0), amplitude=0.5, mode='nde',
+                settings=ControllerSettings(feedback_gain=-1.0))
+    guarded = simulate(case)
+    assert guarded.status == 'aborted' and guarded.exit_code == 3
+    assert guarded.reason.startswith(('feedback limit', 'nonlinear_signal limit')), guarded.reason
+    trip_step = guarded.steps
+    assert np.max(np.abs(guarded.displacement)) < DEFAULT_LIMITS['displacement'].bound
+    assert np.max(np.abs(guarded.ramp_displacement)) < DEFAULT_LIMITS['displacement'].bound
+    unguarded = case.safety
+    for name in ('feedback', 'nonlinear_signal', 'displacement', 'velocity', 'acceleration', 'command',
+                 'command_rate', 'disturbance'):
+        unguarded = unguarded.with_limit(name, action='indicate')
+    free = simulate(replace(case, safety=unguarded))
+    assert free.status == 'aborted' and 'stroke' in free.reason        # unprotected, it reaches the stroke
+    assert trip_step < free.steps - 2000                                # the interlock trips seconds before
+    np.testing.assert_array_equal(free.acceleration[:trip_step - 1], guarded.acceleration[:trip_step - 1])

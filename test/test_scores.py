@@ -8,6 +8,8 @@ import pytest
 from metrics.errors import SignalMismatchError
 from metrics.scores import RunningScore, frequency_similarity, score, similarity, time_similarity
 
+pytestmark = pytest.mark.unit
+
 DT = 0.001
 
 

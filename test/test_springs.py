@@ -8,6 +8,8 @@ import pytest
 from numerical_structure.errors import StructureParameterError
 from numerical_structure.springs import LinearSpring, TrilinearParameters, trilinear_spring
 
+pytestmark = pytest.mark.unit
+
 P = TrilinearParameters()
 
 

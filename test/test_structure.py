@@ -11,6 +11,8 @@ from numerical_structure.sdof import SDOFStructure, StructureParameters
 from numerical_structure.springs import TrilinearParameters
 from numerical_structure.velocity import VelocityFusion
 
+pytestmark = pytest.mark.unit
+
 DT = 0.001
 
 

@@ -14,6 +14,7 @@ EQ16 = ([1567.0], [1.0, 98.96, 1567.0])
 EQ17 = ([276.3, 165.8, 5.941e4], [1.0, 17.67, 673.3, 3732.0, 5.941e4])
 
 
+@pytest.mark.unit
 def test_fit_recovers_a_known_model_exactly():
     f = np.linspace(0.1, 50.0, 500)
     s = 2j * np.pi * f
@@ -25,6 +26,7 @@ def test_fit_recovers_a_known_model_exactly():
     assert m.delay == pytest.approx(0.004, abs=1e-7)
 
 
+@pytest.mark.unit
 def test_excitation_is_band_limited_and_scaled():
     u = excitation(60.0, amplitude=0.015, seed=1)
     assert np.max(np.abs(u)) == pytest.approx(0.015)
@@ -33,6 +35,7 @@ def test_excitation_is_band_limited_and_scaled():
     assert np.sum(spec[f > 80.0]) < 1e-4 * np.sum(spec)
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('amp', [0.015, 0.005], ids=['15mm', '5mm'])
 def test_mounted_table_is_eq17_within_5_percent(amp):
     """Offline plant core with noise: the 15 mm and 5 mm identifications agree (the plant is linear)."""
@@ -45,6 +48,7 @@ def test_mounted_table_is_eq17_within_5_percent(amp):
     assert m.delay == pytest.approx(0.0035, abs=0.001)
 
 
+@pytest.mark.graph
 def test_sysid_command_identifies_the_bare_table_from_the_bag(tmp_path, capfd):
     pytest.importorskip('rclpy')
     from shake_table_bringup.cli import main
@@ -55,8 +59,8 @@ def test_sysid_command_identifies_the_bare_table_from_the_bag(tmp_path, capfd):
     assert r['delay_s'] + 0.0005 == pytest.approx(0.004, abs=0.001)      # hold convention: half a step
     assert (tmp_path / 'sid' / 'frf.png').stat().st_size > 10_000
     # the identified model drives the controller
-    assert main(['simulate', '--window', '0', '10', '--model', str(tmp_path / 'sid' / 'model.yaml'),
-                 '--mode', 'nde', '--json']) == 0
+    assert main(['simulate', '--window', '0', '10', '--amplitude', '0.5', '--model',
+                 str(tmp_path / 'sid' / 'model.yaml'), '--mode', 'nde', '--json']) == 0
     out = capfd.readouterr().out.strip().splitlines()[-1]
     assert json.loads(out)['S_t'] > 95.0
 
@@ -69,6 +73,7 @@ def _identify_offline(amp: float, friction: float):
     return fit_transfer_function(frf_h1(u, y, 0.001), 4, 2)
 
 
+@pytest.mark.unit
 def test_15mm_and_5mm_differ_when_the_table_has_friction():
     """Linear table: the two amplitudes agree; with 20 N of Coulomb friction the small one is more damped."""
     linear = [_identify_offline(a, 0.0) for a in (0.015, 0.005)]
@@ -78,6 +83,7 @@ def test_15mm_and_5mm_differ_when_the_table_has_friction():
     assert friction[0].den[1] > 1.15 * linear[0].den[1]
 
 
+@pytest.mark.graph
 def test_sysid_command_identifies_the_mounted_table_from_the_bag(tmp_path):
     pytest.importorskip('rclpy')
     from shake_table_bringup.cli import main
@@ -87,6 +93,7 @@ def test_sysid_command_identifies_the_mounted_table_from_the_bag(tmp_path):
     np.testing.assert_allclose(r['denominator'], EQ17[1], rtol=0.05)
 
 
+@pytest.mark.unit
 def test_table3_with_the_identified_mounted_model(tmp_path, kobe_ns):
     """Actual-structure case: NSBC S_t >= 96 % at 50 and 80 %, IBC clearly degraded at 50 %."""
     import yaml
@@ -104,6 +111,7 @@ def test_table3_with_the_identified_mounted_model(tmp_path, kobe_ns):
     assert rows[(0.5, 'ibc')]['S_t'] < rows[(0.5, 'nsbc')]['S_t'] - 15.0
 
 
+@pytest.mark.unit
 def test_mounted_parameters_are_derived_from_eq17():
     from nsbc_controller.identification import FittedModel, mounted_table_parameters
     d = mounted_table_parameters(FittedModel(np.array(EQ17[0]), np.array(EQ17[1]), 0.004, 0.0), 250.0)

@@ -9,6 +9,8 @@ from shake_table_bringup.simulation import simulate
 
 from shake_table_bringup.paper import TABLE1 as PAPER_TABLE1
 
+pytestmark = pytest.mark.unit
+
 WINDOW = (0.0, 40.0)
 
 

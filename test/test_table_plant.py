@@ -11,6 +11,8 @@ from numerical_structure.sdof import StructureParameters
 from table_plant.errors import StrokeLimitError, TableParameterError
 from table_plant.models import SensorNoise, TableParameters, TablePlant
 
+pytestmark = pytest.mark.unit
+
 DT = 0.001
 
 

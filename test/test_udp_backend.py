@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 import math
-import os
 import re
-import socket
 import struct
 import subprocess
-import sys
 import threading
 import zlib
 
@@ -26,6 +23,7 @@ from table_plant.udp_protocol import (FLAG_INTERLOCKED, PACKET_SIZE, STATUS_RUNN
 
 # -- the codec -------------------------------------------------------------------------------------------------
 
+@pytest.mark.unit
 @pytest.mark.parametrize('packet', [CommandPacket(0, 0, 0.0, 0.0), CommandPacket(2**63, -5, -0.25, 1e-9,
                                                                                     FLAG_INTERLOCKED),
                                     CommandPacket(123456, 1797126143067642227, math.pi, -math.e, 3)],
@@ -36,6 +34,7 @@ def test_command_packet_round_trip(packet):
     assert decode_command(data) == packet
 
 
+@pytest.mark.unit
 def test_measurement_packet_round_trip_and_layout():
     p = MeasurementPacket(step=7, target_time_ns=11, displacement=0.012, acceleration=-3.5,
                           status=STATUS_RUNNING | STATUS_STROKE)
@@ -64,17 +63,20 @@ WRONG_VERSION_BODY = struct.pack('<4sHHQqdd', b'NDEM', 2, 1, 1, 2, 0.1, 0.2)
     (WRONG_VERSION_BODY + struct.pack('<I', zlib.crc32(WRONG_VERSION_BODY)), 'protocol version 2'),
     (bytes(44), 'CRC mismatch'),
 ], ids=['empty', 'short', 'long', 'bit-flip', 'command-as-measurement', 'version', 'zeros'])
+@pytest.mark.unit
 def test_malformed_measurements_are_rejected(data, match):
     with pytest.raises(MalformedPacketError, match=match):
         decode_measurement(data)
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('text', ['localhost', 'host:', ':80', 'h:0', 'h:70000', 'h:port'])
 def test_bad_target_address_is_named(text):
     with pytest.raises(TablePlantError, match='expected HOST:PORT'):
         parse_address(text)
 
 
+@pytest.mark.unit
 def test_fault_specification_is_checked():
     assert Fault.parse('delay:100:5') == Fault('delay', 100, 5.0)
     for bad in ('delay:100', 'noise:5', 'silent', 'silent:-1', 'garbage:x'):
@@ -117,6 +119,7 @@ def target():
         t.close()
 
 
+@pytest.mark.unit
 def test_backend_against_the_stand_in_equals_the_simulated_table(target):
     """The same commands through UDP and through the model in-process: the same measurements, bit for bit."""
     table = target().backend()
@@ -132,6 +135,7 @@ def test_backend_against_the_stand_in_equals_the_simulated_table(target):
     table.close()
 
 
+@pytest.mark.unit
 def test_silent_target_times_out_and_late_packets_are_dropped(target):
     table = target(Fault('delay', 10, 30.0)).backend(timeout=0.01)
     for _ in range(10):
@@ -146,6 +150,7 @@ def test_silent_target_times_out_and_late_packets_are_dropped(target):
     table.close()
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('fault,error,match', [
     (Fault('sequence', 5), TargetProtocolError, 'answered step 8 while step 5 was awaited'),
     (Fault('garbage', 5), TargetProtocolError, 'malformed packet at step 5'),
@@ -159,6 +164,7 @@ def test_protocol_violations_raise(target, fault, error, match):
     table.close()
 
 
+@pytest.mark.unit
 def test_target_fault_status_raises(target):
     t = target()
     table = t.backend()
@@ -168,6 +174,7 @@ def test_target_fault_status_raises(target):
     table.close()
 
 
+@pytest.mark.unit
 def test_target_ramps_to_neutral_by_itself_when_commands_stop(target):
     t = target()
     t.target.ramp_time, t.target.idle_timeout = 0.05, 0.1
@@ -214,6 +221,7 @@ def _case(**changes):
     return Case(**SHORT, safety=replace(SafetySettings(), watchdog_steps=50), **changes)
 
 
+@pytest.mark.graph
 def test_lockstep_run_through_udp_equals_the_simulated_backend(tmp_path):
     pytest.importorskip('rclpy')
     from metrics.analysis import read_run
@@ -235,6 +243,7 @@ def test_lockstep_run_through_udp_equals_the_simulated_backend(tmp_path):
     assert 'stopped after 1 run(s), 0 malformed packets' in log
 
 
+@pytest.mark.wallclock
 def test_wall_clock_run_through_udp_scores_like_the_simulated_backend(tmp_path):
     pytest.importorskip('rclpy')
     from shake_table_bringup.launch import run_graph
@@ -262,6 +271,7 @@ def test_wall_clock_run_through_udp_scores_like_the_simulated_backend(tmp_path):
     # 2001 when the answer to step 2000 was late (the stand-in lags a step now and then on 2 shared cores).
     ('garbage:2000', 7, r'sent a malformed packet at step 200[01]:', False),
 ], ids=['target-stops', 'late-packets', 'out-of-sequence', 'garbage'])
+@pytest.mark.wallclock
 def test_table_faults_through_udp_abort_cleanly(tmp_path, fault, code, reason, ramped):
     pytest.importorskip('rclpy')
     from metrics.analysis import read_run

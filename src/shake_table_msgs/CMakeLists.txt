@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/StructureDisturbance.msg"
   "msg/ExperimentStatus.msg"
   "msg/Score.msg"
+  "msg/RunProgress.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -16,7 +16,7 @@ from rosbags.highlevel import AnyReader
 from metrics.bag import project_typestore
 from metrics.errors import BagError, SignalMismatchError
 from metrics.graph import COMMAND_TOPIC, DISTURBANCE_TOPIC, SCORE_TOPIC, STATE_TOPIC, STATUS_TOPIC
-from metrics.scores import score
+from metrics.scores import score_present
 
 STATUS_NAMES = {0: 'waiting', 1: 'running', 2: 'finished', 3: 'aborted', 4: 'stopping'}
 _FIELDS = {
@@ -80,6 +80,9 @@ def read_run(bag: str | Path) -> RunData:
     except Exception as err:        # rosbags raises several types for unreadable bags
         raise BagError(f'{path}: cannot open bag: {err}') from err
     try:
+        for conn in reader.connections:          # a per-step topic recorded without a single message is empty
+            if conn.topic in _FIELDS:
+                raw.setdefault(conn.topic, {})
         for conn, _t, data in reader.messages():
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             msg = reader.deserialize(data, conn.msgtype)
@@ -119,32 +122,52 @@ def read_run(bag: str | Path) -> RunData:
                    total_steps=total, online_score=online, message_counts=counts)
 
 
+def _padded(values: np.ndarray, n: int) -> np.ndarray:
+    """``values`` cut or NaN-padded to ``n`` steps."""
+    if values.size >= n:
+        return values[:n]
+    return np.concatenate([values, np.full(n - values.size, np.nan)])
+
+
 def _percentile_ms(values: np.ndarray, q: float) -> float | None:
     return float(np.percentile(values, q) * 1e3) if values.size else None
 
 
 def summarize(run: RunData, dt: float = 0.001) -> dict:
-    """The summary.json of a run: scores recomputed from the bag, steps, late steps, losses, periods."""
-    n = run.complete_steps()
+    """The summary.json of a run: scores recomputed from the bag, steps, late steps, losses, periods.
+
+    Every per-step topic must hold every step the run took (``steps``: the states before an interlock, and their
+    answers). A run that *finished* with a message missing is ``incomplete``, with the count per topic; the scores
+    are then those of :func:`metrics.scores.score_present` - S_t over every step that has its data, no S_f -
+    never those of the steps before the first gap.
+    """
     out: dict = {'status': run.status, 'reason': run.reason, 'steps': run.steps_run,
                  'total_steps': run.total_steps}
-    ref = run.topics[COMMAND_TOPIC].fields['reference_acceleration'][:n] if n > 0 else None
-    out.update({'S_t': None, 'S_f': None, 'scored_steps': 0})   # nothing to score: no step, or identification
-    if n > 0 and np.any(ref != 0.0):
-        acc = run.topics[STATE_TOPIC].fields['acceleration'][:n]
-        try:
-            s = score(ref, acc, dt)
-        except SignalMismatchError as err:      # a run aborted within its first steps is too short for S_f
-            out['score_error'] = str(err)
-        else:
-            out.update({'S_t': s.s_t, 'S_f': s.s_f, 'scored_steps': n})
-    out['online_score'] = run.online_score
     lost = {}
     for topic, data in run.topics.items():
         present = int(np.count_nonzero(~np.isnan(data.stamps[:run.steps_run])))
         lost[topic] = run.steps_run - present
     out['lost_messages'] = int(sum(lost.values()))
     out['lost_by_topic'] = lost
+    if run.status == 'finished' and out['lost_messages']:
+        missing = ', '.join(f'{topic} {n}' for topic, n in lost.items() if n)
+        out['status'] = 'incomplete'
+        out['reason'] = (f'the bag misses {out["lost_messages"]} messages of the {run.steps_run} steps run '
+                         f'({missing}); S_t is scored on the steps that have their data, S_f not at all')
+    out.update({'S_t': None, 'S_f': None, 'scored_steps': 0})   # nothing to score: no step, or identification
+    n = run.steps_run
+    if n > 0 and STATE_TOPIC in run.topics and COMMAND_TOPIC in run.topics:
+        ref = _padded(run.topics[COMMAND_TOPIC].fields['reference_acceleration'], n)
+        acc = _padded(run.topics[STATE_TOPIC].fields['acceleration'], n)
+        present = ~np.isnan(ref) & ~np.isnan(acc)
+        if np.any(ref[present] != 0.0):
+            try:
+                s = score_present(np.nan_to_num(ref), np.nan_to_num(acc), present, dt)
+            except SignalMismatchError as err:      # a run aborted within its first steps is too short for S_f
+                out['score_error'] = str(err)
+            else:
+                out.update({'S_t': s.s_t, 'S_f': s.s_f, 'scored_steps': s.samples})
+    out['online_score'] = run.online_score
     out['duplicate_messages'] = int(sum(d.duplicates for d in run.topics.values()))
     state = run.topics.get(STATE_TOPIC)
     if state is not None and run.steps_run > 1:

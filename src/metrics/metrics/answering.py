@@ -1,27 +1,34 @@
 """The life cycle shared by the nodes that answer every table state (controller, numerical structure).
 
 1. Publish the answers; subscribe to ``/experiment/status``.
-2. Subscribe to ``/table/state`` only once the answer publisher is matched with every expected subscriber: the
-   plant waits for that subscription, so no answer of the run is published before all its receivers listen.
-3. At FINISHED, STOPPING (an interlock tripped) or ABORTED, stop answering and end once every answer has been
-   acknowledged (the recorder may lag). States the interlock drives (``interlocked``) are never answered.
+2. Subscribe to ``/table/state`` only once the node knows its run (``run_id``, or the first plant it sees
+   waiting) and the answer publisher is matched with every expected subscriber: the plant waits for that
+   subscription, so no answer of the run is published before all its receivers listen. Only the states of its own
+   run are answered (their ``run`` tag), so another experiment on the same ROS domain cannot drive this node.
+3. At FINISHED, STOPPING (an interlock tripped) or ABORTED at step ``n``, answer the states before ``n`` that are
+   still on their way (the status may overtake them), then end once every answer has been acknowledged (the
+   recorder may lag), within ``END_WAIT_S``. States the interlock drives (``interlocked``) are never answered.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
-from metrics.graph import STATE_TOPIC, STATUS_TOPIC, latched_qos, step_qos
+from metrics.graph import STATE_TOPIC, STATUS_TOPIC, RunBinding, latched_qos, step_qos
 from metrics.node_main import finish_when_acked
-from metrics.parameters import declare
+from metrics.parameters import declare, declare_run
 from shake_table_msgs.msg import ExperimentStatus, TableState
+
+#: After the end of the run, how long a node waits for the states before the end that have not arrived yet [s].
+END_WAIT_S = 1.0
 
 
 def answer_table_states(node: Node, publisher: Publisher, on_state: Callable[[TableState], None],
-                        subscribers: int, receivers: str) -> None:
+                        subscribers: int, receivers: str) -> RunBinding:
     """Set up steps 1-3 on ``node`` (which gets ``done`` and ``exit_code`` attributes).
 
     Parameters
@@ -36,29 +43,46 @@ def answer_table_states(node: Node, publisher: Publisher, on_state: Callable[[Ta
         Default of the ``answer_subscribers`` parameter: how many subscribers the answers need.
     receivers : str
         Who they are, for the parameter's description.
+
+    Returns
+    -------
+    RunBinding
+        The node's run: its ``tag`` goes into every answer.
     """
     node.done = False
     node.exit_code = 0
     required = declare(node, 'answer_subscribers', subscribers, 'subscribers of the answers to wait for before '
                        f'answering ({receivers})', 0, 100)
 
-    ended = []
+    run = declare_run(node)
+    end = {'step': None, 'answered': -1, 'deadline': 0.0, 'timer': None}
 
-    def on_status(msg: ExperimentStatus) -> None:
-        if msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.STOPPING, ExperimentStatus.ABORTED) \
-                and not node.done:
-            ended.append(msg.state)
+    def finish_when_answered() -> None:
+        if end['answered'] + 1 >= end['step'] or time.monotonic() > end['deadline']:
+            end['timer'].cancel()
             finish_when_acked(node, [publisher])
 
+    def on_status(msg: ExperimentStatus) -> None:
+        if not run.accepts_status(msg.run, msg.run_id, msg.state):
+            return
+        if msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.STOPPING, ExperimentStatus.ABORTED) \
+                and end['step'] is None:
+            end['step'] = int(msg.step)
+            end['deadline'] = time.monotonic() + END_WAIT_S
+            end['timer'] = node.create_timer(0.01, finish_when_answered)
+
     def guarded(msg: TableState) -> None:
-        if not msg.interlocked and not ended:
-            on_state(msg)
+        if msg.run != run.tag or msg.interlocked or (end['step'] is not None and msg.step >= end['step']):
+            return
+        on_state(msg)
+        end['answered'] = max(end['answered'], int(msg.step))
 
     def subscribe_when_matched() -> None:
-        if publisher.get_subscription_count() >= required:
+        if run.bound and publisher.get_subscription_count() >= required:
             timer.cancel()
             node.create_subscription(TableState, STATE_TOPIC, guarded, step_qos())
             node.get_logger().info('answer subscribers matched: answering the table states')
 
     node.create_subscription(ExperimentStatus, STATUS_TOPIC, on_status, latched_qos())
     timer = node.create_timer(0.02, subscribe_when_matched)
+    return run

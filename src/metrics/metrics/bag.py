@@ -9,7 +9,8 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from metrics.errors import BagError
 
 MSG_PACKAGE = 'shake_table_msgs'
-MESSAGE_TYPES = ('TableState', 'ControllerCommand', 'StructureDisturbance', 'ExperimentStatus', 'Score')
+MESSAGE_TYPES = ('TableState', 'ControllerCommand', 'StructureDisturbance', 'ExperimentStatus', 'Score',
+                 'RunProgress')
 
 
 def find_msg_dir() -> Path:

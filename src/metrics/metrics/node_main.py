@@ -7,10 +7,17 @@ half-way, and every node is destroyed (recorder: bag finalised) before the proce
 In a process that holds the table plant, a signal during the run is an interlock: the plant ramps the table to
 neutral and ends the run, and the other nodes of the process finish with it (within ``GRACE_S``); a second
 signal stops at once. Elsewhere a signal stops the process at once.
+
+Teardown: the nodes are removed from the executor, which is given a moment to unregister their callbacks from
+the middleware, before they are destroyed (EventsExecutor keeps a subscription in use until it has); then the
+executor and the context are shut down. The whole teardown is bounded by ``TEARDOWN_S``: past it, faulthandler
+writes the Python stack of every thread to the log and the process exits with status 1 - a process whose work
+is done (the bag finalised) never hangs in its shutdown, and the log says where it would have.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -29,6 +36,8 @@ from rclpy.task import Future
 
 #: After a signal, how long the other nodes of a plant's process may take to finish the run [s].
 GRACE_S = 30.0
+#: The longest teardown of a process after its nodes are done [s] (then: stacks to the log, exit status 1).
+TEARDOWN_S = 5.0
 
 
 class StopFlag:
@@ -123,37 +132,54 @@ def spin_nodes(nodes: Sequence[Node], executor, stop: StopFlag, context=None) ->
 
 
 def close_nodes(nodes: Sequence[Node], executor, stop: StopFlag) -> None:
-    """Log, remove and destroy the nodes (their ``destroy_node`` finalises what they own)."""
+    """Log, remove and destroy the nodes (their ``destroy_node`` finalises what they own), then shut the executor
+    down (module docstring: Teardown)."""
     for node in nodes:
         node.get_logger().info(f'shutting down ({stop.signal_name or "done"})')
         executor.remove_node(node)
+    if nodes:
+        try:
+            executor.spin_once(timeout_sec=0.0)      # the executor unregisters the removed nodes' callbacks
+        except Exception:  # noqa: BLE001 - a context already shut down: nothing left to unregister
+            pass
+    for node in nodes:
         node.destroy_node()
-    executor.shutdown()
+    executor.shutdown(timeout_sec=1.0)
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Create the node from ``factory``, spin it until it is done or signalled, and return its exit status."""
+def run_nodes(factories: Sequence[Callable[..., Node]], args: Sequence[str] | None = None) -> int:
+    """Create the nodes from ``factories`` (each called with ``context=``), spin them until they are done or
+    signalled, and return the process's exit status (the largest of the nodes', 2 for a parameter error)."""
     # rclpy's own handler would invalidate the context before we can log and clean up; we handle both signals.
-    rclpy.init(args=list(args) if args is not None else sys.argv,
+    context = rclpy.context.Context()
+    rclpy.init(args=list(args) if args is not None else sys.argv, context=context,
                signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()
     stop.install()
-    node = None
-    executor = make_executor()
+    nodes: list[Node] = []
+    executor = make_executor(context)
     code = 0
     try:
-        node = factory()
-        spin_nodes([node], executor, stop)
-        code = int(getattr(node, 'exit_code', 0))
+        for factory in factories:
+            nodes.append(factory(context=context))
+        spin_nodes(nodes, executor, stop, context)
+        code = max([int(getattr(n, 'exit_code', 0)) for n in nodes] + [0])
     except (ValueError, RuntimeError, ParameterException) as err:
         # Parameter validation and pre-flight errors: one clear line, non-zero exit.
-        print(f'{getattr(factory, "__name__", "node")}: error: {err}', file=sys.stderr)
+        name = getattr(factories[len(nodes)], '__name__', 'node') if len(nodes) < len(factories) else 'node'
+        print(f'{name}: error: {err}', file=sys.stderr)
         code = 2
     finally:
-        if node is not None:
-            close_nodes([node], executor, stop)
-        else:
-            executor.shutdown()
-        if rclpy.ok():
-            rclpy.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        faulthandler.dump_traceback_later(TEARDOWN_S, exit=True)
+        close_nodes(nodes, executor, stop)
+        if context.ok():
+            rclpy.shutdown(context=context)
+        faulthandler.cancel_dump_traceback_later()
     return code
+
+
+def run_node(factory: Callable[..., Node], args: Sequence[str] | None = None) -> int:
+    """Create the node from ``factory``, spin it until it is done or signalled, and return its exit status."""
+    return run_nodes([factory], args)

@@ -7,6 +7,8 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
+from metrics.graph import RunBinding
+
 
 def declare(node: Node, name: str, default: Any, description: str, low: float | None = None,
             high: float | None = None, read_only: bool = True, choices: tuple[str, ...] | None = None) -> Any:
@@ -32,3 +34,9 @@ def declare(node: Node, name: str, default: Any, description: str, low: float | 
     if choices is not None and value not in choices:
         raise ValueError(f'parameter {node.get_name()}.{name} = {value!r} is not one of {choices}')
     return value
+
+
+def declare_run(node: Node) -> RunBinding:
+    """Declare ``run_id`` (the experiment this node takes part in) and return the node's binding to it."""
+    return RunBinding(declare(node, 'run_id', '', 'identity of the run this node takes part in ("" = the first run '
+                              'whose table_plant it sees waiting to start)'))

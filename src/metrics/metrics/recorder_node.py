@@ -7,6 +7,11 @@ closed (DESIGN.md section 4). Flush policy: a chunk is closed and flushed to the
 from the complete chunks (``shake-table recover``).
 The bag is finalised (metadata.yaml written) at the end of the run and on SIGINT/SIGTERM. At the end, the node
 waits until every per-step topic holds every step of the run and the score has arrived, or ``drain_timeout``.
+
+Only the messages of the recorder's own run are written (the ``run`` tag every project message carries first,
+read from the raw bytes), so another experiment on the same ROS domain never gets into the bag. Every 20 ms the
+recorder reports on ``/experiment/progress`` how many steps it holds of every per-step topic: the plant paces a
+lockstep run by it, and aborts a run whose recorder falls silent.
 """
 
 from __future__ import annotations
@@ -16,13 +21,16 @@ import time
 from pathlib import Path
 
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from metrics.bag import MSG_PACKAGE, project_typestore
-from metrics.graph import (DIAGNOSTICS_TOPIC, SCORE_TOPIC, STATUS_TOPIC, STEP_TOPICS, latched_qos, step_qos)
+from metrics.graph import (DIAGNOSTICS_TOPIC, PROGRESS_TOPIC, SCORE_TOPIC, STATUS_TOPIC, STEP_TOPICS, latched_qos,
+                           raw_run_tag, step_qos)
 from metrics.node_main import run_node
-from metrics.parameters import declare
-from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, Score, StructureDisturbance, TableState
+from metrics.parameters import declare, declare_run
+from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, RunProgress, Score, StructureDisturbance,
+                                  TableState)
 
 _CLASSES = {'TableState': TableState, 'ControllerCommand': ControllerCommand,
             'StructureDisturbance': StructureDisturbance}
@@ -40,6 +48,7 @@ class RecorderNode(Node):
                                      0.0, 600.0)
         flush = declare(self, 'flush_interval', 0.5, 'close and flush an MCAP chunk this often: the most a '
                         'killed recorder can lose [s]', 0.01, 60.0)
+        self.run = declare_run(self)
         if self.bag_path.exists():
             raise ValueError(f'bag_path {self.bag_path} exists already: refusing to overwrite a recording')
         self.bag_path.parent.mkdir(parents=True, exist_ok=True)
@@ -49,6 +58,7 @@ class RecorderNode(Node):
         self.done = False
         self.exit_code = 0
         self.counts: dict[str, int] = {}
+        self.ignored = 0                    # messages of other runs
         self._steps_run: int | None = None
         self._score_seen = False
         self._deadline = 0.0
@@ -62,11 +72,14 @@ class RecorderNode(Node):
             self._record(topic, _CLASSES[name], f'{MSG_PACKAGE}/msg/{name}', step_qos(), store)
         self._record(SCORE_TOPIC, Score, f'{MSG_PACKAGE}/msg/Score', latched_qos(), store)
         from diagnostic_msgs.msg import DiagnosticArray
-        self._record(DIAGNOSTICS_TOPIC, DiagnosticArray, 'diagnostic_msgs/msg/DiagnosticArray', 100, store)
+        self._record(DIAGNOSTICS_TOPIC, DiagnosticArray, 'diagnostic_msgs/msg/DiagnosticArray', 100, store,
+                     tagged=False)
         # Status last: its subscription being matched tells the plant the recorder is fully up.
         self._record(STATUS_TOPIC, ExperimentStatus, f'{MSG_PACKAGE}/msg/ExperimentStatus', latched_qos(), store)
-        self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
         self.create_timer(flush, self.flush)
+        self._progress = RunProgress(node=self.get_name())
+        self._progress_pub = self.create_publisher(RunProgress, PROGRESS_TOPIC, 100)
+        self.create_timer(0.02, self._report_progress)
         self.get_logger().info(f'recorder ready: writing {self.bag_path} (mcap, flushed every {flush:g} s)')
 
     def flush(self) -> None:
@@ -76,13 +89,32 @@ class RecorderNode(Node):
             storage.close_chunk()       # rosbags' McapWriter: the chunk with its message indexes
             storage.bio.flush()
 
-    def _record(self, topic: str, cls, typename: str, qos, store) -> None:
+    def _report_progress(self) -> None:
+        if self.run.bound:
+            msg = self._progress
+            msg.run = self.run.tag
+            msg.steps = min(self.counts[t] for t in self.step_topics)
+            msg.ignored = self.ignored
+            self._progress_pub.publish(msg)
+
+    def _record(self, topic: str, cls, typename: str, qos, store, tagged: bool = True) -> None:
         conn = self.writer.add_connection(topic, typename, typestore=store)
         self.counts[topic] = 0
         write = self.writer.write
         counts = self.counts
+        run = self.run
+        is_status = topic == STATUS_TOPIC
 
         def callback(raw: bytes) -> None:
+            if is_status:
+                status = deserialize_message(raw, ExperimentStatus)     # a few messages a second: bind, drain
+                if not run.accepts_status(status.run, status.run_id, status.state):
+                    self.ignored += 1
+                    return
+                self._on_status(status)
+            elif tagged and raw_run_tag(raw) != run.tag:
+                self.ignored += 1
+                return
             write(conn, time.time_ns(), raw)
             counts[topic] += 1
             if topic == SCORE_TOPIC:

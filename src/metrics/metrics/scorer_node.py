@@ -4,7 +4,9 @@ The controller's answer to state k carries both the reference of step k (``refer
 measured acceleration it answered (``measured_acceleration``), so the scorer subscribes to one topic only: on two
 cores every extra subscriber of the 1 kHz state topic costs the loop time. Samples are stored by step, so arrival
 order does not matter. The same numbers are recomputed from the bag's state topic afterwards
-(``metrics.analysis``) and must agree.
+(``metrics.analysis``) and must agree. Only its own run's messages count (their ``run`` tag); every 20 ms it reports
+on ``/experiment/progress`` how many commands it holds, so the plant paces a lockstep run by it and aborts a run
+whose scorer falls silent.
 """
 
 from __future__ import annotations
@@ -14,12 +16,12 @@ import time
 
 from rclpy.node import Node
 
-from metrics.graph import COMMAND_TOPIC, SCORE_TOPIC, STATUS_TOPIC, latched_qos, step_qos
-from metrics.node_main import finish_when_acked, run_node
-from metrics.parameters import declare
 from metrics.errors import MetricsError
+from metrics.graph import COMMAND_TOPIC, PROGRESS_TOPIC, SCORE_TOPIC, STATUS_TOPIC, latched_qos, step_qos
+from metrics.node_main import finish_when_acked, run_node
+from metrics.parameters import declare, declare_run
 from metrics.scores import RunningScore
-from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, Score
+from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, RunProgress, Score
 
 
 class ScorerNode(Node):
@@ -30,6 +32,9 @@ class ScorerNode(Node):
         rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
         self.controller_name = declare(self, 'controller', 'nsbc', 'controller name written into the score')
         self.dt = 1.0 / rate
+        self.run = declare_run(self)
+        self.received = 0                   # commands of this run
+        self.ignored = 0                    # messages of other runs
         self.done = False
         self.exit_code = 0
         self.score: RunningScore | None = None
@@ -42,7 +47,18 @@ class ScorerNode(Node):
         self.pub = self.create_publisher(Score, SCORE_TOPIC, latched_qos())
         self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
         self.create_subscription(ControllerCommand, COMMAND_TOPIC, self._on_command, step_qos())
+        self._progress = RunProgress(node=self.get_name())
+        self._progress_pub = self.create_publisher(RunProgress, PROGRESS_TOPIC, 100)
+        self.create_timer(0.02, self._report_progress)
         self.get_logger().info('scorer ready')
+
+    def _report_progress(self) -> None:
+        if self.run.bound:
+            msg = self._progress
+            msg.run = self.run.tag
+            msg.steps = self.received
+            msg.ignored = self.ignored
+            self._progress_pub.publish(msg)
 
     def _add(self, is_reference: bool, step: int, value: float) -> None:
         if self.score is None:                      # before the plant's status told the run length
@@ -53,10 +69,16 @@ class ScorerNode(Node):
             self.score.add_response(step, value)
 
     def _on_command(self, msg: ControllerCommand) -> None:
+        if msg.run != self.run.tag:
+            self.ignored += 1
+            return
+        self.received += 1
         self._add(True, msg.step, msg.reference_acceleration)
         self._add(False, msg.step, msg.measured_acceleration)
 
     def _on_status(self, msg: ExperimentStatus) -> None:
+        if not self.run.accepts_status(msg.run, msg.run_id, msg.state):
+            return
         if self.score is None and msg.total_steps > 0:
             self.score = RunningScore(int(msg.total_steps), self.dt)
             for item in self._pending:
@@ -69,20 +91,21 @@ class ScorerNode(Node):
             self._drain_timer = self.create_timer(0.02, self._drain)
 
     def _drain(self) -> None:
-        complete = self.score.complete_steps if self.score is not None else 0
-        if complete >= self._steps_run or time.monotonic() > self._deadline:
+        present = self.score.present_steps(self._steps_run) if self.score is not None else 0
+        if present >= self._steps_run or time.monotonic() > self._deadline:
             self._drain_timer.cancel()
             self._publish()
             finish_when_acked(self, [self.pub])
 
     def _publish(self) -> None:
         out = Score()
+        out.run = self.run.tag or 0
         out.header.stamp = self.get_clock().now().to_msg()
         out.controller = self.controller_name
         result = None
-        if self.score is not None and self.score.complete_steps > 0:
+        if self.score is not None and self.score.present_steps(self._steps_run) > 0:
             try:
-                result = self.score.result()
+                result = self.score.result(self._steps_run)
             except MetricsError as err:          # e.g. a played-back identification run has no reference
                 self.get_logger().warning(f'cannot score this run: {err}')
         if result is not None:
@@ -91,7 +114,7 @@ class ScorerNode(Node):
                                    'steps')
         else:
             out.s_t = out.s_f = float('nan')
-            if self.score is None or self.score.complete_steps == 0:
+            if self.score is None or self.score.present_steps(self._steps_run) == 0:
                 self.get_logger().warning('no complete step to score')
         self.pub.publish(out)
 

@@ -141,6 +141,37 @@ def score(reference: ArrayLike, response: ArrayLike, dt: float,
     return Scores(s_t=time_similarity(r, y), s_f=frequency_similarity(r, y, dt, band), samples=int(r.size))
 
 
+def score_present(reference: ArrayLike, response: ArrayLike, present: ArrayLike, dt: float,
+                  band: tuple[float, float] = PAPER_BAND_HZ) -> Scores:
+    """Score the steps whose data are all there, and never a silent prefix.
+
+    Parameters
+    ----------
+    reference, response : array_like
+        The signals over the scored range (values where ``present`` is False are ignored).
+    present : array_like of bool
+        Steps whose reference and response both arrived.
+    dt : float
+        Sampling interval [s].
+
+    Returns
+    -------
+    Scores
+        With every step present, :func:`score`. With steps missing, S_t (Eq. 12) over the steps present and
+        ``S_f = NaN``: a Fourier spectrum needs every sample, and filling the gaps would score data that does
+        not exist. ``samples`` is the number of steps scored.
+    """
+    mask = np.asarray(present, dtype=bool)
+    r = np.asarray(reference, dtype=float)
+    y = np.asarray(response, dtype=float)
+    if mask.all():
+        return score(r, y, dt, band)
+    n = int(np.count_nonzero(mask))
+    if n == 0:
+        raise SignalMismatchError('no step has both a reference and a response')
+    return Scores(s_t=time_similarity(r[mask], y[mask]), s_f=float('nan'), samples=n)
+
+
 class RunningScore:
     """Collects (reference, response) samples one step at a time and scores them at the end.
 
@@ -183,7 +214,13 @@ class RunningScore:
         missing = np.flatnonzero(~both)
         return int(both.size if missing.size == 0 else missing[0])
 
-    def result(self, band: tuple[float, float] = PAPER_BAND_HZ) -> Scores:
-        """Score the leading complete steps (everything up to the first gap)."""
-        n = self.complete_steps
-        return score(self._reference[:n], self._response[:n], self.dt, band)
+    def present_steps(self, steps: int | None = None) -> int:
+        """Steps among the first ``steps`` (default: all) for which both signals are present."""
+        n = self._reference.size if steps is None else min(steps, self._reference.size)
+        return int(np.count_nonzero(self._have_reference[:n] & self._have_response[:n]))
+
+    def result(self, steps: int | None = None, band: tuple[float, float] = PAPER_BAND_HZ) -> Scores:
+        """Score the first ``steps`` steps of the run (default: all) with :func:`score_present`."""
+        n = self._reference.size if steps is None else min(steps, self._reference.size)
+        return score_present(self._reference[:n], self._response[:n],
+                             self._have_reference[:n] & self._have_response[:n], self.dt, band)

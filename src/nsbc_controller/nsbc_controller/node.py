@@ -87,7 +87,7 @@ class NSBCControllerNode(Node):
         self._msg = ControllerCommand()
         self._msg.header.frame_id = 'controller'
         self.pub = self.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos())
-        answer_table_states(self, self.pub, self._on_state, 3, 'table_plant, scorer, recorder')
+        self.run = answer_table_states(self, self.pub, self._on_state, 3, 'table_plant, scorer, recorder')
         self.get_logger().info(f'nsbc_controller ready: {kind.upper()}, {name}, '
                                f'{self.controller.steps} steps prepared, peak feed-forward '
                                f'{abs(self.controller.feedforward).max() * 1e3:.1f} mm')
@@ -104,6 +104,7 @@ class NSBCControllerNode(Node):
         self._next = k + 1
         self._last_acc = msg.acceleration
         out = self._msg
+        out.run = self.run.tag
         out.step = k
         out.command = parts.command
         out.reference_acceleration = parts.reference_acceleration

@@ -39,7 +39,7 @@ class NumericalStructureNode(Node):
         self._msg = StructureDisturbance()
         self._msg.header.frame_id = 'structure'
         self.pub = self.create_publisher(StructureDisturbance, DISTURBANCE_TOPIC, step_qos())
-        answer_table_states(self, self.pub, self._on_state, 2, 'table_plant, recorder')
+        self.run = answer_table_states(self, self.pub, self._on_state, 2, 'table_plant, recorder')
         kind = 'nonlinear' if params.nonlinear else 'linear'
         self.get_logger().info(f'numerical_structure ready: {kind} SDOF, m1={params.m1:g} kg, '
                                f'{params.natural_frequency_hz:.2f} Hz')
@@ -53,6 +53,7 @@ class NumericalStructureNode(Node):
         resp = self.structure.step(msg.displacement, velocity)
         self._next = msg.step + 1
         out = self._msg
+        out.run = self.run.tag
         out.step = msg.step
         out.disturbance = resp.force / self.k0b
         out.force = resp.force

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -19,6 +20,7 @@ from numerical_structure.errors import StructureError
 from shake_table_bringup.case import Case, CONTROLLERS, MODES, STRUCTURES
 from shake_table_bringup.errors import BringupError, CaseError
 from table_plant.errors import TablePlantError
+from table_plant.loop import EXIT_SIGNAL
 from table_plant.models import PAPER_NOISE, SensorNoise
 
 USER_ERRORS = (BringupError, ControllerError, StructureError, TablePlantError)
@@ -59,6 +61,26 @@ def _table_options(p: argparse.ArgumentParser) -> None:
     hw.add_argument('--target', default='127.0.0.1:9870', metavar='HOST:PORT',
                     help='address of the target for --table-backend udp (default 127.0.0.1:9870; '
                          '"shake-table target" starts a stand-in there)')
+
+
+def _safety_options(p: argparse.ArgumentParser, watchdog: bool) -> None:
+    """The interlock options (the same in ``simulate`` and ``run``: the same experiment loop checks them)."""
+    from table_plant.safety import DEFAULT_LIMITS, SafetySettings
+    defaults = ', '.join(f'{n} {lim.bound:g} {lim.unit}' for n, lim in DEFAULT_LIMITS.items())
+    safety = p.add_argument_group('interlocks', 'limits with actions, watchdog and the abort ramp '
+                                  '(docs/reliability.md); an abort exits with status 3')
+    safety.add_argument('--limit', action='append', metavar='NAME=BOUND[:ACTION]',
+                        help=f'set a limit and optionally its action (indicate or abort, default abort); '
+                             f'repeatable. Defaults: {defaults}')
+    safety.add_argument('--ramp-time', type=float, metavar='S',
+                        help=f'ramp of the table to neutral after an abort (default {SafetySettings().ramp_time:g} s)')
+    if watchdog:
+        safety.add_argument('--watchdog-steps', type=int, metavar='N',
+                            help=f'consecutive late answers held before the watchdog aborts (wall clock; default '
+                                 f'{SafetySettings().watchdog_steps})')
+    safety.add_argument('--feedback-gain', type=float, metavar='G',
+                        help='scale of the NSBC feedback K_sigma (default 1; a negative gain makes the controller '
+                             'unstable, to try the instability interlock)')
 
 
 def _case_from(args: argparse.Namespace, mode: str) -> Case:
@@ -109,7 +131,7 @@ def _with_safety(case: Case, args: argparse.Namespace) -> Case:
         safety = safety.with_limit(name, bound, action or None)
     if args.ramp_time is not None:
         safety = replace(safety, ramp_time=args.ramp_time)
-    if args.watchdog_steps is not None:
+    if getattr(args, 'watchdog_steps', None) is not None:
         safety = replace(safety, watchdog_steps=args.watchdog_steps)
     return replace(case, safety=safety)
 
@@ -127,8 +149,10 @@ def _progress(enabled: bool):
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Offline simulation of one case."""
+    from shake_table_bringup.preflight import preflight
     from shake_table_bringup.simulation import simulate
     case = _case_from(args, args.mode)
+    preflight(case)                  # the checks of run: a case that run would refuse is refused here too
     show = not args.json and sys.stderr.isatty()
     result = simulate(case, _progress(show))
     if show:
@@ -138,7 +162,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(json.dumps(summary, default=_json_default))
     else:
         print(format_summary(summary))
-    return 0 if result.status == 'finished' else 3
+    if result.status != 'finished':
+        print(f'shake-table simulate: error: the run {result.status}: {result.reason}', file=sys.stderr)
+    return result.exit_code
 
 
 def cmd_recover(args: argparse.Namespace) -> int:
@@ -254,12 +280,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     s = outcome.summary
     print(format_run_summary(s, args.out))
-    failed = {name: code for name, code in outcome.exit_codes.items() if code != 0}
-    if s.get('status') != 'finished' or failed:
-        print(f"shake-table run: error: the run {s.get('status')}: {s.get('reason') or 'no reason recorded'}"
-              f"{f' (exit codes {failed})' if failed else ''}", file=sys.stderr)
-        plant = outcome.exit_codes.get('table_plant', outcome.exit_codes.get('loop', 0))
-        return plant if plant > 0 else 3
+    for warning in s.get('warnings', []):
+        print(f'warning: {warning}', file=sys.stderr)
+    if s.get('status') != 'finished':
+        print(f"shake-table run: error: the run {s.get('status')}: {s.get('reason') or 'no reason recorded'}",
+              file=sys.stderr)
+        return outcome.exit_code
     within = s.get('answered_within_tick')
     if within is not None and within < 0.995:
         hint = ('--clock lockstep' if args.launch == 'grouped' else
@@ -330,6 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='mounted: structure on the table (numerical simulation, default); nde: bare table '
                         'disturbed by the numerical structure, with the graph\'s timing')
     p.add_argument('--json', action='store_true', help='print exactly one JSON object on stdout')
+    _safety_options(p, watchdog=False)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser('run', help='the NDE graph at 1 kHz, recorded to a rosbag2 bag (Table 2)',
@@ -350,21 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--duration', type=float, metavar='S', help='run only the first S seconds of the reference')
     p.add_argument('--out', default='runs/latest', metavar='DIR',
                    help='output directory; DIR/bag must not exist (default runs/latest)')
-    from table_plant.safety import DEFAULT_LIMITS, SafetySettings
-    defaults = ', '.join(f'{n} {lim.bound:g} {lim.unit}' for n, lim in DEFAULT_LIMITS.items())
-    safety = p.add_argument_group('interlocks', 'limits with actions, watchdog and the abort ramp '
-                                  '(docs/reliability.md)')
-    safety.add_argument('--limit', action='append', metavar='NAME=BOUND[:ACTION]',
-                        help=f'set a limit and optionally its action (indicate or abort, default abort); '
-                             f'repeatable. Defaults: {defaults}')
-    safety.add_argument('--ramp-time', type=float, metavar='S',
-                        help=f'ramp of the table to neutral after an abort (default {SafetySettings().ramp_time:g} s)')
-    safety.add_argument('--watchdog-steps', type=int, metavar='N',
-                        help=f'consecutive late answers held before the watchdog aborts (wall clock; default '
-                             f'{SafetySettings().watchdog_steps})')
-    safety.add_argument('--feedback-gain', type=float, metavar='G',
-                        help='scale of the NSBC feedback K_sigma (default 1; a negative gain makes the controller '
-                             'unstable, to try the instability interlock)')
+    _safety_options(p, watchdog=True)
     _table_options(p)
     p.set_defaults(func=cmd_run)
 
@@ -443,14 +456,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = argparse.Namespace(command='target', func=cmd_target, target_args=argv[1:])
     else:
         args = parser.parse_args(argv)
+    # SIGTERM like SIGINT: before a run's own handling takes over (and after it), a signal ends the command with
+    # exit status 6 and one line, never a traceback.
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args.func(args))
     except USER_ERRORS as err:
         print(f'shake-table {args.command}: error: {err}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f'shake-table {args.command}: interrupted', file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as err:
+        name = err.args[0] if err.args else 'SIGINT'
+        what = 'before the run started: nothing was run' if args.command == 'run' else 'stopped'
+        print(f'shake-table {args.command}: {name} received {what}', file=sys.stderr)
+        return EXIT_SIGNAL
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate(signum: int, _frame) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 if __name__ == '__main__':

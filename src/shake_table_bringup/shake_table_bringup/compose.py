@@ -12,10 +12,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-import rclpy
-from rclpy.signals import SignalHandlerOptions
-
-from metrics.node_main import StopFlag, close_nodes, make_executor, spin_nodes
+from metrics.node_main import run_nodes
 
 NODE_CLASSES = {'table_plant': ('table_plant.node', 'TablePlantNode'),
                 'numerical_structure': ('numerical_structure.node', 'NumericalStructureNode'),
@@ -24,10 +21,15 @@ NODE_CLASSES = {'table_plant': ('table_plant.node', 'TablePlantNode'),
                 'recorder': ('metrics.recorder_node', 'RecorderNode')}
 
 
+def node_class(name: str):
+    """The Node subclass of the node called ``name``."""
+    module, cls = NODE_CLASSES[name]
+    return getattr(importlib.import_module(module), cls)
+
+
 def create(name: str, context):
     """Instantiate the node called ``name`` in ``context``."""
-    module, cls = NODE_CLASSES[name]
-    return getattr(importlib.import_module(module), cls)(context=context)
+    return node_class(name)(context=context)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -39,21 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'usage: python -m shake_table_bringup.compose NODE... --ros-args ...; nodes: {", ".join(NODE_CLASSES)}'
               + (f' (unknown: {", ".join(unknown)})' if unknown else ''), file=sys.stderr)
         return 2
-    context = rclpy.context.Context()
-    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    stop = StopFlag()
-    stop.install()
-    executor = make_executor(context)
-    nodes = []
-    code = 0
-    try:
-        nodes = [create(n, context) for n in names]
-        spin_nodes(nodes, executor, stop, context)
-        code = max([int(getattr(n, 'exit_code', 0)) for n in nodes] + [0])
-    finally:
-        close_nodes(nodes, executor, stop)
-        rclpy.shutdown(context=context)
-    return code
+    return run_nodes([node_class(n) for n in names], argv)
 
 
 if __name__ == '__main__':

@@ -1,16 +1,18 @@
-"""Starting the NDE graph: one process per node (default) or all nodes composed in one process.
+"""Starting the NDE graph: one process per node, the 1 kHz loop grouped in one process, or all composed in one.
 
 The launcher turns a :class:`~shake_table_bringup.case.Case` into the nodes' parameters (one YAML file keyed
-``node_name: ros__parameters:``, written next to the bag), starts the nodes, shows progress from
-``/experiment/status``, waits for every node to end, and then writes ``summary.json`` *from the bag*.
+``node_name: ros__parameters:``, written next to the bag, with the run's identity ``run_id``), starts the nodes,
+shows progress from the run's ``/experiment/status``, waits for every node to end - each wait bounded by
+:class:`~shake_table_bringup.supervisor.Supervisor` - and then writes ``summary.json`` *from the bag*.
 
 Before anything starts, :func:`~shake_table_bringup.preflight.preflight` checks the case; a failure writes
-nothing. A recorder that died without finalising its bag (SIGKILL) is recovered from its flushed chunks.
+nothing. A recorder that died without finalising its bag (SIGKILL) is recovered from its flushed chunks. A run
+in which the table never moved (refused, or stopped before it started) leaves ``summary.json`` saying why and no
+bag.
 
-Signals: the nodes run in their own process group, so a terminal's Ctrl-C reaches the launcher only. The first
-SIGINT/SIGTERM is passed on to the table plant, which ramps the table to neutral and ends the run (the other nodes
-follow its status); a node still up ``GRACE_S`` later, or any node after a second signal, gets SIGINT, and
-SIGKILL ``KILL_AFTER_S`` after that.
+Exit status of a run (``summary.json`` ``exit_code``): 0 finished; 2 a node refused its parameters; 3 limit; 4
+peers missing or the ROS domain held by another experiment; 5 watchdog, a lost or hung node; 6 SIGINT/SIGTERM;
+7 the table target; 8 finished but the bag misses messages (``status: incomplete``).
 """
 
 from __future__ import annotations
@@ -20,7 +22,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,11 +64,12 @@ def safety_parameters(case: Case) -> dict:
 
 
 def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_timeout: float = 30.0,
-                     table_backend: str = 'simulated', target: str = '127.0.0.1:9870') -> dict:
+                     table_backend: str = 'simulated', target: str = '127.0.0.1:9870', run_id: str = '') -> dict:
     """Parameters of every node for ``case`` (the same physics as the offline simulation).
 
     With ``table_backend='udp'`` the plant drives the target at ``target`` instead of its model; the table's
-    physics are then the target's.
+    physics are then the target's. ``run_id`` binds every node to the run ("" = the nodes bind to the first
+    plant they see waiting, as when started by hand).
     """
     noise = case.noise
     t = case.table
@@ -110,6 +112,9 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
         structure.update({'k0b': t.k0, 'velocity_switching_hz': case.velocity_switching_hz,
                           'substeps': case.substeps})
         params['numerical_structure'] = structure
+    if run_id:
+        for values in params.values():
+            values['run_id'] = run_id
     return params
 
 
@@ -120,6 +125,11 @@ class RunOutcome:
     summary: dict
     exit_codes: dict[str, int]
     out_dir: Path
+
+    @property
+    def exit_code(self) -> int:
+        """The run's exit status (module docstring)."""
+        return int(self.summary.get('exit_code', 0))
 
 
 def _write_params(params: dict, path: Path) -> None:
@@ -139,6 +149,18 @@ def _executable(package: str, exe: str) -> str:
     return str(path)
 
 
+def _check_target(target: str) -> None:
+    """The target's address parses and its host resolves (a typo is a parameter error, before anything starts)."""
+    import socket
+
+    from table_plant.udp_protocol import parse_address
+    host, port = parse_address(target)
+    try:
+        socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
+    except OSError as err:
+        raise CaseError(f'--target {target}: cannot resolve the host {host!r} ({err})') from err
+
+
 def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str = 'processes',
               duration: float | None = None, progress: Callable[[int, int], None] | None = None,
               peer_timeout: float = 30.0, realtime: bool = True, table_backend: str = 'simulated',
@@ -154,7 +176,8 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     clock : str
         ``wall`` (1 kHz wall timer) or ``lockstep``.
     launch : str
-        ``processes`` (one per node) or ``composed`` (one process).
+        ``processes`` (one per node), ``grouped`` (the loop in one process, the metrics in another) or
+        ``composed`` (one process, this one).
     duration : float, optional
         Run only the first ``duration`` seconds of the reference.
     progress : callable, optional
@@ -165,17 +188,17 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         ``simulated`` (the model inside the plant node) or ``udp`` (a real-time target at ``target``,
         HOST:PORT; ``shake-table target`` starts the stand-in).
     """
+    from metrics.graph import new_run_id
     if clock not in CLOCKS:
         raise CaseError(f'clock must be one of {CLOCKS}, got {clock!r}')
     if launch not in LAUNCHES:
         raise CaseError(f'launch must be one of {LAUNCHES}, got {launch!r}')
     steps = preflight(case).steps
     from table_plant.backends import BACKENDS
-    from table_plant.udp_protocol import parse_address
     if table_backend not in BACKENDS:
         raise CaseError(f'table backend must be one of {BACKENDS}, got {table_backend!r}')
     if table_backend == 'udp':
-        parse_address(target)
+        _check_target(target)
         if case.mode == 'mounted':
             raise CaseError('--table-backend udp runs the bare table (--mode nde or bare); a mounted structure '
                             'would have to be on the target')
@@ -188,72 +211,124 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     if bag.exists():
         raise CaseError(f'{bag} exists already: choose another --out or remove it')
     out.mkdir(parents=True, exist_ok=True)
-    params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target)
+    run_id = new_run_id()
+    params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id)
     params_file = out / 'params.yaml'
     _write_params(params, params_file)
     nodes = [n for n in NODES if n[2] in params]
-    cpu: dict[str, float] = {}
     if launch in ('processes', 'grouped'):
-        codes = _run_processes(nodes, params_file, progress, cpu, realtime, grouped=launch == 'grouped')
+        supervision = _run_processes(nodes, params_file, progress, run_id, peer_timeout, realtime,
+                                     grouped=launch == 'grouped')
     else:
         t0 = os.times()
-        codes = _run_composed(nodes, params_file, progress)
+        supervision = _run_composed(nodes, params_file, progress, run_id)
         t1 = os.times()
-        cpu['composed'] = (t1.user - t0.user) + (t1.system - t0.system)
-    summary = summarize_run(bag, codes)
-    summary.update({'clock': clock, 'launch': launch, 'exit_codes': codes, 'cpu_s': cpu,
-                    'settings': case.describe()})
+        supervision.cpu['composed'] = (t1.user - t0.user) + (t1.system - t0.system)
+    codes = supervision.codes
+    summary = summarize_run(bag, codes, supervision)
+    summary.update({'run_id': run_id, 'clock': clock, 'launch': launch, 'exit_codes': codes,
+                    'cpu_s': supervision.cpu, 'settings': case.describe()})
+    summary['exit_code'] = run_exit_code(summary, codes, 'loop' if launch == 'grouped' else 'table_plant')
+    if summary['status'] != 'finished' and not summary.get('steps') and bag.exists() and not _holds_states(bag):
+        import shutil
+        shutil.rmtree(bag)               # the table never moved: no bag that looks like a run
+        summary['bag_removed'] = 'no step ran'
     (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=str))
     return RunOutcome(summary=summary, exit_codes=codes, out_dir=out)
 
 
-def summarize_run(bag: Path, codes: dict[str, int]) -> dict:
+def _holds_states(bag: Path) -> bool:
+    try:
+        return bool(read_run(bag).topics.get('/table/state'))
+    except BagError:
+        return False
+
+
+def run_exit_code(summary: dict, codes: dict[str, int], plant: str) -> int:
+    """The exit status of a run (module docstring) from its summary and the exit status of its processes."""
+    status = summary.get('status')
+    if status == 'finished':
+        return 0
+    if status == 'incomplete':
+        return 8
+    if summary.get('launcher_exit_code'):
+        return int(summary['launcher_exit_code'])
+    code = codes.get(plant, 0)
+    return code if code > 0 else 5
+
+
+def summarize_run(bag: Path, codes: dict[str, int], supervision=None) -> dict:
     """summary.json of a run from its bag, recovering the bag first when the recorder died before finalising it.
 
-    The status is the bag's (``finished``, or ``aborted`` with the plant's reason); a run whose recorder died, or
-    whose plant ended without a final status, is reported ``aborted`` with what is known.
+    The status is the bag's (``finished``, ``incomplete`` when a message is missing, or ``aborted`` with the
+    plant's reason); a run whose recorder died, whose plant ended without a final status, or in which the
+    supervisor saw a node fail, is reported ``aborted`` with what is known. Processes the supervisor had to stop
+    after the end are named (``stopped_by_launcher``, and a warning).
     """
+    fault = supervision.fault if supervision is not None else ''
     if not bag.exists():
-        return {'status': 'aborted', 'reason': f'no bag was written (exit codes {codes})'}
+        out = {'status': 'aborted', 'reason': fault or f'no bag was written (exit codes {codes})', 'steps': 0}
+        if supervision is not None and supervision.exit_code:
+            out['launcher_exit_code'] = supervision.exit_code
+        return out
     recovered = None
     if not (bag / 'metadata.yaml').exists():
         from metrics.recovery import recover_bag
         try:
             report = recover_bag(bag)
         except BagError as err:
-            return {'status': 'aborted', 'reason': f'the recorder ended without finalising {bag}, and it could not '
-                                                  f'be recovered: {err}'}
+            return {'status': 'aborted', 'steps': 0,
+                    'reason': f'the recorder ended without finalising {bag}, and it could not be recovered: {err}'
+                              + (f'; {fault}' if fault else '')}
         recovered = {'messages': report.messages, 'chunks': report.chunks,
                      'truncated_bytes': report.truncated_bytes, 'original': str(bag) + '.killed'}
     summary = summarize(read_run(bag), DT)
+    warnings = summary.setdefault('warnings', [])
     if recovered is not None:
         summary['bag_recovered'] = recovered
     recorder = codes.get('recorder', codes.get('metrics'))
-    if recorder is not None and recorder < 0:
+    stopped = supervision.stopped if supervision is not None else {}
+    if recorder is not None and recorder < 0 and not any(n in stopped for n in ('recorder', 'metrics')):
         summary['status'] = 'aborted'
         summary['reason'] = (f'recorder killed by {signal.Signals(-recorder).name}; the bag was recovered up to '
                              f'its last flush (step {summary["steps"]})'
                              + (f'; the run: {summary["reason"]}' if summary.get('reason') else ''))
-    elif summary['status'] not in ('finished', 'aborted'):
+    elif fault:
+        summary['reason'] = f"{summary['reason']}; {fault}" if summary.get('reason') else fault
+        summary['status'] = 'aborted'
+    elif summary['status'] not in ('finished', 'aborted', 'incomplete'):
         summary['reason'] = f'the run ended in state {summary["status"]!r} (exit codes {codes})'
         summary['status'] = 'aborted'
+    if supervision is not None and supervision.exit_code:
+        summary['launcher_exit_code'] = supervision.exit_code
+    if summary['status'] == 'finished':
+        for name, code in codes.items():
+            if code != 0 and name not in stopped:
+                warnings.append(f'{name} exited with status {code} after the run had finished (its log: '
+                                f'logs/{name}.log)')
+    if stopped:
+        summary['stopped_by_launcher'] = dict(stopped)
+        warnings.append('stopped by the launcher: ' + '; '.join(f'{n} ({why})' for n, why in stopped.items()))
+    if recovered is not None and summary['status'] == 'finished':
+        warnings.append(f'the bag was recovered from its flushed chunks ({recovered["messages"]} messages)')
     return summary
 
 
 class _Monitor:
-    """Follows /experiment/status in the launcher for progress."""
+    """Follows this run's /experiment/status in the launcher (another run's is ignored)."""
 
-    def __init__(self, context, progress):
+    def __init__(self, context, run_id: str, on_status) -> None:
         import rclpy
-        from metrics.graph import STATUS_TOPIC, latched_qos
+
+        from metrics.graph import STATUS_TOPIC, latched_qos, run_tag
         from shake_table_msgs.msg import ExperimentStatus
         self.node = rclpy.create_node('shake_table_launcher', context=context)
-        self.progress = progress
-        self.node.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
+        tag = run_tag(run_id)
 
-    def _on_status(self, msg) -> None:
-        if self.progress is not None and msg.total_steps:
-            self.progress(int(msg.step), int(msg.total_steps))
+        def callback(msg) -> None:
+            if msg.run == tag:
+                on_status(msg)
+        self.node.create_subscription(ExperimentStatus, STATUS_TOPIC, callback, latched_qos())
 
 
 #: Nice values: the nodes of the 1 kHz loop high, the recorder and scorer low - they catch up from their
@@ -276,14 +351,16 @@ def _raise_priority(pid: int, name: str) -> bool:
         return False
 
 
-def _run_processes(nodes, params_file: Path, progress, cpu: dict, realtime: bool = True,
-                   grouped: bool = False) -> dict[str, int]:
+def _run_processes(nodes, params_file: Path, progress, run_id: str, peer_timeout: float, realtime: bool = True,
+                   grouped: bool = False):
     import rclpy
+
     from metrics.node_main import StopFlag, make_executor
+    from shake_table_bringup.supervisor import Supervisor
     procs = {}
     log_dir = params_file.parent / 'logs'
     log_dir.mkdir(exist_ok=True)
-    logs = {}
+    logs, log_paths = {}, {}
     present = {name for _, _, name in nodes}
     if grouped:
         jobs = [(group, [sys.executable, '-m', 'shake_table_bringup.compose',
@@ -291,87 +368,51 @@ def _run_processes(nodes, params_file: Path, progress, cpu: dict, realtime: bool
                 for group, members in GROUPS.items()]
     else:
         jobs = [(name, [sys.executable, _executable(package, exe)]) for package, exe, name in nodes]
-    for name, cmd in jobs:
-        cmd = cmd + ['--ros-args', '--params-file', str(params_file)]
-        logs[name] = open(log_dir / f'{name}.log', 'w')   # a file, not a pipe: a chatty node never blocks
-        # process_group=0: the terminal's Ctrl-C reaches the launcher, which stops the run in order.
-        procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT, text=True,
-                                       process_group=0)
-        if realtime:
-            _raise_priority(procs[name].pid, 'table_plant' if name == 'loop' else
-                            'recorder' if name == 'metrics' else name)
     context = rclpy.context.Context()
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = StopFlag()
     old = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
     stop.install()
-    monitor = _Monitor(context, progress)
     executor = make_executor(context)
-    executor.add_node(monitor.node)
-    by_pid = {p.pid: name for name, p in procs.items()}
-    codes: dict[str, int] = {}
-    plant = 'loop' if grouped else 'table_plant'
-    stage, stage_time = 0, 0.0
     try:
-        while len(codes) < len(procs):
+        for name, cmd in jobs:
+            cmd = cmd + ['--ros-args', '--params-file', str(params_file)]
+            log_paths[name] = log_dir / f'{name}.log'
+            logs[name] = open(log_paths[name], 'w')   # a file, not a pipe: a chatty node never blocks
+            # process_group=0: the terminal's Ctrl-C reaches the launcher, which stops the run in order.
+            procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT, text=True,
+                                           process_group=0)
+            if realtime:
+                _raise_priority(procs[name].pid, 'table_plant' if name == 'loop' else
+                                'recorder' if name == 'metrics' else name)
+        supervisor = Supervisor(procs, log_paths, 'loop' if grouped else 'table_plant', run_id, peer_timeout,
+                                progress)
+        monitor = _Monitor(context, run_id, supervisor.on_status)
+        executor.add_node(monitor.node)
+        while supervisor.step(stop):
             executor.spin_once(timeout_sec=0.1)
-            while True:                  # reap with wait4 to get each node's CPU time
-                try:
-                    pid, status, usage = os.wait4(-1, os.WNOHANG)
-                except ChildProcessError:
-                    break
-                if pid == 0 or pid not in by_pid:
-                    break
-                name = by_pid[pid]
-                codes[name] = os.waitstatus_to_exitcode(status)
-                procs[name].returncode = codes[name]
-                cpu[name] = usage.ru_utime + usage.ru_stime
-            stage, stage_time = _forward_stop(stop, stage, stage_time, procs, codes, plant)
-    finally:
         executor.remove_node(monitor.node)
         monitor.node.destroy_node()
+    finally:
+        for name, proc in procs.items():            # never leave a node behind (an exception above)
+            if proc.returncode is None and proc.poll() is None:
+                proc.kill()
+                proc.wait()
         executor.shutdown()
         rclpy.shutdown(context=context)
         signal.signal(signal.SIGINT, old[0])
         signal.signal(signal.SIGTERM, old[1])
         for f in logs.values():
             f.close()
-    return codes
+    return supervisor.result
 
 
-#: After the plant has been signalled, how long the run may take to end by itself, then after SIGINT [s].
-GRACE_S, KILL_AFTER_S = 30.0, 10.0
-
-
-def _forward_stop(stop, stage: int, stage_time: float, procs: dict, codes: dict, plant: str) -> tuple[int, float]:
-    """Pass a stop request on in stages: the plant first, then SIGINT to everyone, then SIGKILL."""
-    if not stop:
-        return stage, stage_time
-    now = time.monotonic()
-    alive = [name for name in procs if name not in codes]
-    if stage == 0:
-        if plant in alive:
-            procs[plant].send_signal(signal.Signals[stop.signal_name])   # the plant reports what it got
-            return 1, now
-        stage = 1
-        stage_time = now - GRACE_S
-    if stage == 1 and (stop.count > 1 or now - stage_time > GRACE_S):
-        for name in alive:
-            procs[name].send_signal(signal.SIGINT)
-        return 2, now
-    if stage == 2 and now - stage_time > KILL_AFTER_S:
-        for name in alive:
-            print(f'shake-table run: {name} did not stop within {KILL_AFTER_S:g} s of SIGINT: killing it',
-                  file=sys.stderr)
-            procs[name].kill()
-        return 3, now
-    return stage, stage_time
-
-
-def _run_composed(nodes, params_file: Path, progress) -> dict[str, int]:
+def _run_composed(nodes, params_file: Path, progress, run_id: str):
     import rclpy
+
     from metrics.node_main import StopFlag, close_nodes, make_executor, spin_nodes
     from shake_table_bringup.compose import create
+    from shake_table_bringup.supervisor import Supervision
     context = rclpy.context.Context()
     rclpy.init(args=['--ros-args', '--params-file', str(params_file)], context=context,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -380,18 +421,25 @@ def _run_composed(nodes, params_file: Path, progress) -> dict[str, int]:
     stop.install()
     created = []
     executor = make_executor(context)
+    result = Supervision()
+
+    def on_status(msg) -> None:
+        result.started |= msg.state == 1
+        result.step = int(msg.step)
+        if progress is not None and msg.total_steps:
+            progress(int(msg.step), int(msg.total_steps))
     try:
         for _pkg, _exe, name in nodes:
             created.append(create(name, context))
-        monitor = _Monitor(context, progress)
+        monitor = _Monitor(context, run_id, on_status)
         executor.add_node(monitor.node)
         spin_nodes(created, executor, stop, context)
         executor.remove_node(monitor.node)
         monitor.node.destroy_node()
-        codes = {node.get_name(): int(getattr(node, 'exit_code', 0)) for node in created}
+        result.codes = {node.get_name(): int(getattr(node, 'exit_code', 0)) for node in created}
     finally:
         close_nodes(created, executor, stop)
         rclpy.shutdown(context=context)
         signal.signal(signal.SIGINT, old[0])
         signal.signal(signal.SIGTERM, old[1])
-    return codes
+    return result

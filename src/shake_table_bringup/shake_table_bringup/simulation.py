@@ -1,8 +1,10 @@
-"""Offline numerical simulation: the pure cores composed step by step, with the graph's timing protocol.
+"""Offline numerical simulation: the pure cores composed step by step in the experiment loop of the graph.
 
-At step k the plant applies the newest command and disturbance, advances 1 ms and reports its state; the
-controller (and, in NDE mode, the numerical structure) answer that state with the values for step k + 1 - the
-same protocol the ROS graph runs in lockstep, so a lockstep graph run reproduces this simulation.
+The plant's :class:`~table_plant.loop.ExperimentLoop` runs the step protocol here exactly as in the ``table_plant``
+node: at step k it applies the newest command and disturbance, advances 1 ms and reports its state; the controller
+(and, in NDE mode, the numerical structure) answer that state with the values for step k + 1, called in this loop
+instead of over ROS. The same interlocks, limits, ramp to neutral, reasons and exit statuses apply, so a lockstep
+graph run reproduces this simulation and ``simulate --limit velocity=0.2`` aborts like ``run`` does.
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ from nsbc_controller.controller import PlaybackController, SignalBasedController
 from numerical_structure.sdof import SDOFStructure
 from numerical_structure.velocity import VelocityFusion
 from shake_table_bringup.case import DT, Case
-from table_plant.errors import StrokeLimitError
+from shake_table_bringup.errors import CaseError
+from table_plant.backends import SimulatedTable
+from table_plant.loop import ExperimentLoop, LoopSettings, RunState
 from table_plant.models import SensorNoise, TablePlant
 
 _NO_NOISE = SensorNoise()
@@ -43,6 +47,8 @@ class SimulationResult:
     wall_time: float
     status: str = 'finished'
     reason: str = ''
+    exit_code: int = 0                # as the plant node's (table_plant.loop: 3 limit, 7 table, ...)
+    ramp_displacement: np.ndarray = field(default_factory=lambda: np.zeros(0))   # the ramp to neutral after a trip
     yielded_steps: int = 0
     extra: dict = field(default_factory=dict)
 
@@ -59,13 +65,17 @@ class SimulationResult:
             'steps': self.steps,
             'duration_s': self.steps * DT,
             'peak_drift': float(np.max(np.abs(self.drift))) if self.steps else 0.0,
-            'peak_table_displacement': float(np.max(np.abs(self.displacement))) if self.steps else 0.0,
+            'peak_table_displacement': float(np.max(np.abs(np.concatenate([self.displacement,
+                                                                           self.ramp_displacement]))))
+            if self.steps or self.ramp_displacement.size else 0.0,
+            'ramp_steps': int(self.ramp_displacement.size),
             'peak_command': float(np.max(np.abs(self.command))) if self.steps else 0.0,
             'peak_reference_acceleration': float(np.max(np.abs(self.reference))),
             'peak_table_acceleration': float(np.max(np.abs(self.acceleration))) if self.steps else 0.0,
             'yielded_steps': self.yielded_steps,
             'status': self.status,
             'reason': self.reason,
+            'exit_code': self.exit_code,
             'wall_time_s': self.wall_time,
             'real_time_factor': self.steps * DT / self.wall_time if self.wall_time > 0 else None,
             'settings': self.case.describe(),
@@ -94,26 +104,33 @@ def build_controller(case: Case, reference: np.ndarray) -> SignalBasedController
 
 
 def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> SimulationResult:
-    """Run ``case`` offline and score it (Eq. 12).
+    """Run ``case`` offline through the experiment loop and score it (Eq. 12).
 
     Parameters
     ----------
     case : Case
-        The case.
+        The case (its ``safety`` settings are the interlocks, as in a graph run).
     progress : callable, optional
         Called as ``progress(step, total)`` about every simulated second.
 
     Returns
     -------
     SimulationResult
-        Time histories up to the end of the reference, or up to a stroke-limit abort.
+        Time histories up to the end of the reference, or up to the step at which an interlock tripped (the ramp
+        to neutral that follows is in ``ramp_displacement``).
     """
     case.validate()
+    if case.settings.transport_steps != 1:
+        raise CaseError(f'the experiment loop answers every state in the next step: transport_steps must be 1, '
+                        f'got {case.settings.transport_steps}')
     ref = case.reference().acceleration
     n = ref.size
     plant = build_plant(case)
     controller = build_controller(case, ref)
     nde = case.mode == 'nde'
+    loop = ExperimentLoop(SimulatedTable(plant), LoopSettings(
+        steps=n, dt=DT, nde=nde, clock='lockstep', safety=case.safety,
+        initial_command=controller.initial_commands()[0]))
     if nde:
         structure, fusion = build_structure(case)
         k0b = case.table.k0
@@ -122,53 +139,56 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
     acc_out, disp_out, cmd_out = out['acc'], out['disp'], out['cmd']
     ff_out, fb_out, ud_out = out['ff'], out['fb'], out['ud']
     drift_out, fk_out, sigma_out = out['drift'], out['fk'], out['sigma']
-    pending_cmd = controller.initial_commands()
-    ff_pending = [0.0] * len(pending_cmd)
-    fb_pending = [0.0] * len(pending_cmd)
-    ud = 0.0
-    status, reason = 'finished', ''
-    steps_done = n
+    ramp: list[float] = []
+    ff = fb = 0.0                       # the parts of the command applied at the next step
+    running = RunState.RUNNING
+    tick = loop.tick
+    command_answer = loop.command_answer
+    update = controller.update
+    loop.start(0.0)
     t0 = time.perf_counter()
-    for k in range(n):
-        u = pending_cmd.pop(0)
-        cmd_out[k] = u
-        ff_out[k] = ff_pending.pop(0)
-        fb_out[k] = fb_pending.pop(0)
-        ud_out[k] = ud
-        try:
-            y = plant.step(u, ud)
-        except StrokeLimitError as err:
-            status, reason, steps_done = 'aborted', str(err), k
-            break
+    while loop.active:
+        rec = tick(0.0)
+        if rec is None:                 # an interlock tripped on what was about to be applied
+            continue
+        k = rec.step
+        y = rec.output
+        if rec.interlocked:
+            ramp.append(y.displacement)
+            continue
+        cmd_out[k] = rec.command
+        ff_out[k] = ff
+        fb_out[k] = fb
+        ud_out[k] = rec.disturbance
         acc_out[k] = y.acceleration
         disp_out[k] = y.displacement
-        parts = controller.update(k, y.acceleration)
-        pending_cmd.append(parts.command)
-        ff_pending.append(parts.feedforward)
-        fb_pending.append(parts.feedback)
-        sigma_out[k] = parts.nonlinear_signal
         if nde:
             velocity = fusion.update(y.displacement, y.acceleration)
             resp = structure.step(y.displacement, velocity)
-            ud = resp.force / k0b
             drift_out[k] = resp.drift
             fk_out[k] = resp.restoring_force
         else:
             drift_out[k] = y.drift
             fk_out[k] = y.restoring_force
+        if loop.state is not running:   # finished, or tripped on what the table did: nothing more is answered
+            continue
+        parts = update(k, y.acceleration)
+        ff, fb = parts.feedforward, parts.feedback
+        sigma_out[k] = parts.nonlinear_signal
+        command_answer(k, parts.command, ff, parts.next_feedforward, fb, parts.nonlinear_signal)
+        if nde:
+            loop.disturbance_answer(k, resp.force / k0b)
         if progress is not None and k % 1000 == 0:
             progress(k, n)
     wall = time.perf_counter() - t0
-    out = {key: np.array(values) for key, values in out.items()}
-    acc_out, disp_out, cmd_out = out['acc'], out['disp'], out['cmd']
-    ff_out, fb_out, ud_out = out['ff'], out['fb'], out['ud']
-    drift_out, fk_out, sigma_out = out['drift'], out['fk'], out['sigma']
-    m = steps_done
+    m = n if loop.trip_step is None else loop.trip_step
+    out = {key: np.array(values[:m]) for key, values in out.items()}
     scored = m > 0 and bool(np.any(ref[:m] != 0.0))          # an identification run has no reference
-    scores = score(ref[:m], acc_out[:m], DT) if scored else Scores(float('nan'), float('nan'), m)
+    scores = score(ref[:m], out['acc'], DT) if scored else Scores(float('nan'), float('nan'), m)
     yielded = structure.yielded_steps if nde else plant.yielded_steps
-    return SimulationResult(case=case, reference=ref[:m], acceleration=acc_out[:m], displacement=disp_out[:m],
-                            command=cmd_out[:m], feedforward=ff_out[:m], feedback=fb_out[:m],
-                            disturbance=ud_out[:m], drift=drift_out[:m], restoring_force=fk_out[:m],
-                            nonlinear_signal=sigma_out[:m], scores=scores, wall_time=wall, status=status,
-                            reason=reason, yielded_steps=yielded)
+    return SimulationResult(case=case, reference=ref[:m], acceleration=out['acc'], displacement=out['disp'],
+                            command=out['cmd'], feedforward=out['ff'], feedback=out['fb'],
+                            disturbance=out['ud'], drift=out['drift'], restoring_force=out['fk'],
+                            nonlinear_signal=out['sigma'], scores=scores, wall_time=wall,
+                            status=loop.state.name.lower(), reason=loop.reason, exit_code=loop.exit_code,
+                            ramp_displacement=np.array(ramp), yielded_steps=yielded)

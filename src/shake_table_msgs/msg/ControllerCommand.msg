@@ -1,6 +1,7 @@
 # Control input computed by nsbc_controller in answer to TableState(step), applied by the plant at step + 1.
 # u = K_r r'' + K_sigma sigma'' (paper Eq. 14); IBC is the case K_sigma = 0.
 
+uint32 run                  # run tag: CRC-32 of the run id (ExperimentStatus.run_id); other runs' messages are ignored
 std_msgs/Header header
 uint64 step                     # step of the TableState this command answers [-]
 float64 command                 # total control input u for the next step [m]

@@ -6,6 +6,8 @@ uint8 FINISHED = 2          # the reference is exhausted, normal end
 uint8 ABORTED = 3           # stopped by an interlock, a watchdog or a signal (after the ramp to neutral)
 uint8 STOPPING = 4          # an interlock tripped: the answers are no longer applied, the table ramps to neutral
 
+uint32 run                  # run tag: CRC-32 of the run id (ExperimentStatus.run_id); other runs' messages are ignored
+string run_id               # the run's identity (shake-table run: a time stamp and a random suffix)
 std_msgs/Header header
 uint8 state                 # one of the constants above
 string reason               # human-readable reason (empty while running)

@@ -1,6 +1,7 @@
 # Response of the numerical structure to TableState(step), fed back to the table as a disturbance
 # (paper Eq. 5): u_d = f_d / k0b.
 
+uint32 run                  # run tag: CRC-32 of the run id (ExperimentStatus.run_id); other runs' messages are ignored
 std_msgs/Header header
 uint64 step                 # step of the TableState this answers [-]
 float64 disturbance         # disturbance signal u_d = f_d / k0b for the next step [m]

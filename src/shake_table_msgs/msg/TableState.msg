@@ -2,6 +2,7 @@
 # Measured quantities carry the sensor model (noise, 1 ms hold); `command` and `disturbance` are what the
 # plant applied during this step.
 
+uint32 run                  # run tag: CRC-32 of the run id (ExperimentStatus.run_id); other runs' messages are ignored
 std_msgs/Header header      # stamp: wall time at which the step was published; frame_id: "table"
 uint64 step                 # control step index k (0-based); t = k * period
 float64 displacement        # measured table displacement y0 [m]

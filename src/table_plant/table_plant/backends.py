@@ -20,7 +20,7 @@ import socket
 import time
 from typing import Protocol
 
-from table_plant.errors import TargetFaultError, TargetProtocolError
+from table_plant.errors import TableParameterError, TargetFaultError, TargetProtocolError
 from table_plant.models import TableOutput, TablePlant
 from table_plant.udp_protocol import (FLAG_END, FLAG_INTERLOCKED, STATUS_FAULTS, STATUS_INTERLOCK, STATUS_STROKE,
                                       STATUS_WATCHDOG, CommandPacket, MalformedPacketError, decode_measurement,
@@ -102,7 +102,11 @@ class UDPTable:
         self.hardware_id = f'udp target {host}:{port}'
         self.timeout = timeout
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.connect(self.address)
+        try:
+            self.sock.connect(self.address)
+        except OSError as err:          # an unknown host: a parameter error, named
+            self.sock.close()
+            raise TableParameterError(f'target {host}:{port}: cannot reach the host ({err})') from err
         self.sock.setblocking(False)
         self.k = 0
         self.timeouts = 0
