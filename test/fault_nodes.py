@@ -132,28 +132,35 @@ def run_composed(case: Case, clock: str, steps: int, out: Path, faulty: dict | N
     return codes, summarize_run(out / 'bag', codes)
 
 
-def wait_for_step(step: int, timeout: float = 60.0, describe=lambda: '') -> None:
-    """Block until the plant's /experiment/status reports ``step`` or more (it comes once per second)."""
+def wait_for_status(accept, timeout: float = 60.0, describe=lambda: '', what: str = 'the awaited status'):
+    """Block until the plant publishes an /experiment/status for which ``accept(msg)`` is true; return it."""
     from metrics.graph import STATUS_TOPIC, latched_qos
     from shake_table_msgs.msg import ExperimentStatus
     context = rclpy.context.Context()
     rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')))
     node = rclpy.create_node('fault_probe', context=context)
     seen = []
-    node.create_subscription(ExperimentStatus, STATUS_TOPIC, lambda m: seen.append(int(m.step)), latched_qos())
+    node.create_subscription(ExperimentStatus, STATUS_TOPIC, lambda m: seen.append(m) if accept(m) else None,
+                             latched_qos())
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     deadline = time.monotonic() + timeout
     try:
-        while not (seen and seen[-1] >= step):
+        while not seen:
             if time.monotonic() > deadline:
-                raise TimeoutError(f'the plant did not reach step {step} in {timeout:g} s: {describe()}')
+                raise TimeoutError(f'no {what} in {timeout:g} s: {describe()}')
             executor.spin_once(timeout_sec=0.05)
     finally:
         executor.remove_node(node)
         node.destroy_node()
         executor.shutdown()
         rclpy.shutdown(context=context)
+    return seen[0]
+
+
+def wait_for_step(step: int, timeout: float = 60.0, describe=lambda: '') -> None:
+    """Block until the plant's /experiment/status reports ``step`` or more (it comes once per second)."""
+    wait_for_status(lambda m: m.step >= step, timeout, describe, f'status of step {step}')
 
 
 class ProcessGraph:

@@ -142,22 +142,32 @@ def test_lockstep_answer_timeout_aborts(tmp_path):
 
 
 @pytest.mark.graph
-def test_another_experiment_on_the_same_domain_is_refused_before_anything_moves(tmp_path):
-    """A second command publisher (another experiment's controller) would mix its commands into this run."""
+def test_another_experiments_messages_on_the_domain_are_ignored(tmp_path):
+    """A foreign controller answers every state with its own commands (another run's tag): the plant, the scorer
+    and the recorder ignore them; the run is the offline simulation, step for step."""
     import rclpy
 
-    from metrics.graph import COMMAND_TOPIC, step_qos
-    from shake_table_msgs.msg import ControllerCommand
+    from metrics.graph import COMMAND_TOPIC, STATE_TOPIC, step_qos
+    from shake_table_bringup.simulation import simulate
+    from shake_table_msgs.msg import ControllerCommand, TableState
 
     def intruder(context):
         node = rclpy.create_node('other_experiment_controller', context=context)
-        node.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos())
+        pub = node.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos())
+
+        def answer(state):
+            pub.publish(ControllerCommand(run=state.run ^ 1, step=state.step, command=0.2, feedforward=0.2,
+                                          next_feedforward=0.2, reference_acceleration=50.0))
+        node.create_subscription(TableState, STATE_TOPIC, answer, step_qos())
         return node
-    codes, s = run_composed(CASE, 'lockstep', 6000, tmp_path, extra=[intruder])
-    assert codes['table_plant'] == 4, codes
-    assert 'another experiment is running on this ROS domain' in s['reason'], s
-    assert '2 publishers of /controller/command' in s['reason']
-    assert s['steps'] == 0, 'the table never moved'
+    case = Case(mode='nde', window=(0.0, 3.0), amplitude=0.5)
+    codes, s = run_composed(case, 'lockstep', 3000, tmp_path, extra=[intruder])
+    assert s['status'] == 'finished' and all(c == 0 for c in codes.values()), (codes, s)
+    run = read_run(tmp_path / 'bag')
+    assert run.message_counts['/controller/command'] == 3000, 'a foreign command got into the bag'
+    np.testing.assert_allclose(run.topics['/table/state'].fields['acceleration'], simulate(case).acceleration,
+                               rtol=0, atol=1e-9)
+    assert s['online_score']['S_t'] == pytest.approx(s['S_t'], abs=1e-6)
 
 
 # -- nodes killed or signalled (one process per node, wall clock) ---------------------------------------------
@@ -191,12 +201,18 @@ def test_answering_node_lost_mid_run_aborts_through_the_watchdog(tmp_path, victi
 
 
 @pytest.mark.wallclock
-def test_recorder_killed_loses_at_most_the_last_flush_interval(tmp_path):
-    graph = ProcessGraph(write_params(CASE, 'wall', 5000, tmp_path, {'table_plant': {'watchdog_steps': 500}}))
+def test_a_killed_recorder_is_noticed_within_a_second_and_loses_at_most_the_last_flush_interval(tmp_path):
+    graph = ProcessGraph(write_params(CASE, 'wall', 6000, tmp_path, {'table_plant': {'watchdog_steps': 500}}))
     graph.wait_for_step(2000)
     killed_at = graph.signal('recorder', signal.SIGKILL)
     codes = graph.wait()
     assert codes['recorder'] == -signal.SIGKILL
+    assert codes['table_plant'] == EXIT_WATCHDOG, (codes, graph.log_tail())
+    # The plant's log: "[ERROR] [<epoch s>] [table_plant]: INTERLOCK at step N: recorder silent for ..."
+    trip = next(line for line in graph.log_tail(lines=40).splitlines() if 'INTERLOCK' in line)
+    assert 'recorder silent for' in trip, trip
+    noticed = float(trip.split('] [', 2)[1]) - killed_at
+    assert noticed < 1.1, f'the recorder was noticed {noticed:.2f} s after its death'
     from shake_table_bringup.launch import summarize_run
     s = summarize_run(tmp_path / 'bag', codes)
     assert s['status'] == 'aborted' and 'recorder killed by SIGKILL' in s['reason'], s

@@ -1,4 +1,5 @@
-"""scripts/run-node starts each package's node executable, which logs and exits 0 on SIGINT/SIGTERM."""
+"""scripts/run-node starts each package's node executable, which logs and exits on SIGINT/SIGTERM: 0, or 6 for the
+plant (the run it was waiting for ends aborted)."""
 
 from __future__ import annotations
 
@@ -33,7 +34,11 @@ def test_node_starts_logs_and_exits_cleanly(pkg, exe, sig, tmp_path):
     assert any('ready' in line for line in lines), ''.join(lines)
     proc.send_signal(sig)
     out, _ = proc.communicate(timeout=30)
-    assert proc.returncode == 0, ''.join(lines) + out
+    if exe == 'table_plant':            # the run it was waiting to start ends ABORTED: exit 6, like during a run
+        assert proc.returncode == 6, ''.join(lines) + out
+        assert f'{signal.Signals(sig).name} received before the run started' in out
+    else:
+        assert proc.returncode == 0, ''.join(lines) + out
     assert 'shutting down' in out
 
 

@@ -310,7 +310,8 @@ def format_run_summary(s: dict, out: str) -> str:
         f"lost messages {s.get('lost_messages')}",
         f"status    {s.get('status')}{(': ' + s['reason']) if s.get('reason') else ''}; exit codes "
         f"{s.get('exit_codes')}",
-        f"written   {out}/bag, {out}/summary.json",
+        f"written   {out}/summary.json" + (f" (no bag: {s['bag_removed']})" if s.get('bag_removed')
+                                             else f", {out}/bag"),
     ]
     return '\n'.join(lines)
 

@@ -239,7 +239,8 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
 
 def _holds_states(bag: Path) -> bool:
     try:
-        return bool(read_run(bag).topics.get('/table/state'))
+        state = read_run(bag).topics.get('/table/state')
+        return state is not None and state.steps.size > 0
     except BagError:
         return False
 
@@ -294,7 +295,7 @@ def summarize_run(bag: Path, codes: dict[str, int], supervision=None) -> dict:
                              f'its last flush (step {summary["steps"]})'
                              + (f'; the run: {summary["reason"]}' if summary.get('reason') else ''))
     elif fault:
-        summary['reason'] = f"{summary['reason']}; {fault}" if summary.get('reason') else fault
+        summary['reason'] = fault + (f"; the run: {summary['reason']}" if summary.get('reason') else '')
         summary['status'] = 'aborted'
     elif summary['status'] not in ('finished', 'aborted', 'incomplete'):
         summary['reason'] = f'the run ended in state {summary["status"]!r} (exit codes {codes})'
@@ -404,7 +405,7 @@ def _run_processes(nodes, params_file: Path, progress, run_id: str, peer_timeout
         signal.signal(signal.SIGTERM, old[1])
         for f in logs.values():
             f.close()
-    return supervisor.result
+    return supervisor.finish()
 
 
 def _run_composed(nodes, params_file: Path, progress, run_id: str):

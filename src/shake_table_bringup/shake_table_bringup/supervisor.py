@@ -4,14 +4,17 @@ The launcher (``shake_table_bringup.launch``) starts the nodes - one process eac
 and :class:`Supervisor` follows them and the run's ``/experiment/status`` (of this run only: its ``run`` tag)
 until every process has ended:
 
-* a process that dies before the run has ended is named at once, with its last log lines; the run ends within
+* a process that dies (a non-zero status) before the run has ended is named at once, with its last log lines -
+  the statuses it follows can reach this process seconds late on a busy domain (DDS discovery), so the
+  processes' own exit statuses are what counts; the run ends within
   ``FAULT_GRACE_S``: the plant's own interlocks end a running run (a lost peer, the watchdog, a silent recorder),
   and whatever is still up then is stopped;
 * a process still up ``END_GRACE_S`` after FINISHED or ABORTED is stopped and named;
 * "stopped" is SIGINT, then SIGKILL ``KILL_AFTER_S`` later;
-* SIGINT/SIGTERM of the launcher before the run has started stops every node at once (the plant ends the run
-  ABORTED, ``<SIGNAL> received before the run started``); during the run it goes to the plant, which ramps the
-  table to neutral and ends the run; a second signal stops every node at once;
+* SIGINT/SIGTERM of the launcher goes to the plant: before the run it ends the run at once (ABORTED,
+  ``<SIGNAL> received before the run started``), during the run it ramps the table to neutral and ends it; the
+  other nodes follow the plant's status; a second signal stops every node at once;
+* when the plant's process has ended without reporting the end of the run, the others are stopped;
 * a run that has not started ``START_BOUND_S`` after the plant's peer timeout, or whose plant falls silent for
   ``STATUS_SILENCE_S`` while running, is stopped.
 
@@ -31,8 +34,11 @@ from pathlib import Path
 
 #: After a node died mid-run, how long the plant may take to end the run by itself [s].
 FAULT_GRACE_S = 2.0
-#: After FINISHED or ABORTED, how long the nodes may take to exit (the recorder drains for up to 5 s) [s].
-END_GRACE_S = 10.0
+#: After FINISHED or ABORTED, how long the nodes may take to exit (the recorder drains for up to 5 s) [s]; after a
+#: run that never took a step, which has nothing to drain.
+END_GRACE_S, UNSTARTED_GRACE_S = 10.0, 3.0
+#: Exit status with which the plant ends a run it has reported (finished, limit, peers, watchdog, signal, target).
+PLANT_ENDS = (0, 3, 4, 5, 6, 7)
 #: After SIGINT, how long before SIGKILL [s].
 KILL_AFTER_S = 3.0
 #: After a signal was passed to the plant, how long the ramp to neutral and the end may take [s].
@@ -106,6 +112,8 @@ class Supervisor:
         self._sigint_at: dict[str, float] = {}
         self._killed: set[str] = set()
         self._expected_exits = False      # a stop was asked for: exits are not faults
+        self._signal_name = ''
+        self._plant_gone_at: float | None = None
 
     # -- the status of the run --------------------------------------------------------------------------
     def on_status(self, msg) -> None:
@@ -195,21 +203,35 @@ class Supervisor:
         now = time.monotonic()
         self._handle_stop(stop, now)
         for name, code in self._reap():
+            if name == self.plant and code in PLANT_ENDS and not r.ended:
+                # The plant ended the run and said why (its status may still be on its way to this process).
+                r.ended = 'finished' if code == 0 else 'aborted'
+                self._ended_at = now
+                continue
             if r.ended or self._expected_exits or name in self._sigint_at:
                 continue
+            if code == 0 and name != self.plant:
+                continue        # a node ends by itself (status 0) only once it has seen the run end
             when = f'at step {r.step}' if r.started else 'before the run started'
             what = f'killed by {signal.Signals(-code).name}' if code < 0 else f'exited with status {code}'
             usage = code == EXIT_USAGE and not r.started
             self._fault(f'{name} {what} {when}', EXIT_USAGE if usage else EXIT_LOST_NODE, name)
-            if name == self.plant or not r.started:
-                self._stop(self._alive(), '')
         alive = self._alive()
         if not alive:
             return False
+        if self.plant not in alive and not r.ended:     # nobody will end the run: the others are stopped
+            if self._plant_gone_at is None:
+                self._plant_gone_at = now
+            elif now - self._plant_gone_at > FAULT_GRACE_S:  # (its last status may still be on its way)
+                self._stop(alive, '')
         if self._fault_at is not None and now - self._fault_at > FAULT_GRACE_S and not r.ended:
-            self._stop(alive, '')
-        if self._ended_at is not None and now - self._ended_at > END_GRACE_S:
-            self._stop(alive, f'still up {END_GRACE_S:g} s after the run {r.ended}')
+            self._end_run(alive)                       # the plant did not end the run by itself
+        if self._ended_at is not None:
+            # The plant lingers and waits for its last messages to be acknowledged: it always gets END_GRACE_S.
+            for name in alive:
+                grace = END_GRACE_S if r.step > 0 or name == self.plant else UNSTARTED_GRACE_S
+                if now - self._ended_at > grace:
+                    self._stop([name], f'still up {grace:g} s after the run {r.ended}')
         if r.started and not r.ended and not self._fault_at and now - self._status_at > STATUS_SILENCE_S:
             self._fault(f'{self.plant} silent: no status for {now - self._status_at:.0f} s at step {r.step}',
                         EXIT_LOST_NODE, self.plant)
@@ -221,22 +243,38 @@ class Supervisor:
         self._escalate(now)
         return True
 
+    def _end_run(self, alive: list[str]) -> None:
+        """Have the run ended: the plant is signalled (it ramps the table to neutral, or ends a run that has not
+        started) and the others follow its status; without a plant, every node is stopped."""
+        if self.plant in alive:
+            if self.plant not in self._sigint_at:
+                self._sigint_at[self.plant] = time.monotonic() + SIGNAL_GRACE_S - KILL_AFTER_S
+                self.procs[self.plant].send_signal(signal.SIGINT)
+        else:
+            self._stop(alive, '')
+
     def _handle_stop(self, stop, now: float) -> None:
+        """The first signal goes to the plant, which ends the run - ramping the table to neutral if it is running,
+        at once if it has not started - and the others follow its status; a second one stops every node."""
         if not stop:
             return
-        r = self.result
         alive = self._alive()
         if self._signalled_at is None:
             self._signalled_at = now
+            self._signal_name = stop.signal_name
             self._expected_exits = True
-            if r.started and not r.ended and self.plant in alive:
-                # The plant reports what it got and ramps the table to neutral; the others follow its status.
+            if self.plant in alive:
                 self.procs[self.plant].send_signal(signal.Signals[stop.signal_name])
             else:
-                if not r.started and not r.ended:
-                    self._fault(f'{stop.signal_name} received before the run started', 6)
-                if self.plant in alive:       # the plant ends the run it has not started (status ABORTED)
-                    self.procs[self.plant].send_signal(signal.Signals[stop.signal_name])
-                self._stop([n for n in alive if n != self.plant], '')
-        elif stop.count > 1 or (not r.ended and now - self._signalled_at > SIGNAL_GRACE_S):
+                self._stop(alive, '')
+        elif stop.count > 1 or (not self.result.ended and now - self._signalled_at > SIGNAL_GRACE_S):
             self._stop(alive, '')
+
+    def finish(self) -> Supervision:
+        """The result, once every process has ended: a signal that ended a run whose plant never reported its end
+        is the fault."""
+        r = self.result
+        if self._signal_name and not r.ended and not r.fault:
+            r.fault = f'{self._signal_name} received' + ('' if r.started else ' before the run started')
+            r.exit_code = 6
+        return r

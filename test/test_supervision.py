@@ -1,0 +1,184 @@
+"""Every wait of ``shake-table run`` is bounded and every failure named (shake_table_bringup.supervisor): node
+processes that die, hang in their shutdown or stay up; signals before the run; a second experiment on the domain;
+a recorder slower than lockstep. Faults are injected into the real node processes (test/fault_injection)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from fault_nodes import wait_for_status
+from metrics.analysis import read_run
+
+pytest.importorskip('rclpy')
+
+FAULTS = ROOT / 'test' / 'fault_injection'
+WAITING, RUNNING = 0, 1
+
+
+class Run:
+    """``scripts/shake-table run ...`` in the background, its output lines time-stamped as they come."""
+
+    def __init__(self, out, *args: str, fault: str | None = None) -> None:
+        env = dict(os.environ)
+        if fault is not None:
+            env['SHAKE_TABLE_FAULT'] = fault
+            env['PYTHONPATH'] = f'{FAULTS}:{env.get("PYTHONPATH", "")}'
+        self.out = out
+        self.t0 = time.monotonic()
+        self.proc = subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'run', '--out', str(out), *args],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        self.lines: list[tuple[float, str]] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append((time.monotonic(), line.rstrip('\n')))
+
+    def wait(self, timeout: float) -> int:
+        try:
+            code = self.proc.wait(timeout=timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait()
+        self._reader.join(timeout=5)
+        self.ended = time.monotonic()
+        return code
+
+    @property
+    def output(self) -> str:
+        return '\n'.join(line for _, line in self.lines)
+
+    def when(self, text: str) -> float:
+        """When the first line holding ``text`` was printed."""
+        for t, line in self.lines:
+            if text in line:
+                return t
+        raise AssertionError(f'{text!r} not in the output:\n{self.output}')
+
+    @property
+    def summary(self) -> dict:
+        return json.loads((self.out / 'summary.json').read_text())
+
+
+def _bag_complete(bag, steps: int) -> None:
+    run = read_run(bag)
+    for topic in ('/table/state', '/controller/command', '/structure/disturbance'):
+        assert np.count_nonzero(~np.isnan(run.topics[topic].stamps[:steps])) == steps, topic
+
+
+@pytest.mark.graph
+def test_a_loop_process_that_dies_before_stepping_ends_the_run_within_seconds(tmp_path):
+    run = Run(tmp_path / 'r', '--clock', 'lockstep', '--duration', '2', fault='die-at-start:table_plant')
+    code = run.wait(90)
+    assert code == 5, run.output
+    died = run.when('loop exited with status 1 before the run started')
+    assert run.ended - died < 4.0, 'the metrics process waited for a status that never came'
+    assert 'injected fault: TablePlantNode cannot start' in run.output       # its last log lines, printed
+    s = run.summary
+    assert s['status'] == 'aborted' and s['reason'].startswith('loop exited with status 1 before the run started')
+    assert s['exit_code'] == 5 and not (tmp_path / 'r' / 'bag').exists(), 'no bag that looks like a run'
+
+
+@pytest.mark.graph
+def test_a_node_that_hangs_in_its_shutdown_cannot_hang_the_run(tmp_path):
+    run = Run(tmp_path / 'r', '--clock', 'lockstep', '--launch', 'processes', '--duration', '2',
+              fault='hang-in-shutdown:recorder')
+    code = run.wait(120)
+    finished = run.when('status    finished')
+    assert code == 0, run.output
+    assert finished - run.t0 < 60.0
+    s = run.summary
+    assert s['status'] == 'finished' and s['exit_codes']['recorder'] == 1
+    assert any('recorder exited with status 1 after the run had finished' in w for w in s['warnings'])
+    log = (tmp_path / 'r' / 'logs' / 'recorder.log').read_text()
+    assert 'bag finalised' in log and 'hangs in its shutdown' in log
+    assert 'Timeout (0:00:05)!' in log and 'destroy_node' in log     # where it hung, from faulthandler
+    _bag_complete(tmp_path / 'r' / 'bag', 2000)
+
+
+@pytest.mark.graph
+def test_a_node_still_up_after_the_end_is_stopped_and_named(tmp_path):
+    run = Run(tmp_path / 'r', '--clock', 'lockstep', '--launch', 'processes', '--duration', '2',
+              fault='never-done:scorer')
+    code = run.wait(120)
+    assert code == 0, run.output
+    s = run.summary
+    assert s['status'] == 'finished'
+    assert s['stopped_by_launcher'] == {'scorer': 'still up 10 s after the run finished'}
+    assert 'warning: stopped by the launcher: scorer (still up 10 s after the run finished)' in run.output
+    _bag_complete(tmp_path / 'r' / 'bag', 2000)
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_a_signal_before_the_run_started_ends_it_at_once(tmp_path, sig):
+    """The controller's process takes 30 s to start, so the plant is WAITING when the signal comes."""
+    run = Run(tmp_path / 'r', '--launch', 'processes', '--duration', '5', fault='slow-import:nsbc_controller')
+    wait_for_status(lambda m: m.state == WAITING, 60.0, lambda: run.output, 'WAITING status')
+    t = time.monotonic()
+    run.proc.send_signal(sig)
+    code = run.wait(60)
+    name = signal.Signals(sig).name
+    assert code == 6, run.output
+    assert run.ended - t < 5.0, f'{run.ended - t:.1f} s from the signal to the end'
+    s = run.summary
+    assert s['status'] == 'aborted' and s['reason'].startswith(f'{name} received before the run started'), s
+    assert not (tmp_path / 'r' / 'bag').exists()
+    assert f'the run aborted: {name} received before the run started' in run.output
+
+
+@pytest.mark.graph
+def test_a_signal_while_the_nodes_start_ends_the_run_at_once(tmp_path):
+    run = Run(tmp_path / 'r', '--duration', '5')
+    while not (tmp_path / 'r' / 'logs').is_dir() and time.monotonic() - run.t0 < 30:
+        time.sleep(0.05)                                 # the node processes exist, still importing
+    run.proc.send_signal(signal.SIGINT)
+    t = time.monotonic()
+    code = run.wait(60)
+    assert code == 6, run.output
+    assert run.ended - t < 8.0
+    s = run.summary
+    assert s['status'] == 'aborted' and 'SIGINT received before the run started' in s['reason'], s
+    assert not (tmp_path / 'r' / 'bag').exists()
+
+
+@pytest.mark.graph
+def test_lockstep_is_paced_by_a_slow_recorder_and_loses_nothing(tmp_path):
+    """The recorder takes 1 ms per state (a third of the lockstep rate here): without back-pressure its
+    1000-deep queues overflow within seconds; with it, the run waits for the recorder and keeps every message."""
+    run = Run(tmp_path / 'r', '--clock', 'lockstep', '--duration', '6', fault='slow-recorder:recorder')
+    code = run.wait(180)
+    assert code == 0, run.output
+    s = run.summary
+    assert s['status'] == 'finished' and s['lost_messages'] == 0 and s['steps'] == 6000
+    assert s['mean_rate_hz'] < 1000.0, 'the run was paced by the recorder'
+    _bag_complete(tmp_path / 'r' / 'bag', 6000)
+
+
+@pytest.mark.wallclock
+def test_a_second_experiment_is_refused_while_one_runs_and_the_first_is_untouched(tmp_path):
+    first = Run(tmp_path / 'a', '--duration', '10')
+    running = wait_for_status(lambda m: m.state == RUNNING, 60.0, lambda: first.output, 'RUNNING status')
+    second = Run(tmp_path / 'b', '--clock', 'lockstep', '--duration', '3')
+    assert second.wait(90) == 4, second.output
+    s = second.summary
+    assert s['status'] == 'aborted' and f'is held by experiment {running.run_id} (running' in s['reason'], s
+    assert not (tmp_path / 'b' / 'bag').exists()
+    assert not any(line.strip().startswith('step') and 'of 10000' in line for _, line in second.lines), \
+        "the newcomer showed the other run's progress"
+    assert first.wait(90) == 0, first.output
+    assert not any(line.strip().startswith('step') and 'of 3000' in line for _, line in first.lines)
+    a = first.summary
+    assert a['status'] == 'finished' and a['run_id'] == running.run_id and a['lost_messages'] == 0
+    _bag_complete(tmp_path / 'a' / 'bag', 10000)
