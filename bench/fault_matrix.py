@@ -5,6 +5,10 @@
 Runs the faults of test/test_faults.py once each (built-in motion, 50 %, NDE, nonlinear NSBC) and prints one
 markdown row per fault: the clock, the status and reason, the step that tripped, the plant's exit code, the
 messages in the bag and those missing before the trip, the peak table displacement, and the wall time.
+
+Then the faults of test/test_supervision.py, through ``shake-table run`` with faults injected into its node
+processes (test/fault_injection): one row each with the status, the reason, the exit status and how long the run
+took to end after the fault (or after it began, for faults at start-up).
 """
 
 from __future__ import annotations
@@ -21,8 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 
 import numpy as np  # noqa: E402
 
-from fault_nodes import (DelayedStructure, JumpController, NaNStructure, ProcessGraph, run_composed,  # noqa: E402
-                         write_params)
+from fault_nodes import (DelayedStructure, JumpController, NaNStructure, ProcessGraph, Run,  # noqa: E402
+                         run_composed, wait_for_status, write_params)
 from metrics.analysis import read_run  # noqa: E402
 from shake_table_bringup.case import Case  # noqa: E402
 from shake_table_bringup.launch import summarize_run  # noqa: E402
@@ -60,6 +64,50 @@ def _killed(name, victim, sig, tmp, at_step=1000, watchdog=50) -> dict:
     return _row(name, 'wall', codes, s, out / 'bag', time.monotonic() - t0)
 
 
+def _launched(name: str, tmp: Path, args: list[str], fault: str | None = None, signal_at=None,
+              second: list[str] | None = None) -> dict:
+    """One ``shake-table run`` with an injected fault; ``signal_at(run)`` sends a signal and returns its time;
+    ``second`` starts a second run on the same domain once the first is running (that second run is reported)."""
+    out = tmp / name.replace(' ', '_')
+    run = Run(out, *args, fault=fault)
+    t_fault = run.t0
+    if signal_at is not None:
+        t_fault = signal_at(run)
+    if second is not None:
+        wait_for_status(lambda m: m.state == 1, 60.0)
+        first, run = run, Run(tmp / (out.name + '-second'), *second)
+        t_fault = run.t0
+    code = run.wait(240)
+    if second is not None:
+        first.wait(240)
+    s = run.summary
+    return {'fault': name, 'args': ' '.join(args + (second or [])), 'status': s['status'], 'reason': s['reason'],
+            'exit_code': code, 'to_end_s': run.ended - t_fault, 'warnings': s.get('warnings', []),
+            'lost': s.get('lost_messages')}
+
+
+def _sigint_when_waiting(run: Run) -> float:
+    wait_for_status(lambda m: m.state == 0, 60.0)
+    run.proc.send_signal(signal.SIGINT)
+    return time.monotonic()
+
+
+def _bounds(tmp: Path) -> list[dict]:
+    lockstep = ['--clock', 'lockstep', '--duration', '2']
+    return [
+        _launched('loop process dies at start-up', tmp, lockstep, 'die-at-start:table_plant'),
+        _launched('recorder hangs in its shutdown', tmp, lockstep + ['--launch', 'processes'],
+                  'hang-in-shutdown:recorder'),
+        _launched('scorer never exits', tmp, lockstep + ['--launch', 'processes'], 'never-done:scorer'),
+        _launched('SIGINT while the plant waits for a peer', tmp, ['--launch', 'processes', '--duration', '5'],
+                  'slow-import:nsbc_controller', signal_at=_sigint_when_waiting),
+        _launched('a second run while one runs', tmp, ['--duration', '10'],
+                  second=['--clock', 'lockstep', '--duration', '3']),
+        _launched('recorder slower than lockstep', tmp, ['--clock', 'lockstep', '--duration', '6'],
+                  'slow-recorder:recorder'),
+    ]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the matrix and print it."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -88,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(_killed('structure SIGKILL', 'numerical_structure', signal.SIGKILL, tmp))
         rows.append(_killed('controller SIGTERM', 'nsbc_controller', signal.SIGTERM, tmp))
         rows.append(_killed('recorder SIGKILL', 'recorder', signal.SIGKILL, tmp, at_step=2000, watchdog=500))
+        bounds = _bounds(tmp)
     print('| fault | clock | status | reason | trip step | plant exit | bag messages | missing before trip | '
           'ramp states | peak |y0| |')
     print('|---|---|---|---|---|---|---|---|---|---|')
@@ -96,8 +145,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {r['fault']} | {r['clock']} | {r['status']} | {r['reason']} | {r['trip_step']} | "
               f"{r['plant_exit']} | {r['bag_messages']} | {missing or 0} | {r['ramp_states']} | "
               f"{r['peak_displacement_mm']:.1f} mm |")
+    print()
+    print('| fault (shake-table run) | status | reason | exit | seconds to the end |')
+    print('|---|---|---|---|---|')
+    for r in bounds:
+        print(f"| {r['fault']} | {r['status']} | {r['reason']} | {r['exit_code']} | {r['to_end_s']:.1f} |")
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=2, default=str))
+        Path(args.json).write_text(json.dumps({'faults': rows, 'bounds': bounds}, indent=2, default=str))
     return 0
 
 

@@ -7,10 +7,12 @@ The faulty nodes are subclasses of the real ones that change only what they publ
 from __future__ import annotations
 
 import copy
+import json
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections import deque
 from pathlib import Path
@@ -27,6 +29,8 @@ from shake_table_bringup.compose import create
 from shake_table_bringup.launch import graph_parameters, summarize_run
 
 ROOT = Path(__file__).resolve().parents[1]
+#: sitecustomize that injects SHAKE_TABLE_FAULT into the node processes (see its docstring).
+FAULTS = ROOT / 'test' / 'fault_injection'
 GRAPH = ('recorder', 'scorer', 'numerical_structure', 'nsbc_controller', 'table_plant')
 
 
@@ -208,6 +212,54 @@ class ProcessGraph:
         """The last lines a node printed."""
         path = self.params.parent / f'{name}.log'
         return '\n'.join(path.read_text().splitlines()[-lines:]) if path.exists() else ''
+
+
+class Run:
+    """``scripts/shake-table run ...`` in the background, its output lines time-stamped as they come."""
+
+    def __init__(self, out, *args: str, fault: str | None = None) -> None:
+        env = dict(os.environ)
+        if fault is not None:
+            env['SHAKE_TABLE_FAULT'] = fault
+            env['PYTHONPATH'] = f'{FAULTS}:{env.get("PYTHONPATH", "")}'
+        self.out = out
+        self.t0 = time.monotonic()
+        self.proc = subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'run', '--out', str(out), *args],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        self.lines: list[tuple[float, str]] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append((time.monotonic(), line.rstrip('\n')))
+
+    def wait(self, timeout: float) -> int:
+        try:
+            code = self.proc.wait(timeout=timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait()
+        self._reader.join(timeout=5)
+        self.ended = time.monotonic()
+        return code
+
+    @property
+    def output(self) -> str:
+        return '\n'.join(line for _, line in self.lines)
+
+    def when(self, text: str) -> float:
+        """When the first line holding ``text`` was printed."""
+        for t, line in self.lines:
+            if text in line:
+                return t
+        raise AssertionError(f'{text!r} not in the output:\n{self.output}')
+
+    @property
+    def summary(self) -> dict:
+        return json.loads((self.out / 'summary.json').read_text())
+
 
 
 if __name__ == '__main__':

@@ -99,11 +99,8 @@ def test_answers_delayed_past_the_watchdog_abort(tmp_path):
 
 @pytest.mark.wallclock
 def test_answers_delayed_within_the_watchdog_are_held(tmp_path):
-    # Not the watchdog under test (the test above is): a pause of the machine tripped the 10-step default at step
-    # 2210 in one full-suite run (controller silent 11 steps); 50 steps still hold the 5-step stall within it.
     codes, s = run_composed(CASE, 'wall', 3000, tmp_path, faulty={'numerical_structure': DelayedStructure},
-                            overrides={'numerical_structure': {'fault_step': 1000, 'fault_delay_steps': 5},
-                                       'table_plant': {'watchdog_steps': 50}})
+                            overrides={'numerical_structure': {'fault_step': 1000, 'fault_delay_steps': 5}})
     assert s['status'] == 'finished' and all(c == 0 for c in codes.values()), (codes, s)
     late = read_run(tmp_path / 'bag').topics['/table/state'].fields['late_answers']
     assert np.all(late[1001:1006] >= 1), 'the held steps are counted as late'
@@ -115,12 +112,8 @@ def test_controller_stall_within_the_watchdog_is_bridged_smoothly(tmp_path):
     """Late commands are stood in for by the feed-forward continued along its slope. Stalled for 8 steps where
     the table moves fastest (0.56 m/s at step 4785), a held command would end in a 4-5 mm jump when the answers
     return - beyond the 2.5 m/s command-rate limit, an abort; the stand-in keeps the command smooth."""
-    # The 10-step default watchdog left 2 steps of margin over the 8-step stall; on a slow machine the backlog's
-    # answers came 1-3 steps late after it (trip at 4791) and 10-20 ms pauses of the machine tripped it earlier
-    # (3510). The watchdog is not under test here: 50 steps keep the 8-step stall within it.
     codes, s = run_composed(CASE, 'wall', 6000, tmp_path, faulty={'nsbc_controller': DelayedController},
-                            overrides={'nsbc_controller': {'fault_step': 4780, 'fault_delay_steps': 8},
-                                       'table_plant': {'watchdog_steps': 50}})
+                            overrides={'nsbc_controller': {'fault_step': 4780, 'fault_delay_steps': 8}})
     assert s['status'] == 'finished' and all(c == 0 for c in codes.values()), (codes, s)
     state = read_run(tmp_path / 'bag').topics['/table/state']
     assert np.all(state.fields['late_answers'][4781:4789] >= 1)
@@ -230,8 +223,11 @@ def test_a_killed_recorder_is_noticed_within_a_second_and_loses_at_most_the_last
                          ids=['SIGINT-grouped', 'SIGTERM-processes'])
 def test_signal_to_the_run_ramps_to_neutral_and_finalises_the_bag(tmp_path, sig, launch):
     out = tmp_path / 'run'
+    # One process per node stalls for 10-90 ms now and then on 2 cores (docs/reliability.md): the signal is under
+    # test there, not the watchdog. The grouped launch keeps the default.
+    watchdog = ['--watchdog-steps', '500'] if launch == 'processes' else []
     proc = subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'run', '--duration', '10', '--amplitude', '0.5',
-                             '--launch', launch, '--watchdog-steps', '500', '--out', str(out)],
+                             '--launch', launch, *watchdog, '--out', str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         wait_for_step(1500, 90.0)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import time
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -16,7 +15,6 @@ from metrics.analysis import read_run, summarize
 from shake_table_bringup.case import Case
 from shake_table_bringup.launch import graph_parameters, run_graph
 from shake_table_bringup.simulation import simulate
-from table_plant.safety import SafetySettings
 
 pytest.importorskip('rclpy')
 
@@ -124,9 +122,7 @@ def test_wall_clock_run_publishes_diagnostics_and_hop_latency(tmp_path):
     from rosbags.rosbag2 import Reader
 
     from metrics.bag import project_typestore
-    # The watchdog is not under test: a 10-20 ms pause of this machine tripped the 10-step default in 1 of ~10
-    # runs (both peers silent for 11 steps while the composed process caught up).
-    case = Case(mode='nde', window=(0.0, 2.5), amplitude=0.5, safety=replace(SafetySettings(), watchdog_steps=100))
+    case = Case(mode='nde', window=(0.0, 2.5), amplitude=0.5)
     outcome = run_graph(case, tmp_path / 'run', clock='wall', launch='composed')
     s = outcome.summary
     assert s['status'] == 'finished' and s['lost_messages'] == 0

@@ -4,71 +4,18 @@ a recorder slower than lockstep. Faults are injected into the real node processe
 
 from __future__ import annotations
 
-import json
-import os
 import signal
-import subprocess
-import threading
 import time
 
 import numpy as np
 import pytest
 
-from conftest import ROOT
-from fault_nodes import wait_for_status
+from fault_nodes import Run, wait_for_status
 from metrics.analysis import read_run
 
 pytest.importorskip('rclpy')
 
-FAULTS = ROOT / 'test' / 'fault_injection'
 WAITING, RUNNING = 0, 1
-
-
-class Run:
-    """``scripts/shake-table run ...`` in the background, its output lines time-stamped as they come."""
-
-    def __init__(self, out, *args: str, fault: str | None = None) -> None:
-        env = dict(os.environ)
-        if fault is not None:
-            env['SHAKE_TABLE_FAULT'] = fault
-            env['PYTHONPATH'] = f'{FAULTS}:{env.get("PYTHONPATH", "")}'
-        self.out = out
-        self.t0 = time.monotonic()
-        self.proc = subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'run', '--out', str(out), *args],
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-        self.lines: list[tuple[float, str]] = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        for line in self.proc.stdout:
-            self.lines.append((time.monotonic(), line.rstrip('\n')))
-
-    def wait(self, timeout: float) -> int:
-        try:
-            code = self.proc.wait(timeout=timeout)
-        finally:
-            if self.proc.poll() is None:
-                self.proc.kill()
-                self.proc.wait()
-        self._reader.join(timeout=5)
-        self.ended = time.monotonic()
-        return code
-
-    @property
-    def output(self) -> str:
-        return '\n'.join(line for _, line in self.lines)
-
-    def when(self, text: str) -> float:
-        """When the first line holding ``text`` was printed."""
-        for t, line in self.lines:
-            if text in line:
-                return t
-        raise AssertionError(f'{text!r} not in the output:\n{self.output}')
-
-    @property
-    def summary(self) -> dict:
-        return json.loads((self.out / 'summary.json').read_text())
 
 
 def _bag_complete(bag, steps: int) -> None:

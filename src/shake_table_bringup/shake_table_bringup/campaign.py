@@ -136,11 +136,11 @@ def _run_one(item: CampaignCase, out_dir: Path) -> dict:
     else:
         from shake_table_bringup.launch import run_graph
         clock = 'lockstep' if item.runner == 'lockstep' else 'wall'
-        # Wall clock: grouped, the launch that keeps every answer within its tick (and the 10 ms watchdog).
-        s = run_graph(item.case, case_dir / 'run', clock=clock,
-                      launch='grouped' if clock == 'wall' else 'composed').summary
-        result = {k: s.get(k) for k in ('S_f', 'S_t', 'status', 'steps', 'late_steps', 'lost_messages',
-                                         'mean_rate_hz')}
+        # Grouped: the launch that keeps every answer within its tick (and the 10 ms watchdog), in processes the
+        # supervisor can bound (a node that dies or hangs ends the case, named).
+        s = run_graph(item.case, case_dir / 'run', clock=clock, launch='grouped').summary
+        result = {k: s.get(k) for k in ('S_f', 'S_t', 'status', 'reason', 'steps', 'late_steps', 'lost_messages',
+                                         'mean_rate_hz', 'exit_code')}
     result.update({'id': item.case_id, 'amplitude': item.case.amplitude, 'label': item.label,
                    'controller': item.case.controller, 'mode': item.case.mode, 'runner': item.runner})
     case_dir.mkdir(parents=True, exist_ok=True)
@@ -182,10 +182,16 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int = 1, paper:
                 r = fut.result()
                 results[r['id']] = r
                 if progress:
-                    progress(len(results), total, f"{r['id']}: S_f {r['S_f']:.2f} / S_t {r['S_t']:.2f}")
+                    progress(len(results), total, f"{r['id']}: S_f {_pct(r['S_f'])} / S_t {_pct(r['S_t'])}"
+                             + ('' if r['status'] == 'finished' else f" ({r['status']})"))
     ordered = [results[item.case_id] for item in items]
     write_tables(ordered, out_dir, paper)
     return ordered
+
+
+def _pct(value, spec: str = '.2f') -> str:
+    """A score as text: 'n/a' for a case that has none (aborted, or S_f of an incomplete bag)."""
+    return 'n/a' if value is None or not np.isfinite(value) else format(value, spec)
 
 
 def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
@@ -198,10 +204,11 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
     for r in rows:
         p = ref(r)
         lines.append(f"| {100 * r['amplitude']:g} % | {r['label']} | {r['controller'].upper()} | {r['mode']} | "
-                     f"{r['runner']} | {r['S_f']:.2f} / {r['S_t']:.2f} | "
+                     f"{r['runner']} | {_pct(r['S_f'])} / {_pct(r['S_t'])}"
+                     f"{'' if r['status'] == 'finished' else ' (' + r['status'] + ')'} | "
                      f"{f'{p[0]:.2f} / {p[1]:.2f}' if p else '-'} |")
-        csv.append(f"{r['amplitude']},{r['label']},{r['controller']},{r['mode']},{r['runner']},{r['S_f']:.4f},"
-                   f"{r['S_t']:.4f},{p[0] if p else ''},{p[1] if p else ''}")
+        csv.append(f"{r['amplitude']},{r['label']},{r['controller']},{r['mode']},{r['runner']},{_pct(r['S_f'], '.4f')},"
+                   f"{_pct(r['S_t'], '.4f')},{p[0] if p else ''},{p[1] if p else ''}")
     (out_dir / 'table.md').write_text('\n'.join(lines) + '\n')
     (out_dir / 'table.csv').write_text('\n'.join(csv) + '\n')
     import matplotlib
@@ -211,7 +218,8 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
     labels = [f"{100 * r['amplitude']:g} % {r['label']} {r['controller'].upper()}" for r in rows]
     y = np.arange(len(rows))
     for ax, key, idx in ((axes[0], 'S_f', 0), (axes[1], 'S_t', 1)):
-        ax.barh(y - 0.2, [r[key] for r in rows], height=0.4, color='tab:blue', label='here')
+        ax.barh(y - 0.2, [np.nan if r[key] is None else r[key] for r in rows], height=0.4, color='tab:blue',
+                label='here')
         papers = [ref(r)[idx] if ref(r) else np.nan for r in rows]
         ax.barh(y + 0.2, papers, height=0.4, color='0.6', label='paper')
         ax.set_xlim(50, 100)

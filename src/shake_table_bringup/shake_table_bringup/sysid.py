@@ -57,7 +57,7 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
     playback = out_dir / 'excitation.npy'
     np.save(playback, u)
     case = sysid_case(plant, playback, friction)
-    outcome = run_graph(case, out_dir / 'run', clock=clock, launch='composed', table_backend=table_backend,
+    outcome = run_graph(case, out_dir / 'run', clock=clock, launch='grouped', table_backend=table_backend,
                         target=target)
     if outcome.summary.get('status') != 'finished':
         raise CaseError(f'identification run did not finish: {outcome.summary.get("reason")}')
