@@ -15,8 +15,9 @@ DT = 0.001
 RUN = 7
 
 
-def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool = False):
-    """A tiny bag of a run, written with rosbags alone: a 2 Hz reference and a 5 % scaled response."""
+def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool = False, drop=()):
+    """A tiny bag of a run, written with rosbags alone: a 2 Hz reference and a 5 % scaled response; the table
+    states of the steps in ``drop`` are left out (lost)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     store = project_typestore()
     t = np.arange(n_steps) * DT
@@ -35,10 +36,13 @@ def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool =
         put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
             run=RUN, run_id='tiny', header=header(0), state=1, reason='', step=0, total_steps=total), 0)
         for k in range(n_steps):
-            put('TableState', T[f'{MSG_PACKAGE}/msg/TableState'](
-                run=RUN, header=header(k), step=k, displacement=0.0, acceleration=acc[k], command=0.0, disturbance=0.0,
-                structure_force=0.0, structure_drift=0.001 * ref[k], structure_restoring_force=37.18 * ref[k],
-                late_answers=0, interlocked=False), k)
+            if k in drop:
+                pass
+            else:
+                put('TableState', T[f'{MSG_PACKAGE}/msg/TableState'](
+                    run=RUN, header=header(k), step=k, displacement=0.0, acceleration=acc[k], command=0.0,
+                    disturbance=0.0, structure_force=0.0, structure_drift=0.001 * ref[k],
+                    structure_restoring_force=37.18 * ref[k], late_answers=0, interlocked=False), k)
             put('ControllerCommand', T[f'{MSG_PACKAGE}/msg/ControllerCommand'](
                 run=RUN, header=header(k), step=k, command=0.0, reference_acceleration=ref[k], feedforward=0.0,
                 feedback=0.0, model_acceleration=0.0, nonlinear_signal=0.0, next_feedforward=0.0,
@@ -121,3 +125,21 @@ def test_a_run_aborted_in_its_first_steps_is_summarised_without_scores(tmp_path)
     s = summarize(read_run(tmp_path / 'bag'))
     assert s['S_t'] is None and s['S_f'] is None and 'no FFT bin' in s['score_error']
     assert s['steps'] == 11
+
+
+@pytest.mark.unit
+def test_a_finished_run_with_lost_messages_is_incomplete_and_never_scored_on_a_prefix(tmp_path):
+    """Issue 14, case 3: 68 states lost early in the run. Before, the scores came from the 20 steps before the first
+    gap, reported 'finished'."""
+    from shake_table_bringup.launch import run_exit_code
+    lost = set(range(20, 88))
+    ref, acc = write_bag(tmp_path / 'bag', 3000, 3000, finished=True, drop=lost)
+    s = summarize(read_run(tmp_path / 'bag'), DT)
+    assert s['status'] == 'incomplete'
+    assert s['lost_by_topic'] == {'/table/state': 68, '/controller/command': 0}
+    assert s['reason'].startswith('the bag misses 68 messages of the 3000 steps run (/table/state 68)')
+    keep = np.array([k not in lost for k in range(3000)])
+    assert s['scored_steps'] == 2932
+    assert s['S_t'] == pytest.approx(score(ref[keep], acc[keep], DT).s_t, abs=1e-9)
+    assert s['S_f'] is None, 'a spectrum needs every sample'
+    assert run_exit_code(s, {'loop': 0, 'metrics': 0}, 'loop') == 8

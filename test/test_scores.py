@@ -96,3 +96,19 @@ def test_running_score_stops_at_first_gap():
         run.add_reference(k, 1.0)
         run.add_response(k, 1.0)
     assert run.complete_steps == 3
+
+
+def test_running_score_with_a_gap_scores_s_t_on_the_steps_present_and_no_s_f():
+    r = np.sin(np.linspace(0.0, 20.0, 2000))
+    run = RunningScore(r.size, DT)
+    for k in range(r.size):
+        if not 500 <= k < 510:
+            run.add_reference(k, r[k])
+            run.add_response(k, 0.9 * r[k])
+    result = run.result()
+    keep = np.ones(r.size, dtype=bool)
+    keep[500:510] = False
+    assert result.samples == 1990
+    assert result.s_t == pytest.approx(time_similarity(r[keep], 0.9 * r[keep]), abs=1e-12)
+    assert np.isnan(result.s_f)
+    assert run.result(500).s_f == pytest.approx(score(r[:500], 0.9 * r[:500], DT).s_f, abs=1e-12)

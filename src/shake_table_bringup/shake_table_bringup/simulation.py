@@ -141,13 +141,13 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
     drift_out, fk_out, sigma_out = out['drift'], out['fk'], out['sigma']
     ramp: list[float] = []
     ff = fb = 0.0                       # the parts of the command applied at the next step
-    running = RunState.RUNNING
+    running, stopping = RunState.RUNNING, RunState.STOPPING
     tick = loop.tick
     command_answer = loop.command_answer
     update = controller.update
     loop.start(0.0)
     t0 = time.perf_counter()
-    while loop.active:
+    while loop.state is running or loop.state is stopping:
         rec = tick(0.0)
         if rec is None:                 # an interlock tripped on what was about to be applied
             continue

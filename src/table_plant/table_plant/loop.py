@@ -391,8 +391,9 @@ class ExperimentLoop:
             late += 1
         if late:
             self.late_steps += 1
-        if self.table_watchdog.update(table_late):
-            self.trip(self.table_watchdog.reason(k, self.dt), EXIT_WATCHDOG, now)
+        table_watchdog = self.table_watchdog
+        if (table_late or table_watchdog.consecutive) and table_watchdog.update(table_late):
+            self.trip(table_watchdog.reason(k, self.dt), EXIT_WATCHDOG, now)
             return None
         self._last_output = out
         rec = self._record

@@ -217,6 +217,10 @@ class SafetyMonitor:
         self._growth = (GrowthDetector(max(1, round(settings.growth_window / dt)), settings.growth_factor,
                                        settings.growth_windows, settings.growth_floor)
                         if settings.growth_factor else None)
+        # The bounds in signal order (inf: no limit), for the fast path of a step inside every limit (NaN fails it).
+        inf = float('inf')
+        self._in_bounds = tuple(lim[n].bound if n in lim else inf for n in INPUT_SIGNALS)
+        self._out_bounds = tuple(lim[n].bound if n in lim else inf for n in OUTPUT_SIGNALS)
 
     def _check(self, checks, values: tuple[float, ...], step: int) -> Trip | None:
         """``values`` in the order of INPUT_SIGNALS or OUTPUT_SIGNALS."""
@@ -235,6 +239,11 @@ class SafetyMonitor:
                      nonlinear_signal: float = 0.0) -> Trip | None:
         """Check what is about to be applied at ``step``; the command counts as applied unless it trips."""
         rate = (command - self._last_command) / self.dt
+        b_cmd, b_rate, b_dist, b_fb, b_sigma = self._in_bounds
+        if (abs(command) <= b_cmd and abs(rate) <= b_rate and abs(disturbance) <= b_dist and abs(feedback) <= b_fb
+                and abs(nonlinear_signal) <= b_sigma and self._growth is None):
+            self._last_command = command          # inside every limit: nothing to count or trip
+            return None
         trip = self._check(self._inputs, (command, rate, disturbance, feedback, nonlinear_signal), step)
         if trip is None and self._growth is not None:
             peak = self._growth.update(feedback)
@@ -247,10 +256,13 @@ class SafetyMonitor:
     def check_outputs(self, step: int, displacement: float, acceleration: float) -> Trip | None:
         """Check the measured result of ``step`` (the velocity is estimated from both, Eq. 6)."""
         if math.isfinite(displacement) and math.isfinite(acceleration):
-            self.velocity = self._fusion.update(displacement, acceleration)
+            self.velocity = velocity = self._fusion.update(displacement, acceleration)
         else:
-            self.velocity = float('nan')
-        return self._check(self._outputs, (displacement, self.velocity, acceleration), step)
+            self.velocity = velocity = float('nan')
+        b_disp, b_vel, b_acc = self._out_bounds
+        if abs(displacement) <= b_disp and abs(velocity) <= b_vel and abs(acceleration) <= b_acc:
+            return None
+        return self._check(self._outputs, (displacement, velocity, acceleration), step)
 
     def indication_summary(self) -> str:
         """``'velocity x12 (peak 2.1 m/s, first at step 345)'``-style text of the indicated limits, or ''."""
