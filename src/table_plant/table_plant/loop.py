@@ -318,7 +318,7 @@ class ExperimentLoop:
             if missing:
                 self.trip(f'watchdog: no answer to step {self.k - 1} within {s.answer_timeout:g} s (from '
                           f'{" and ".join(missing)})', EXIT_WATCHDOG, now)
-            else:
+            elif not self._paced():
                 slow = min(self._progress, key=self._progress.get)
                 self.trip(f'watchdog: {slow} has taken only {self._progress[slow]} of {self.k} steps within '
                           f'{s.answer_timeout:g} s', EXIT_WATCHDOG, now)

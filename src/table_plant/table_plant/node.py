@@ -152,7 +152,6 @@ class TablePlantNode(Node):
         self._t_start = time.monotonic()
         self._tick_times: list[float] = []
         self._late_in_window = 0
-        self._last_progress = time.monotonic()
 
         self.state_pub = self.create_publisher(TableState, STATE_TOPIC, step_qos())
         self.status_pub = self.create_publisher(ExperimentStatus, STATUS_TOPIC, latched_qos())
@@ -283,7 +282,8 @@ class TablePlantNode(Node):
 
     def _start_run_timers(self) -> None:
         self._run_timers = [self.create_timer(0.05, self._check_peers),
-                            self.create_timer(0.02, self._check_loop)]
+                            self.create_timer(0.02, self._check_loop),
+                            self.create_timer(1.0, self._progress_report)]
 
     def _cancel_run_timers(self) -> None:
         for timer in self._run_timers:
@@ -360,8 +360,6 @@ class TablePlantNode(Node):
                         self._publish_state(record)
                     if loop.state is not running:
                         self._emit()
-                    elif record is not None:
-                        self._progress_report()
                     continue
                 executor.spin_once(timeout_sec=loop.wait_time(now))
                 spins += 1
@@ -405,10 +403,9 @@ class TablePlantNode(Node):
                 self._late_in_window += 1
 
     def _progress_report(self) -> None:
-        """Once a second while running: the status (the launcher's progress) and the loop timing."""
-        mono = time.monotonic()
-        if mono - self._last_progress >= 1.0:
-            self._last_progress = mono
+        """Once a second while running, ticking or waiting: the status (the launcher's progress and its sign of
+        life of the plant) and the loop timing."""
+        if self.loop.state is RunState.RUNNING:
             self._publish_status(RunState.RUNNING, '', self.loop.k)
             self._publish_diagnostics()
 
