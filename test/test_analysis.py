@@ -49,7 +49,8 @@ def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool =
                 measured_acceleration=acc[k]), k)
         if finished:
             put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
-                run=RUN, run_id='tiny', header=header(n_steps), state=2, reason='reference exhausted', step=n_steps, total_steps=total),
+                run=RUN, run_id='tiny', header=header(n_steps), state=2, reason='reference exhausted', step=n_steps,
+                total_steps=total),
                 n_steps)
         if with_score:
             s = score(ref, acc, DT)

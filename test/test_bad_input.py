@@ -30,6 +30,8 @@ RECORDS = [
      'header says NPTS = 5 but the file holds 3 values'),
     ('at2-zero-dt', 'dt.AT2', 'a\nb\nc\nNPTS=   2, DT=   0.0 SEC\n0.1 0.2\n', [], ':4: DT must be > 0 s'),
     ('window-past-the-end', 'good.csv', GOOD_CSV, ['--window', '10', '12'], 'window starts at 10.0 s but the record'),
+    ('window-ends-after-the-record', 'good.csv', GOOD_CSV, ['--window', '1', '12'],
+     'window 1-12 s ends after the record, which lasts 4.000 s: use T1 <= 4.000'),
     ('unknown-units', 'good.csv', GOOD_CSV, ['--units', 'furlongs'], None),
 ]
 
@@ -57,7 +59,7 @@ def test_malformed_record_is_refused_before_anything_runs(tmp_path, capfd, name,
 #: (id, options, expected message)
 PARAMETERS = [
     ('amplitude-zero', ['--amplitude', '0'], 'amplitude must be in (0, 10]'),
-    ('command-beyond-stroke', ['--amplitude', '3'], 'the prepared command peaks at'),
+    ('command-beyond-stroke', ['--amplitude', '3'], 'the prepared command of the reference peaks at'),
     ('duration-negative', ['--duration', '-1'], 'duration must be > 0 s'),
     ('limit-negative', ['--limit', 'velocity=-1'], 'limit_velocity must be a finite bound > 0 m/s'),
     ('limit-unknown', ['--limit', 'speed=1'], 'NAME one of displacement, velocity'),
@@ -67,6 +69,11 @@ PARAMETERS = [
     ('ramp-time-zero', ['--ramp-time', '0'], 'abort_ramp_time must be >= one step'),
     ('watchdog-zero', ['--watchdog-steps', '0'], 'watchdog_steps must be >= 1'),
     ('feedback-gain-huge', ['--feedback-gain', '20'], 'feedback_gain must be in [-10, 10]'),
+    ('command-rate-of-the-part-that-runs', ['--actual', '--mode', 'mounted', '--clock', 'lockstep', '--duration', '5'],
+     'the prepared command of the first 5 s of the reference changes at 4.06 m/s at t = 3.355 s, beyond the '
+     'command-rate limit 2.5 m/s'),
+    ('unresolvable-target', ['--table-backend', 'udp', '--target', 'no.such.host.invalid:9870'],
+     "--target no.such.host.invalid:9870: cannot resolve the host 'no.such.host.invalid'"),
 ]
 
 
@@ -114,3 +121,61 @@ def test_node_started_with_bad_parameters_exits_2_naming_the_parameter(node, ass
     assert proc.returncode == 2, out
     assert message in out, out
     assert 'Traceback' not in out, 'one clear message, not a traceback'
+
+
+@pytest.mark.unit
+def test_only_the_part_of_the_reference_that_will_run_is_checked(kobe_ns):
+    """JMA Kobe NS at 500 %: the prepared command passes the stroke at 8.4 s, which a 5 s run never reaches."""
+    from shake_table_bringup.case import Case
+    from shake_table_bringup.errors import PreflightError
+    from shake_table_bringup.preflight import preflight
+    case = Case(mode='nde', record=str(kobe_ns), amplitude=5.0)
+    assert preflight(case, duration=5.0).steps == 5000
+    with pytest.raises(PreflightError, match=r'peaks at 1065.9 mm at t = 8.433 s'):
+        preflight(case)
+
+
+@pytest.mark.unit
+def test_sysid_order_is_checked_before_anything_runs(tmp_path, capfd):
+    out = tmp_path / 'sid'
+    assert main(['sysid', '--order', '0', '--out', str(out)]) == 2
+    assert '--order must be in [1, 8], got 0' in capfd.readouterr().err
+    assert not out.exists()
+
+
+def _campaign_file(tmp_path):
+    spec = tmp_path / 'm.yaml'
+    spec.write_text('window: [0, 1]\ncases:\n  - {amplitude: 0.5}\n')
+    return spec
+
+
+#: Every command that writes an --out, with what it needs besides.
+OUT_COMMANDS = {
+    'run': lambda tmp, out: ['run', '--clock', 'lockstep', '--duration', '1', '--out', out],
+    'analyze': lambda tmp, out: ['analyze', str(tmp / 'no-bag'), '--out', out],
+    'sysid': lambda tmp, out: ['sysid', '--duration', '5', '--out', out],
+    'campaign': lambda tmp, out: ['campaign', '--matrix', str(_campaign_file(tmp)), '--out', out],
+    'report': lambda tmp, out: ['report', str(tmp / 'no-run'), '--out', out],
+}
+#: (id, the --out, the text of the one line)
+BAD_OUTS = [
+    ('existing-file', lambda tmp: tmp / 'a-file', 'is a file, not a directory'),
+    ('under-a-file', lambda tmp: tmp / 'a-file' / 'out', 'is a file, not a directory'),
+    ('unwritable-directory', lambda tmp: '/proc/1/out', 'nothing can be written under /proc/1'),
+]
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize('command', OUT_COMMANDS)
+@pytest.mark.parametrize('out,message', [b[1:] for b in BAD_OUTS], ids=[b[0] for b in BAD_OUTS])
+def test_an_output_directory_that_cannot_be_used_is_one_line_and_nothing_is_written(tmp_path, capfd, command, out,
+                                                                                    message):
+    (tmp_path / 'a-file').write_text('not a directory')
+    argv = OUT_COMMANDS[command](tmp_path, str(out(tmp_path)))
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert main(argv) == 2
+    captured = capfd.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert len(lines) == 1 and message in lines[0] and 'Traceback' not in captured.err, captured.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before, 'something was written'
+    assert (tmp_path / 'a-file').read_text() == 'not a directory'

@@ -87,4 +87,129 @@ def test_simulate_has_the_interlocks_of_run(capsys):
 @pytest.mark.unit
 def test_simulate_refuses_a_prepared_command_beyond_its_limit_like_run(capsys):
     assert main(['simulate', '--amplitude', '5', '--json']) == 2
-    assert 'the prepared command peaks at' in capsys.readouterr().err
+    assert 'the prepared command of the reference peaks at' in capsys.readouterr().err
+
+
+def _subparsers():
+    import argparse
+
+    from shake_table_bringup.cli import build_parser
+    parser = build_parser()
+    return next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+
+
+@pytest.mark.unit
+def test_every_option_is_explained_and_the_help_prints_cleanly():
+    for name, sub in _subparsers().items():
+        if name == 'target':
+            continue
+        for action in sub._actions:
+            assert action.help, f'{name} {action.option_strings or action.dest} has no help'
+        text = sub.format_help()
+        assert '%%' not in text and '%' in text or name not in ('simulate', 'run'), name
+    run_help = _subparsers()['run'].format_help()
+    assert 'exit status: 0 finished; 2 a parameter' in run_help and '8 finished, but the bag misses' in run_help
+    for mode in ('mounted:', 'nde:', 'bare:'):
+        assert mode in _subparsers()['simulate'].format_help() and mode in run_help
+
+
+@pytest.mark.unit
+def test_the_readme_table_of_options_matches_the_parser():
+    import argparse
+    import re
+    rows = {}
+    for line in (ROOT / 'README.md').read_text().splitlines():
+        m = re.match(r'\| `(\w+)` \|([^|]*)\|([^|]*)\|$', line)
+        if m:
+            rows[m.group(1)] = set(re.findall(r'`(--[\w-]+)`', m.group(3)))
+    for name, sub in _subparsers().items():
+        if name == 'target':
+            continue
+        options = {a.option_strings[-1] for a in sub._actions
+                   if a.option_strings and not isinstance(a, argparse._HelpAction)}
+        assert rows.get(name) == options, f'README row of {name}: {rows.get(name)} != {options}'
+
+
+@pytest.mark.unit
+def test_the_first_line_says_which_mode_ran_and_the_json_says_what_ran(capsys):
+    assert main(['simulate', '--window', '0', '3', '--amplitude', '0.5', '--controller', 'ibc', '--no-noise']) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith('case      mounted (the structure on the table, simulated as one plant')
+    assert main(['simulate', '--window', '0', '3', '--amplitude', '0.5', '--controller', 'ibc', '--json']) == 0
+    settings = json.loads(capsys.readouterr().out)['settings']
+    assert settings['settings']['kind'] == 'ibc' and settings['structure_params']['nonlinear'] is True
+
+
+@pytest.mark.unit
+def test_a_score_that_is_not_defined_says_why():
+    from shake_table_bringup.cli import format_scores
+    assert format_scores({'S_f': 99.5, 'S_t': 98.25, 'steps': 10}) == 'S_f = 99.50 %   S_t = 98.25 %'
+    assert format_scores({'S_f': None, 'S_t': 97.0, 'steps': 100}) == (
+        'S_f not defined (steps are missing, and a spectrum needs every one)   S_t = 97.00 %')
+    assert format_scores({'S_f': None, 'S_t': None, 'steps': 0}).startswith('S_f not defined (no step ran)')
+
+
+@pytest.mark.unit
+def test_units_that_contradict_the_at2_header_are_a_warning(tmp_path, capsys):
+    at2 = tmp_path / 'tiny.AT2'
+    values = ' '.join(f'{0.01 * ((i % 20) - 10):.4f}' for i in range(500))
+    at2.write_text('PEER\nsomewhere\nACCELERATION TIME SERIES IN UNITS OF G\nNPTS=  500, DT=  .0100 SEC\n'
+                   + values + '\n')
+    assert main(['simulate', '--record', str(at2), '--json']) == 0
+    assert 'warning' not in capsys.readouterr().err
+    assert main(['simulate', '--record', str(at2), '--units', 'm/s2', '--json']) == 0
+    err = capsys.readouterr().err
+    assert '--units m/s2 contradicts the header, which declares g' in err
+
+
+@pytest.mark.unit
+def test_signals_csv_names_the_unit_of_every_column(tmp_path):
+    from test_analysis import write_bag
+
+    from metrics.analysis import analyze_bag
+    write_bag(tmp_path / 'bag', 1000, 1000, finished=True)
+    analyze_bag(tmp_path / 'bag', tmp_path / 'out')
+    header = (tmp_path / 'out' / 'signals.csv').read_text().splitlines()[0].split(',')
+    assert header[:4] == ['step', 'time_s', 'reference_m_s2', 'acceleration_m_s2']
+    assert 'restoring_force_N' in header and 'displacement_m' in header
+
+
+@pytest.mark.unit
+def test_a_truncated_bag_is_recovered_and_analyze_says_how(tmp_path, capsys):
+    """A finalised bag cut short (a copy, a full disk): its metadata.yaml is there, its MCAP file is not whole."""
+    from test_analysis import write_bag
+    write_bag(tmp_path / 'bag', 3000, 3000, finished=True)
+    mcap = next((tmp_path / 'bag').glob('*.mcap'))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:-300])                # the summary and the footer are gone, the chunk is whole
+    assert main(['analyze', str(tmp_path / 'bag'), '--out', str(tmp_path / 'a')]) == 2
+    err = capsys.readouterr().err
+    assert 'the bag is cut short' in err and f'shake-table recover {tmp_path / "bag"}' in err
+    assert not (tmp_path / 'a').exists()
+    assert main(['recover', str(tmp_path / 'bag')]) == 0
+    assert 'the original is kept as' in capsys.readouterr().out and (tmp_path / 'bag.truncated').is_dir()
+    assert main(['analyze', str(tmp_path / 'bag'), '--out', str(tmp_path / 'a')]) == 0
+    assert main(['recover', str(tmp_path / 'bag')]) == 2
+    assert 'finalised and whole' in capsys.readouterr().err
+
+
+@pytest.mark.unit
+def test_the_report_compares_with_the_paper_only_for_its_40_s_case():
+    from shake_table_bringup.report import _paper_value
+    settings = {'record': 'x/RSN1106_KOBE_KJM000.AT2', 'window': [0.0, 40.0], 'mode': 'nde', 'amplitude': 0.5,
+                'structure': 'nonlinear', 'controller': 'nsbc'}
+    assert _paper_value({'settings': settings, 'steps': 40000}) == ((97.83, 94.53), 'Table 2')
+    assert _paper_value({'settings': settings, 'steps': 5000}) == (None, None)        # a 5 s run
+    assert _paper_value({'settings': dict(settings, window=[0.0, 20.0]), 'steps': 20000}) == (None, None)
+
+
+@pytest.mark.graph
+def test_a_plain_run_twice_gets_two_directories_and_latest_points_at_the_newest(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        assert main(['run', '--clock', 'lockstep', '--launch', 'composed', '--duration', '0.3']) == 0
+    runs = sorted(p for p in (tmp_path / 'runs').iterdir() if p.name != 'latest')
+    assert len(runs) == 2 and all((r / 'summary.json').is_file() for r in runs)
+    latest = tmp_path / 'runs' / 'latest'
+    assert latest.is_symlink() and latest.resolve() == runs[-1].resolve()
+    assert main(['run', '--clock', 'lockstep', '--duration', '0.3', '--out', str(runs[0])]) == 2   # holds a run

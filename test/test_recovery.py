@@ -67,7 +67,7 @@ def test_partial_record_is_dropped_and_counted(tmp_path):
 
 
 @pytest.mark.parametrize('damage,match', [
-    ('finalised', 'the bag is finalised'),
+    ('finalised', 'the bag is finalised and whole'),
     ('not-mcap', 'not an MCAP file'),
     ('no-chunk', 'no complete chunk to recover'),
     ('two-files', 'expected one .mcap file'),
@@ -75,7 +75,8 @@ def test_partial_record_is_dropped_and_counted(tmp_path):
 def test_what_cannot_be_recovered_is_named(tmp_path, damage, match):
     bag = _killed_bag(tmp_path, 200)
     mcap = bag / 'bag.mcap'
-    if damage == 'finalised':
+    if damage == 'finalised':              # whole: nothing to recover (a finalised bag cut short is recovered)
+        shutil.copy(tmp_path / 'full' / 'full.mcap', mcap)
         (bag / 'metadata.yaml').write_text('rosbag2_bagfile_information: {}\n')
     elif damage == 'not-mcap':
         mcap.write_bytes(b'SQLite format 3\x00' + bytes(100))

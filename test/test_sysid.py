@@ -53,6 +53,9 @@ def test_sysid_command_identifies_the_bare_table_from_the_bag(tmp_path, capfd):
     pytest.importorskip('rclpy')
     from shake_table_bringup.cli import main
     assert main(['sysid', '--plant', 'bare', '--duration', '60', '--out', str(tmp_path / 'sid')]) == 0
+    printed = capfd.readouterr()
+    assert '[INFO]' not in printed.out + printed.err, 'the nodes\' log lines belong in run/logs, not the terminal'
+    assert 'fitted    G0d(s)' in printed.out
     r = json.loads((tmp_path / 'sid' / 'sysid.json').read_text())
     np.testing.assert_allclose(r['numerator'], EQ16[0], rtol=0.02)
     np.testing.assert_allclose(r['denominator'], EQ16[1], rtol=0.02)

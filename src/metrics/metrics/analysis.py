@@ -19,6 +19,10 @@ from metrics.graph import COMMAND_TOPIC, DISTURBANCE_TOPIC, SCORE_TOPIC, STATE_T
 from metrics.scores import score_present
 
 STATUS_NAMES = {0: 'waiting', 1: 'running', 2: 'finished', 3: 'aborted', 4: 'stopping'}
+#: Units of the columns of signals.csv, written into their names (``reference_m_s2``).
+SIGNAL_UNITS = {'reference': 'm_s2', 'acceleration': 'm_s2', 'displacement': 'm', 'command': 'm',
+                'feedforward': 'm', 'feedback': 'm', 'nonlinear_signal': 'm_s2', 'drift': 'm',
+                'restoring_force': 'N'}
 _FIELDS = {
     STATE_TOPIC: ('displacement', 'acceleration', 'command', 'disturbance', 'structure_force', 'structure_drift',
                   'structure_restoring_force', 'late_answers', 'interlocked'),
@@ -78,6 +82,11 @@ def read_run(bag: str | Path) -> RunData:
         reader = AnyReader([path], default_typestore=store)
         reader.open()
     except Exception as err:        # rosbags raises several types for unreadable bags
+        from metrics.recovery import truncated
+        if truncated(path):
+            raise BagError(f'{path}: the bag is cut short ({err}): a recorder that was killed, a copy cut short '
+                           f'or a disk that filled; rebuild it from its complete chunks with: shake-table recover '
+                           f'{path}') from err
         raise BagError(f'{path}: cannot open bag: {err}') from err
     try:
         for conn in reader.connections:          # a per-step topic recorded without a single message is empty
@@ -250,8 +259,7 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
     from metrics.plots import write_figures
     bag = Path(bag)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    run = read_run(bag)
+    run = read_run(bag)                # a bag that cannot be read leaves no output behind
     s = summarize(run, dt)
     warnings = []
     n = run.complete_steps()
@@ -260,6 +268,7 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
                         f'step {n}')
     if n == 0:
         raise BagError(f'{bag}: no step has both a table state and a controller command')
+    out.mkdir(parents=True, exist_ok=True)
     state = run.topics[STATE_TOPIC].fields
     cmd = run.topics[COMMAND_TOPIC].fields
 
@@ -288,7 +297,7 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
         result['online_minus_bag'] = {'S_t': online['S_t'] - s['S_t'], 'S_f': online['S_f'] - s['S_f']}
     title = _title(bag.parent, s)
     result['figures'] = [p.name for p in write_figures(signals, dt, title, out, timing)]
-    header = ['step', 'time_s'] + list(signals)
+    header = ['step', 'time_s'] + [f'{name}_{SIGNAL_UNITS[name]}' for name in signals]
     table = np.column_stack([np.arange(n), np.arange(n) * dt] + [signals[k] for k in signals])
     np.savetxt(out / 'signals.csv', table, delimiter=',', header=','.join(header), comments='', fmt='%.9g')
     (out / 'analysis.json').write_text(json.dumps(result, indent=2, default=str))

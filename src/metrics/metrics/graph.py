@@ -15,6 +15,8 @@ STATUS_TOPIC = '/experiment/status'
 SCORE_TOPIC = '/metrics/score'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 PROGRESS_TOPIC = '/experiment/progress'
+#: The recorder and the scorer report their progress every 20 ms and every PROGRESS_EVERY steps they take.
+PROGRESS_EVERY = 200
 
 #: Per-step topics and their message types (``shake_table_msgs/msg/...``).
 STEP_TOPICS = {

@@ -11,7 +11,8 @@ waits until every per-step topic holds every step of the run and the score has a
 Only the messages of the recorder's own run are written (the ``run`` tag every project message carries first,
 read from the raw bytes), so another experiment on the same ROS domain never gets into the bag. Every 20 ms the
 recorder reports on ``/experiment/progress`` how many steps it holds of every per-step topic: the plant paces a
-lockstep run by it, and aborts a run whose recorder falls silent.
+lockstep run by it, and aborts a run whose recorder falls silent. It reports every ``PROGRESS_EVERY`` states too:
+a recorder catching up a backlog handles its messages before its timer, and is busy, not silent.
 """
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from metrics.bag import MSG_PACKAGE, project_typestore
-from metrics.graph import (DIAGNOSTICS_TOPIC, PROGRESS_TOPIC, SCORE_TOPIC, STATUS_TOPIC, STEP_TOPICS, latched_qos,
-                           raw_run_tag, step_qos)
+from metrics.graph import (DIAGNOSTICS_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC, SCORE_TOPIC, STATE_TOPIC,
+                           STATUS_TOPIC, STEP_TOPICS, latched_qos, raw_run_tag, step_qos)
 from metrics.node_main import run_node
 from metrics.parameters import declare, declare_run
 from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, RunProgress, Score, StructureDisturbance,
@@ -104,6 +105,7 @@ class RecorderNode(Node):
         counts = self.counts
         run = self.run
         is_status = topic == STATUS_TOPIC
+        is_state = topic == STATE_TOPIC
 
         def callback(raw: bytes) -> None:
             if is_status:
@@ -119,6 +121,8 @@ class RecorderNode(Node):
             counts[topic] += 1
             if topic == SCORE_TOPIC:
                 self._score_seen = True
+            elif is_state and counts[topic] % PROGRESS_EVERY == 0:
+                self._report_progress()      # while it catches up a backlog, its timer waits behind the messages
         self._subs.append(self.create_subscription(cls, topic, callback, qos, raw=True))
 
     def _on_status(self, msg: ExperimentStatus) -> None:

@@ -35,6 +35,7 @@ class RecoveryReport:
     chunks: int = 0
     truncated_bytes: int = 0
     per_topic: dict[str, int] = field(default_factory=dict)
+    original: Path | None = None        # where the original directory was kept
 
 
 class _Cursor:
@@ -119,7 +120,8 @@ def recover_bag(bag: str | Path) -> RecoveryReport:
     Parameters
     ----------
     bag : path
-        The bag directory (holding ``*.mcap`` and no ``metadata.yaml``).
+        The bag directory: one ``*.mcap`` file without ``metadata.yaml`` (a recorder killed), or with it but
+        cut short (a copy cut short, a full disk).
 
     Returns
     -------
@@ -133,10 +135,12 @@ def recover_bag(bag: str | Path) -> RecoveryReport:
     """
     path = Path(bag)
     files = sorted(path.glob('*.mcap'))
-    if (path / 'metadata.yaml').exists():
-        raise BagError(f'{path}: the bag is finalised (metadata.yaml exists); nothing to recover')
     if len(files) != 1:
         raise BagError(f'{path}: expected one .mcap file to recover, found {len(files)}')
+    finalised = (path / 'metadata.yaml').exists()
+    if finalised and not truncated(path):
+        raise BagError(f'{path}: the bag is finalised and whole (metadata.yaml, and its MCAP file ends properly); '
+                       'nothing to recover')
     data = memoryview(files[0].read_bytes())
     if bytes(data[:len(_MAGIC)]) != _MAGIC:
         raise BagError(f'{files[0]}: not an MCAP file (bad magic)')
@@ -149,7 +153,8 @@ def recover_bag(bag: str | Path) -> RecoveryReport:
         raise BagError(f'{files[0]}: no complete chunk to recover (the recorder died before its first flush)')
     store = project_typestore()
     tmp = path.with_name(path.name + '.recovering')
-    killed = path.with_name(path.name + '.killed')
+    # The original is kept: .killed (a recorder killed before finalising) or .truncated (a finalised bag cut short).
+    killed = path.with_name(path.name + ('.truncated' if finalised else '.killed'))
     for stale in (tmp, killed):
         if stale.exists():
             raise BagError(f'{stale} exists: remove it before recovering {path}')
@@ -164,7 +169,22 @@ def recover_bag(bag: str | Path) -> RecoveryReport:
         report.per_topic[topic] = report.per_topic.get(topic, 0) + 1
     writer.close()
     report.messages = len(messages)
+    report.original = killed
     path.rename(killed)
     tmp.rename(path)
     return report
+
+
+def truncated(bag: str | Path) -> bool:
+    """True when the bag's MCAP file does not end with the MCAP magic: cut short (a recorder killed, a copy cut
+    short, a disk that filled), whether or not ``metadata.yaml`` was written."""
+    files = sorted(Path(bag).glob('*.mcap'))
+    if len(files) != 1:
+        return False
+    with open(files[0], 'rb') as f:
+        size = f.seek(0, 2)
+        if size < 2 * len(_MAGIC):
+            return True
+        f.seek(size - len(_MAGIC))
+        return f.read() != _MAGIC
 

@@ -17,7 +17,8 @@ import time
 from rclpy.node import Node
 
 from metrics.errors import MetricsError
-from metrics.graph import COMMAND_TOPIC, PROGRESS_TOPIC, SCORE_TOPIC, STATUS_TOPIC, latched_qos, step_qos
+from metrics.graph import (COMMAND_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC, SCORE_TOPIC, STATUS_TOPIC, latched_qos,
+                           step_qos)
 from metrics.node_main import finish_when_acked, run_node
 from metrics.parameters import declare, declare_run
 from metrics.scores import RunningScore
@@ -73,6 +74,8 @@ class ScorerNode(Node):
             self.ignored += 1
             return
         self.received += 1
+        if self.received % PROGRESS_EVERY == 0:
+            self._report_progress()          # busy catching up is not silent (see the recorder)
         self._add(True, msg.step, msg.reference_acceleration)
         self._add(False, msg.step, msg.measured_acceleration)
 

@@ -39,6 +39,7 @@ class GroundMotion:
     dt: float
     name: str
     source: str
+    warnings: tuple[str, ...] = ()     # what the user should know (units that contradict the file's header)
 
     @property
     def duration(self) -> float:
@@ -58,13 +59,32 @@ def _units_factor(units: str, path: str) -> float:
         raise RecordError(f'{path}: unknown units {units!r}; allowed: {", ".join(UNITS)}') from None
 
 
-def read_at2(path: str | Path, units: str = 'g') -> GroundMotion:
-    """Read a PEER AT2 file (values in ``units``, g by default)."""
+#: Units named by AT2 headers ("ACCELERATION TIME SERIES IN UNITS OF G"), as the ``units`` they mean.
+_AT2_UNITS = {'G': 'g', 'CM/S/S': 'gal', 'CM/SEC/SEC': 'gal', 'CM/S^2': 'gal', 'CM/S2': 'gal', 'GAL': 'gal',
+              'M/S/S': 'm/s2', 'M/SEC/SEC': 'm/s2', 'M/S^2': 'm/s2', 'M/S2': 'm/s2'}
+
+
+def at2_header_units(line: str) -> str | None:
+    """The units an AT2 header line declares (``g``, ``gal``, ``m/s2``), or None when it names none we know."""
+    m = re.search(r'UNITS\s+OF\s+([A-Z0-9/^*.]+)', line.upper())
+    return _AT2_UNITS.get(m.group(1).rstrip('.')) if m else None
+
+
+def read_at2(path: str | Path, units: str | None = None) -> GroundMotion:
+    """Read a PEER AT2 file: values in the units its header declares (``UNITS OF G``; g when it declares none), or
+    in ``units`` - with a warning in the result when they contradict the header."""
     p = Path(path)
-    factor = _units_factor(units, str(p))
     lines = _read_lines(p)
     if len(lines) < 5:
         raise RecordError(f'{p}: an AT2 file needs 4 header lines and data, found {len(lines)} lines')
+    declared = at2_header_units(lines[2])
+    warnings: tuple[str, ...] = ()
+    if units is None:
+        units = declared or 'g'
+    elif declared is not None and units != declared:
+        warnings = (f'{p}: --units {units} contradicts the header, which declares {declared} '
+                    f'({lines[2].strip()!r}): the values are read as {units}',)
+    factor = _units_factor(units, str(p))
     header = lines[3]
     m = re.search(r'NPTS\s*=\s*(\d+)\s*,?\s*DT\s*=\s*([0-9.Ee+-]+)', header, re.IGNORECASE)
     if m is None:
@@ -86,7 +106,7 @@ def read_at2(path: str | Path, units: str = 'g') -> GroundMotion:
         raise RecordError(f'{p}: header says NPTS = {npts} but the file holds {len(values)} values')
     if npts == 0:
         raise RecordError(f'{p}: the record is empty (NPTS = 0)')
-    return GroundMotion(np.asarray(values) * factor, dt, p.stem, str(p))
+    return GroundMotion(np.asarray(values) * factor, dt, p.stem, str(p), warnings)
 
 
 def read_two_column(path: str | Path, units: str = 'm/s2') -> GroundMotion:
@@ -141,10 +161,11 @@ def _read_lines(p: Path) -> list[str]:
 
 
 def read_record(path: str | Path, units: str | None = None) -> GroundMotion:
-    """Read a record by its extension: ``.at2`` as PEER AT2 (default g), anything else as two columns (m/s^2)."""
+    """Read a record by its extension: ``.at2`` as PEER AT2 (the units of its header, else g), anything else as
+    two columns (m/s^2 unless ``units`` says otherwise)."""
     p = Path(path)
     if p.suffix.lower() == '.at2':
-        return read_at2(p, units or 'g')
+        return read_at2(p, units)
     return read_two_column(p, units or 'm/s2')
 
 
@@ -192,6 +213,9 @@ def prepare_reference(motion: GroundMotion, dt: float = 0.001, amplitude: float 
             raise RecordError(f'{motion.source}: window must satisfy 0 <= T0 < T1, got {window}')
         if t0 >= out.duration:
             raise RecordError(f'{motion.source}: window starts at {t0} s but the record lasts {out.duration:.3f} s')
+        if t1 > out.duration + 0.5 * dt:
+            raise RecordError(f'{motion.source}: window {t0:g}-{t1:g} s ends after the record, which lasts '
+                              f'{out.duration:.3f} s: use T1 <= {out.duration:.3f}')
         i0, i1 = int(round(t0 / dt)), min(int(round(t1 / dt)), acc.size)
         full = acc.size
         acc = acc[i0:i1].copy()

@@ -214,7 +214,7 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(12, 0.5 * len(rows) + 2), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 0.5 * len(rows) + 2.5), sharey=True)
     labels = [f"{100 * r['amplitude']:g} % {r['label']} {r['controller'].upper()}" for r in rows]
     y = np.arange(len(rows))
     for ax, key, idx in ((axes[0], 'S_f', 0), (axes[1], 'S_t', 1)):
@@ -225,10 +225,13 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
         ax.set_xlim(50, 100)
         ax.set_xlabel(f'{key} [%]')
         ax.grid(alpha=0.3, axis='x')
-        ax.legend(loc='lower left')
     axes[0].set_yticks(y, labels)
     axes[0].invert_yaxis()
-    fig.tight_layout()
+    runners = sorted({r['runner'] for r in rows})
+    fig.suptitle(f"{out_dir.name}: S_f and S_t of {len(rows)} cases ({', '.join(runners)}) beside the paper")
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc='lower center', ncol=2, frameon=False)   # below the bars, never over them
+    fig.tight_layout(rect=(0, 0.06, 1, 0.95))
     fig.savefig(out_dir / 'table.png', dpi=100)
     plt.close(fig)
 

@@ -20,6 +20,12 @@ from table_plant.models import PAPER_NOISE, SensorNoise, TableParameters
 from table_plant.safety import SafetySettings
 
 MODES = ('mounted', 'nde', 'bare')
+#: What each mode is, for --help and the first line of every summary.
+MODE_HELP = {
+    'mounted': 'the structure on the table, simulated as one plant (paper Section 3; Section 4.2 with --actual)',
+    'nde': 'the bare table disturbed by the numerical structure through u_d = f_d / k0b (paper Section 4.1)',
+    'bare': 'the bare table, undisturbed (identification)',
+}
 STRUCTURES = ('linear', 'nonlinear')
 DT = 0.001
 
@@ -99,8 +105,20 @@ class Case:
         return prepare_reference(self.ground_motion(), DT, self.amplitude, self.window)
 
     def describe(self) -> dict:
-        """JSON-ready settings of the case."""
+        """JSON-ready settings of the case, as run: the controller settings and the structure with the case's
+        controller and structure kind."""
         d = asdict(self)
         d['window'] = list(self.window) if self.window else None
         d['record'] = self.record or 'built-in synthetic'
+        d['settings'] = asdict(self.controller_settings)
+        d['structure_params'] = asdict(self.structure_model)
+        d['mode_meaning'] = MODE_HELP[self.mode] if self.mode in MODE_HELP else ''
         return d
+
+
+def on_actual_table(case: Case) -> Case:
+    """``case`` on the table carrying the steel structure of paper Section 4.2 (the Eq. 17 parameters), its
+    structure keeping the case's Eq. 11 spring."""
+    from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
+    return replace(case, table=ACTUAL_TABLE,
+                   structure_params=replace(ACTUAL_STRUCTURE, trilinear=case.structure_params.trilinear))

@@ -193,7 +193,10 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         raise CaseError(f'clock must be one of {CLOCKS}, got {clock!r}')
     if launch not in LAUNCHES:
         raise CaseError(f'launch must be one of {LAUNCHES}, got {launch!r}')
-    steps = preflight(case).steps
+    checked = preflight(case, duration)
+    steps = checked.steps
+    for warning in checked.warnings:                # before anything moves, and again in summary.json
+        print(f'warning: {warning}', file=sys.stderr)
     from table_plant.backends import BACKENDS
     if table_backend not in BACKENDS:
         raise CaseError(f'table backend must be one of {BACKENDS}, got {table_backend!r}')
@@ -202,10 +205,6 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         if case.mode == 'mounted':
             raise CaseError('--table-backend udp runs the bare table (--mode nde or bare); a mounted structure '
                             'would have to be on the target')
-    if duration is not None:
-        if not duration > 0.0:
-            raise CaseError(f'duration must be > 0 s, got {duration}')
-        steps = min(steps, int(round(duration / DT)))
     out = Path(out_dir)
     bag = out / 'bag'
     if bag.exists():
@@ -228,6 +227,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     summary = summarize_run(bag, codes, supervision)
     summary.update({'run_id': run_id, 'clock': clock, 'launch': launch, 'exit_codes': codes,
                     'cpu_s': supervision.cpu, 'settings': case.describe()})
+    summary['input_warnings'] = list(checked.warnings)
     summary['exit_code'] = run_exit_code(summary, codes, 'loop' if launch == 'grouped' else 'table_plant')
     if summary['status'] != 'finished' and not summary.get('steps') and bag.exists() and not _holds_states(bag):
         import shutil

@@ -15,8 +15,18 @@ FIGURES = ('acceleration.png', 'spectrum.png', 'hysteresis.png', 'command.png', 
            'timing.png')
 
 
-def _paper_value(settings: dict):
+#: The paper's cases: JMA Kobe NS, 0-40 s, scored over all of it.
+PAPER_WINDOW, PAPER_STEPS = [0.0, 40.0], 40000
+
+
+def _paper_value(summary: dict):
+    """The paper's (S_f, S_t) for a run that is one of its cases - the record, the 0-40 s window, every step of
+    it run - and the table's name; (None, None) for any other run (a 5 s run is not the paper's 40 s case)."""
+    settings = summary.get('settings', {})
     if 'KJM000' not in str(settings.get('record', '')):
+        return None, None
+    window = [float(v) for v in settings.get('window') or []]
+    if window != PAPER_WINDOW or summary.get('steps') != PAPER_STEPS:
         return None, None
     table, name = (TABLE2, 'Table 2') if settings.get('mode') == 'nde' else (TABLE1, 'Table 1')
     return table.get((settings.get('amplitude'), settings.get('structure'), settings.get('controller'))), name
@@ -32,7 +42,7 @@ def load_run(run_dir: Path) -> dict:
     if not (analysis_dir / 'analysis.json').is_file():
         analyze_bag(run_dir / 'bag', analysis_dir)
     analysis = json.loads((analysis_dir / 'analysis.json').read_text())
-    paper, table = _paper_value(summary.get('settings', {}))
+    paper, table = _paper_value(summary)
     return {'dir': run_dir, 'summary': summary, 'analysis': analysis, 'paper': paper, 'paper_table': table}
 
 
@@ -41,14 +51,16 @@ def _row(run: dict) -> list[str]:
     fmt = (lambda v: f'{v:.2f}' if isinstance(v, (int, float)) else 'n/a')
     paper = run['paper']
     return [run['dir'].name, f"{st.get('mode')} {st.get('structure')} {str(st.get('controller')).upper()} "
-            f"{100 * float(st.get('amplitude', 1)):g} %", f"{fmt(a.get('S_f'))} / {fmt(a.get('S_t'))}",
+            f"{100 * float(st.get('amplitude', 1)):g} %", f"{(s.get('steps') or 0) * 0.001:g}",
+            f"{fmt(a.get('S_f'))} / {fmt(a.get('S_t'))}",
             f'{paper[0]:.2f} / {paper[1]:.2f} ({run["paper_table"]})' if paper else '-',
             f"{a['tracking']['delay_estimate_ms']:.1f}", f"{a['tracking']['normalized_rms_error_pct']:.2f}",
             f"{s.get('clock', '?')}/{s.get('launch', '?')}", str(s.get('late_steps')), str(s.get('lost_messages')),
             str(s.get('status'))]
 
 
-HEAD = ['run', 'case', 'S_f / S_t [%]', 'paper S_f / S_t', 'delay [ms]', 'RMS error [%]', 'clock/launch',
+HEAD = ['run', 'case', 'duration [s]', 'S_f / S_t [%]', 'paper S_f / S_t (the 40 s case)', 'delay [ms]',
+        'RMS error [%]', 'clock/launch',
         'late steps', 'lost', 'status']
 
 

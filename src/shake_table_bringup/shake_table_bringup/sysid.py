@@ -28,6 +28,8 @@ from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE, PAPER_NOISE
 
 #: Default (denominator, numerator) orders: Eq. 16 for the bare table, Eq. 17 for the mounted one.
 ORDERS = {'bare': (2, 0), 'mounted': (4, 2)}
+#: The largest denominator order ``--order`` may ask for.
+MAX_ORDER = 8
 
 
 def sysid_case(plant: str, playback: Path, friction: float = 0.0) -> Case:
@@ -52,6 +54,10 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
     from shake_table_bringup.launch import run_graph
     if not 0.0 < amplitude_mm <= 200.0:
         raise CaseError(f'--amplitude-mm must be in (0, 200], got {amplitude_mm}')
+    if order is not None and not 1 <= order <= MAX_ORDER:
+        raise CaseError(f'--order must be in [1, {MAX_ORDER}], got {order}')
+    if plant not in ORDERS:
+        raise CaseError(f'plant must be bare or mounted, got {plant!r}')
     out_dir.mkdir(parents=True, exist_ok=True)
     u = excitation(duration, DT, band, amplitude_mm * 1e-3, seed)
     playback = out_dir / 'excitation.npy'
@@ -129,6 +135,7 @@ def _plot(frf, model, band, path: Path, title: str) -> None:
     axes[1].set_ylabel('phase [deg]')
     axes[2].semilogx(f, frf.coherence[sel], color='tab:blue', lw=0.8)
     axes[2].set_ylabel('coherence [-]')
+    axes[2].set_ylim(0.0, 1.05)                 # a coherence of 1 - 1e-12 would get an offset axis otherwise
     axes[2].set_xlabel('frequency [Hz]')
     for ax in axes:
         ax.grid(alpha=0.3, which='both')

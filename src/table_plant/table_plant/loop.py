@@ -21,12 +21,12 @@ Clocks. ``wall``: tick ``k`` is due at ``t0 + k dt`` (absolute deadlines keep th
 late is taken at once, so the schedule catches up after a stall). An answer missing at the deadline is late only
 once its peer has had a full period since the tick that produced the state it answers, and - when the plant's own
 process was paused past the deadline - half a period after the plant resumed: on schedule that is the deadline
-itself; while the plant catches up after a stall of its own, each tick waits for its answers up to a period
-instead of finding them late, so the plant's stalls and catch-up do not count against its peers. ``lockstep``: a tick is due as soon as its
-answers are in (deterministic, as fast as the peers answer) and the nodes that must keep every message
-(``progress_peers``: recorder, scorer) have confirmed all but ``lockstep_window`` steps - the back-pressure that
-keeps a fast lockstep run from overflowing a slower recorder's queue. The ramp to neutral always runs on the wall
-clock.
+itself; while the plant catches up after a stall of its own, each tick waits for its answers up to a period instead
+of finding them late, so the plant's stalls and catch-up do not count against its peers. ``lockstep``: a tick is due
+as soon as its answers are in (deterministic, as fast as the peers answer) and the nodes that must keep every
+message (``progress_peers``: recorder, scorer) have confirmed all but ``lockstep_window`` steps - the back-pressure
+that keeps a fast lockstep run from overflowing a slower recorder's queue. The ramp to neutral always runs on the
+wall clock.
 
 The adapter calls :meth:`due` / :meth:`tick` with its clock's time, feeds the answers and progress reports in, and
 publishes what :meth:`tick` returns and then what :meth:`transitions` lists. Every time is a float in seconds from
