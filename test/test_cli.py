@@ -213,3 +213,41 @@ def test_a_plain_run_twice_gets_two_directories_and_latest_points_at_the_newest(
     latest = tmp_path / 'runs' / 'latest'
     assert latest.is_symlink() and latest.resolve() == runs[-1].resolve()
     assert main(['run', '--clock', 'lockstep', '--duration', '0.3', '--out', str(runs[0])]) == 2   # holds a run
+
+
+def _figure_of(monkeypatch, draw):
+    """The matplotlib figure ``draw()`` saves, kept from being closed."""
+    import matplotlib.pyplot as plt
+    figures = []
+    monkeypatch.setattr(plt, 'close', figures.append)
+    draw()
+    return figures[-1]
+
+
+@pytest.mark.unit
+def test_the_coherence_axis_of_frf_png_is_readable_when_the_coherence_is_one(tmp_path, monkeypatch):
+    import numpy as np
+
+    from nsbc_controller.identification import FittedModel, FrequencyResponse
+    from shake_table_bringup.sysid import _plot
+    f = np.linspace(0.1, 50.0, 500)
+    model = FittedModel(np.array([1567.0]), np.array([1.0, 98.96, 1567.0]), 0.0035, 0.001)
+    frf = FrequencyResponse(f, model.response(f), np.full(f.size, 1.0 - 1e-12))
+    fig = _figure_of(monkeypatch, lambda: _plot(frf, model, (0.1, 50.0), tmp_path / 'frf.png', 'bare table'))
+    coherence = fig.axes[2]
+    fig.canvas.draw()
+    assert coherence.get_ylim() == (0.0, 1.05)
+    assert coherence.yaxis.get_offset_text().get_text() == '', 'an offset axis ("1e-12+1") is unreadable'
+
+
+@pytest.mark.unit
+def test_table_png_has_a_title_and_its_legend_stays_off_the_bars(tmp_path, monkeypatch):
+    from shake_table_bringup.campaign import write_tables
+    rows = [{'amplitude': a, 'label': 'nonlinear', 'controller': 'nsbc', 'mode': 'mounted', 'runner': 'simulate',
+             'S_f': 99.8, 'S_t': 99.5, 'status': 'finished'} for a in (0.5, 0.8, 1.0)]
+    fig = _figure_of(monkeypatch, lambda: write_tables(rows, tmp_path, None))
+    fig.canvas.draw()
+    assert 'S_f and S_t of 3 cases' in fig._suptitle.get_text()
+    assert not any(ax.get_legend() for ax in fig.axes), 'one legend for the figure, not one over each plot'
+    legend = fig.legends[0].get_window_extent()
+    assert all(legend.y1 <= ax.get_window_extent().y0 for ax in fig.axes), 'the legend lies below the plots'
