@@ -212,13 +212,10 @@ SHORT = dict(mode='nde', window=(0.0, 5.0), amplitude=0.5)
 
 
 def _case(**changes):
-    """The short case; with the wall clock a 50-step watchdog: the Python stand-in target, a third busy process
-    on these 2 shared cores, now and then misses 10 consecutive steps (docs/hardware.md)."""
-    from dataclasses import replace
-
+    """The short case (the default 10-step watchdog, which holds here since the plant's own stalls no longer
+    count against its peers)."""
     from shake_table_bringup.case import Case
-    from table_plant.safety import SafetySettings
-    return Case(**SHORT, safety=replace(SafetySettings(), watchdog_steps=50), **changes)
+    return Case(**SHORT, **changes)
 
 
 @pytest.mark.graph
