@@ -80,7 +80,10 @@ def _launched(name: str, tmp: Path, args: list[str], fault: str | None = None, s
     code = run.wait(240)
     if second is not None:
         first.wait(240)
-    s = run.summary
+    try:
+        s = run.summary
+    except FileNotFoundError:                # refused before anything was written: the reason is its one line
+        s = {'status': 'refused, nothing written', 'reason': run.output.splitlines()[-1].split('error: ', 1)[-1]}
     return {'fault': name, 'args': ' '.join(args + (second or [])), 'status': s['status'], 'reason': s['reason'],
             'exit_code': code, 'to_end_s': run.ended - t_fault, 'warnings': s.get('warnings', []),
             'lost': s.get('lost_messages')}

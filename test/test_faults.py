@@ -163,6 +163,27 @@ def test_another_experiments_messages_on_the_domain_are_ignored(tmp_path):
     assert s['online_score']['S_t'] == pytest.approx(s['S_t'], abs=1e-6)
 
 
+@pytest.mark.graph
+def test_a_plant_refuses_to_start_while_another_experiment_runs_on_its_domain(tmp_path):
+    """Nodes started by hand have no launcher lock: the plant refuses when it hears another run's table running."""
+    import rclpy
+
+    from metrics.graph import STATUS_TOPIC, latched_qos, run_tag
+    from shake_table_msgs.msg import ExperimentStatus
+
+    def other_experiment(context):
+        node = rclpy.create_node('other_experiment_plant', context=context)
+        pub = node.create_publisher(ExperimentStatus, STATUS_TOPIC, latched_qos())
+        pub.publish(ExperimentStatus(run=run_tag('other-run'), run_id='other-run', state=ExperimentStatus.RUNNING,
+                                     step=1234, total_steps=40000))
+        node.keep = pub
+        return node
+    codes, s = run_composed(CASE, 'lockstep', 6000, tmp_path, extra=[other_experiment])
+    assert codes['table_plant'] == 4, codes
+    assert 'is held by experiment other-run (running, step 1234 of 40000)' in s['reason'], s
+    assert s['steps'] == 0, 'the table never moved'
+
+
 # -- nodes killed or signalled (one process per node, wall clock) ---------------------------------------------
 
 #: One process per node stalls for 10-90 ms now and then on 2 cores (docs/reliability.md); a watchdog of 100 steps

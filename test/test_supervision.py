@@ -119,11 +119,10 @@ def test_a_second_experiment_is_refused_while_one_runs_and_the_first_is_untouche
     running = wait_for_status(lambda m: m.state == RUNNING, 60.0, lambda: first.output, 'RUNNING status')
     second = Run(tmp_path / 'b', '--clock', 'lockstep', '--duration', '3')
     assert second.wait(90) == 4, second.output
-    s = second.summary
-    assert s['status'] == 'aborted' and f'is held by experiment {running.run_id} (running' in s['reason'], s
-    assert not (tmp_path / 'b' / 'bag').exists()
-    assert not any(line.strip().startswith('step') and 'of 10000' in line for _, line in second.lines), \
-        "the newcomer showed the other run's progress"
+    # Refused by the launcher's lock on the domain, at once, before anything is written.
+    assert f'is held by experiment {running.run_id} (shake-table run, pid {first.proc.pid}' in second.output
+    assert not (tmp_path / 'b').exists()
+    assert second.ended - second.t0 < 10.0
     assert first.wait(90) == 0, first.output
     assert not any(line.strip().startswith('step') and 'of 3000' in line for _, line in first.lines)
     a = first.summary

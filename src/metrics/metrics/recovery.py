@@ -187,4 +187,3 @@ def truncated(bag: str | Path) -> bool:
             return True
         f.seek(size - len(_MAGIC))
         return f.read() != _MAGIC
-

@@ -521,7 +521,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except USER_ERRORS as err:
         print(f'shake-table {args.command}: error: {err}', file=sys.stderr)
-        return 2
+        return getattr(err, 'exit_code', 2)
     except OSError as err:          # the file system said no (a full disk, a permission): one line, not a traceback
         where = f': {err.filename}' if err.filename else ''
         print(f'shake-table {args.command}: error: {err.strerror or err}{where}', file=sys.stderr)

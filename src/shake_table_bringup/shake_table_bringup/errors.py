@@ -13,3 +13,9 @@ class CaseError(BringupError, ValueError):
 
 class PreflightError(CaseError):
     """A pre-flight check failed: the run would move the table outside its limits."""
+
+
+class DomainBusyError(BringupError):
+    """Another experiment holds the ROS domain: the run refuses to start (exit status 4, like the plant's)."""
+
+    exit_code = 4

@@ -31,6 +31,7 @@ import yaml
 from metrics.analysis import read_run, summarize
 from metrics.errors import BagError
 from shake_table_bringup.case import DT, Case
+from shake_table_bringup.domain import DomainLock
 from shake_table_bringup.errors import CaseError
 from shake_table_bringup.preflight import preflight
 
@@ -209,20 +210,21 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     bag = out / 'bag'
     if bag.exists():
         raise CaseError(f'{bag} exists already: choose another --out or remove it')
-    out.mkdir(parents=True, exist_ok=True)
     run_id = new_run_id()
-    params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id)
-    params_file = out / 'params.yaml'
-    _write_params(params, params_file)
-    nodes = [n for n in NODES if n[2] in params]
-    if launch in ('processes', 'grouped'):
-        supervision = _run_processes(nodes, params_file, progress, run_id, peer_timeout, realtime,
-                                     grouped=launch == 'grouped')
-    else:
-        t0 = os.times()
-        supervision = _run_composed(nodes, params_file, progress, run_id)
-        t1 = os.times()
-        supervision.cpu['composed'] = (t1.user - t0.user) + (t1.system - t0.system)
+    with DomainLock(run_id, out):        # another run on this domain: refused here, before anything is written
+        out.mkdir(parents=True, exist_ok=True)
+        params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id)
+        params_file = out / 'params.yaml'
+        _write_params(params, params_file)
+        nodes = [n for n in NODES if n[2] in params]
+        if launch in ('processes', 'grouped'):
+            supervision = _run_processes(nodes, params_file, progress, run_id, peer_timeout, realtime,
+                                         grouped=launch == 'grouped')
+        else:
+            t0 = os.times()
+            supervision = _run_composed(nodes, params_file, progress, run_id)
+            t1 = os.times()
+            supervision.cpu['composed'] = (t1.user - t0.user) + (t1.system - t0.system)
     codes = supervision.codes
     summary = summarize_run(bag, codes, supervision)
     summary.update({'run_id': run_id, 'clock': clock, 'launch': launch, 'exit_codes': codes,

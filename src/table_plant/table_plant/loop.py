@@ -479,4 +479,3 @@ class ExperimentLoop:
         """The state changes since the last call, oldest first (to be published after the step's record)."""
         out, self._transitions = self._transitions, []
         return out
-
