@@ -96,6 +96,7 @@ class JumpController(NSBCControllerNode):
 def write_params(case: Case, clock: str, steps: int, out: Path, overrides: dict | None = None) -> Path:
     """The graph's parameter file for ``case``, with per-node ``overrides`` merged in."""
     params = graph_parameters(case, clock, steps, out / 'bag')
+    params['table_plant']['end_file'] = str(out / 'plant_end.json')     # as the launcher does
     for node, values in (overrides or {}).items():
         params.setdefault(node, {}).update(values)
     path = out / 'params.yaml'

@@ -144,3 +144,17 @@ def test_a_finished_run_with_lost_messages_is_incomplete_and_never_scored_on_a_p
     assert s['S_t'] == pytest.approx(score(ref[keep], acc[keep], DT).s_t, abs=1e-9)
     assert s['S_f'] is None, 'a spectrum needs every sample'
     assert run_exit_code(s, {'loop': 0, 'metrics': 0}, 'loop') == 8
+
+
+@pytest.mark.unit
+def test_the_plants_own_record_of_the_end_stands_in_for_a_status_the_recorder_never_heard(tmp_path):
+    """A run whose nodes ended before DDS discovery delivered the plant's last status to the recorder (seen on a busy
+    machine), or whose recorder died: summary.json takes the end from the plant's end_file."""
+    from shake_table_bringup.launch import END_FILE, summarize_run
+    write_bag(tmp_path / 'bag', 1500, 5000, finished=False)
+    assert summarize_run(tmp_path / 'bag', {'loop': 6})['status'] == 'aborted'          # without the file
+    assert "the run ended in state 'running'" in summarize_run(tmp_path / 'bag', {'loop': 6})['reason']
+    (tmp_path / END_FILE).write_text(json.dumps({'run_id': 'x', 'state': 'aborted', 'step': 1500, 'exit_code': 6,
+                                                 'reason': 'SIGTERM received', 'late_steps': 0}))
+    s = summarize_run(tmp_path / 'bag', {'loop': 6})
+    assert (s['status'], s['reason'], s['steps']) == ('aborted', 'SIGTERM received', 1500)

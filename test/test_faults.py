@@ -230,6 +230,7 @@ def test_a_killed_recorder_is_noticed_within_a_second_and_loses_at_most_the_last
     from shake_table_bringup.launch import summarize_run
     s = summarize_run(tmp_path / 'bag', codes)
     assert s['status'] == 'aborted' and 'recorder killed by SIGKILL' in s['reason'], s
+    assert 'the run: recorder silent for' in s['reason'], 'the plant\'s own record of the end (plant_end.json)'
     assert s['bag_recovered']['chunks'] >= 2
     assert (tmp_path / 'bag' / 'metadata.yaml').is_file() and (tmp_path / 'bag.killed').is_dir()
     state = read_run(tmp_path / 'bag').topics['/table/state']

@@ -36,6 +36,8 @@ from shake_table_bringup.errors import CaseError
 from shake_table_bringup.preflight import preflight
 
 CLOCKS = ('wall', 'lockstep')
+#: The plant's record of how the run ended, beside the bag (``table_plant`` parameter ``end_file``).
+END_FILE = 'plant_end.json'
 LAUNCHES = ('processes', 'composed', 'grouped')
 #: --launch grouped: the 1 kHz loop in one process, the metrics nodes in another.
 GROUPS = {'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'), 'metrics': ('recorder', 'scorer')}
@@ -214,6 +216,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     with DomainLock(run_id, out):        # another run on this domain: refused here, before anything is written
         out.mkdir(parents=True, exist_ok=True)
         params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id)
+        params['table_plant']['end_file'] = str(out / END_FILE)
         params_file = out / 'params.yaml'
         _write_params(params, params_file)
         nodes = [n for n in NODES if n[2] in params]
@@ -237,6 +240,15 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         summary['bag_removed'] = 'no step ran'
     (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=str))
     return RunOutcome(summary=summary, exit_codes=codes, out_dir=out)
+
+
+def _plant_end(path: Path) -> dict | None:
+    """The plant's record of the end of the run (``END_FILE``), or None."""
+    try:
+        end = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return end if end.get('state') in ('finished', 'aborted') else None
 
 
 def _holds_states(bag: Path) -> bool:
@@ -270,7 +282,9 @@ def summarize_run(bag: Path, codes: dict[str, int], supervision=None) -> dict:
     """
     fault = supervision.fault if supervision is not None else ''
     if not bag.exists():
-        out = {'status': 'aborted', 'reason': fault or f'no bag was written (exit codes {codes})', 'steps': 0}
+        end = _plant_end(bag.parent / END_FILE)
+        out = {'status': 'aborted', 'steps': 0,
+               'reason': fault or (end['reason'] if end else f'no bag was written (exit codes {codes})')}
         if supervision is not None and supervision.exit_code:
             out['launcher_exit_code'] = supervision.exit_code
         return out
@@ -287,6 +301,11 @@ def summarize_run(bag: Path, codes: dict[str, int], supervision=None) -> dict:
                      'truncated_bytes': report.truncated_bytes, 'original': str(bag) + '.killed'}
     summary = summarize(read_run(bag), DT)
     warnings = summary.setdefault('warnings', [])
+    end = _plant_end(bag.parent / END_FILE)
+    if end is not None and summary['status'] not in ('finished', 'aborted', 'incomplete'):
+        # The plant ended the run but its status never reached the recorder (it ended before it was discovered,
+        # or the recorder died): the plant's own record of the end.
+        summary.update({'status': end['state'], 'reason': end['reason'], 'steps': summary['steps'] or end['step']})
     if recovered is not None:
         summary['bag_recovered'] = recovered
     recorder = codes.get('recorder', codes.get('metrics'))

@@ -115,6 +115,8 @@ class TablePlantNode(Node):
         window = declare(self, 'lockstep_window', 500, 'lockstep: most steps ahead of the slowest progress peer '
                          '(below the 1000-deep queues of the per-step topics)', 1, 900)
         self.run_id = declare(self, 'run_id', '', 'identity of this run ("" = a new one)') or new_run_id()
+        self.end_file = declare(self, 'end_file', '', 'where to write the end of the run (state, reason, step, exit '
+                                'status) as JSON, for a launcher that cannot count on hearing it ("" = nowhere)')
         self.tag = run_tag(self.run_id)
         safety = declare_safety(self)
         backend = declare(self, 'table_backend', 'simulated', 'the table: the model in this process, or a '
@@ -204,7 +206,25 @@ class TablePlantNode(Node):
                     f'{change.state.name.lower() if change.state is RunState.FINISHED else "ABORTED"} at step '
                     f'{change.step}: {change.reason} ({self.loop.late_steps} steps with late answers)')
                 self.exit_code = self.loop.exit_code
+                self._write_end(change)
                 self.create_timer(max(self.linger, 0.01), self._finish)
+
+    def _write_end(self, change) -> None:
+        """The end of the run into ``end_file`` (atomically): the launcher's record of it when the status did not
+        reach anyone before the nodes ended (DDS discovery can take seconds on a busy machine)."""
+        if not self.end_file:
+            return
+        import json
+        import os
+        path = self.end_file
+        try:
+            with open(path + '.tmp', 'w') as f:
+                json.dump({'run_id': self.run_id, 'state': change.state.name.lower(), 'reason': change.reason,
+                           'step': change.step, 'exit_code': self.loop.exit_code,
+                           'late_steps': self.loop.late_steps}, f)
+            os.replace(path + '.tmp', path)
+        except OSError as err:
+            self.get_logger().error(f'cannot write the end of the run to {path}: {err}')
 
     def _finish(self) -> None:
         if not self.done:
