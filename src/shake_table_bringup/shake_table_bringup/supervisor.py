@@ -36,7 +36,7 @@ from pathlib import Path
 FAULT_GRACE_S = 2.0
 #: After FINISHED or ABORTED, how long the nodes may take to exit (the recorder drains for up to 5 s) [s]; after a
 #: run that never took a step, which has nothing to drain.
-END_GRACE_S, UNSTARTED_GRACE_S = 10.0, 3.0
+END_GRACE_S, UNSTARTED_GRACE_S = 10.0, 1.0
 #: Exit status with which the plant ends a run it has reported (finished, limit, peers, watchdog, signal, target).
 PLANT_ENDS = (0, 3, 4, 5, 6, 7)
 #: After SIGINT, how long before SIGKILL [s].

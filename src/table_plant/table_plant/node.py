@@ -207,7 +207,9 @@ class TablePlantNode(Node):
                     f'{change.step}: {change.reason} ({self.loop.late_steps} steps with late answers)')
                 self.exit_code = self.loop.exit_code
                 self._write_end(change)
-                self.create_timer(max(self.linger, 0.01), self._finish)
+                # A run that never took a step has nothing in flight: the acknowledgements are all it waits for.
+                linger = self.linger if change.step > 0 else 0.0
+                self.create_timer(max(linger, 0.01), self._finish)
 
     def _write_end(self, change) -> None:
         """The end of the run into ``end_file`` (atomically): the launcher's record of it when the status did not
