@@ -118,7 +118,7 @@ _HOP_CHILD = r'''
 import sys, time, rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.task import Future
-from metrics.graph import step_qos
+from shake_table_graph.qos import step_qos
 from shake_table_msgs.msg import StructureDisturbance
 role, duration = sys.argv[1], float(sys.argv[2])
 rclpy.init()

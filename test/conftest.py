@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -22,11 +21,10 @@ def kobe_ns() -> Path:
 @pytest.fixture
 def rclpy_context():
     """An initialised rclpy context for one test, shut down afterwards."""
-    rclpy = pytest.importorskip('rclpy')
-    context = rclpy.context.Context()
-    rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')))
-    yield context
-    rclpy.shutdown(context=context)
+    pytest.importorskip('rclpy')
+    from shake_table_graph.runtime import Runtime
+    with Runtime(handle_signals=False) as runtime:
+        yield runtime.context
 
 
 #: The test tiers (README "Tests"): every test carries exactly one.

@@ -19,19 +19,19 @@ from pathlib import Path
 
 import rclpy
 import yaml
-from rclpy.signals import SignalHandlerOptions
 
-from metrics.node_main import StopFlag, close_nodes, make_executor, spin_nodes
 from nsbc_controller.node import NSBCControllerNode
 from numerical_structure.node import NumericalStructureNode
 from shake_table_bringup.case import Case
-from shake_table_bringup.compose import create
-from shake_table_bringup.launch import graph_parameters, summarize_run
+from shake_table_bringup.node_parameters import graph_parameters
+from shake_table_bringup.run_summary import summarize_run
+from shake_table_graph.registry import NODES, create
+from shake_table_graph.runtime import Runtime
 
 ROOT = Path(__file__).resolve().parents[1]
 #: sitecustomize that injects SHAKE_TABLE_FAULT into the node processes (see its docstring).
 FAULTS = ROOT / 'test' / 'fault_injection'
-GRAPH = ('recorder', 'scorer', 'numerical_structure', 'nsbc_controller', 'table_plant')
+GRAPH = tuple(spec.name for spec in NODES)
 
 
 def _stalling(base):
@@ -113,53 +113,44 @@ def run_composed(case: Case, clock: str, steps: int, out: Path, faulty: dict | N
     Returns the exit code of each node and the run's summary (from its bag).
     """
     params = write_params(case, clock, steps, out, overrides)
-    context = rclpy.context.Context()
-    rclpy.init(args=['--ros-args', '--params-file', str(params)], context=context,
-               domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')), signal_handler_options=SignalHandlerOptions.NO)
-    executor = make_executor(context)
-    stop = StopFlag()
     nodes = []
-    try:
-        for name in GRAPH:
-            cls = (faulty or {}).get(name)
-            nodes.append(cls(context=context) if cls is not None else create(name, context))
-        others = [make(context) for make in extra]
-        for node in others:
-            executor.add_node(node)
-        spin_nodes(nodes, executor, stop, context)
-        for node in others:
-            executor.remove_node(node)
-            node.destroy_node()
-        codes = {n.get_name(): int(getattr(n, 'exit_code', 0)) for n in nodes}
-    finally:
-        close_nodes(nodes, executor, stop)
-        rclpy.shutdown(context=context)
+    with Runtime(['--ros-args', '--params-file', str(params)], handle_signals=False) as runtime:
+        try:
+            for name in GRAPH:
+                cls = (faulty or {}).get(name)
+                nodes.append(cls(context=runtime.context) if cls is not None else create(name, runtime.context))
+            others = [make(runtime.context) for make in extra]
+            for node in others:
+                runtime.executor.add_node(node)
+            runtime.spin(nodes)
+            for node in others:
+                runtime.executor.remove_node(node)
+                node.destroy_node()
+            codes = {n.get_name(): int(getattr(n, 'exit_code', 0)) for n in nodes}
+        finally:
+            runtime.close(nodes)
     return codes, summarize_run(out / 'bag', codes)
 
 
 def wait_for_status(accept, timeout: float = 60.0, describe=lambda: '', what: str = 'the awaited status'):
     """Block until the plant publishes an /experiment/status for which ``accept(msg)`` is true; return it."""
-    from metrics.graph import STATUS_TOPIC, latched_qos
+    from shake_table_graph.qos import latched_qos
+    from shake_table_graph.topics import STATUS_TOPIC
     from shake_table_msgs.msg import ExperimentStatus
-    context = rclpy.context.Context()
-    rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')))
-    node = rclpy.create_node('fault_probe', context=context)
     seen = []
-    node.create_subscription(ExperimentStatus, STATUS_TOPIC, lambda m: seen.append(m) if accept(m) else None,
-                             latched_qos())
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    deadline = time.monotonic() + timeout
-    try:
-        while not seen:
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'no {what} in {timeout:g} s: {describe()}')
-            executor.spin_once(timeout_sec=0.05)
-    finally:
-        executor.remove_node(node)
-        node.destroy_node()
-        executor.shutdown()
-        rclpy.shutdown(context=context)
+    with Runtime(handle_signals=False) as runtime:
+        node = rclpy.create_node('fault_probe', context=runtime.context)
+        node.create_subscription(ExperimentStatus, STATUS_TOPIC, lambda m: seen.append(m) if accept(m) else None,
+                                 latched_qos())
+        runtime.executor.add_node(node)
+        deadline = time.monotonic() + timeout
+        try:
+            while not seen:
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f'no {what} in {timeout:g} s: {describe()}')
+                runtime.spin_once(0.05)
+        finally:
+            runtime.close([node])
     return seen[0]
 
 
@@ -175,12 +166,12 @@ class ProcessGraph:
         self.params = params
         self.logs = {}
         self.procs: dict[str, subprocess.Popen] = {}
-        packages = {'recorder': 'metrics', 'scorer': 'metrics'}
-        for name in GRAPH:
+        for spec in NODES:
+            name = spec.name
             log = open(params.parent / f'{name}.log', 'w')
             self.logs[name] = log
             self.procs[name] = subprocess.Popen(
-                [str(ROOT / 'scripts' / 'run-node'), packages.get(name, name), name, '--ros-args',
+                [str(ROOT / 'scripts' / 'run-node'), spec.package, spec.executable, '--ros-args',
                  '--params-file', str(params)], stdout=log, stderr=subprocess.STDOUT)
 
     def wait_for_step(self, step: int, timeout: float = 60.0) -> None:

@@ -140,7 +140,8 @@ def test_another_experiments_messages_on_the_domain_are_ignored(tmp_path):
     and the recorder ignore them; the run is the offline simulation, step for step."""
     import rclpy
 
-    from metrics.graph import COMMAND_TOPIC, STATE_TOPIC, step_qos
+    from shake_table_graph.qos import step_qos
+    from shake_table_graph.topics import COMMAND_TOPIC, STATE_TOPIC
     from shake_table_bringup.simulation import simulate
     from shake_table_msgs.msg import ControllerCommand, TableState
 
@@ -168,7 +169,8 @@ def test_a_plant_refuses_to_start_while_another_experiment_runs_on_its_domain(tm
     """Nodes started by hand have no launcher lock: the plant refuses when it hears another run's table running."""
     import rclpy
 
-    from metrics.graph import STATUS_TOPIC, latched_qos, run_tag
+    from shake_table_graph.qos import latched_qos
+    from shake_table_graph.topics import STATUS_TOPIC, run_tag
     from shake_table_msgs.msg import ExperimentStatus
 
     def other_experiment(context):
@@ -227,7 +229,7 @@ def test_a_killed_recorder_is_noticed_within_a_second_and_loses_at_most_the_last
     assert 'recorder silent for' in trip, trip
     noticed = float(trip.split('] [', 2)[1]) - killed_at
     assert noticed < 1.1, f'the recorder was noticed {noticed:.2f} s after its death'
-    from shake_table_bringup.launch import summarize_run
+    from shake_table_bringup.run_summary import summarize_run
     s = summarize_run(tmp_path / 'bag', codes)
     assert s['status'] == 'aborted' and 'recorder killed by SIGKILL' in s['reason'], s
     assert 'the run: recorder silent for' in s['reason'], 'the plant\'s own record of the end (plant_end.json)'

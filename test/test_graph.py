@@ -13,7 +13,8 @@ import yaml
 from conftest import ROOT
 from metrics.analysis import read_run, summarize
 from shake_table_bringup.case import Case
-from shake_table_bringup.launch import graph_parameters, run_graph
+from shake_table_bringup.launch import run_graph
+from shake_table_bringup.node_parameters import graph_parameters
 from shake_table_bringup.simulation import simulate
 
 pytest.importorskip('rclpy')
@@ -153,6 +154,6 @@ def test_grouped_launch_runs_the_loop_and_the_metrics_in_two_processes(tmp_path)
 @pytest.mark.unit
 def test_compose_entry_point_rejects_unknown_nodes():
     import sys
-    proc = subprocess.run([sys.executable, '-m', 'shake_table_bringup.compose', 'table_plant', 'nonsense'],
+    proc = subprocess.run([sys.executable, '-m', 'shake_table_graph.compose', 'table_plant', 'nonsense'],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and 'unknown: nonsense' in proc.stderr

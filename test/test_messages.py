@@ -113,7 +113,7 @@ def test_the_run_tag_is_read_from_the_raw_bytes_of_every_message(name):
     """The recorder keeps only its run's messages by reading the tag at a fixed offset, without deserialising."""
     from rclpy.serialization import serialize_message
 
-    from metrics.graph import raw_run_tag
+    from shake_table_graph.topics import raw_run_tag
     raw = serialize_message(build(name))
     assert raw_run_tag(raw) == 0xDEADBEEF
     store = project_typestore()

@@ -1,6 +1,8 @@
 """Reading a run back from its bag: signals aligned by step, scores recomputed, timing and losses.
 
-Nothing is analysed from memory: ``shake-table run`` writes its summary from the bag through this module.
+Nothing is analysed from memory: ``shake-table run`` writes its summary from the bag through this module. The
+topics are found by their message type (``shake_table_msgs/msg/TableState`` ...), not by name, so this module
+needs neither ROS nor the graph's plumbing, and a bag recorded with remapped topics reads the same.
 """
 
 from __future__ import annotations
@@ -13,9 +15,8 @@ from pathlib import Path
 import numpy as np
 from rosbags.highlevel import AnyReader
 
-from metrics.bag import project_typestore
+from metrics.bag import MSG_PACKAGE, project_typestore
 from metrics.errors import BagError, SignalMismatchError
-from metrics.graph import COMMAND_TOPIC, DISTURBANCE_TOPIC, SCORE_TOPIC, STATE_TOPIC, STATUS_TOPIC
 from metrics.scores import score_present
 
 STATUS_NAMES = {0: 'waiting', 1: 'running', 2: 'finished', 3: 'aborted', 4: 'stopping'}
@@ -23,12 +24,13 @@ STATUS_NAMES = {0: 'waiting', 1: 'running', 2: 'finished', 3: 'aborted', 4: 'sto
 SIGNAL_UNITS = {'reference': 'm_s2', 'acceleration': 'm_s2', 'displacement': 'm', 'command': 'm',
                 'feedforward': 'm', 'feedback': 'm', 'nonlinear_signal': 'm_s2', 'drift': 'm',
                 'restoring_force': 'N'}
+#: The per-step messages and the fields read from them, by message type (``shake_table_msgs/msg/<name>``).
 _FIELDS = {
-    STATE_TOPIC: ('displacement', 'acceleration', 'command', 'disturbance', 'structure_force', 'structure_drift',
+    'TableState': ('displacement', 'acceleration', 'command', 'disturbance', 'structure_force', 'structure_drift',
                   'structure_restoring_force', 'late_answers', 'interlocked'),
-    COMMAND_TOPIC: ('command', 'reference_acceleration', 'feedforward', 'feedback', 'model_acceleration',
+    'ControllerCommand': ('command', 'reference_acceleration', 'feedforward', 'feedback', 'model_acceleration',
                     'nonlinear_signal', 'measured_acceleration'),
-    DISTURBANCE_TOPIC: ('disturbance', 'force', 'drift', 'restoring_force', 'table_velocity'),
+    'StructureDisturbance': ('disturbance', 'force', 'drift', 'restoring_force', 'table_velocity'),
 }
 
 
@@ -54,14 +56,36 @@ class RunData:
     total_steps: int
     online_score: dict | None
     message_counts: dict[str, int] = field(default_factory=dict)
+    #: The bag's topic of each per-step message type (``TableState`` -> ``/table/state``).
+    topic_of: dict[str, str] = field(default_factory=dict)
+
+    def of_type(self, name: str) -> TopicData | None:
+        """The per-step topic whose messages are ``shake_table_msgs/msg/<name>``, or None when the bag has none."""
+        topic = self.topic_of.get(name)
+        return self.topics.get(topic) if topic is not None else None
+
+    @property
+    def state(self) -> TopicData | None:
+        """The table's states (``TableState``)."""
+        return self.of_type('TableState')
+
+    @property
+    def command(self) -> TopicData | None:
+        """The controller's commands (``ControllerCommand``)."""
+        return self.of_type('ControllerCommand')
+
+    @property
+    def disturbance(self) -> TopicData | None:
+        """The numerical structure's disturbances (``StructureDisturbance``)."""
+        return self.of_type('StructureDisturbance')
 
     def complete_steps(self) -> int:
         """Leading steps present on both the state and the command topic."""
-        if STATE_TOPIC not in self.topics or COMMAND_TOPIC not in self.topics:
+        state, command = self.state, self.command
+        if state is None or command is None:
             return 0
-        n = min(self.topics[STATE_TOPIC].steps.size, self.topics[COMMAND_TOPIC].steps.size)
-        ok = (~np.isnan(self.topics[STATE_TOPIC].fields['acceleration'][:n])
-              & ~np.isnan(self.topics[COMMAND_TOPIC].fields['reference_acceleration'][:n]))
+        n = min(state.steps.size, command.steps.size)
+        ok = (~np.isnan(state.fields['acceleration'][:n]) & ~np.isnan(command.fields['reference_acceleration'][:n]))
         bad = np.flatnonzero(~ok)
         return int(n if bad.size == 0 else bad[0])
 
@@ -73,6 +97,8 @@ def read_run(bag: str | Path) -> RunData:
         raise BagError(f'{path}: no such bag')
     store = project_typestore()
     raw: dict[str, dict[int, tuple]] = {}
+    topic_of: dict[str, str] = {}
+    kind: dict[str, str] = {}                    # topic -> short message type name
     dup: dict[str, int] = {}
     counts: dict[str, int] = {}
     status, reason, steps_run, total = 'unknown', '', 0, 0
@@ -90,25 +116,30 @@ def read_run(bag: str | Path) -> RunData:
         raise BagError(f'{path}: cannot open bag: {err}') from err
     try:
         for conn in reader.connections:          # a per-step topic recorded without a single message is empty
-            if conn.topic in _FIELDS:
-                raw.setdefault(conn.topic, {})
+            package, _, name = conn.msgtype.partition('/msg/')
+            if package == MSG_PACKAGE:
+                kind[conn.topic] = name
+                if name in _FIELDS:
+                    raw.setdefault(conn.topic, {})
+                    topic_of[name] = conn.topic
         for conn, _t, data in reader.messages():
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            name = kind.get(conn.topic, '')
             msg = reader.deserialize(data, conn.msgtype)
-            if conn.topic in _FIELDS:
-                rows = raw.setdefault(conn.topic, {})
+            if name in _FIELDS:
+                rows = raw[conn.topic]
                 if msg.step in rows:
                     dup[conn.topic] = dup.get(conn.topic, 0) + 1
                     continue
                 stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-                rows[int(msg.step)] = (stamp,) + tuple(float(getattr(msg, f, 0.0)) for f in _FIELDS[conn.topic])
-            elif conn.topic == STATUS_TOPIC:
+                rows[int(msg.step)] = (stamp,) + tuple(float(getattr(msg, f, 0.0)) for f in _FIELDS[name])
+            elif name == 'ExperimentStatus':
                 if msg.state >= 2 or status == 'unknown':
                     status = STATUS_NAMES.get(int(msg.state), str(msg.state))
                     reason = msg.reason
                     steps_run = int(msg.step)
                 total = int(msg.total_steps)
-            elif conn.topic == SCORE_TOPIC:
+            elif name == 'Score':
                 online = {'S_t': float(msg.s_t), 'S_f': float(msg.s_f), 'samples': int(msg.samples),
                           'controller': msg.controller}
     finally:
@@ -116,19 +147,21 @@ def read_run(bag: str | Path) -> RunData:
     topics = {}
     for topic, rows in raw.items():
         n = max(rows) + 1 if rows else 0
-        table = np.full((n, 1 + len(_FIELDS[topic])), np.nan)
+        fields = _FIELDS[kind[topic]]
+        table = np.full((n, 1 + len(fields)), np.nan)
         for step, values in rows.items():
             table[step] = values
         topics[topic] = TopicData(steps=np.arange(n), stamps=table[:, 0],
-                                  fields={f: table[:, i + 1] for i, f in enumerate(_FIELDS[topic])},
+                                  fields={f: table[:, i + 1] for i, f in enumerate(fields)},
                                   duplicates=dup.get(topic, 0))
-    if status not in ('finished', 'aborted', 'stopping') and STATE_TOPIC in topics:
+    run = RunData(path=path, topics=topics, status=status, reason=reason, steps_run=steps_run, total_steps=total,
+                  online_score=online, message_counts=counts, topic_of=topic_of)
+    if status not in ('finished', 'aborted', 'stopping') and run.state is not None:
         # No end status (a recovered bag of a killed recorder): the run is the gap-free prefix of the states.
-        missing = np.flatnonzero(np.isnan(topics[STATE_TOPIC].stamps))
-        steps_run = int(missing[0]) if missing.size else int(topics[STATE_TOPIC].steps.size)
-        reason = ''
-    return RunData(path=path, topics=topics, status=status, reason=reason, steps_run=steps_run,
-                   total_steps=total, online_score=online, message_counts=counts)
+        missing = np.flatnonzero(np.isnan(run.state.stamps))
+        run.steps_run = int(missing[0]) if missing.size else int(run.state.steps.size)
+        run.reason = ''
+    return run
 
 
 def _padded(values: np.ndarray, n: int) -> np.ndarray:
@@ -165,9 +198,9 @@ def summarize(run: RunData, dt: float = 0.001) -> dict:
                          f'({missing}); S_t is scored on the steps that have their data, S_f not at all')
     out.update({'S_t': None, 'S_f': None, 'scored_steps': 0})   # nothing to score: no step, or identification
     n = run.steps_run
-    if n > 0 and STATE_TOPIC in run.topics and COMMAND_TOPIC in run.topics:
-        ref = _padded(run.topics[COMMAND_TOPIC].fields['reference_acceleration'], n)
-        acc = _padded(run.topics[STATE_TOPIC].fields['acceleration'], n)
+    if n > 0 and run.state is not None and run.command is not None:
+        ref = _padded(run.command.fields['reference_acceleration'], n)
+        acc = _padded(run.state.fields['acceleration'], n)
         present = ~np.isnan(ref) & ~np.isnan(acc)
         if np.any(ref[present] != 0.0):
             try:
@@ -178,7 +211,7 @@ def summarize(run: RunData, dt: float = 0.001) -> dict:
                 out.update({'S_t': s.s_t, 'S_f': s.s_f, 'scored_steps': s.samples})
     out['online_score'] = run.online_score
     out['duplicate_messages'] = int(sum(d.duplicates for d in run.topics.values()))
-    state = run.topics.get(STATE_TOPIC)
+    state = run.state
     if state is not None and run.steps_run > 1:
         late = state.fields['late_answers'][:run.steps_run]
         out['late_steps'] = int(np.count_nonzero(late > 0))
@@ -192,9 +225,9 @@ def summarize(run: RunData, dt: float = 0.001) -> dict:
         span = stamps[~np.isnan(stamps)]
         out['mean_rate_hz'] = ((span.size - 1) / (span[-1] - span[0])) if span.size > 1 and span[-1] > span[0] \
             else None
-        for topic, name in ((COMMAND_TOPIC, 'controller'), (DISTURBANCE_TOPIC, 'structure')):
-            if topic in run.topics:
-                ans = run.topics[topic].stamps[:run.steps_run]
+        for answers, name in ((run.command, 'controller'), (run.disturbance, 'structure')):
+            if answers is not None:
+                ans = answers.stamps[:run.steps_run]
                 m = min(ans.size, stamps.size)
                 lat = (ans[:m] - stamps[:m])[~np.isnan(ans[:m] - stamps[:m])]
                 if lat.size:
@@ -269,8 +302,8 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
     if n == 0:
         raise BagError(f'{bag}: no step has both a table state and a controller command')
     out.mkdir(parents=True, exist_ok=True)
-    state = run.topics[STATE_TOPIC].fields
-    cmd = run.topics[COMMAND_TOPIC].fields
+    state = run.state.fields
+    cmd = run.command.fields
 
     def applied(x: np.ndarray) -> np.ndarray:
         # The answer to state k is applied at step k + 1.
@@ -280,14 +313,14 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
                'displacement': state['displacement'][:n], 'command': state['command'][:n],
                'feedforward': applied(cmd['feedforward']), 'feedback': applied(cmd['feedback']),
                'nonlinear_signal': cmd['nonlinear_signal'][:n]}
-    if DISTURBANCE_TOPIC in run.topics:
-        dist = run.topics[DISTURBANCE_TOPIC].fields
+    if run.disturbance is not None:
+        dist = run.disturbance.fields
         signals['drift'] = np.nan_to_num(dist['drift'][:n])
         signals['restoring_force'] = np.nan_to_num(dist['restoring_force'][:n])
     else:
         signals['drift'] = state['structure_drift'][:n]
         signals['restoring_force'] = state['structure_restoring_force'][:n]
-    stamps = run.topics[STATE_TOPIC].stamps[:n]
+    stamps = run.state.stamps[:n]
     timing = {'periods': np.diff(stamps[~np.isnan(stamps)]), 'late_answers': state['late_answers'][:n]}
     result = dict(s)
     result['warnings'] = warnings

@@ -13,10 +13,11 @@ import sys
 import numpy as np
 from rclpy.node import Node
 
-from metrics.answering import answer_table_states
-from metrics.graph import COMMAND_TOPIC, stamp_now, step_qos
-from metrics.node_main import run_node
-from metrics.parameters import declare
+from shake_table_graph.answering import answer_table_states
+from shake_table_graph.qos import step_qos
+from shake_table_graph.topics import COMMAND_TOPIC, stamp_now
+from shake_table_graph.runtime import run_node
+from shake_table_graph.parameters import declare
 from nsbc_controller.controller import CONTROLLERS, ControllerSettings, PlaybackController, SignalBasedController
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import UNITS, prepare_reference, read_record, synthetic_motion

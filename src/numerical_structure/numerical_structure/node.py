@@ -10,10 +10,11 @@ import sys
 
 from rclpy.node import Node
 
-from metrics.answering import answer_table_states
-from metrics.graph import DISTURBANCE_TOPIC, stamp_now, step_qos
-from metrics.node_main import run_node
-from metrics.parameters import declare
+from shake_table_graph.answering import answer_table_states
+from shake_table_graph.qos import step_qos
+from shake_table_graph.topics import DISTURBANCE_TOPIC, stamp_now
+from shake_table_graph.runtime import run_node
+from shake_table_graph.parameters import declare
 from numerical_structure.parameters import declare_structure
 from numerical_structure.sdof import SDOFStructure
 from numerical_structure.velocity import VelocityFusion

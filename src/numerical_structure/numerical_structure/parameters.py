@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rclpy.node import Node
 
-from metrics.parameters import declare
+from shake_table_graph.parameters import declare
 from numerical_structure.sdof import StructureParameters
 from numerical_structure.springs import TrilinearParameters
 

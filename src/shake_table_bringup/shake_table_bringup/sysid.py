@@ -19,7 +19,6 @@ import numpy as np
 import yaml
 
 from metrics.analysis import read_run
-from metrics.graph import STATE_TOPIC
 from nsbc_controller.identification import (bare_table_parameters, excitation, fit_transfer_function, frf_h1,
                                              mounted_table_parameters)
 from shake_table_bringup.case import DT, Case
@@ -67,7 +66,7 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
                         target=target)
     if outcome.summary.get('status') != 'finished':
         raise CaseError(f'identification run did not finish: {outcome.summary.get("reason")}')
-    state = read_run(outcome.out_dir / 'bag').topics[STATE_TOPIC].fields
+    state = read_run(outcome.out_dir / 'bag').state.fields
     frf = frf_h1(state['command'], state['displacement'], DT, segment=segment)
     n_den, n_num = ORDERS[plant] if order is None else (order, max(0, order - 2))
     model = fit_transfer_function(frf, n_den, n_num, band_hz=band)

@@ -23,6 +23,7 @@ import sys
 import time
 from dataclasses import dataclass
 
+from shake_table_graph.registry import BY_NAME
 from table_plant.backends import PING_STEP
 from table_plant.errors import StrokeLimitError, TablePlantError
 from table_plant.models import PAPER_NOISE, SensorNoise, TableParameters, TablePlant
@@ -32,9 +33,9 @@ from table_plant.udp_protocol import (FLAG_END, STATUS_RUNNING, STATUS_STROKE, S
 
 FAULTS = ('silent', 'delay', 'sequence', 'garbage')
 DEFAULT_ADDRESS = '127.0.0.1:9870'
-#: Nice value of the stand-in where permitted: that of the plant (shake_table_bringup.launch.LOOP_NICE), so it is
+#: Nice value of the stand-in where permitted: that of the plant (shake_table_graph.registry.NODES), so it is
 #: not starved by the graph on 2 cores (stalls of 10 ms at normal priority tripped the host's watchdog).
-TARGET_NICE = -15
+TARGET_NICE = BY_NAME['table_plant'].nice
 
 
 @dataclass(frozen=True)

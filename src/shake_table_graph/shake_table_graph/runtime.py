@@ -1,4 +1,7 @@
-"""One ``main()`` for every node of the project, and the spin loop shared with the composed launcher.
+"""The one runtime of the graph: every node's ``main()``, ``compose``, the launcher and the test fixtures.
+
+:class:`Runtime` is an rclpy context of its own, initialised without rclpy's signal handlers, with its executor
+and a stop flag; :func:`run_nodes` spins nodes in it until they are done.
 
 A node that ends by itself (the experiment finished) sets ``node.done = True`` and ``node.exit_code``; the loop
 then returns. SIGINT and SIGTERM set a flag that the loop polls, so a signal never interrupts a callback
@@ -89,7 +92,8 @@ def finish_when_acked(node: Node, publishers, timeout: float = 5.0) -> None:
 
 def make_executor(context=None):
     """The executor of every node: ``EventsExecutor`` holds 1 kHz here where SingleThreadedExecutor does not
-    (DESIGN.md section 4); it is driven by a ``spin_once`` loop, which was verified to shut down cleanly.
+    (docs/architecture.md "Executor"); it is driven by a ``spin_once`` loop, which was verified to shut down
+    cleanly.
     ``SHAKE_TABLE_EXECUTOR=single`` selects SingleThreadedExecutor, the baseline of bench/loop_timing.py."""
     cls = SingleThreadedExecutor if os.environ.get('SHAKE_TABLE_EXECUTOR') == 'single' else EventsExecutor
     return cls(context=context) if context is not None else cls()
@@ -132,8 +136,8 @@ def spin_nodes(nodes: Sequence[Node], executor, stop: StopFlag, context=None) ->
 
 
 def close_nodes(nodes: Sequence[Node], executor, stop: StopFlag) -> None:
-    """Log, remove and destroy the nodes (their ``destroy_node`` finalises what they own), then shut the executor
-    down (module docstring: Teardown)."""
+    """Log, remove and destroy the nodes (their ``destroy_node`` finalises what they own; module docstring:
+    Teardown)."""
     for node in nodes:
         node.get_logger().info(f'shutting down ({stop.signal_name or "done"})')
         executor.remove_node(node)
@@ -144,39 +148,85 @@ def close_nodes(nodes: Sequence[Node], executor, stop: StopFlag) -> None:
             pass
     for node in nodes:
         node.destroy_node()
-    executor.shutdown(timeout_sec=1.0)
+
+
+class Runtime:
+    """An rclpy context of its own with its executor and stop flag: ``with Runtime(args) as rt: ...``.
+
+    The context is initialised without rclpy's signal handlers (they would invalidate it before the nodes can log
+    and clean up); with ``handle_signals`` SIGINT and SIGTERM set :attr:`stop` instead, and the previous handlers
+    are back after the ``with``. On leaving, the executor and the context are shut down.
+
+    Parameters
+    ----------
+    args : sequence of str, optional
+        Command-line arguments (``--ros-args ...`` is what rclpy reads); none by default.
+    handle_signals : bool
+        Install :attr:`stop` as the SIGINT and SIGTERM handler for the lifetime of the runtime.
+    """
+
+    def __init__(self, args: Sequence[str] | None = None, handle_signals: bool = True) -> None:
+        self.args = list(args) if args is not None else []
+        self.handle_signals = handle_signals
+        self.context = rclpy.context.Context()
+        self.stop = StopFlag()
+        self.executor = None
+        self._old_handlers: tuple | None = None
+
+    def __enter__(self) -> Runtime:
+        rclpy.init(args=self.args, context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        if self.handle_signals:
+            self._old_handlers = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+            self.stop.install()
+        self.executor = make_executor(self.context)
+        return self
+
+    def spin(self, nodes: Sequence[Node]) -> None:
+        """Spin ``nodes`` until every one is done, a signal came or the context shut down (:func:`spin_nodes`)."""
+        spin_nodes(nodes, self.executor, self.stop, self.context)
+
+    def spin_once(self, timeout_sec: float) -> None:
+        """Handle every event for ``timeout_sec`` seconds (:func:`spin_for`)."""
+        spin_for(self.executor, timeout_sec)
+
+    def close(self, nodes: Sequence[Node]) -> None:
+        """Remove and destroy ``nodes`` (:func:`close_nodes`)."""
+        close_nodes(nodes, self.executor, self.stop)
+
+    def __exit__(self, *_exc) -> None:
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+            if self.context.ok():
+                rclpy.shutdown(context=self.context)
+        finally:
+            if self._old_handlers is not None:
+                signal.signal(signal.SIGINT, self._old_handlers[0])
+                signal.signal(signal.SIGTERM, self._old_handlers[1])
 
 
 def run_nodes(factories: Sequence[Callable[..., Node]], args: Sequence[str] | None = None) -> int:
     """Create the nodes from ``factories`` (each called with ``context=``), spin them until they are done or
     signalled, and return the process's exit status (the largest of the nodes', 2 for a parameter error)."""
-    # rclpy's own handler would invalidate the context before we can log and clean up; we handle both signals.
-    context = rclpy.context.Context()
-    rclpy.init(args=list(args) if args is not None else sys.argv, context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
-    stop = StopFlag()
-    stop.install()
     nodes: list[Node] = []
-    executor = make_executor(context)
     code = 0
-    try:
-        for factory in factories:
-            nodes.append(factory(context=context))
-        spin_nodes(nodes, executor, stop, context)
-        code = max([int(getattr(n, 'exit_code', 0)) for n in nodes] + [0])
-    except (ValueError, RuntimeError, ParameterException) as err:
-        # Parameter validation and pre-flight errors: one clear line, non-zero exit.
-        name = getattr(factories[len(nodes)], '__name__', 'node') if len(nodes) < len(factories) else 'node'
-        print(f'{name}: error: {err}', file=sys.stderr)
-        code = 2
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        faulthandler.dump_traceback_later(TEARDOWN_S, exit=True)
-        close_nodes(nodes, executor, stop)
-        if context.ok():
-            rclpy.shutdown(context=context)
-        faulthandler.cancel_dump_traceback_later()
+    runtime = Runtime(args if args is not None else sys.argv)
+    with runtime:
+        try:
+            for factory in factories:
+                nodes.append(factory(context=runtime.context))
+            runtime.spin(nodes)
+            code = max([int(getattr(n, 'exit_code', 0)) for n in nodes] + [0])
+        except (ValueError, RuntimeError, ParameterException) as err:
+            # Parameter validation and pre-flight errors: one clear line, non-zero exit.
+            name = getattr(factories[len(nodes)], '__name__', 'node') if len(nodes) < len(factories) else 'node'
+            print(f'{name}: error: {err}', file=sys.stderr)
+            code = 2
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            faulthandler.dump_traceback_later(TEARDOWN_S, exit=True)
+            runtime.close(nodes)
+    faulthandler.cancel_dump_traceback_later()
     return code
 
 

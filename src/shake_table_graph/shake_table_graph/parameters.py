@@ -7,7 +7,7 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
-from metrics.graph import RunBinding
+from shake_table_graph.topics import RunBinding
 
 
 def declare(node: Node, name: str, default: Any, description: str, low: float | None = None,

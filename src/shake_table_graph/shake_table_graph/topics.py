@@ -1,12 +1,14 @@
-"""Names and QoS of the NDE graph's topics, shared by every node and by the analysis."""
+"""Names of the NDE graph's topics and the run's identity, shared by every node and the launcher.
+
+No rclpy here: the launcher's pre-flight and the tests import it without a ROS context. The QoS are in
+:mod:`shake_table_graph.qos`.
+"""
 
 from __future__ import annotations
 
 import os
 import time
 import zlib
-
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 STATE_TOPIC = '/table/state'
 COMMAND_TOPIC = '/controller/command'
@@ -79,15 +81,3 @@ def stamp_now(header) -> None:
     now = time.time_ns()
     header.stamp.sec = now // 1_000_000_000
     header.stamp.nanosec = now % 1_000_000_000
-
-
-def step_qos() -> QoSProfile:
-    """QoS of the per-step topics: reliable, volatile, deep history."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
-
-
-def latched_qos() -> QoSProfile:
-    """QoS of status and score: reliable and transient-local, so a late subscriber gets the latest."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

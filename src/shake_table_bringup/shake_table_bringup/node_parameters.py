@@ -1,0 +1,93 @@
+"""The nodes' parameters for a case: what the launcher writes into ``params.yaml``.
+
+One YAML file keyed ``node_name: ros__parameters:`` (ros2/rclpy's format), with the run's identity ``run_id`` for
+every node; the names and ranges are those the nodes declare (docs/parameters.md lists them).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from shake_table_bringup.case import Case
+
+
+def _structure_parameters(case: Case) -> dict:
+    s = case.structure_model
+    t = s.trilinear
+    return {'structure': case.structure, 'm1': s.m1, 'c1': s.c1, 'k1': s.k1, 'delta11': t.delta11,
+            'delta12': t.delta12, 'r11': t.r11, 'r12': t.r12}
+
+
+def safety_parameters(case: Case) -> dict:
+    """The plant's interlock parameters for ``case`` (``table_plant.node.declare_safety``)."""
+    sf = case.safety
+    out: dict = {'abort_ramp_time': sf.ramp_time, 'watchdog_steps': sf.watchdog_steps,
+                 'growth_window': sf.growth_window, 'growth_factor': sf.growth_factor,
+                 'growth_windows': sf.growth_windows, 'growth_floor': sf.growth_floor}
+    for name, limit in sf.limits.items():
+        out[f'limit_{name}'] = float(limit.bound)
+        out[f'limit_{name}_action'] = limit.action
+    return out
+
+
+def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_timeout: float = 30.0,
+                     table_backend: str = 'simulated', target: str = '127.0.0.1:9870', run_id: str = '') -> dict:
+    """Parameters of every node for ``case`` (the same physics as the offline simulation).
+
+    With ``table_backend='udp'`` the plant drives the target at ``target`` instead of its model; the table's
+    physics are then the target's. ``run_id`` binds every node to the run ("" = the nodes bind to the first
+    plant they see waiting, as when started by hand).
+    """
+    noise = case.noise
+    t = case.table
+    plant = {'mode': case.mode, 'clock': clock, 'steps': steps, 'm0': t.m0, 'c0': t.c0, 'k0': t.k0,
+             'delay': t.delay, 'fidelity': t.fidelity, 'friction': t.friction,
+             'friction_velocity': t.friction_velocity, 'stroke': case.stroke, 'substeps': case.substeps,
+             'noise_displacement_std': noise.displacement_std if noise else 0.0,
+             'noise_acceleration_std': noise.acceleration_std if noise else 0.0,
+             'noise_seed': noise.seed if noise else 0, 'peer_timeout': peer_timeout,
+             'state_subscribers': 3 if case.mode == 'nde' else 2}
+    plant.update(safety_parameters(case))
+    plant.update({'table_backend': table_backend, 'target': target})
+    if case.mode == 'mounted':
+        plant.update(_structure_parameters(case))
+    st = case.controller_settings
+    controller = {'controller': case.controller, 'record': case.record or '', 'units': case.units or '',
+                  'amplitude': float(case.amplitude),
+                  'window': [float(v) for v in case.window] if case.window else [0.0],
+                  'model_delay': st.model_delay, 'feedback_low_hz': st.feedback_band_hz[0],
+                  'feedback_high_hz': st.feedback_band_hz[1], 'error_gain': st.error_gain,
+                  'highpass_hz': st.highpass_hz, 'feedback_gain': st.feedback_gain,
+                  'command_limit': min(case.safety.limits['command'].bound, case.stroke)}
+    if case.model_tf is not None:
+        controller['model_num'] = [float(v) for v in case.model_tf[0]]
+        controller['model_den'] = [float(v) for v in case.model_tf[1]]
+    else:
+        m = case.model
+        if m is None:
+            s = case.structure_params
+            controller.update({'m0': t.m0, 'c0': t.c0, 'k0': t.k0, 'm1': s.m1, 'c1': s.c1, 'k1': s.k1})
+        else:
+            controller.update({'m0': m.m0, 'c0': m.c0, 'k0': m.k0, 'm1': m.m1, 'c1': m.c1, 'k1': m.k1})
+    if case.playback is not None:
+        controller['playback'] = str(case.playback)
+    params = {'table_plant': plant, 'nsbc_controller': controller,
+              'scorer': {'controller': case.controller},
+              'recorder': {'bag_path': str(bag_path), 'mode': 'nde' if case.mode == 'nde' else 'mounted'}}
+    if case.mode == 'nde':
+        structure = _structure_parameters(case)
+        structure.update({'k0b': t.k0, 'velocity_switching_hz': case.velocity_switching_hz,
+                          'substeps': case.substeps})
+        params['numerical_structure'] = structure
+    if run_id:
+        for values in params.values():
+            values['run_id'] = run_id
+    return params
+
+
+def write_params(params: dict, path: Path) -> None:
+    """Write ``params`` (node name -> parameters) as a ROS 2 parameter file."""
+    path.write_text(yaml.safe_dump({name: {'ros__parameters': p} for name, p in params.items()},
+                                   sort_keys=False))

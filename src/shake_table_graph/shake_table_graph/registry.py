@@ -1,0 +1,73 @@
+"""The nodes of the NDE graph: one table that the launcher, ``compose``, ``scripts/run-node`` and the tests read.
+
+Each node is an importable ``Node`` subclass with a ``main()`` (``ros2 run PACKAGE EXECUTABLE``); the classes are
+imported only when a node is created, so reading the registry costs nothing.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the graph.
+
+    ``name`` is its node name and its key in the parameter YAML; ``nice`` the priority the launcher gives its
+    process where it may (the 1 kHz loop high; the recorder and scorer low: they catch up from their queues when
+    the loop leaves them a core - SCHED_FIFO was rejected, docs/architecture.md "Processes").
+    """
+
+    name: str
+    package: str
+    executable: str
+    module: str
+    cls: str
+    nice: int
+
+    def node_class(self):
+        """The Node subclass (imported now)."""
+        return getattr(importlib.import_module(self.module), self.cls)
+
+
+#: Every node, in the order the launcher starts them (the recorder first, the plant last).
+NODES = (NodeSpec('recorder', 'metrics', 'recorder', 'metrics.recorder_node', 'RecorderNode', 10),
+         NodeSpec('scorer', 'metrics', 'scorer', 'metrics.scorer_node', 'ScorerNode', 10),
+         NodeSpec('numerical_structure', 'numerical_structure', 'numerical_structure', 'numerical_structure.node',
+                  'NumericalStructureNode', -12),
+         NodeSpec('nsbc_controller', 'nsbc_controller', 'nsbc_controller', 'nsbc_controller.node',
+                  'NSBCControllerNode', -12),
+         NodeSpec('table_plant', 'table_plant', 'table_plant', 'table_plant.node', 'TablePlantNode', -15))
+BY_NAME = {spec.name: spec for spec in NODES}
+#: ``--launch grouped``: the 1 kHz loop in one process, the metrics nodes in another (created in this order;
+#: a group takes the priority of its first node).
+GROUPS = {'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'), 'metrics': ('recorder', 'scorer')}
+
+
+def spec(name: str) -> NodeSpec:
+    """The node called ``name``.
+
+    Raises
+    ------
+    KeyError
+        No node of the graph has that name (the message lists the names).
+    """
+    try:
+        return BY_NAME[name]
+    except KeyError:
+        raise KeyError(f'no node {name!r} in the graph (nodes: {", ".join(BY_NAME)})') from None
+
+
+def create(name: str, context):
+    """Instantiate the node called ``name`` in ``context``."""
+    return spec(name).node_class()(context=context)
+
+
+def usage() -> str:
+    """The nodes as ``scripts/run-node`` takes them (``PACKAGE EXECUTABLE``), one per line."""
+    return '\n'.join(f'  {s.package} {s.executable}' for s in NODES)
+
+
+if __name__ == '__main__':
+    print(usage())
