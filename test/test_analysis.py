@@ -158,3 +158,50 @@ def test_the_plants_own_record_of_the_end_stands_in_for_a_status_the_recorder_ne
                                                  'reason': 'SIGTERM received', 'late_steps': 0}))
     s = summarize_run(tmp_path / 'bag', {'loop': 6})
     assert (s['status'], s['reason'], s['steps']) == ('aborted', 'SIGTERM received', 1500)
+
+
+@pytest.mark.unit
+def test_analysis_reads_a_bag_in_a_process_where_rclpy_cannot_be_imported(tmp_path):
+    """The README's promise: analysing a bag needs no ROS (here rclpy and every ROS message module fail to import)."""
+    import subprocess
+    import sys
+    import textwrap
+    write_bag(tmp_path / 'bag', 2000, 2000, finished=True, with_score=True)
+    script = textwrap.dedent(f'''
+        import sys
+        class NoROS:
+            def find_spec(self, name, path=None, target=None):
+                if name.split('.')[0] in ('rclpy', 'rcl_interfaces', 'shake_table_msgs', 'diagnostic_msgs',
+                                          'std_msgs', 'shake_table_graph'):
+                    raise ImportError(f'{{name}} is not available in this test')
+        sys.meta_path.insert(0, NoROS())
+        from metrics.analysis import analyze_bag
+        result = analyze_bag({str(tmp_path / 'bag')!r}, {str(tmp_path / 'out')!r})
+        assert result['status'] == 'finished' and result['scored_steps'] == 2000, result
+        assert not any(m.split('.')[0] in ('rclpy', 'shake_table_graph') for m in sys.modules)
+        print('analysed without ROS')
+    ''')
+    proc = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and 'analysed without ROS' in proc.stdout, proc.stderr
+
+
+@pytest.mark.unit
+def test_analysis_finds_the_topics_by_message_type_not_by_name(tmp_path):
+    """A bag recorded with remapped topics (``/rig2/table/state`` ...) reads the same."""
+    write_bag(tmp_path / 'bag', 1500, 1500, finished=True)
+    plain = read_run(tmp_path / 'bag')
+    import shutil
+
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+    store = project_typestore()
+    with Reader(tmp_path / 'bag') as reader, Writer(tmp_path / 'remapped', version=9,
+                                                      storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {c.id: writer.add_connection('/rig2' + c.topic, c.msgtype, typestore=store)
+                 for c in reader.connections}
+        for conn, t, data in reader.messages():
+            writer.write(conns[conn.id], t, data)
+    remapped = read_run(tmp_path / 'remapped')
+    shutil.rmtree(tmp_path / 'bag')
+    assert remapped.topic_of['TableState'] == '/rig2/table/state'
+    np.testing.assert_array_equal(remapped.state.fields['acceleration'], plain.state.fields['acceleration'])
+    assert summarize(remapped, DT)['S_t'] == pytest.approx(summarize(plain, DT)['S_t'], abs=0.0)

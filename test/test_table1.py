@@ -7,7 +7,7 @@ import pytest
 from shake_table_bringup.case import Case
 from shake_table_bringup.simulation import simulate
 
-from shake_table_bringup.paper import TABLE1 as PAPER_TABLE1
+from shake_table_paper.results import TABLE1 as PAPER_TABLE1
 
 pytestmark = pytest.mark.unit
 

@@ -8,8 +8,9 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>shake_table_graph</exec_depend>
   <exec_depend>shake_table_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>shake_table_paper</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 

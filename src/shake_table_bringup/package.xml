@@ -7,12 +7,17 @@
   <maintainer email="maintainers@shake-table-lab.org">Shake-table NDE lab maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>shake_table_msgs</exec_depend>
-  <exec_depend>table_plant</exec_depend>
-  <exec_depend>numerical_structure</exec_depend>
-  <exec_depend>nsbc_controller</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>metrics</exec_depend>
+  <exec_depend>nsbc_controller</exec_depend>
+  <exec_depend>numerical_structure</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>shake_table_graph</exec_depend>
+  <exec_depend>shake_table_msgs</exec_depend>
+  <exec_depend>shake_table_paper</exec_depend>
+  <exec_depend>table_plant</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

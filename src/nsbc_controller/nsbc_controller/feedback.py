@@ -18,11 +18,12 @@ from numpy.polynomial import polynomial as P
 from scipy.signal import butter
 
 from nsbc_controller.errors import ModelParameterError
+from shake_table_paper.values import FEEDBACK_BAND_HZ
 from nsbc_controller.filters import DiscreteFilter
 from nsbc_controller.linear_model import DiscreteAccelerationModel
 
 #: Band of F_sigma in the paper (Section 3.1) [Hz].
-PAPER_FEEDBACK_BAND_HZ = (0.2, 20.0)
+PAPER_FEEDBACK_BAND_HZ = FEEDBACK_BAND_HZ
 
 
 def bandpass(band_hz: tuple[float, float], dt: float) -> tuple[np.ndarray, np.ndarray]:

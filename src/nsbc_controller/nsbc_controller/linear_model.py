@@ -18,6 +18,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.signal import cont2discrete, ss2tf, tf2ss
 
 from nsbc_controller.errors import ModelParameterError
+from shake_table_graph.schema import param
+from shake_table_paper.values import STRUCTURE_C1, STRUCTURE_K1, STRUCTURE_M1, TABLE_C0, TABLE_K0, TABLE_M0
 
 
 @dataclass(frozen=True)
@@ -27,12 +29,12 @@ class PhysicalModel:
     Defaults: the bare table of Eq. 16 carrying the linear structure of Section 3.1.
     """
 
-    m0: float = 200.0
-    c0: float = 19.8e3
-    k0: float = 313.38e3
-    m1: float = 200.0
-    c1: float = 54.54
-    k1: float = 37.18e3
+    m0: float = param(TABLE_M0, 'model table mass', 'kg', 1e-3, 1e7)
+    c0: float = param(TABLE_C0, 'model table damping', 'N s/m', 0.0, 1e10)
+    k0: float = param(TABLE_K0, 'model table stiffness', 'N/m', 1e-3, 1e12)
+    m1: float = param(STRUCTURE_M1, 'model structure mass (0 = bare table)', 'kg', 0.0, 1e6)
+    c1: float = param(STRUCTURE_C1, 'model structure damping', 'N s/m', 0.0, 1e9)
+    k1: float = param(STRUCTURE_K1, 'model structure stiffness', 'N/m', 0.0, 1e12)
 
     def validate(self) -> None:
         """Raise ModelParameterError for a non-physical parameter."""

@@ -17,7 +17,7 @@ from shake_table_graph.answering import answer_table_states
 from shake_table_graph.qos import step_qos
 from shake_table_graph.topics import COMMAND_TOPIC, stamp_now
 from shake_table_graph.runtime import run_node
-from shake_table_graph.parameters import declare
+from shake_table_graph.parameters import declare, declare_fields
 from nsbc_controller.controller import CONTROLLERS, ControllerSettings, PlaybackController, SignalBasedController
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import UNITS, prepare_reference, read_record, synthetic_motion
@@ -45,13 +45,7 @@ class NSBCControllerNode(Node):
         model_tf_num = declare(self, 'model_num', [0.0], 'identified G0d(s) numerator (descending powers of s); '
                                '[0.0] = build Eq. 13 from m0..k1')
         model_tf_den = declare(self, 'model_den', [0.0], 'identified G0d(s) denominator')
-        model = PhysicalModel(
-            m0=declare(self, 'm0', 200.0, 'model table mass [kg]', 1e-3, 1e7),
-            c0=declare(self, 'c0', 19.8e3, 'model table damping [N s/m]', 0.0, 1e10),
-            k0=declare(self, 'k0', 313.38e3, 'model table stiffness [N/m]', 1e-3, 1e12),
-            m1=declare(self, 'm1', 200.0, 'model structure mass [kg] (0 = bare table)', 0.0, 1e6),
-            c1=declare(self, 'c1', 54.54, 'model structure damping [N s/m]', 0.0, 1e9),
-            k1=declare(self, 'k1', 37.18e3, 'model structure stiffness [N/m]', 0.0, 1e12))
+        model = PhysicalModel(**declare_fields(self, PhysicalModel))
         lo = declare(self, 'feedback_low_hz', 0.2, 'lower corner of F_sigma [Hz]', 1e-4, 1e4)
         hi = declare(self, 'feedback_high_hz', 20.0, 'upper corner of F_sigma [Hz]', 1e-4, 1e4)
         settings = ControllerSettings(

@@ -14,11 +14,22 @@ from shake_table_graph.answering import answer_table_states
 from shake_table_graph.qos import step_qos
 from shake_table_graph.topics import DISTURBANCE_TOPIC, stamp_now
 from shake_table_graph.runtime import run_node
-from shake_table_graph.parameters import declare
-from numerical_structure.parameters import declare_structure
-from numerical_structure.sdof import SDOFStructure
+from shake_table_graph.parameters import declare, declare_fields
+from shake_table_paper.values import TABLE_K0
+from numerical_structure.sdof import SDOFStructure, StructureParameters
+from numerical_structure.springs import TrilinearParameters
 from numerical_structure.velocity import VelocityFusion
 from shake_table_msgs.msg import StructureDisturbance, TableState
+
+
+def declare_structure(node: Node) -> StructureParameters:
+    """Declare the structure parameters (shared by the plant's mounted mode and the structure node)."""
+    kind = declare(node, 'structure', 'nonlinear', 'spring law of the structure', choices=('linear', 'nonlinear'))
+    values = declare_fields(node, StructureParameters)
+    tri = TrilinearParameters(k1=values['k1'], **declare_fields(node, TrilinearParameters))
+    params = StructureParameters(**values, nonlinear=kind == 'nonlinear', trilinear=tri)
+    params.validate()
+    return params
 
 
 class NumericalStructureNode(Node):
@@ -27,7 +38,7 @@ class NumericalStructureNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('numerical_structure', **kwargs)
         params = declare_structure(self)
-        self.k0b = declare(self, 'k0b', 313.38e3, 'bare-table equivalent stiffness of u_d = f_d / k0b [N/m]',
+        self.k0b = declare(self, 'k0b', TABLE_K0, 'bare-table equivalent stiffness of u_d = f_d / k0b [N/m]',
                            1e-3, 1e12)
         rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
         switching = declare(self, 'velocity_switching_hz', 1.0, 'switching frequency of the Eq. 6 fusion [Hz]',

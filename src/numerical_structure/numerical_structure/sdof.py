@@ -15,6 +15,8 @@ from typing import Protocol
 
 from numerical_structure.errors import StructureParameterError
 from numerical_structure.integrator import HoldIntegrator
+from shake_table_graph.schema import param
+from shake_table_paper.values import STRUCTURE_C1, STRUCTURE_K1, STRUCTURE_M1
 from numerical_structure.springs import LinearSpring, RestoringForce, TrilinearParameters, trilinear_spring
 
 
@@ -36,9 +38,9 @@ class StructureParameters:
         Elastic limits and stiffness ratios of Eq. 11; its k1 is replaced by ``k1``.
     """
 
-    m1: float = 200.0
-    c1: float = 54.54
-    k1: float = 37.18e3
+    m1: float = param(STRUCTURE_M1, 'structure mass', 'kg', 1e-3, 1e6)
+    c1: float = param(STRUCTURE_C1, 'structure damping', 'N s/m', 0.0, 1e9)
+    k1: float = param(STRUCTURE_K1, 'structure initial stiffness', 'N/m', 1e-3, 1e12)
     nonlinear: bool = False
     trilinear: TrilinearParameters = field(default_factory=TrilinearParameters)
 

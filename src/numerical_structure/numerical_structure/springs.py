@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from numerical_structure.errors import StructureParameterError
+from shake_table_graph.schema import param
+from shake_table_paper.values import DELTA11, DELTA12, R11, R12, STRUCTURE_K1
 
 
 class RestoringForce(Protocol):
@@ -148,11 +150,11 @@ class ParallelElastoPlasticSpring:
 class TrilinearParameters:
     """Parameters of the nonlinear spring of paper Eq. 11 (defaults: paper Section 3.1)."""
 
-    k1: float = 37.18e3          # initial stiffness [N/m]
-    delta11: float = 0.03        # first elastic limit [m]
-    delta12: float = 0.045       # second elastic limit, 1.5 * delta11 [m]
-    r11: float = 0.5             # stiffness ratio after the first limit [-]
-    r12: float = 0.05            # stiffness ratio after the second limit [-]
+    k1: float = STRUCTURE_K1     # initial stiffness [N/m] (set from StructureParameters.k1)
+    delta11: float = param(DELTA11, 'first elastic limit of Eq. 11', 'm', 1e-6, 10.0)
+    delta12: float = param(DELTA12, 'second elastic limit of Eq. 11', 'm', 1e-6, 10.0)
+    r11: float = param(R11, 'stiffness ratio after the first limit of Eq. 11', '-', 0.0, 1.0)
+    r12: float = param(R12, 'stiffness ratio after the second limit of Eq. 11', '-', 0.0, 1.0)
 
     def validate(self) -> None:
         """Raise StructureParameterError unless 0 < delta11 < delta12 and 1 > r11 > r12 >= 0."""

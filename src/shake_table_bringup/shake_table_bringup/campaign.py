@@ -30,7 +30,7 @@ import yaml
 from numerical_structure.sdof import StructureParameters
 from shake_table_bringup.case import Case
 from shake_table_bringup.errors import CaseError
-from shake_table_bringup.paper import TABLES, kobe_ns_path
+from shake_table_paper.results import TABLES
 from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
 
 RUNNERS = ('simulate', 'lockstep', 'wall')
@@ -56,6 +56,13 @@ class CampaignCase:
         """Key into the paper's tables."""
         return (self.case.amplitude, self.label, self.case.controller)
 
+
+
+def kobe_ns_path(root: Path | None = None) -> Path:
+    """Where the JMA Kobe NS record of ``../shared`` is, seen from the project root (it may be absent)."""
+    import os
+    root = root or Path(os.environ.get('SHAKE_TABLE_ROOT') or Path(__file__).resolve().parents[3])
+    return root.parent / 'shared' / 'data' / 'records' / 'kobe_jma_1995' / 'RSN1106_KOBE_KJM000.AT2'
 
 def _kobe(record: str | None) -> str:
     path = Path(record) if record else kobe_ns_path()

@@ -80,16 +80,20 @@ class Case:
         """Controller settings with the case's controller kind."""
         return replace(self.settings, kind=self.controller)
 
+    @property
+    def controller_model(self) -> PhysicalModel:
+        """The physical parameters of the controller's Eq. 13 model: ``model``, or the plant's initial parameters
+        exactly known (paper Section 3.1)."""
+        if self.model is not None:
+            return self.model
+        s, t = self.structure_params, self.table
+        return PhysicalModel(m0=t.m0, c0=t.c0, k0=t.k0, m1=s.m1, c1=s.c1, k1=s.k1)
+
     def linear_model(self) -> DiscreteAccelerationModel:
-        """The controller's linear model: identified TF if given, else Eq. 13 from (initial) parameters."""
+        """The controller's linear model: identified TF if given, else Eq. 13 from :attr:`controller_model`."""
         if self.model_tf is not None:
             return DiscreteAccelerationModel(self.model_tf[0], self.model_tf[1], DT)
-        if self.model is not None:
-            return DiscreteAccelerationModel.from_physical(self.model, DT)
-        s = self.structure_params
-        t = self.table
-        return DiscreteAccelerationModel.from_physical(
-            PhysicalModel(m0=t.m0, c0=t.c0, k0=t.k0, m1=s.m1, c1=s.c1, k1=s.k1), DT)
+        return DiscreteAccelerationModel.from_physical(self.controller_model, DT)
 
     def ground_motion(self) -> GroundMotion:
         """The reference record as read (before resampling/scaling/windowing)."""

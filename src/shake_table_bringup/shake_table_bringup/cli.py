@@ -225,7 +225,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from shake_table_bringup.campaign import file_matrix, paper_matrix, progress_printer, run_campaign
-    from shake_table_bringup.paper import TABLES
+    from shake_table_paper.results import TABLES
     if args.matrix in TABLES:
         items, paper = paper_matrix(args.matrix, args.record), TABLES[args.matrix]
     else:

@@ -11,13 +11,12 @@ from pathlib import Path
 import yaml
 
 from shake_table_bringup.case import Case
+from shake_table_graph.schema import parameter_values
 
 
 def _structure_parameters(case: Case) -> dict:
     s = case.structure_model
-    t = s.trilinear
-    return {'structure': case.structure, 'm1': s.m1, 'c1': s.c1, 'k1': s.k1, 'delta11': t.delta11,
-            'delta12': t.delta12, 'r11': t.r11, 'r12': t.r12}
+    return {'structure': case.structure, **parameter_values(s), **parameter_values(s.trilinear)}
 
 
 def safety_parameters(case: Case) -> dict:
@@ -42,9 +41,8 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
     """
     noise = case.noise
     t = case.table
-    plant = {'mode': case.mode, 'clock': clock, 'steps': steps, 'm0': t.m0, 'c0': t.c0, 'k0': t.k0,
-             'delay': t.delay, 'fidelity': t.fidelity, 'friction': t.friction,
-             'friction_velocity': t.friction_velocity, 'stroke': case.stroke, 'substeps': case.substeps,
+    plant = {'mode': case.mode, 'clock': clock, 'steps': steps, **parameter_values(t), 'stroke': case.stroke,
+             'substeps': case.substeps,
              'noise_displacement_std': noise.displacement_std if noise else 0.0,
              'noise_acceleration_std': noise.acceleration_std if noise else 0.0,
              'noise_seed': noise.seed if noise else 0, 'peer_timeout': peer_timeout,
@@ -65,12 +63,7 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
         controller['model_num'] = [float(v) for v in case.model_tf[0]]
         controller['model_den'] = [float(v) for v in case.model_tf[1]]
     else:
-        m = case.model
-        if m is None:
-            s = case.structure_params
-            controller.update({'m0': t.m0, 'c0': t.c0, 'k0': t.k0, 'm1': s.m1, 'c1': s.c1, 'k1': s.k1})
-        else:
-            controller.update({'m0': m.m0, 'c0': m.c0, 'k0': m.k0, 'm1': m.m1, 'c1': m.c1, 'k1': m.k1})
+        controller.update(parameter_values(case.controller_model))
     if case.playback is not None:
         controller['playback'] = str(case.playback)
     params = {'table_plant': plant, 'nsbc_controller': controller,

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from metrics.analysis import analyze_bag
 from shake_table_bringup.errors import CaseError
-from shake_table_bringup.paper import TABLE1, TABLE2
+from shake_table_paper.results import TABLE1, TABLE2
 
 FIGURES = ('acceleration.png', 'spectrum.png', 'hysteresis.png', 'command.png', 'nonlinear_signal.png',
            'timing.png')

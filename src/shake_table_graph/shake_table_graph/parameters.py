@@ -7,6 +7,7 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
+from shake_table_graph.schema import described_fields
 from shake_table_graph.topics import RunBinding
 
 
@@ -40,3 +41,10 @@ def declare_run(node: Node) -> RunBinding:
     """Declare ``run_id`` (the experiment this node takes part in) and return the node's binding to it."""
     return RunBinding(declare(node, 'run_id', '', 'identity of the run this node takes part in ("" = the first run '
                               'whose table_plant it sees waiting to start)'))
+
+
+def declare_fields(node: Node, cls, exclude: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Declare a ROS parameter for every :func:`~shake_table_graph.schema.param` field of the dataclass ``cls``
+    (its name, default, description with unit, and range) and return their values by name."""
+    return {name: declare(node, name, default, info.text(), info.low, info.high, choices=info.choices)
+            for name, default, info in described_fields(cls) if name not in exclude}

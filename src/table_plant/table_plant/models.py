@@ -31,6 +31,9 @@ from scipy.signal import tf2ss
 
 from numerical_structure.integrator import HoldIntegrator
 from numerical_structure.sdof import StructureParameters
+from shake_table_graph.schema import param
+from shake_table_paper.values import (ACTUAL_STRUCTURE_C1, ACTUAL_STRUCTURE_K1, ACTUAL_STRUCTURE_M1, ACTUAL_TABLE_C0,
+                                      ACTUAL_TABLE_K0, ACTUAL_TABLE_M0, TABLE_C0, TABLE_DELAY, TABLE_K0, TABLE_M0)
 from table_plant.errors import StrokeLimitError, TableParameterError
 
 FIDELITIES = ('equivalent', 'inner-loop')
@@ -63,13 +66,15 @@ class TableParameters:
         dependence the paper suspects between its 15 mm and 5 mm identifications.
     """
 
-    m0: float = 200.0
-    c0: float = 19.8e3
-    k0: float = 313.38e3
-    delay: float = 0.004
-    fidelity: str = 'equivalent'
-    friction: float = 0.0           # Coulomb friction force on the table [N] (an amplitude-dependent nonlinearity)
-    friction_velocity: float = 0.005  # velocity over which the friction force builds up, tanh(v / v_f) [m/s]
+    m0: float = param(TABLE_M0, 'table mass', 'kg', 1e-3, 1e7)
+    c0: float = param(TABLE_C0, 'equivalent table damping', 'N s/m', 0.0, 1e10)
+    k0: float = param(TABLE_K0, 'equivalent table stiffness', 'N/m', 1e-3, 1e12)
+    delay: float = param(TABLE_DELAY, 'pure delay of the table loop', 's', 0.0, 1.0)
+    fidelity: str = param('equivalent', 'table model', choices=FIDELITIES)
+    friction: float = param(0.0, 'Coulomb friction on the table (an amplitude-dependent nonlinearity)', 'N', 0.0,
+                            1e7)
+    friction_velocity: float = param(0.005, 'velocity over which the friction builds up, tanh(v / v_f)', 'm/s',
+                                     1e-6, 10.0)
 
     def validate(self, dt: float) -> None:
         """Raise TableParameterError for a non-physical parameter."""
@@ -98,9 +103,9 @@ class TableParameters:
 
 
 #: The table carrying the steel structure of paper Section 4.2 (parameters behind Eq. 17).
-ACTUAL_TABLE = TableParameters(m0=250.0, c0=4.15e3, k0=69.09e3)
+ACTUAL_TABLE = TableParameters(m0=ACTUAL_TABLE_M0, c0=ACTUAL_TABLE_C0, k0=ACTUAL_TABLE_K0)
 #: The steel structure of paper Section 4.2.
-ACTUAL_STRUCTURE = StructureParameters(m1=200.0, c1=120.0, k1=43.0e3)
+ACTUAL_STRUCTURE = StructureParameters(m1=ACTUAL_STRUCTURE_M1, c1=ACTUAL_STRUCTURE_C1, k1=ACTUAL_STRUCTURE_K1)
 
 
 def delay_steps(delay: float, dt: float) -> int:

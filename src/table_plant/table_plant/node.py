@@ -30,13 +30,13 @@ from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, PROGRESS_TOPIC,
     STATE_TOPIC, STATUS_TOPIC, new_run_id, run_tag, stamp_now)
 from shake_table_graph.runtime import finish_when_acked, run_node
-from shake_table_graph.parameters import declare
-from numerical_structure.parameters import declare_structure
+from shake_table_graph.parameters import declare, declare_fields
+from numerical_structure.node import declare_structure
 from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, RunProgress, StructureDisturbance, TableState
 from table_plant.backends import BACKENDS, SimulatedTable, UDPTable
 from table_plant.loop import (EXIT_PEERS, EXIT_SIGNAL, EXIT_WATCHDOG, ExperimentLoop, LoopSettings, RunState,
                               StepRecord)
-from table_plant.models import FIDELITIES, SensorNoise, TableParameters, TablePlant
+from table_plant.models import SensorNoise, TableParameters, TablePlant
 from table_plant.safety import ACTIONS, DEFAULT_LIMITS, Limit, SafetySettings
 from table_plant.udp_protocol import parse_address
 
@@ -81,15 +81,7 @@ class TablePlantNode(Node):
         self.clock_mode = declare(self, 'clock', 'wall', 'clock of the run', choices=('wall', 'lockstep'))
         rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
         self.steps = declare(self, 'steps', 40000, 'steps of the run (the reference length)', 1, 10**8)
-        table = TableParameters(
-            m0=declare(self, 'm0', 200.0, 'table mass [kg]', 1e-3, 1e7),
-            c0=declare(self, 'c0', 19.8e3, 'equivalent table damping [N s/m]', 0.0, 1e10),
-            k0=declare(self, 'k0', 313.38e3, 'equivalent table stiffness [N/m]', 1e-3, 1e12),
-            delay=declare(self, 'delay', 0.004, 'pure delay of the table loop [s]', 0.0, 1.0),
-            fidelity=declare(self, 'fidelity', 'equivalent', 'table model', choices=FIDELITIES),
-            friction=declare(self, 'friction', 0.0, 'Coulomb friction on the table [N]', 0.0, 1e7),
-            friction_velocity=declare(self, 'friction_velocity', 0.005, 'velocity scale of the friction [m/s]',
-                                      1e-6, 10.0))
+        table = TableParameters(**declare_fields(self, TableParameters))
         noise = SensorNoise(
             displacement_std=declare(self, 'noise_displacement_std', 0.0, 'displacement noise std [m]', 0.0, 1.0),
             acceleration_std=declare(self, 'noise_acceleration_std', 0.0, 'acceleration noise std [m/s^2]',

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 #: Table 1, numerical simulation: (amplitude, structure, controller) -> (S_f, S_t).
 TABLE1 = {
     (0.5, 'linear', 'ibc'): (99.97, 99.44), (0.5, 'nonlinear', 'ibc'): (81.73, 78.86),
@@ -26,10 +24,3 @@ TABLE2 = {
 TABLE3 = {(0.5, 'actual', 'ibc'): (77.98, 61.18), (0.5, 'actual', 'nsbc'): (99.73, 97.40),
           (0.8, 'actual', 'nsbc'): (99.76, 96.90)}
 TABLES = {'table1': TABLE1, 'table2': TABLE2, 'table3': TABLE3}
-
-
-def kobe_ns_path(root: Path | None = None) -> Path:
-    """Where the JMA Kobe NS record of ``../shared`` is, seen from the project root (it may be absent)."""
-    import os
-    root = root or Path(os.environ.get('SHAKE_TABLE_ROOT') or Path(__file__).resolve().parents[3])
-    return root.parent / 'shared' / 'data' / 'records' / 'kobe_jma_1995' / 'RSN1106_KOBE_KJM000.AT2'

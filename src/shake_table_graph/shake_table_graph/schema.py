@@ -1,0 +1,46 @@
+"""One description of every ROS parameter, written on the core's dataclass field it sets (no rclpy here).
+
+A core declares a field with :func:`param` (default, description, unit, range); the node declares the ROS
+parameter from it (:func:`shake_table_graph.parameters.declare_fields`), the launcher writes its value from the
+dataclass instance (:func:`parameter_values`), and ``docs/parameters.md`` is generated from it
+(``python -m shake_table_graph.schema``) - so the name, default, unit and range are written once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+#: Key of the field metadata that carries a :class:`ParamInfo`.
+PARAM = 'ros_parameter'
+
+
+@dataclass(frozen=True)
+class ParamInfo:
+    """What a ROS parameter means: its description, unit and allowed range or choices."""
+
+    description: str
+    unit: str = ''
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] | None = None
+
+    def text(self) -> str:
+        """The description with its unit, as the ParameterDescriptor shows it."""
+        return self.description + (f' [{self.unit}]' if self.unit else '')
+
+
+def param(default: Any, description: str, unit: str = '', low: float | None = None, high: float | None = None,
+          choices: tuple[str, ...] | None = None) -> Any:
+    """A dataclass field that is also a ROS parameter (of the same name)."""
+    return field(default=default, metadata={PARAM: ParamInfo(description, unit, low, high, choices)})
+
+
+def described_fields(cls) -> list[tuple[str, Any, ParamInfo]]:
+    """``(name, default, info)`` of every field of the dataclass ``cls`` declared with :func:`param`."""
+    return [(f.name, f.default, f.metadata[PARAM]) for f in fields(cls) if PARAM in f.metadata]
+
+
+def parameter_values(instance) -> dict[str, Any]:
+    """The ROS parameters that set ``instance`` (a dataclass with :func:`param` fields), by name."""
+    return {name: getattr(instance, name) for name, _default, _info in described_fields(type(instance))}

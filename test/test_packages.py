@@ -1,0 +1,91 @@
+"""Each package.xml declares what its package imports, and the layering of docs/architecture.md holds."""
+
+from __future__ import annotations
+
+import ast
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.unit
+
+SRC = Path(__file__).resolve().parents[1] / 'src'
+PACKAGES = sorted(p.parent.name for p in SRC.glob('*/package.xml'))
+PYTHON_PACKAGES = [p for p in PACKAGES if (SRC / p / 'setup.py').is_file()]
+#: rosdep keys of the third-party modules (pip-only ones by rosdep's ``-pip`` convention).
+ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+               'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags-pip'}
+#: The ROS packages the code imports as Python modules under their own name.
+ROS_MODULES = {'rclpy', 'rcl_interfaces', 'diagnostic_msgs', 'std_msgs', 'builtin_interfaces',
+               'ament_index_python'}
+#: What a package may import from this workspace (docs/architecture.md "Packages").
+ALLOWED = {
+    'shake_table_graph': {'shake_table_msgs'},
+    'numerical_structure': {'shake_table_msgs', 'shake_table_graph', 'shake_table_paper'},
+    'nsbc_controller': {'shake_table_msgs', 'shake_table_graph', 'shake_table_paper'},
+    'table_plant': {'shake_table_msgs', 'shake_table_graph', 'shake_table_paper', 'numerical_structure'},
+    'metrics': {'shake_table_msgs', 'shake_table_graph'},
+    'shake_table_paper': set(),
+    'shake_table_bringup': set(PACKAGES) - {'shake_table_bringup'},
+}
+#: Modules that hold nodes (the only ones that may import rclpy, the plumbing's rclpy parts or messages).
+NODE_MODULES = {'node.py', 'recorder_node.py', 'scorer_node.py'}
+
+
+def _imports(path: Path) -> set[str]:
+    """Top-level names of every module ``path`` imports (also inside functions)."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split('.')[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split('.')[0])
+    return names
+
+
+def _modules(package: str) -> list[Path]:
+    return sorted((SRC / package / package).rglob('*.py'))
+
+
+def _declared(package: str) -> set[str]:
+    root = ET.parse(SRC / package / 'package.xml').getroot()
+    return {e.text.strip() for tag in ('depend', 'exec_depend') for e in root.iter(tag)}
+
+
+def _required(package: str) -> set[str]:
+    keys = set()
+    for path in _modules(package):
+        for name in _imports(path) - {package}:
+            if name in PACKAGES or name in ROS_MODULES:
+                keys.add(name)
+            elif name in ROSDEP_KEYS:
+                keys.add(ROSDEP_KEYS[name])
+            else:
+                assert name in sys.stdlib_module_names, f'{path}: imports {name!r}, which no rule maps to a rosdep key'
+    return keys
+
+
+@pytest.mark.parametrize('package', PYTHON_PACKAGES)
+def test_package_xml_declares_exactly_what_the_package_imports(package):
+    declared, required = _declared(package), _required(package)
+    assert required - declared == set(), f'{package}/package.xml misses {sorted(required - declared)}'
+    assert declared - required == set(), f'{package}/package.xml declares unused {sorted(declared - required)}'
+
+
+@pytest.mark.parametrize('package', PYTHON_PACKAGES)
+def test_a_package_imports_only_the_packages_below_it(package):
+    ours = {name for path in _modules(package) for name in _imports(path)} & set(PACKAGES)
+    assert ours - {package} <= ALLOWED[package], f'{package} imports {sorted(ours - {package} - ALLOWED[package])}'
+
+
+@pytest.mark.parametrize('package', [p for p in PYTHON_PACKAGES if p not in ('shake_table_graph',
+                                                                             'shake_table_bringup')])
+def test_no_core_module_imports_rclpy_or_the_graph_runtime(package):
+    """Cores are plain numpy/scipy (ros2_control's split): only the node modules touch ROS."""
+    for path in _modules(package):
+        if path.name in NODE_MODULES:
+            continue
+        bad = _imports(path) & ({'rclpy', 'rcl_interfaces', 'diagnostic_msgs', 'shake_table_msgs'})
+        assert not bad, f'{path.relative_to(SRC)} imports {sorted(bad)}'
