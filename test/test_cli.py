@@ -142,7 +142,7 @@ def test_the_first_line_says_which_mode_ran_and_the_json_says_what_ran(capsys):
 
 @pytest.mark.unit
 def test_a_score_that_is_not_defined_says_why():
-    from shake_table_bringup.cli import format_scores
+    from shake_table_bringup.formatting import format_scores
     assert format_scores({'S_f': 99.5, 'S_t': 98.25, 'steps': 10}) == 'S_f = 99.50 %   S_t = 98.25 %'
     assert format_scores({'S_f': None, 'S_t': 97.0, 'steps': 100}) == (
         'S_f not defined (steps are missing, and a spectrum needs every one)   S_t = 97.00 %')
@@ -251,3 +251,24 @@ def test_table_png_has_a_title_and_its_legend_stays_off_the_bars(tmp_path, monke
     assert not any(ax.get_legend() for ax in fig.axes), 'one legend for the figure, not one over each plot'
     legend = fig.legends[0].get_window_extent()
     assert all(legend.y1 <= ax.get_window_extent().y0 for ax in fig.axes), 'the legend lies below the plots'
+
+
+@pytest.mark.unit
+def test_the_parser_imports_no_numpy_scipy_or_rclpy():
+    """``shake-table --help`` answers at once because the parser needs none of them (bench/startup.py times it)."""
+    import subprocess
+    import sys
+    code = ('import sys; from shake_table_bringup.cli import build_parser; build_parser(); '
+            'print(sorted(m for m in ("numpy", "scipy", "rclpy", "matplotlib", "rosbags") if m in sys.modules))')
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.strip() == '[]', proc.stdout + proc.stderr
+
+
+@pytest.mark.unit
+def test_target_options_reach_the_target_and_other_commands_refuse_unknown_ones(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(['target', '--help'])
+    assert exc.value.code == 0 and '--listen HOST:PORT' in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exc:
+        main(['simulate', '--listen', 'x'])
+    assert exc.value.code == 2 and 'unrecognized arguments: --listen x' in capsys.readouterr().err

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from nsbc_controller.identification import excitation, fit_transfer_function, frf_h1
-from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE, PAPER_NOISE, TablePlant
+from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE, TablePlant
+from table_plant.noise import PAPER_NOISE
 
 EQ16 = ([1567.0], [1.0, 98.96, 1567.0])
 EQ17 = ([276.3, 165.8, 5.941e4], [1.0, 17.67, 673.3, 3732.0, 5.941e4])

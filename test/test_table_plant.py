@@ -9,7 +9,8 @@ from scipy import signal
 from nsbc_controller.linear_model import PhysicalModel
 from numerical_structure.sdof import StructureParameters
 from table_plant.errors import StrokeLimitError, TableParameterError
-from table_plant.models import SensorNoise, TableParameters, TablePlant
+from table_plant.models import TableParameters, TablePlant
+from table_plant.noise import SensorNoise
 
 pytestmark = pytest.mark.unit
 

@@ -14,7 +14,8 @@ import pytest
 
 from table_plant.backends import UDPTable
 from table_plant.errors import TablePlantError, TargetFaultError, TargetProtocolError
-from table_plant.models import PAPER_NOISE, TableParameters, TablePlant
+from table_plant.models import TableParameters, TablePlant
+from table_plant.noise import PAPER_NOISE
 from table_plant.target import Fault, StandInTarget
 from table_plant.udp_protocol import (FLAG_INTERLOCKED, PACKET_SIZE, STATUS_RUNNING, STATUS_STROKE, CommandPacket,
                                       MalformedPacketError, MeasurementPacket, decode_command, decode_measurement,

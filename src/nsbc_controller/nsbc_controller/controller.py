@@ -21,9 +21,9 @@ from nsbc_controller.errors import ModelParameterError
 from nsbc_controller.feedback import PAPER_FEEDBACK_BAND_HZ, error_feedback, nonlinear_signal_feedback
 from nsbc_controller.feedforward import DEFAULT_HIGHPASS_HZ, prepare_feedforward
 from nsbc_controller.filters import DiscreteFilter
+from nsbc_controller.laws import CONTROLLERS
 from nsbc_controller.linear_model import DiscreteAccelerationModel
 
-CONTROLLERS = ('ibc', 'nsbc')
 
 
 @dataclass(frozen=True)

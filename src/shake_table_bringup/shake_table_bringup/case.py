@@ -11,23 +11,17 @@ from pathlib import Path
 
 import numpy as np
 
-from nsbc_controller.controller import CONTROLLERS, ControllerSettings
+from nsbc_controller.controller import ControllerSettings
+from nsbc_controller.laws import CONTROLLERS
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import GroundMotion, prepare_reference, read_record, synthetic_motion
 from numerical_structure.sdof import StructureParameters
+from shake_table_bringup.choices import DT, MODE_HELP, MODES, STRUCTURES
 from shake_table_bringup.errors import CaseError
-from table_plant.models import PAPER_NOISE, SensorNoise, TableParameters
+from table_plant.models import TableParameters
+from table_plant.noise import PAPER_NOISE, SensorNoise
 from table_plant.safety import SafetySettings
 
-MODES = ('mounted', 'nde', 'bare')
-#: What each mode is, for --help and the first line of every summary.
-MODE_HELP = {
-    'mounted': 'the structure on the table, simulated as one plant (paper Section 3; Section 4.2 with --actual)',
-    'nde': 'the bare table disturbed by the numerical structure through u_d = f_d / k0b (paper Section 4.1)',
-    'bare': 'the bare table, undisturbed (identification)',
-}
-STRUCTURES = ('linear', 'nonlinear')
-DT = 0.001
 
 
 @dataclass(frozen=True)

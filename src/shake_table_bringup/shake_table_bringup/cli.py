@@ -1,29 +1,27 @@
-"""The ``shake-table`` command.
+"""The ``shake-table`` command: its parser and entry point.
 
     shake-table simulate ...    offline numerical simulation of one case (paper Section 3, Table 1)
     shake-table run ...         the NDE ROS 2 graph at 1 kHz, recorded to a rosbag2 bag (paper Section 4.1)
 
-Run ``shake-table <command> --help`` for the options of each.
+Run ``shake-table <command> --help`` for the options of each. This module imports only what the parser needs
+(no numpy, scipy or rclpy), so ``--help`` answers at once; the handlers are in
+:mod:`~shake_table_bringup.commands`.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import signal
 import sys
 from collections.abc import Sequence
 
 from nsbc_controller.errors import ControllerError
+from nsbc_controller.laws import CONTROLLERS
 from numerical_structure.errors import StructureError
-from shake_table_bringup.case import CONTROLLERS, DT, MODE_HELP, MODES, STRUCTURES, Case, on_actual_table
-from shake_table_bringup.outputs import check_new_run_dir, check_output_dir, next_run_dir, point_latest
-from shake_table_bringup.sysid import MAX_ORDER
-from shake_table_bringup.errors import BringupError, CaseError
+from shake_table_bringup.choices import MAX_ORDER, MODE_HELP, MODES, STRUCTURES
+from shake_table_bringup.errors import BringupError
 from table_plant.errors import TablePlantError
-from table_plant.loop import EXIT_SIGNAL
-from table_plant.models import PAPER_NOISE, SensorNoise
+from table_plant.noise import PAPER_NOISE
 
 USER_ERRORS = (BringupError, ControllerError, StructureError, TablePlantError)
 ACTUAL_HELP = ('the table carrying the steel structure of Section 4.2 (Eq. 17 parameters: m0 250 kg, c0 4.15 kN '
@@ -97,291 +95,6 @@ def _safety_options(p: argparse.ArgumentParser, watchdog: bool) -> None:
                              'the controller unstable, to try the instability interlock)')
 
 
-def _case_from(args: argparse.Namespace, mode: str) -> Case:
-    if args.no_noise:
-        noise: SensorNoise | None = None
-    elif args.noise_seed is not None:
-        noise = SensorNoise(PAPER_NOISE.displacement_std, PAPER_NOISE.acceleration_std, args.noise_seed)
-    else:
-        noise = PAPER_NOISE
-    case = Case(record=args.record, units=args.units, amplitude=args.amplitude,
-                window=tuple(args.window) if args.window else None, structure=args.structure,
-                controller=args.controller, mode=mode, noise=noise)
-    if args.actual:
-        case = on_actual_table(case)
-    if args.model:
-        from shake_table_bringup.sysid import with_model
-        case = with_model(case, args.model)
-    if getattr(args, 'feedback_gain', None) is not None:
-        from dataclasses import replace
-        case = replace(case, settings=replace(case.settings, feedback_gain=args.feedback_gain))
-    if hasattr(args, 'limit'):
-        case = _with_safety(case, args)
-    return case
-
-
-def _with_safety(case: Case, args: argparse.Namespace) -> Case:
-    """The case with the interlock options of ``run`` (``--limit``, ``--ramp-time``, ``--watchdog-steps``)."""
-    from dataclasses import replace
-
-    from table_plant.safety import ACTIONS, DEFAULT_LIMITS
-    safety = case.safety
-    for item in args.limit or ():
-        name, sep, rest = item.partition('=')
-        bound_text, _, action = rest.partition(':')
-        if not sep or name not in DEFAULT_LIMITS:
-            raise CaseError(f'--limit {item!r}: expected NAME=BOUND[:ACTION] with NAME one of '
-                            f'{", ".join(DEFAULT_LIMITS)}')
-        try:
-            bound = float(bound_text)
-        except ValueError:
-            raise CaseError(f'--limit {item!r}: BOUND must be a number in {DEFAULT_LIMITS[name].unit}') from None
-        if action and action not in ACTIONS:
-            raise CaseError(f'--limit {item!r}: ACTION must be one of {", ".join(ACTIONS)}')
-        safety = safety.with_limit(name, bound, action or None)
-    if args.ramp_time is not None:
-        safety = replace(safety, ramp_time=args.ramp_time)
-    if getattr(args, 'watchdog_steps', None) is not None:
-        safety = replace(safety, watchdog_steps=args.watchdog_steps)
-    return replace(case, safety=safety)
-
-
-def _progress(enabled: bool):
-    if not enabled:
-        return None
-
-    def report(step: int, total: int) -> None:
-        pct = 100.0 * step / total
-        print(f'\r  simulating {step / 1000:6.1f} s of {total / 1000:.1f} s ({pct:3.0f} %)', end='',
-              file=sys.stderr, flush=True)
-    return report
-
-
-def cmd_simulate(args: argparse.Namespace) -> int:
-    """Offline simulation of one case."""
-    from shake_table_bringup.preflight import preflight
-    from shake_table_bringup.simulation import simulate
-    case = _case_from(args, args.mode)
-    for warning in preflight(case).warnings:     # run's checks: a case that run would refuse is refused here too
-        print(f'warning: {warning}', file=sys.stderr)
-    show = not args.json and sys.stderr.isatty()
-    result = simulate(case, _progress(show))
-    if show:
-        print(file=sys.stderr)
-    summary = result.summary()
-    if args.json:
-        print(json.dumps(summary, default=_json_default))
-    else:
-        print(format_summary(summary))
-    if result.status != 'finished':
-        print(f'shake-table simulate: error: the run {result.status}: {result.reason}', file=sys.stderr)
-    return result.exit_code
-
-
-def cmd_recover(args: argparse.Namespace) -> int:
-    """Rebuild the bag of a recorder that was killed (docs/reliability.md)."""
-    from metrics.errors import BagError
-    from metrics.recovery import recover_bag
-    try:
-        r = recover_bag(args.bag)
-    except BagError as err:
-        raise CaseError(str(err)) from err
-    print(f'recovered {r.messages} messages from {r.chunks} complete chunks ({r.truncated_bytes} bytes of a '
-          f'partial record dropped): {r.bag}; the original is kept as {r.original}')
-    for topic, n in sorted(r.per_topic.items()):
-        print(f'  {topic}: {n}')
-    return 0
-
-
-def cmd_target(args: argparse.Namespace) -> int:
-    """The stand-in real-time target (its own options: shake-table target --help)."""
-    from table_plant.target import main as target_main
-    return target_main(args.target_args)
-
-
-def cmd_analyze(args: argparse.Namespace) -> int:
-    """Analyse a run from its bag: analysis.json, signals.csv and PNG figures."""
-    from metrics.analysis import analyze_bag
-    from metrics.errors import BagError
-    check_output_dir(args.out)
-    try:
-        result = analyze_bag(args.bag, args.out)
-    except BagError as err:
-        raise CaseError(str(err)) from err
-    for w in result['warnings']:
-        print(f'warning: {w}', file=sys.stderr)
-    tr = result['tracking']
-    print(f"scores    {format_scores(result)}   "
-          f"({result['scored_steps']} steps; online scorer: "
-          f"{'same to 1e-6' if abs(result.get('online_minus_bag', {}).get('S_t', 1.0)) < 1e-6 else 'differs'})")
-    print(f"tracking  delay {tr['delay_estimate_ms']:.1f} ms, RMS error {tr['normalized_rms_error_pct']:.2f} %, "
-          f"peak error {tr['normalized_peak_error_pct']:+.2f} %")
-    print(f"written   {args.out}/analysis.json, signals.csv, {', '.join(result['figures'])}")
-    return 0
-
-
-def cmd_campaign(args: argparse.Namespace) -> int:
-    """A matrix of cases, resumable and parallel, tabulated beside the paper."""
-    from pathlib import Path
-
-    from shake_table_bringup.campaign import file_matrix, paper_matrix, progress_printer, run_campaign
-    from shake_table_paper.results import TABLES
-    if args.matrix in TABLES:
-        items, paper = paper_matrix(args.matrix, args.record), TABLES[args.matrix]
-    else:
-        items, paper = file_matrix(Path(args.matrix)), None
-    from dataclasses import replace
-    if args.actual:
-        items = [replace(item, case=on_actual_table(item.case)) for item in items]
-    if args.runner:
-        items = [replace(item, runner=args.runner) for item in items]
-    if args.model:
-        from shake_table_bringup.sysid import with_model
-        items = [replace(item, case=with_model(item.case, args.model)) for item in items]
-    check_output_dir(args.out)
-    rows = run_campaign(items, Path(args.out), jobs=args.jobs, paper=paper, progress=progress_printer())
-    print((Path(args.out) / 'table.md').read_text(), end='')
-    print(f'written   {args.out}/table.md, table.csv, table.png')
-    return 0 if all(r['status'] == 'finished' for r in rows) else 3
-
-
-def cmd_report(args: argparse.Namespace) -> int:
-    """One HTML page and a markdown summary of several runs."""
-    from pathlib import Path
-
-    from shake_table_bringup.report import write_report
-    check_output_dir(args.out)
-    html_path, md_path = write_report([Path(d) for d in args.runs], Path(args.out))
-    print(md_path.read_text(), end='')
-    print(f'written   {html_path}, {md_path}')
-    return 0
-
-
-def cmd_sysid(args: argparse.Namespace) -> int:
-    """Identify the table through the graph (paper Section 4.1.1)."""
-    from pathlib import Path
-
-    from shake_table_bringup.sysid import identify
-    check_output_dir(args.out)
-    r = identify(args.plant, Path(args.out), args.amplitude_mm, tuple(args.band), args.duration, args.order,
-                 args.clock, friction=args.friction, table_backend=args.table_backend, target=args.target)
-    num = ' '.join(f'{v:.4g}' for v in r['numerator'])
-    den = ' '.join(f'{v:.4g}' for v in r['denominator'])
-    print(f"fitted    G0d(s) = [{num}] / [{den}], delay {r['delay_s'] * 1e3:.2f} ms "
-          f"(hold convention), fit error {r['fit_error']:.3f}")
-    d = r['derived_parameters']
-    if 'natural_frequency_hz' in d:
-        print(f"derived   m0 = {d['m0']:g} kg, c0 = {d['c0'] / 1e3:.2f} kN s/m, k0 = {d['k0'] / 1e3:.2f} kN/m, "
-              f"{d['natural_frequency_hz']:.2f} Hz, zeta {d['damping_ratio']:.3f}")
-    elif 'm1' in d:
-        print(f"derived   m0 = {d['m0']:g} kg, c0 = {d['c0'] / 1e3:.2f} kN s/m, k0 = {d['k0'] / 1e3:.2f} kN/m; "
-              f"m1 = {d['m1']:.1f} kg, c1 = {d['c1']:.1f} N s/m, k1 = {d['k1'] / 1e3:.2f} kN/m")
-    print(f'written   {args.out}/model.yaml, sysid.json, frf.png, run/bag')
-    return 0
-
-
-def cmd_run(args: argparse.Namespace) -> int:
-    """The NDE graph at 1 kHz (or in lockstep), recorded to DIR/bag, summarised in DIR/summary.json."""
-    from shake_table_bringup.launch import run_graph
-    case = _case_from(args, args.mode)
-    out = check_new_run_dir(args.out) if args.out else next_run_dir()
-    show = sys.stderr.isatty()
-
-    def progress(step: int, total: int) -> None:
-        end = '\r' if show else '\n'
-        print(f'  step {step:7d} of {total} ({100.0 * step / total:3.0f} %)', end=end, file=sys.stderr,
-              flush=True)
-    outcome = run_graph(case, out, clock=args.clock, launch=args.launch, duration=args.duration,
-                        progress=progress, table_backend=args.table_backend, target=args.target)
-    if show:
-        print(file=sys.stderr)
-    s = outcome.summary
-    print(format_run_summary(s, str(out)))
-    if not args.out:
-        latest = point_latest(out)
-        if latest is not None:
-            s.setdefault('warnings', []).append(latest)
-    for warning in s.get('warnings', []):
-        print(f'warning: {warning}', file=sys.stderr)
-    if s.get('status') != 'finished':
-        print(f"shake-table run: error: the run {s.get('status')}: {s.get('reason') or 'no reason recorded'}",
-              file=sys.stderr)
-        return outcome.exit_code
-    within = s.get('answered_within_tick')
-    if within is not None and within < 0.995:
-        hint = ('--clock lockstep' if args.launch == 'grouped' else
-                '--launch grouped (the loop in one process, the metrics in another) or --clock lockstep')
-        print(f"warning: {100 * (1 - within):.1f} % of the steps had late answers, so the scores include timing "
-              f"errors of this machine, not only the controller's; on 2 cores try {hint} "
-              f"(docs/performance.md)", file=sys.stderr)
-    return 0
-
-
-def format_scores(s: dict) -> str:
-    """``S_f = 99.87 %   S_t = 99.52 %``, or why a score is not defined."""
-    def one(name: str) -> str:
-        v = s.get(name)
-        if isinstance(v, (int, float)) and math.isfinite(v):
-            return f'{name} = {v:.2f} %'
-        if s.get('score_error'):
-            why = s['score_error']
-        elif not s.get('steps'):
-            why = 'no step ran'
-        elif name == 'S_f' and isinstance(s.get('S_t'), (int, float)):
-            why = 'steps are missing, and a spectrum needs every one'
-        else:
-            why = 'no reference to score against'
-        return f'{name} not defined ({why})'
-    return f"{one('S_f')}   {one('S_t')}"
-
-
-def _case_line(st: dict) -> str:
-    mode = st['mode']
-    return (f"case      {mode} ({MODE_HELP.get(mode, '')}): {st['structure']} structure, "
-            f"{st['controller'].upper()}, amplitude {100 * st['amplitude']:g} %, record {st['record']}")
-
-
-def format_run_summary(s: dict, out: str) -> str:
-    """Readable summary of a graph run."""
-    st = s['settings']
-    fmt = (lambda v, spec: format(v, spec) if isinstance(v, (int, float)) else 'n/a')
-    lines = [
-        f"{_case_line(st)} ({s['clock']} clock, {s['launch']})",
-        f"scores    {format_scores(s)}   ({s.get('steps')} steps, {(s.get('steps') or 0) * DT:g} s)",
-        f"timing    rate {fmt(s.get('mean_rate_hz'), '.2f')} Hz, period p50 {fmt(s.get('period_p50_ms'), '.3f')} ms"
-        f" p99 {fmt(s.get('period_p99_ms'), '.3f')} ms, late steps {s.get('late_steps')}, "
-        f"lost messages {s.get('lost_messages')}",
-        f"status    {s.get('status')}{(': ' + s['reason']) if s.get('reason') else ''}; exit codes "
-        f"{s.get('exit_codes')}",
-        f"written   {out}/summary.json" + (f" (no bag: {s['bag_removed']})" if s.get('bag_removed')
-                                             else f", {out}/bag"),
-    ]
-    return '\n'.join(lines)
-
-
-def _json_default(obj):
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if hasattr(obj, 'tolist'):
-        return obj.tolist()
-    return str(obj)
-
-
-def format_summary(s: dict) -> str:
-    """Readable summary of a run."""
-    st = s['settings']
-    lines = [
-        _case_line(st),
-        f"scores    {format_scores(s)}   ({s['steps']} steps, {s['duration_s']:.1f} s)",
-        f"peaks     table {s['peak_table_displacement'] * 1e3:.1f} mm, command {s['peak_command'] * 1e3:.1f} mm, "
-        f"drift {s['peak_drift'] * 1e3:.1f} mm, reference {s['peak_reference_acceleration']:.2f} m/s2",
-        f"status    {s['status']}{(': ' + s['reason']) if s['reason'] else ''}",
-    ]
-    if s.get('wall_time_s'):
-        lines.append(f"speed     {s['wall_time_s']:.2f} s wall, {s['real_time_factor']:.0f}x real time")
-    return '\n'.join(lines)
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the shake-table command."""
     parser = argparse.ArgumentParser(
@@ -400,7 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     _mode_option(p, 'mounted')
     p.add_argument('--json', action='store_true', help='print exactly one JSON object on stdout')
     _safety_options(p, watchdog=False)
-    p.set_defaults(func=cmd_simulate)
+    p.set_defaults(handler='cmd_simulate')
 
     p = sub.add_parser('run', help='the NDE graph at 1 kHz, recorded to a rosbag2 bag (Table 2)',
                        description='Start the ROS 2 graph (table_plant, numerical_structure, nsbc_controller, '
@@ -424,21 +137,21 @@ def build_parser() -> argparse.ArgumentParser:
                         'runs/latest pointing at it)')
     _safety_options(p, watchdog=True)
     _table_options(p)
-    p.set_defaults(func=cmd_run)
+    p.set_defaults(handler='cmd_run')
 
     p = sub.add_parser('target', help='the stand-in real-time target: the simulated table behind UDP',
                        description='Serve the simulated table (paper Eq. 16, the paper\'s noise) behind the UDP '
                                    'protocol of docs/hardware.md, for --table-backend udp. Run it in another '
                                    'terminal: shake-table target, then shake-table run --table-backend udp.',
                        add_help=False)
-    p.set_defaults(func=cmd_target)
+    p.set_defaults(handler='cmd_target')
 
     p = sub.add_parser('recover', help='rebuild the bag of a recorder that was killed',
                        description='Read the complete MCAP chunks of a bag whose recorder died before finalising '
                                    'it (SIGKILL, power loss) and write a finalised bag in its place; the original '
                                    'directory is kept as BAG_DIR.killed. shake-table run does this by itself.')
     p.add_argument('bag', metavar='BAG_DIR', help='the bag directory to recover (e.g. runs/x/bag)')
-    p.set_defaults(func=cmd_recover)
+    p.set_defaults(handler='cmd_recover')
 
     p = sub.add_parser('analyze', help='analyse a run from its bag: scores, CSV and figures',
                        description='Read BAG_DIR with rosbags (no ROS needed), recompute S_t and S_f, and write '
@@ -447,7 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('bag', metavar='BAG_DIR', help='the bag directory of a run (e.g. runs/latest/bag)')
     p.add_argument('--out', required=True, metavar='DIR',
                    help='output directory (created; files of the same names in it are replaced)')
-    p.set_defaults(func=cmd_analyze)
+    p.set_defaults(handler='cmd_analyze')
 
     p = sub.add_parser('sysid', help='identify the table with band-limited white noise (Eq. 16, 17)',
                        description='Play seeded band-limited white noise through the graph, estimate the '
@@ -472,7 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--out', required=True, metavar='DIR',
                    help='output directory: model.yaml, sysid.json, frf.png and the run (DIR/run)')
     _table_options(p)
-    p.set_defaults(func=cmd_sysid)
+    p.set_defaults(handler='cmd_sysid')
 
     p = sub.add_parser('campaign', help='run a matrix of cases and tabulate them beside the paper',
                        description='Run the cases of paper Table 1, 2 or 3 (or of a YAML file: see '
@@ -495,30 +208,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--actual', action='store_true', help='every case on ' + ACTUAL_HELP + ' (table3 is on it '
                                                          'already)')
     p.add_argument('--model', metavar='MODEL.yaml', help='controller model of every case (from shake-table sysid)')
-    p.set_defaults(func=cmd_campaign)
+    p.set_defaults(handler='cmd_campaign')
 
     p = sub.add_parser('report', help='compare runs side by side (HTML and markdown)',
                        description='One self-contained HTML page (figures embedded) and a markdown summary of '
                                    'the runs, with the paper\'s values where a run is one of the paper\'s cases.')
     p.add_argument('runs', nargs='+', metavar='RUN_DIR', help='--out directories of shake-table run')
     p.add_argument('--out', required=True, metavar='DIR', help='output directory: report.html and report.md')
-    p.set_defaults(func=cmd_report)
+    p.set_defaults(handler='cmd_report')
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point."""
     parser = build_parser()
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ['target']:                 # the target parses its own options
-        args = argparse.Namespace(command='target', func=cmd_target, target_args=argv[1:])
-    else:
-        args = parser.parse_args(argv)
+    args, rest = parser.parse_known_args(list(sys.argv[1:] if argv is None else argv))
+    if args.command == 'target':               # the target parses its own options
+        args.target_args = rest
+    elif rest:
+        parser.error(f'unrecognized arguments: {" ".join(rest)}')
     # SIGTERM like SIGINT: before a run's own handling takes over (and after it), a signal ends the command with
     # exit status 6 and one line, never a traceback.
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        return int(args.func(args))
+        from shake_table_bringup import commands
+        return int(getattr(commands, args.handler)(args))
     except USER_ERRORS as err:
         print(f'shake-table {args.command}: error: {err}', file=sys.stderr)
         return getattr(err, 'exit_code', 2)
@@ -530,6 +244,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         name = err.args[0] if err.args else 'SIGINT'
         what = 'before the run started: nothing was run' if args.command == 'run' else 'stopped'
         print(f'shake-table {args.command}: {name} received {what}', file=sys.stderr)
+        from table_plant.loop import EXIT_SIGNAL
         return EXIT_SIGNAL
     finally:
         signal.signal(signal.SIGTERM, previous)

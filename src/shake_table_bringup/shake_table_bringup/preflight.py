@@ -11,7 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from numerical_structure.velocity import VelocityFusion
-from shake_table_bringup.case import DT, Case
+from shake_table_bringup.case import Case
+from shake_table_bringup.choices import DT
 from shake_table_bringup.errors import PreflightError
 from shake_table_bringup.simulation import build_controller
 

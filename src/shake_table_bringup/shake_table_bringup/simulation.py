@@ -19,11 +19,13 @@ from metrics.scores import Scores, score
 from nsbc_controller.controller import PlaybackController, SignalBasedController
 from numerical_structure.sdof import SDOFStructure
 from numerical_structure.velocity import VelocityFusion
-from shake_table_bringup.case import DT, Case
+from shake_table_bringup.case import Case
+from shake_table_bringup.choices import DT
 from shake_table_bringup.errors import CaseError
 from table_plant.backends import SimulatedTable
 from table_plant.loop import ExperimentLoop, LoopSettings, RunState
-from table_plant.models import SensorNoise, TablePlant
+from table_plant.models import TablePlant
+from table_plant.noise import SensorNoise
 
 _NO_NOISE = SensorNoise()
 

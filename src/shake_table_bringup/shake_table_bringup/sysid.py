@@ -21,14 +21,16 @@ import yaml
 from metrics.analysis import read_run
 from nsbc_controller.identification import (bare_table_parameters, excitation, fit_transfer_function, frf_h1,
                                              mounted_table_parameters)
-from shake_table_bringup.case import DT, Case
+from shake_table_bringup.case import Case
+from shake_table_bringup.choices import DT
+from shake_table_bringup.choices import MAX_ORDER
 from shake_table_bringup.errors import CaseError
-from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE, PAPER_NOISE
+from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
+from table_plant.noise import PAPER_NOISE
 
 #: Default (denominator, numerator) orders: Eq. 16 for the bare table, Eq. 17 for the mounted one.
 ORDERS = {'bare': (2, 0), 'mounted': (4, 2)}
 #: The largest denominator order ``--order`` may ask for.
-MAX_ORDER = 8
 
 
 def sysid_case(plant: str, playback: Path, friction: float = 0.0) -> Case:

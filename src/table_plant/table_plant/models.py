@@ -35,6 +35,7 @@ from shake_table_graph.schema import param
 from shake_table_paper.values import (ACTUAL_STRUCTURE_C1, ACTUAL_STRUCTURE_K1, ACTUAL_STRUCTURE_M1, ACTUAL_TABLE_C0,
                                       ACTUAL_TABLE_K0, ACTUAL_TABLE_M0, TABLE_C0, TABLE_DELAY, TABLE_K0, TABLE_M0)
 from table_plant.errors import StrokeLimitError, TableParameterError
+from table_plant.noise import SensorNoise
 
 FIDELITIES = ('equivalent', 'inner-loop')
 
@@ -116,24 +117,6 @@ def delay_steps(delay: float, dt: float) -> int:
     if abs(n * dt - delay) > 1e-9:
         raise TableParameterError(f'delay {delay} s is not a whole number of steps of {dt} s')
     return int(n)
-
-
-@dataclass(frozen=True)
-class SensorNoise:
-    """White Gaussian measurement noise, seeded (standard deviations; 0 disables a channel)."""
-
-    displacement_std: float = 0.0     # [m]
-    acceleration_std: float = 0.0     # [m/s^2]
-    seed: int = 0
-
-    def validate(self) -> None:
-        """Raise TableParameterError for negative standard deviations."""
-        if self.displacement_std < 0.0 or self.acceleration_std < 0.0:
-            raise TableParameterError('noise standard deviations must be >= 0')
-
-
-#: Noise of the paper-style numerical simulation (docs/reproduction.md explains the choice).
-PAPER_NOISE = SensorNoise(displacement_std=1.0e-5, acceleration_std=0.027, seed=1)
 
 
 @dataclass

@@ -36,7 +36,8 @@ from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, RunProgres
 from table_plant.backends import BACKENDS, SimulatedTable, UDPTable
 from table_plant.loop import (EXIT_PEERS, EXIT_SIGNAL, EXIT_WATCHDOG, ExperimentLoop, LoopSettings, RunState,
                               StepRecord)
-from table_plant.models import SensorNoise, TableParameters, TablePlant
+from table_plant.models import TableParameters, TablePlant
+from table_plant.noise import SensorNoise
 from table_plant.safety import ACTIONS, DEFAULT_LIMITS, Limit, SafetySettings
 from table_plant.udp_protocol import parse_address
 

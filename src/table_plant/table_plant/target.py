@@ -26,7 +26,8 @@ from dataclasses import dataclass
 from shake_table_graph.registry import BY_NAME
 from table_plant.backends import PING_STEP
 from table_plant.errors import StrokeLimitError, TablePlantError
-from table_plant.models import PAPER_NOISE, SensorNoise, TableParameters, TablePlant
+from table_plant.models import TableParameters, TablePlant
+from table_plant.noise import PAPER_NOISE, SensorNoise
 from table_plant.safety import NeutralRamp
 from table_plant.udp_protocol import (FLAG_END, STATUS_RUNNING, STATUS_STROKE, STATUS_WATCHDOG, MalformedPacketError,
                                       MeasurementPacket, decode_command, encode_measurement, parse_address)

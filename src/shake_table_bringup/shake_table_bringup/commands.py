@@ -1,0 +1,235 @@
+"""The handlers of the ``shake-table`` subcommands (imported only once the command line has been parsed)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from shake_table_bringup.case import Case, on_actual_table
+from shake_table_bringup.errors import CaseError
+from shake_table_bringup.formatting import format_run_summary, format_scores, format_summary, json_default
+from shake_table_bringup.outputs import check_new_run_dir, check_output_dir, next_run_dir, point_latest
+from table_plant.noise import PAPER_NOISE, SensorNoise
+
+
+def case_from(args: argparse.Namespace, mode: str) -> Case:
+    """The case the options of ``simulate``/``run`` describe."""
+    if args.no_noise:
+        noise: SensorNoise | None = None
+    elif args.noise_seed is not None:
+        noise = SensorNoise(PAPER_NOISE.displacement_std, PAPER_NOISE.acceleration_std, args.noise_seed)
+    else:
+        noise = PAPER_NOISE
+    case = Case(record=args.record, units=args.units, amplitude=args.amplitude,
+                window=tuple(args.window) if args.window else None, structure=args.structure,
+                controller=args.controller, mode=mode, noise=noise)
+    if args.actual:
+        case = on_actual_table(case)
+    if args.model:
+        from shake_table_bringup.sysid import with_model
+        case = with_model(case, args.model)
+    if getattr(args, 'feedback_gain', None) is not None:
+        from dataclasses import replace
+        case = replace(case, settings=replace(case.settings, feedback_gain=args.feedback_gain))
+    if hasattr(args, 'limit'):
+        case = with_safety(case, args)
+    return case
+
+
+def with_safety(case: Case, args: argparse.Namespace) -> Case:
+    """The case with the interlock options of ``run`` (``--limit``, ``--ramp-time``, ``--watchdog-steps``)."""
+    from dataclasses import replace
+
+    from table_plant.safety import ACTIONS, DEFAULT_LIMITS
+    safety = case.safety
+    for item in args.limit or ():
+        name, sep, rest = item.partition('=')
+        bound_text, _, action = rest.partition(':')
+        if not sep or name not in DEFAULT_LIMITS:
+            raise CaseError(f'--limit {item!r}: expected NAME=BOUND[:ACTION] with NAME one of '
+                            f'{", ".join(DEFAULT_LIMITS)}')
+        try:
+            bound = float(bound_text)
+        except ValueError:
+            raise CaseError(f'--limit {item!r}: BOUND must be a number in {DEFAULT_LIMITS[name].unit}') from None
+        if action and action not in ACTIONS:
+            raise CaseError(f'--limit {item!r}: ACTION must be one of {", ".join(ACTIONS)}')
+        safety = safety.with_limit(name, bound, action or None)
+    if args.ramp_time is not None:
+        safety = replace(safety, ramp_time=args.ramp_time)
+    if getattr(args, 'watchdog_steps', None) is not None:
+        safety = replace(safety, watchdog_steps=args.watchdog_steps)
+    return replace(case, safety=safety)
+
+
+def progress_printer(enabled: bool):
+    """``report(step, total)`` printing the offline progress on one line of stderr, or None."""
+    if not enabled:
+        return None
+
+    def report(step: int, total: int) -> None:
+        pct = 100.0 * step / total
+        print(f'\r  simulating {step / 1000:6.1f} s of {total / 1000:.1f} s ({pct:3.0f} %)', end='',
+              file=sys.stderr, flush=True)
+    return report
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Offline simulation of one case."""
+    from shake_table_bringup.preflight import preflight
+    from shake_table_bringup.simulation import simulate
+    case = case_from(args, args.mode)
+    for warning in preflight(case).warnings:     # run's checks: a case that run would refuse is refused here too
+        print(f'warning: {warning}', file=sys.stderr)
+    show = not args.json and sys.stderr.isatty()
+    result = simulate(case, progress_printer(show))
+    if show:
+        print(file=sys.stderr)
+    summary = result.summary()
+    if args.json:
+        print(json.dumps(summary, default=json_default))
+    else:
+        print(format_summary(summary))
+    if result.status != 'finished':
+        print(f'shake-table simulate: error: the run {result.status}: {result.reason}', file=sys.stderr)
+    return result.exit_code
+
+
+def cmd_recover(args: argparse.Namespace) -> int:
+    """Rebuild the bag of a recorder that was killed (docs/reliability.md)."""
+    from metrics.errors import BagError
+    from metrics.recovery import recover_bag
+    try:
+        r = recover_bag(args.bag)
+    except BagError as err:
+        raise CaseError(str(err)) from err
+    print(f'recovered {r.messages} messages from {r.chunks} complete chunks ({r.truncated_bytes} bytes of a '
+          f'partial record dropped): {r.bag}; the original is kept as {r.original}')
+    for topic, n in sorted(r.per_topic.items()):
+        print(f'  {topic}: {n}')
+    return 0
+
+
+def cmd_target(args: argparse.Namespace) -> int:
+    """The stand-in real-time target (its own options: shake-table target --help)."""
+    from table_plant.target import main as target_main
+    return target_main(args.target_args)
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    """Analyse a run from its bag: analysis.json, signals.csv and PNG figures."""
+    from metrics.analysis import analyze_bag
+    from metrics.errors import BagError
+    check_output_dir(args.out)
+    try:
+        result = analyze_bag(args.bag, args.out)
+    except BagError as err:
+        raise CaseError(str(err)) from err
+    for w in result['warnings']:
+        print(f'warning: {w}', file=sys.stderr)
+    tr = result['tracking']
+    print(f"scores    {format_scores(result)}   "
+          f"({result['scored_steps']} steps; online scorer: "
+          f"{'same to 1e-6' if abs(result.get('online_minus_bag', {}).get('S_t', 1.0)) < 1e-6 else 'differs'})")
+    print(f"tracking  delay {tr['delay_estimate_ms']:.1f} ms, RMS error {tr['normalized_rms_error_pct']:.2f} %, "
+          f"peak error {tr['normalized_peak_error_pct']:+.2f} %")
+    print(f"written   {args.out}/analysis.json, signals.csv, {', '.join(result['figures'])}")
+    return 0
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    """A matrix of cases, resumable and parallel, tabulated beside the paper."""
+    from pathlib import Path
+
+    from shake_table_bringup.campaign import file_matrix, paper_matrix, progress_printer, run_campaign
+    from shake_table_paper.results import TABLES
+    if args.matrix in TABLES:
+        items, paper = paper_matrix(args.matrix, args.record), TABLES[args.matrix]
+    else:
+        items, paper = file_matrix(Path(args.matrix)), None
+    from dataclasses import replace
+    if args.actual:
+        items = [replace(item, case=on_actual_table(item.case)) for item in items]
+    if args.runner:
+        items = [replace(item, runner=args.runner) for item in items]
+    if args.model:
+        from shake_table_bringup.sysid import with_model
+        items = [replace(item, case=with_model(item.case, args.model)) for item in items]
+    check_output_dir(args.out)
+    rows = run_campaign(items, Path(args.out), jobs=args.jobs, paper=paper, progress=progress_printer())
+    print((Path(args.out) / 'table.md').read_text(), end='')
+    print(f'written   {args.out}/table.md, table.csv, table.png')
+    return 0 if all(r['status'] == 'finished' for r in rows) else 3
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """One HTML page and a markdown summary of several runs."""
+    from pathlib import Path
+
+    from shake_table_bringup.report import write_report
+    check_output_dir(args.out)
+    html_path, md_path = write_report([Path(d) for d in args.runs], Path(args.out))
+    print(md_path.read_text(), end='')
+    print(f'written   {html_path}, {md_path}')
+    return 0
+
+
+def cmd_sysid(args: argparse.Namespace) -> int:
+    """Identify the table through the graph (paper Section 4.1.1)."""
+    from pathlib import Path
+
+    from shake_table_bringup.sysid import identify
+    check_output_dir(args.out)
+    r = identify(args.plant, Path(args.out), args.amplitude_mm, tuple(args.band), args.duration, args.order,
+                 args.clock, friction=args.friction, table_backend=args.table_backend, target=args.target)
+    num = ' '.join(f'{v:.4g}' for v in r['numerator'])
+    den = ' '.join(f'{v:.4g}' for v in r['denominator'])
+    print(f"fitted    G0d(s) = [{num}] / [{den}], delay {r['delay_s'] * 1e3:.2f} ms "
+          f"(hold convention), fit error {r['fit_error']:.3f}")
+    d = r['derived_parameters']
+    if 'natural_frequency_hz' in d:
+        print(f"derived   m0 = {d['m0']:g} kg, c0 = {d['c0'] / 1e3:.2f} kN s/m, k0 = {d['k0'] / 1e3:.2f} kN/m, "
+              f"{d['natural_frequency_hz']:.2f} Hz, zeta {d['damping_ratio']:.3f}")
+    elif 'm1' in d:
+        print(f"derived   m0 = {d['m0']:g} kg, c0 = {d['c0'] / 1e3:.2f} kN s/m, k0 = {d['k0'] / 1e3:.2f} kN/m; "
+              f"m1 = {d['m1']:.1f} kg, c1 = {d['c1']:.1f} N s/m, k1 = {d['k1'] / 1e3:.2f} kN/m")
+    print(f'written   {args.out}/model.yaml, sysid.json, frf.png, run/bag')
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """The NDE graph at 1 kHz (or in lockstep), recorded to DIR/bag, summarised in DIR/summary.json."""
+    from shake_table_bringup.launch import run_graph
+    case = case_from(args, args.mode)
+    out = check_new_run_dir(args.out) if args.out else next_run_dir()
+    show = sys.stderr.isatty()
+
+    def progress(step: int, total: int) -> None:
+        end = '\r' if show else '\n'
+        print(f'  step {step:7d} of {total} ({100.0 * step / total:3.0f} %)', end=end, file=sys.stderr,
+              flush=True)
+    outcome = run_graph(case, out, clock=args.clock, launch=args.launch, duration=args.duration,
+                        progress=progress, table_backend=args.table_backend, target=args.target)
+    if show:
+        print(file=sys.stderr)
+    s = outcome.summary
+    print(format_run_summary(s, str(out)))
+    if not args.out:
+        latest = point_latest(out)
+        if latest is not None:
+            s.setdefault('warnings', []).append(latest)
+    for warning in s.get('warnings', []):
+        print(f'warning: {warning}', file=sys.stderr)
+    if s.get('status') != 'finished':
+        print(f"shake-table run: error: the run {s.get('status')}: {s.get('reason') or 'no reason recorded'}",
+              file=sys.stderr)
+        return outcome.exit_code
+    within = s.get('answered_within_tick')
+    if within is not None and within < 0.995:
+        hint = ('--clock lockstep' if args.launch == 'grouped' else
+                '--launch grouped (the loop in one process, the metrics in another) or --clock lockstep')
+        print(f"warning: {100 * (1 - within):.1f} % of the steps had late answers, so the scores include timing "
+              f"errors of this machine, not only the controller's; on 2 cores try {hint} "
+              f"(docs/performance.md)", file=sys.stderr)
+    return 0

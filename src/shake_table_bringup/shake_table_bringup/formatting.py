@@ -1,0 +1,73 @@
+"""The readable summaries ``shake-table`` prints."""
+
+from __future__ import annotations
+
+import math
+
+from shake_table_bringup.choices import DT, MODE_HELP
+
+
+def format_scores(s: dict) -> str:
+    """``S_f = 99.87 %   S_t = 99.52 %``, or why a score is not defined."""
+    def one(name: str) -> str:
+        v = s.get(name)
+        if isinstance(v, (int, float)) and math.isfinite(v):
+            return f'{name} = {v:.2f} %'
+        if s.get('score_error'):
+            why = s['score_error']
+        elif not s.get('steps'):
+            why = 'no step ran'
+        elif name == 'S_f' and isinstance(s.get('S_t'), (int, float)):
+            why = 'steps are missing, and a spectrum needs every one'
+        else:
+            why = 'no reference to score against'
+        return f'{name} not defined ({why})'
+    return f"{one('S_f')}   {one('S_t')}"
+
+
+def _case_line(st: dict) -> str:
+    mode = st['mode']
+    return (f"case      {mode} ({MODE_HELP.get(mode, '')}): {st['structure']} structure, "
+            f"{st['controller'].upper()}, amplitude {100 * st['amplitude']:g} %, record {st['record']}")
+
+
+def format_run_summary(s: dict, out: str) -> str:
+    """Readable summary of a graph run."""
+    st = s['settings']
+    fmt = (lambda v, spec: format(v, spec) if isinstance(v, (int, float)) else 'n/a')
+    lines = [
+        f"{_case_line(st)} ({s['clock']} clock, {s['launch']})",
+        f"scores    {format_scores(s)}   ({s.get('steps')} steps, {(s.get('steps') or 0) * DT:g} s)",
+        f"timing    rate {fmt(s.get('mean_rate_hz'), '.2f')} Hz, period p50 {fmt(s.get('period_p50_ms'), '.3f')} ms"
+        f" p99 {fmt(s.get('period_p99_ms'), '.3f')} ms, late steps {s.get('late_steps')}, "
+        f"lost messages {s.get('lost_messages')}",
+        f"status    {s.get('status')}{(': ' + s['reason']) if s.get('reason') else ''}; exit codes "
+        f"{s.get('exit_codes')}",
+        f"written   {out}/summary.json" + (f" (no bag: {s['bag_removed']})" if s.get('bag_removed')
+                                             else f", {out}/bag"),
+    ]
+    return '\n'.join(lines)
+
+
+def json_default(obj):
+    """JSON of the values ``json`` cannot write itself (NaN as null, arrays as lists)."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if hasattr(obj, 'tolist'):
+        return obj.tolist()
+    return str(obj)
+
+
+def format_summary(s: dict) -> str:
+    """Readable summary of a run."""
+    st = s['settings']
+    lines = [
+        _case_line(st),
+        f"scores    {format_scores(s)}   ({s['steps']} steps, {s['duration_s']:.1f} s)",
+        f"peaks     table {s['peak_table_displacement'] * 1e3:.1f} mm, command {s['peak_command'] * 1e3:.1f} mm, "
+        f"drift {s['peak_drift'] * 1e3:.1f} mm, reference {s['peak_reference_acceleration']:.2f} m/s2",
+        f"status    {s['status']}{(': ' + s['reason']) if s['reason'] else ''}",
+    ]
+    if s.get('wall_time_s'):
+        lines.append(f"speed     {s['wall_time_s']:.2f} s wall, {s['real_time_factor']:.0f}x real time")
+    return '\n'.join(lines)
