@@ -18,14 +18,16 @@ pytestmark = pytest.mark.unit
 PER_CHUNK = 100
 
 
-def _killed_bag(tmp_path, states: int, cut: int = 37):
+def _killed_bag(tmp_path, states: int, cut: int = 37, compressed: bool = False):
     """A bag written the way the recorder writes (a chunk per flush), then cut ``cut`` bytes into a last,
-    partial chunk and left without metadata.yaml, as a SIGKILL leaves it."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    partial chunk and left without metadata.yaml, as a SIGKILL leaves it (``compressed``: zstd chunks)."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
     store = project_typestore()
     T = store.types
     full = tmp_path / 'full'
     w = Writer(full, version=9, storage_plugin=StoragePlugin.MCAP)
+    if compressed:
+        w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     w.open()
     conn = w.add_connection('/table/state', f'{MSG_PACKAGE}/msg/TableState', typestore=store)
     sizes = []
@@ -59,6 +61,13 @@ def test_recovered_bag_holds_every_flushed_message(tmp_path, capfd):
     np.testing.assert_allclose(state.fields['displacement'], 1e-3 * np.arange(500))
     assert run.steps_run == 500, 'without an end status the run is the gap-free prefix'
     assert (tmp_path / 'bag.killed' / 'bag.mcap').is_file(), 'the original is kept'
+
+
+def test_compressed_chunks_are_recovered(tmp_path):
+    """zstd chunks (rosbag2's storage compression) are read by the mcap library like plain ones."""
+    report = recover_bag(_killed_bag(tmp_path, 400, compressed=True))
+    assert report.messages == 400 and report.chunks == 4
+    np.testing.assert_allclose(read_run(tmp_path / 'bag').state.fields['displacement'], 1e-3 * np.arange(400))
 
 
 def test_partial_record_is_dropped_and_counted(tmp_path):

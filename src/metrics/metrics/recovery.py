@@ -2,8 +2,8 @@
 
 The recorder writes MCAP and closes a chunk every ``flush_interval`` (0.5 s by default), so a killed recorder
 leaves a file of complete chunks followed by at most one partial record, and no summary, footer or
-``metadata.yaml``. rosbags cannot open such a file; :func:`recover_bag` reads it record by record (MCAP
-specification: opcode u8, length u64, content), keeps every message of the complete chunks, and writes them to
+``metadata.yaml``. rosbags cannot open such a file; :func:`recover_bag` reads it in order with the ``mcap``
+library (its stream reader needs no summary), keeps every message of the complete chunks, and writes them to
 a new, finalised bag (``shake-table recover BAG``; ``shake-table run`` does it by itself). The original directory
 is kept next to it as ``<bag>.killed`` for inspection.
 
@@ -17,13 +17,16 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mcap.exceptions import EndOfFile, McapError
+from mcap.records import Channel, Chunk, Message, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import MCAP0_MAGIC
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from metrics.bag import project_typestore
 from metrics.errors import BagError
 
-_MAGIC = b'\x89MCAP0\r\n'
-_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
+_MAGIC = MCAP0_MAGIC
 
 
 @dataclass
@@ -38,80 +41,37 @@ class RecoveryReport:
     original: Path | None = None        # where the original directory was kept
 
 
-class _Cursor:
-    def __init__(self, data: bytes | memoryview) -> None:
-        self.data = memoryview(data)
-        self.pos = 0
-
-    def u16(self) -> int:
-        (v,) = struct.unpack_from('<H', self.data, self.pos)
-        self.pos += 2
-        return v
-
-    def u32(self) -> int:
-        (v,) = struct.unpack_from('<I', self.data, self.pos)
-        self.pos += 4
-        return v
-
-    def u64(self) -> int:
-        (v,) = struct.unpack_from('<Q', self.data, self.pos)
-        self.pos += 8
-        return v
-
-    def raw(self, n: int) -> memoryview:
-        if self.pos + n > len(self.data):
-            raise struct.error('record runs past its end')
-        out = self.data[self.pos:self.pos + n]
-        self.pos += n
-        return out
-
-    def string(self) -> str:
-        return bytes(self.raw(self.u32())).decode()
-
-
-def _records(data: memoryview):
-    """(opcode, content) of every complete record; the last item is the number of trailing bytes left."""
-    pos = len(_MAGIC)
-    while pos + 9 <= len(data):
-        op = data[pos]
-        (length,) = struct.unpack_from('<Q', data, pos + 1)
-        if pos + 9 + length > len(data):
-            break
-        yield op, data[pos + 9:pos + 9 + length]
-        pos += 9 + length
-    yield None, len(data) - pos
-
-
-def _scan(data: memoryview, schemas: dict, channels: dict, messages: list, report: RecoveryReport,
-          nested: bool = False) -> None:
-    for op, content in _records(data):
-        if op is None:
-            if not nested:
-                report.truncated_bytes = content
-            return
-        c = _Cursor(content)
-        if op == _OP_SCHEMA:
-            sid = c.u16()
-            schemas[sid] = c.string()
-        elif op == _OP_CHANNEL:
-            cid = c.u16()
-            sid = c.u16()
-            channels[cid] = (c.string(), sid)
-        elif op == _OP_MESSAGE:
-            cid = c.u16()
-            c.u32()
-            log_time = c.u64()
-            c.u64()
-            messages.append((log_time, cid, bytes(content[c.pos:])))
-        elif op == _OP_CHUNK and not nested:
-            c.u64(), c.u64(), c.u64(), c.u32()
-            compression = c.string()
-            if compression:
-                raise BagError(f'{report.bag}: chunk compression {compression!r} is not recoverable here')
-            records = c.raw(c.u64())
-            inner = memoryview(_MAGIC + bytes(records))
-            _scan(inner, schemas, channels, messages, report, nested=True)
-            report.chunks += 1
+def _scan(path: Path, report: RecoveryReport) -> tuple[dict[int, str], dict[int, tuple[str, int]],
+                                                       list[tuple[int, int, bytes]]]:
+    """Schemas, channels and messages of every complete record of the MCAP file ``path`` (the ``mcap`` library
+    reads it in order; a record cut short ends the scan - ``EndOfFile`` when its body is short, ``struct.error``
+    when its header is - and its bytes are counted). Chunk CRCs are checked where the writer stored them."""
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, int]] = {}
+    messages: list[tuple[int, int, bytes]] = []
+    with open(path, 'rb') as f:
+        size = f.seek(0, 2)
+        f.seek(0)
+        reader = StreamReader(f, emit_chunks=True)
+        end = len(_MAGIC)
+        try:
+            for record in reader.records:
+                inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) else [record]
+                for item in inner:
+                    if isinstance(item, Schema):
+                        schemas[item.id] = item.name
+                    elif isinstance(item, Channel):
+                        channels[item.id] = (item.topic, item.schema_id)
+                    elif isinstance(item, Message):
+                        messages.append((item.log_time, item.channel_id, item.data))
+                report.chunks += isinstance(record, Chunk)
+                end = f.tell()
+        except (EndOfFile, struct.error):
+            pass
+        except McapError as err:
+            raise BagError(f'{path}: unreadable MCAP record after byte {end}: {err}') from err
+    report.truncated_bytes = size - end
+    return schemas, channels, messages
 
 
 def recover_bag(bag: str | Path) -> RecoveryReport:
@@ -141,14 +101,11 @@ def recover_bag(bag: str | Path) -> RecoveryReport:
     if finalised and not truncated(path):
         raise BagError(f'{path}: the bag is finalised and whole (metadata.yaml, and its MCAP file ends properly); '
                        'nothing to recover')
-    data = memoryview(files[0].read_bytes())
-    if bytes(data[:len(_MAGIC)]) != _MAGIC:
-        raise BagError(f'{files[0]}: not an MCAP file (bad magic)')
+    with open(files[0], 'rb') as f:
+        if f.read(len(_MAGIC)) != _MAGIC:
+            raise BagError(f'{files[0]}: not an MCAP file (bad magic)')
     report = RecoveryReport(bag=path)
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, int]] = {}
-    messages: list[tuple[int, int, bytes]] = []
-    _scan(data, schemas, channels, messages, report)
+    schemas, channels, messages = _scan(files[0], report)
     if not channels:
         raise BagError(f'{files[0]}: no complete chunk to recover (the recorder died before its first flush)')
     store = project_typestore()
