@@ -205,3 +205,16 @@ def test_analysis_finds_the_topics_by_message_type_not_by_name(tmp_path):
     assert remapped.topic_of['TableState'] == '/rig2/table/state'
     np.testing.assert_array_equal(remapped.state.fields['acceleration'], plain.state.fields['acceleration'])
     assert summarize(remapped, DT)['S_t'] == pytest.approx(summarize(plain, DT)['S_t'], abs=0.0)
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize('shift', [-7, 0, 12, 100], ids=['leads-7', 'none', 'lags-12', 'lags-100'])
+def test_the_delay_estimate_is_the_lag_of_the_direct_cross_correlation_peak(shift):
+    """The FFT correlation finds the lag the direct O(n^2) correlation finds, either sign, up to the 0.1 s limit."""
+    rng = np.random.default_rng(3)
+    ref = np.convolve(rng.standard_normal(6000), np.ones(25) / 25, mode='same')
+    response = np.roll(ref, shift)
+    direct = np.correlate(response - response.mean(), ref - ref.mean(), mode='full')[6000 - 1 - 100:6000 + 100]
+    assert tracking_criteria(ref, response, DT)['delay_estimate_ms'] == pytest.approx(
+        float(np.argmax(direct) - 100), abs=1e-9)
+    assert tracking_criteria(ref, response, DT)['delay_estimate_ms'] == pytest.approx(float(shift))

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 from rosbags.highlevel import AnyReader
+from scipy.signal import correlate, correlation_lags
 
 from metrics.bag import MSG_PACKAGE, project_typestore
 from metrics.errors import BagError, SignalMismatchError
@@ -254,10 +255,10 @@ def tracking_criteria(reference: np.ndarray, response: np.ndarray, dt: float) ->
     r = reference - reference.mean()
     y = response - response.mean()
     max_lag = min(r.size - 1, int(round(0.1 / dt)))
-    corr = np.correlate(y, r, mode='full')
-    mid = r.size - 1
-    window = corr[mid - max_lag: mid + max_lag + 1]
-    lag = int(np.argmax(window)) - max_lag
+    corr = correlate(y, r, mode='full')              # by FFT: O(n log n), where np.correlate is O(n^2)
+    lags = correlation_lags(y.size, r.size, mode='full')
+    near = np.abs(lags) <= max_lag
+    lag = int(lags[near][np.argmax(corr[near])])
     rms_r = float(np.sqrt(np.mean(reference**2)))
     peak_r = float(np.max(np.abs(reference)))
     return {
@@ -321,7 +322,9 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
         signals['drift'] = state['structure_drift'][:n]
         signals['restoring_force'] = state['structure_restoring_force'][:n]
     stamps = run.state.stamps[:n]
-    timing = {'periods': np.diff(stamps[~np.isnan(stamps)]), 'late_answers': state['late_answers'][:n]}
+    periods = np.diff(stamps[~np.isnan(stamps)])
+    timing = {'periods': periods, 'late_answers': state['late_answers'][:n],
+              'p50_ms': _percentile_ms(periods, 50), 'p99_ms': _percentile_ms(periods, 99)}
     result = dict(s)
     result['warnings'] = warnings
     result['tracking'] = tracking_criteria(signals['reference'], signals['acceleration'], dt)

@@ -116,7 +116,7 @@ def write_figures(signals: dict[str, np.ndarray], dt: float, title: str, out_dir
         axes[0].set_yscale('log')
         axes[0].set_xlabel('loop period [ms] (clipped at 5)')
         axes[0].set_ylabel('steps')
-        axes[0].set_title(f'p50 {np.percentile(periods, 50):.3f} ms, p99 {np.percentile(periods, 99):.3f} ms, '
+        axes[0].set_title(f"p50 {timing['p50_ms']:.3f} ms, p99 {timing['p99_ms']:.3f} ms, "
                           f'max {periods.max():.1f} ms', fontsize=9)
         per_second = late.size // 1000
         if per_second:

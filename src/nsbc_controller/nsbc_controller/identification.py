@@ -15,6 +15,7 @@ from scipy.optimize import least_squares
 from scipy.signal import butter, coherence, csd, sosfiltfilt, welch
 
 from nsbc_controller.errors import ModelParameterError
+from nsbc_controller.records import taper_ramp
 
 
 def excitation(duration: float, dt: float = 0.001, band_hz: tuple[float, float] = (0.1, 50.0),
@@ -33,7 +34,7 @@ def excitation(duration: float, dt: float = 0.001, band_hz: tuple[float, float] 
     sos = butter(4, [lo, hi], btype='bandpass', fs=1.0 / dt, output='sos')
     u = sosfiltfilt(sos, np.random.default_rng(seed).standard_normal(n))
     m = int(round(taper / dt))
-    ramp = 0.5 * (1.0 - np.cos(np.pi * (np.arange(m) + 0.5) / m))
+    ramp = taper_ramp(m)
     u[:m] *= ramp
     u[-m:] *= ramp[::-1]
     return u * (amplitude / np.max(np.abs(u)))

@@ -221,12 +221,22 @@ def prepare_reference(motion: GroundMotion, dt: float = 0.001, amplitude: float 
         acc = acc[i0:i1].copy()
         m = min(int(round(taper / dt)), acc.size // 2)
         if m > 0:
-            ramp = 0.5 * (1.0 - np.cos(np.pi * (np.arange(m) + 0.5) / m))
+            ramp = taper_ramp(m)
             if i0 > 0:
                 acc[:m] *= ramp
             if i1 < full:
                 acc[-m:] *= ramp[::-1]
     return replace(out, acceleration=np.ascontiguousarray(acc))
+
+
+def taper_ramp(m: int) -> np.ndarray:
+    """The ``m`` samples of a half-cosine ramp from 0 to 1, ``0.5 (1 - cos(pi (k + 1/2) / m))``.
+
+    Sampled at the middle of each step, so it is symmetric (``ramp + ramp[::-1] == 1``) and never exactly 0:
+    scipy.signal.windows.tukey samples the same curve at the step edges (its first sample is 0), which would change
+    every windowed reference and the scores measured on them.
+    """
+    return 0.5 * (1.0 - np.cos(np.pi * (np.arange(m) + 0.5) / m))
 
 
 def synthetic_motion(duration: float = 40.0, dt: float = 0.001, pga: float = 8.18, seed: int = 1995,

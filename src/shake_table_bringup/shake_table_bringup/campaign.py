@@ -18,8 +18,8 @@ parallel get their own ``ROS_DOMAIN_ID`` each, so their topics never meet.
 from __future__ import annotations
 
 import json
+import csv
 import os
-import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -29,6 +29,7 @@ import yaml
 
 from numerical_structure.sdof import StructureParameters
 from shake_table_bringup.case import Case
+from shake_table_bringup.formatting import ProgressLine
 from shake_table_bringup.errors import CaseError
 from shake_table_paper.results import TABLES
 from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
@@ -207,17 +208,18 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
         return paper.get((r['amplitude'], r['label'], r['controller'])) if paper else None
     lines = ['| amp | structure | controller | mode | runner | here S_f / S_t | paper S_f / S_t |',
              '|---|---|---|---|---|---|---|']
-    csv = ['amplitude,structure,controller,mode,runner,S_f,S_t,paper_S_f,paper_S_t']
+    table = [('amplitude', 'structure', 'controller', 'mode', 'runner', 'S_f', 'S_t', 'paper_S_f', 'paper_S_t')]
     for r in rows:
         p = ref(r)
         lines.append(f"| {100 * r['amplitude']:g} % | {r['label']} | {r['controller'].upper()} | {r['mode']} | "
                      f"{r['runner']} | {_pct(r['S_f'])} / {_pct(r['S_t'])}"
                      f"{'' if r['status'] == 'finished' else ' (' + r['status'] + ')'} | "
                      f"{f'{p[0]:.2f} / {p[1]:.2f}' if p else '-'} |")
-        csv.append(f"{r['amplitude']},{r['label']},{r['controller']},{r['mode']},{r['runner']},{_pct(r['S_f'], '.4f')},"
-                   f"{_pct(r['S_t'], '.4f')},{p[0] if p else ''},{p[1] if p else ''}")
+        table.append((r['amplitude'], r['label'], r['controller'], r['mode'], r['runner'], _pct(r['S_f'], '.4f'),
+                      _pct(r['S_t'], '.4f'), p[0] if p else '', p[1] if p else ''))
     (out_dir / 'table.md').write_text('\n'.join(lines) + '\n')
-    (out_dir / 'table.csv').write_text('\n'.join(csv) + '\n')
+    with open(out_dir / 'table.csv', 'w', newline='') as f:
+        csv.writer(f, lineterminator='\n').writerows(table)
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -243,15 +245,14 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
     plt.close(fig)
 
 
-def progress_printer(stream=sys.stderr):
-    """A one-line progress bar on a terminal, plain lines otherwise."""
-    tty = stream.isatty()
+def progress_printer(stream=None):
+    """``show(done, total, what)``: a progress bar of the cases (:class:`~shake_table_bringup.formatting.ProgressLine`)."""
+    line = ProgressLine(stream)
 
     def show(done: int, total: int, what: str) -> None:
         width = 30
         fill = int(width * done / total) if total else width
-        line = f"[{'#' * fill}{'.' * (width - fill)}] {done}/{total} {what}"
-        print(('\r' + line.ljust(100)) if tty else line, end='' if tty else '\n', file=stream, flush=True)
-        if tty and done == total:
-            print(file=stream)
+        line(f"[{'#' * fill}{'.' * (width - fill)}] {done}/{total} {what}")
+        if done == total:
+            line.close()
     return show

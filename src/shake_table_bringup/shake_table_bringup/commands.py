@@ -8,7 +8,8 @@ import sys
 
 from shake_table_bringup.case import Case, on_actual_table
 from shake_table_bringup.errors import CaseError
-from shake_table_bringup.formatting import format_run_summary, format_scores, format_summary, json_default
+from shake_table_bringup.formatting import (ProgressLine, format_run_summary, format_scores, format_summary,
+                                            json_default)
 from shake_table_bringup.outputs import check_new_run_dir, check_output_dir, next_run_dir, point_latest
 from table_plant.noise import PAPER_NOISE, SensorNoise
 
@@ -63,18 +64,6 @@ def with_safety(case: Case, args: argparse.Namespace) -> Case:
     return replace(case, safety=safety)
 
 
-def progress_printer(enabled: bool):
-    """``report(step, total)`` printing the offline progress on one line of stderr, or None."""
-    if not enabled:
-        return None
-
-    def report(step: int, total: int) -> None:
-        pct = 100.0 * step / total
-        print(f'\r  simulating {step / 1000:6.1f} s of {total / 1000:.1f} s ({pct:3.0f} %)', end='',
-              file=sys.stderr, flush=True)
-    return report
-
-
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Offline simulation of one case."""
     from shake_table_bringup.preflight import preflight
@@ -82,10 +71,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     case = case_from(args, args.mode)
     for warning in preflight(case).warnings:     # run's checks: a case that run would refuse is refused here too
         print(f'warning: {warning}', file=sys.stderr)
-    show = not args.json and sys.stderr.isatty()
-    result = simulate(case, progress_printer(show))
-    if show:
-        print(file=sys.stderr)
+    line = ProgressLine(lines=False)            # a terminal only: simulate takes a second or two
+
+    def progress(step: int, total: int) -> None:
+        line(f'  simulating {step / 1000:6.1f} s of {total / 1000:.1f} s ({100.0 * step / total:3.0f} %)')
+    result = simulate(case, None if args.json else progress)
+    line.close()
     summary = result.summary()
     if args.json:
         print(json.dumps(summary, default=json_default))
@@ -203,16 +194,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     from shake_table_bringup.launch import run_graph
     case = case_from(args, args.mode)
     out = check_new_run_dir(args.out) if args.out else next_run_dir()
-    show = sys.stderr.isatty()
+    line = ProgressLine()
 
     def progress(step: int, total: int) -> None:
-        end = '\r' if show else '\n'
-        print(f'  step {step:7d} of {total} ({100.0 * step / total:3.0f} %)', end=end, file=sys.stderr,
-              flush=True)
+        line(f'  step {step:7d} of {total} ({100.0 * step / total:3.0f} %)')
     outcome = run_graph(case, out, clock=args.clock, launch=args.launch, duration=args.duration,
                         progress=progress, table_backend=args.table_backend, target=args.target)
-    if show:
-        print(file=sys.stderr)
+    line.close()
     s = outcome.summary
     print(format_run_summary(s, str(out)))
     if not args.out:

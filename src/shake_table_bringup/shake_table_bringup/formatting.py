@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import sys
+from typing import TextIO
 
 from shake_table_bringup.choices import DT, MODE_HELP
 
@@ -71,3 +73,28 @@ def format_summary(s: dict) -> str:
     if s.get('wall_time_s'):
         lines.append(f"speed     {s['wall_time_s']:.2f} s wall, {s['real_time_factor']:.0f}x real time")
     return '\n'.join(lines)
+
+
+class ProgressLine:
+    """The progress of a long command on one line of ``stream`` (stderr): rewritten in place on a terminal; where
+    the stream is a file or a pipe, one line per update when ``lines`` is True, else nothing."""
+
+    def __init__(self, stream: TextIO | None = None, lines: bool = True) -> None:
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.lines = lines
+        self._width = 0
+
+    def __call__(self, text: str) -> None:
+        """Show ``text`` as the current progress."""
+        if self.tty:
+            print('\r' + text.ljust(self._width), end='', file=self.stream, flush=True)
+            self._width = len(text)
+        elif self.lines:
+            print(text, file=self.stream, flush=True)
+
+    def close(self) -> None:
+        """End the line on a terminal (the next output starts on a line of its own)."""
+        if self.tty and self._width:
+            print(file=self.stream, flush=True)
+            self._width = 0
