@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from metrics.analysis import read_run
-from metrics.bag import MSG_PACKAGE, project_typestore
+from metrics.bag import MSG_PACKAGE, flush_chunk, project_typestore
 from metrics.errors import BagError
 from metrics.recovery import recover_bag
 from shake_table_bringup.cli import main
@@ -40,9 +40,7 @@ def _killed_bag(tmp_path, states: int, cut: int = 37, compressed: bool = False):
             structure_drift=0.0, structure_restoring_force=0.0, late_answers=0, interlocked=False)
         w.write(conn, 10**6 * (k + 1), store.serialize_cdr(msg, f'{MSG_PACKAGE}/msg/TableState'))
         if (k + 1) % PER_CHUNK == 0 and k < states:
-            w.storage.close_chunk()
-            w.storage.bio.flush()
-            sizes.append(w.storage.bio.tell())
+            sizes.append(flush_chunk(w))
     w.close()                                       # writes the last chunk after the flushed ones: cut into it
     data = (full / 'full.mcap').read_bytes()
     killed = tmp_path / 'bag'

@@ -41,3 +41,21 @@ def project_typestore(msg_dir: Path | None = None):
             raise BagError(f'cannot read message definition {path}: {err}') from err
     store.register(types)
     return store
+
+
+def flush_chunk(writer) -> int:
+    """Close the pending MCAP chunk of an open rosbags ``Writer`` and push it to the file; return the file size.
+
+    A recorder killed hard then loses nothing written before the call (:mod:`metrics.recovery` reads the complete
+    chunks back). rosbags' writer has no public flush, so this is the one place that uses its MCAP storage's
+    ``chunk``, ``close_chunk()`` and ``bio`` (rosbags 0.11); ``test_recovery.py`` fails here first if a rosbags
+    release changes them. Writing the MCAP with the ``mcap`` library instead (it has a public ``flush``) would mean
+    writing rosbag2's ``metadata.yaml`` by hand, or rewriting every message through rosbags at the end of each run.
+    """
+    storage = writer.storage
+    if storage is None:
+        return 0
+    if storage.chunk.msgs:
+        storage.close_chunk()
+        storage.bio.flush()
+    return storage.bio.tell()

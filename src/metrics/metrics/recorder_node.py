@@ -1,9 +1,9 @@
 """The recorder node: writes every topic of the run to a rosbag2 bag with rosbags.
 
 Messages are taken as serialized CDR (``raw=True`` subscriptions) and written as they are, so recording costs
-no deserialisation. Storage is MCAP, written in chunks; where sqlite3 through rosbags keeps nothing until it is
-closed (DESIGN.md section 4). Flush policy: a chunk is closed and flushed to the file every ``flush_interval``
-(and at 1 MiB), so a recorder killed hard loses at most the last interval; ``metrics.recovery`` rebuilds the bag
+no deserialisation. Storage is MCAP, written in chunks, where sqlite3 through rosbags keeps nothing until it is
+closed (docs/architecture.md, "Processes and the executor"). Flush policy: a chunk is closed and flushed to the
+file every ``flush_interval`` (and at 1 MiB), so a recorder killed hard loses at most the last interval; ``metrics.recovery`` rebuilds the bag
 from the complete chunks (``shake-table recover``).
 The bag is finalised (metadata.yaml written) at the end of the run and on SIGINT/SIGTERM. At the end, the node
 waits until every per-step topic holds every step of the run and the score has arrived, or ``drain_timeout``.
@@ -25,7 +25,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from metrics.bag import MSG_PACKAGE, project_typestore
+from metrics.bag import MSG_PACKAGE, flush_chunk, project_typestore
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.topics import (DIAGNOSTICS_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC, SCORE_TOPIC,
     STATE_TOPIC, STATUS_TOPIC, STEP_TOPICS, raw_run_tag)
@@ -86,10 +86,8 @@ class RecorderNode(Node):
 
     def flush(self) -> None:
         """Close the pending MCAP chunk and push it to the file, so a hard kill cannot lose it."""
-        storage = self.writer.storage if self.writer is not None else None
-        if storage is not None and storage.chunk.msgs:
-            storage.close_chunk()       # rosbags' McapWriter: the chunk with its message indexes
-            storage.bio.flush()
+        if self.writer is not None:
+            flush_chunk(self.writer)
 
     def _report_progress(self) -> None:
         if self.run.bound:

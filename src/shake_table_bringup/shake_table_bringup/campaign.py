@@ -246,7 +246,8 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
 
 
 def progress_printer(stream=None):
-    """``show(done, total, what)``: a progress bar of the cases (:class:`~shake_table_bringup.formatting.ProgressLine`)."""
+    """``show(done, total, what)``: a progress bar of the cases
+    (:class:`~shake_table_bringup.formatting.ProgressLine`)."""
     line = ProgressLine(stream)
 
     def show(done: int, total: int, what: str) -> None:

@@ -1,4 +1,4 @@
-"""The experiment loop: the step protocol of one run, without middleware (DESIGN.md section 3).
+"""The experiment loop: the step protocol of one run, without middleware (docs/architecture.md, "Timing protocol").
 
 One :class:`ExperimentLoop` drives one run of the table, whether the answers come from ROS nodes
 (``table_plant.node``) or from the cores called in the same loop (``shake_table_bringup.simulation``). It decides,

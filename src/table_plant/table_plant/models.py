@@ -14,7 +14,7 @@ Fidelity levels (``TableParameters.fidelity``):
 
 In both, what enters the loop, ``w = u + u_d``, passes a pure delay ``tau`` (a whole number of steps).
 
-Sensor convention (DESIGN.md, "measured acceleration and the 1 ms hold"): the input is held over each step, so
+Sensor convention (docs/architecture.md, "Where the equations live"): the input is held over each step, so
 the acceleration jumps at every step boundary. The simulated accelerometer reports the *average acceleration over
 the step*, ``(v_end - v_start) / dt``, which is what a band-limited sensor path sampled once per step sees and
 which ``nsbc_controller.linear_model`` uses for its model and inverse. The displacement is the end-of-step value.

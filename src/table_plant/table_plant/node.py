@@ -1,4 +1,4 @@
-"""The table_plant node: the experiment loop on ROS 2 (DESIGN.md section 3).
+"""The table_plant node: the experiment loop on ROS 2 (docs/architecture.md, "Timing protocol").
 
 The step protocol - what is applied at each step, stand-ins for late answers, watchdogs, interlocks, the ramp to
 neutral, the run's states and exit statuses - is :class:`table_plant.loop.ExperimentLoop`, the same core the
@@ -348,8 +348,8 @@ class TablePlantNode(Node):
     def drive(self, executor, stop, context=None) -> None:
         """The clock: take each tick when :meth:`ExperimentLoop.due` says so, spin the executor in between.
 
-        rclpy's timers re-arm relative to the late callback and lost ~4 % of the ticks in a measurement here
-        (9614 instead of 10000 in 10 s), so the loop keeps its own absolute deadlines. Before a wall-clock tick
+        rclpy's timers re-arm relative to the late callback and lose ticks (docs/architecture.md, "History"), so
+        the loop keeps its own absolute deadlines. Before a wall-clock tick
         finds an answer late, the answers already queued (a descheduled process, or the other nodes of a
         composed process) are taken.
         """
