@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nsbc_controller.controller import ControllerSettings, SignalBasedController
+from nsbc_controller.controller import SignalBasedController
+from nsbc_controller.settings import ControllerSettings
 from nsbc_controller.errors import ModelParameterError
 from nsbc_controller.feedback import nonlinear_signal_feedback
 from nsbc_controller.feedforward import prepare_feedforward

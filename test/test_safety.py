@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from nsbc_controller.controller import ControllerSettings
+from nsbc_controller.settings import ControllerSettings
 from shake_table_bringup.case import Case
 from shake_table_bringup.simulation import simulate
 from table_plant.errors import TableParameterError

@@ -17,40 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from nsbc_controller.errors import ModelParameterError
-from nsbc_controller.feedback import PAPER_FEEDBACK_BAND_HZ, error_feedback, nonlinear_signal_feedback
-from nsbc_controller.feedforward import DEFAULT_HIGHPASS_HZ, prepare_feedforward
+from nsbc_controller.feedback import error_feedback, nonlinear_signal_feedback
+from nsbc_controller.feedforward import prepare_feedforward
 from nsbc_controller.filters import DiscreteFilter
-from nsbc_controller.laws import CONTROLLERS
+from nsbc_controller.settings import ControllerSettings
 from nsbc_controller.linear_model import DiscreteAccelerationModel
-
-
-
-@dataclass(frozen=True)
-class ControllerSettings:
-    """Design choices of the controller (defaults: the paper's)."""
-
-    kind: str = 'nsbc'                                            # 'ibc' or 'nsbc'
-    model_delay: float = 0.004                                    # tau_bar [s]
-    transport_steps: int = 1                                      # steps from a state to its command
-    feedback_band_hz: tuple[float, float] = PAPER_FEEDBACK_BAND_HZ
-    error_gain: float = 0.0                                       # K_e gain; 0 = no error feedback
-    highpass_hz: float = DEFAULT_HIGHPASS_HZ                      # feed-forward baseline treatment
-    feedback_gain: float = 1.0                                    # scale of K_sigma; < 0 = wrong sign (tests)
-
-    def validate(self, dt: float) -> None:
-        """Raise ModelParameterError for a setting outside its range."""
-        if self.kind not in CONTROLLERS:
-            raise ModelParameterError(f'controller must be one of {CONTROLLERS}, got {self.kind!r}')
-        if self.model_delay < 0.0 or abs(round(self.model_delay / dt) * dt - self.model_delay) > 1e-9:
-            raise ModelParameterError(f'model delay must be a whole number >= 0 of {dt} s steps, '
-                                      f'got {self.model_delay}')
-        if self.transport_steps < 1:
-            raise ModelParameterError(f'transport_steps must be >= 1, got {self.transport_steps}')
-        if self.error_gain < 0.0:
-            raise ModelParameterError(f'error_gain must be >= 0, got {self.error_gain}')
-        if not -10.0 <= self.feedback_gain <= 10.0:
-            raise ModelParameterError(f'feedback_gain must be in [-10, 10], got {self.feedback_gain}')
 
 
 @dataclass

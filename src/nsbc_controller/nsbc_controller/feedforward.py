@@ -20,8 +20,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from nsbc_controller.errors import ModelParameterError
 from nsbc_controller.linear_model import DiscreteAccelerationModel
+from nsbc_controller.settings import DEFAULT_HIGHPASS_HZ
 
-DEFAULT_HIGHPASS_HZ = 0.05
 DEFAULT_PADDING_S = 60.0
 
 

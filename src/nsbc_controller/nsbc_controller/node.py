@@ -18,7 +18,8 @@ from shake_table_graph.qos import step_qos
 from shake_table_graph.topics import COMMAND_TOPIC, stamp_now
 from shake_table_graph.runtime import run_node
 from shake_table_graph.parameters import declare, declare_fields
-from nsbc_controller.controller import CONTROLLERS, ControllerSettings, PlaybackController, SignalBasedController
+from nsbc_controller.controller import PlaybackController, SignalBasedController
+from nsbc_controller.settings import ControllerSettings
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import UNITS, prepare_reference, read_record, synthetic_motion
 from shake_table_msgs.msg import ControllerCommand, TableState
@@ -35,7 +36,6 @@ class NSBCControllerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('nsbc_controller', **kwargs)
-        kind = declare(self, 'controller', 'nsbc', 'control law', choices=CONTROLLERS)
         record = declare(self, 'record', '', 'reference record file ("" = built-in synthetic motion)')
         units = declare(self, 'units', '', 'units of the record values ("" = the format default)',
                         choices=('',) + tuple(UNITS))
@@ -48,15 +48,9 @@ class NSBCControllerNode(Node):
         model = PhysicalModel(**declare_fields(self, PhysicalModel))
         lo = declare(self, 'feedback_low_hz', 0.2, 'lower corner of F_sigma [Hz]', 1e-4, 1e4)
         hi = declare(self, 'feedback_high_hz', 20.0, 'upper corner of F_sigma [Hz]', 1e-4, 1e4)
-        settings = ControllerSettings(
-            kind=kind,
-            model_delay=declare(self, 'model_delay', 0.004, 'model delay tau_bar of the table [s]', 0.0, 1.0),
-            transport_steps=1,
-            feedback_band_hz=(lo, hi),
-            error_gain=declare(self, 'error_gain', 0.0, 'gain of the error feedback K_e (0 = off)', 0.0, 100.0),
-            highpass_hz=declare(self, 'highpass_hz', 0.05, 'feed-forward baseline high-pass [Hz]', 1e-4, 0.99),
-            feedback_gain=declare(self, 'feedback_gain', 1.0, 'scale of K_sigma (1 = the paper; < 0 inverts the '
-                                  'feedback, for tests of the instability interlock)', -10.0, 10.0))
+        settings = ControllerSettings(transport_steps=1, feedback_band_hz=(lo, hi),
+                                      **declare_fields(self, ControllerSettings))
+        kind = settings.kind
         command_limit = declare(self, 'command_limit', 0.28, 'pre-flight: largest |prepared command| allowed, '
                                 'the plant\'s limit_command [m]', 1e-6, 10.0)
         dt = 1.0 / rate

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from nsbc_controller.controller import ControllerSettings
-from nsbc_controller.laws import CONTROLLERS
+from nsbc_controller.settings import ControllerSettings
+from nsbc_controller.settings import CONTROLLERS
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import GroundMotion, prepare_reference, read_record, synthetic_motion
 from numerical_structure.sdof import StructureParameters

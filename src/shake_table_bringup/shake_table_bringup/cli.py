@@ -16,7 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from nsbc_controller.errors import ControllerError
-from nsbc_controller.laws import CONTROLLERS
+from nsbc_controller.settings import CONTROLLERS
 from numerical_structure.errors import StructureError
 from shake_table_bringup.choices import MAX_ORDER, MODE_HELP, MODES, STRUCTURES
 from shake_table_bringup.errors import BringupError
@@ -77,7 +77,12 @@ def _table_options(p: argparse.ArgumentParser) -> None:
 
 def _safety_options(p: argparse.ArgumentParser, watchdog: bool) -> None:
     """The interlock options (the same in ``simulate`` and ``run``: the same experiment loop checks them)."""
+    from nsbc_controller.settings import ControllerSettings
+    from shake_table_graph.schema import described
     from table_plant.safety import DEFAULT_LIMITS, SafetySettings
+    ramp, ramp_info = described(SafetySettings, 'ramp_time')
+    watchdog_default, _ = described(SafetySettings, 'watchdog_steps')
+    gain, gain_info = described(ControllerSettings, 'feedback_gain')
     defaults = ', '.join(f'{n} {lim.bound:g} {lim.unit}' for n, lim in DEFAULT_LIMITS.items())
     safety = p.add_argument_group('interlocks', 'limits with actions, watchdog and the abort ramp '
                                   '(docs/reliability.md); an abort exits with status 3')
@@ -85,14 +90,16 @@ def _safety_options(p: argparse.ArgumentParser, watchdog: bool) -> None:
                         help=f'set a limit and optionally its action (indicate or abort, default abort); '
                              f'repeatable. Defaults: {defaults}')
     safety.add_argument('--ramp-time', type=float, metavar='S',
-                        help=f'ramp of the table to neutral after an abort (default {SafetySettings().ramp_time:g} s)')
+                        help=f'ramp of the table to neutral after an abort, in [{ramp_info.low:g}, '
+                             f'{ramp_info.high:g}] s (default {ramp:g} s)')
     if watchdog:
         safety.add_argument('--watchdog-steps', type=int, metavar='N',
                             help=f'consecutive late answers held before the watchdog aborts (wall clock; default '
-                                 f'{SafetySettings().watchdog_steps})')
+                                 f'{watchdog_default})')
     safety.add_argument('--feedback-gain', type=float, metavar='G',
-                        help='scale of the NSBC feedback K_sigma, in [-10, 10] (default 1; a negative gain makes '
-                             'the controller unstable, to try the instability interlock)')
+                        help=f'scale of the NSBC feedback K_sigma, in [{gain_info.low:g}, {gain_info.high:g}] '
+                             f'(default {gain:g}; a negative gain makes the controller unstable, to try the '
+                             'instability interlock)')
 
 
 def build_parser() -> argparse.ArgumentParser:

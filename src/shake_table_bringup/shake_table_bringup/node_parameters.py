@@ -22,9 +22,7 @@ def _structure_parameters(case: Case) -> dict:
 def safety_parameters(case: Case) -> dict:
     """The plant's interlock parameters for ``case`` (``table_plant.node.declare_safety``)."""
     sf = case.safety
-    out: dict = {'abort_ramp_time': sf.ramp_time, 'watchdog_steps': sf.watchdog_steps,
-                 'growth_window': sf.growth_window, 'growth_factor': sf.growth_factor,
-                 'growth_windows': sf.growth_windows, 'growth_floor': sf.growth_floor}
+    out: dict = parameter_values(sf)
     for name, limit in sf.limits.items():
         out[f'limit_{name}'] = float(limit.bound)
         out[f'limit_{name}_action'] = limit.action
@@ -52,12 +50,10 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
     if case.mode == 'mounted':
         plant.update(_structure_parameters(case))
     st = case.controller_settings
-    controller = {'controller': case.controller, 'record': case.record or '', 'units': case.units or '',
+    controller = {**parameter_values(st), 'record': case.record or '', 'units': case.units or '',
                   'amplitude': float(case.amplitude),
                   'window': [float(v) for v in case.window] if case.window else [0.0],
-                  'model_delay': st.model_delay, 'feedback_low_hz': st.feedback_band_hz[0],
-                  'feedback_high_hz': st.feedback_band_hz[1], 'error_gain': st.error_gain,
-                  'highpass_hz': st.highpass_hz, 'feedback_gain': st.feedback_gain,
+                  'feedback_low_hz': st.feedback_band_hz[0], 'feedback_high_hz': st.feedback_band_hz[1],
                   'command_limit': min(case.safety.limits['command'].bound, case.stroke)}
     if case.model_tf is not None:
         controller['model_num'] = [float(v) for v in case.model_tf[0]]

@@ -7,7 +7,7 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
-from shake_table_graph.schema import described_fields
+from shake_table_graph.schema import described_fields, parameter_name
 from shake_table_graph.topics import RunBinding
 
 
@@ -43,8 +43,9 @@ def declare_run(node: Node) -> RunBinding:
                               'whose table_plant it sees waiting to start)'))
 
 
-def declare_fields(node: Node, cls, exclude: tuple[str, ...] = ()) -> dict[str, Any]:
+def declare_fields(node: Node, cls) -> dict[str, Any]:
     """Declare a ROS parameter for every :func:`~shake_table_graph.schema.param` field of the dataclass ``cls``
-    (its name, default, description with unit, and range) and return their values by name."""
-    return {name: declare(node, name, default, info.text(), info.low, info.high, choices=info.choices)
-            for name, default, info in described_fields(cls) if name not in exclude}
+    (its name, default, description with unit, and range) and return their values by field name."""
+    return {name: declare(node, parameter_name(name, info), default, info.text(), info.low, info.high,
+                          choices=info.choices)
+            for name, default, info in described_fields(cls)}

@@ -24,6 +24,8 @@ class ParamInfo:
     low: float | None = None
     high: float | None = None
     choices: tuple[str, ...] | None = None
+    #: The ROS parameter's name where it is not the field's (``abort_ramp_time`` sets ``ramp_time``).
+    name: str | None = None
 
     def text(self) -> str:
         """The description with its unit, as the ParameterDescriptor shows it."""
@@ -31,16 +33,30 @@ class ParamInfo:
 
 
 def param(default: Any, description: str, unit: str = '', low: float | None = None, high: float | None = None,
-          choices: tuple[str, ...] | None = None) -> Any:
-    """A dataclass field that is also a ROS parameter (of the same name)."""
-    return field(default=default, metadata={PARAM: ParamInfo(description, unit, low, high, choices)})
+          choices: tuple[str, ...] | None = None, name: str | None = None) -> Any:
+    """A dataclass field that is also a ROS parameter (named ``name``, by default the field's name)."""
+    return field(default=default, metadata={PARAM: ParamInfo(description, unit, low, high, choices, name)})
 
 
 def described_fields(cls) -> list[tuple[str, Any, ParamInfo]]:
-    """``(name, default, info)`` of every field of the dataclass ``cls`` declared with :func:`param`."""
+    """``(field name, default, info)`` of every field of the dataclass ``cls`` declared with :func:`param`."""
     return [(f.name, f.default, f.metadata[PARAM]) for f in fields(cls) if PARAM in f.metadata]
 
 
+def parameter_name(field_name: str, info: ParamInfo) -> str:
+    """The ROS parameter's name of a described field."""
+    return info.name or field_name
+
+
+def described(cls, field_name: str) -> tuple[Any, ParamInfo]:
+    """``(default, info)`` of one described field (for help texts that quote its default and range)."""
+    for name, default, info in described_fields(cls):
+        if name == field_name:
+            return default, info
+    raise KeyError(f'{cls.__name__}.{field_name} is not declared with param()')
+
+
 def parameter_values(instance) -> dict[str, Any]:
-    """The ROS parameters that set ``instance`` (a dataclass with :func:`param` fields), by name."""
-    return {name: getattr(instance, name) for name, _default, _info in described_fields(type(instance))}
+    """The ROS parameters that set ``instance`` (a dataclass with :func:`param` fields), by parameter name."""
+    return {parameter_name(name, info): getattr(instance, name)
+            for name, _default, info in described_fields(type(instance))}

@@ -53,21 +53,7 @@ def declare_safety(node: Node) -> SafetySettings:
         action = declare(node, f'limit_{name}_action', limit.action, f'action when |{name}| exceeds its limit',
                          choices=ACTIONS)
         limits[name] = Limit(name, bound, limit.unit, action)
-    d = SafetySettings()
-    return SafetySettings(
-        limits=limits,
-        ramp_time=declare(node, 'abort_ramp_time', d.ramp_time, 'ramp of the table input to neutral after an '
-                          'abort [s]', 1e-3, 60.0),
-        watchdog_steps=declare(node, 'watchdog_steps', d.watchdog_steps, 'wall clock: consecutive late answers '
-                               'of one peer held before the watchdog aborts [steps]', 1, 100000),
-        growth_window=declare(node, 'growth_window', d.growth_window, 'window of the feedback growth detector '
-                              '[s]', 1e-3, 60.0),
-        growth_factor=declare(node, 'growth_factor', d.growth_factor, 'feedback peak growth per window that '
-                              'counts (0 = detector off)', 0.0, 1e3),
-        growth_windows=declare(node, 'growth_windows', d.growth_windows, 'consecutive growing windows that '
-                               'abort', 1, 1000),
-        growth_floor=declare(node, 'growth_floor', d.growth_floor, 'feedback peak below which growth is '
-                             'ignored [m]', 0.0, 10.0))
+    return SafetySettings(limits=limits, **declare_fields(node, SafetySettings))
 
 
 class TablePlantNode(Node):

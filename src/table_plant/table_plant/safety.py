@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from numerical_structure.velocity import VelocityFusion
+from shake_table_graph.schema import param
 from table_plant.errors import TableParameterError
 
 ACTIONS = ('indicate', 'abort')
@@ -112,12 +113,15 @@ class SafetySettings:
     """Limits, watchdog and the abort ramp of one run."""
 
     limits: dict[str, Limit] = field(default_factory=lambda: dict(DEFAULT_LIMITS))
-    ramp_time: float = 1.0              # time of the ramp to neutral after an abort [s]
-    watchdog_steps: int = 10            # consecutive late answers held before the watchdog aborts [-]
-    growth_window: float = 0.5          # GrowthDetector window [s]
-    growth_factor: float = 0.0          # growth per window that counts (0 = detector off) [-]
-    growth_windows: int = 4             # consecutive growing windows that abort [-]
-    growth_floor: float = 0.01          # feedback peak below which growth is ignored [m]
+    ramp_time: float = param(1.0, 'ramp of the table input to neutral after an abort', 's', 1e-3, 60.0,
+                             name='abort_ramp_time')
+    watchdog_steps: int = param(10, 'wall clock: consecutive late answers of one peer held before the watchdog '
+                                'aborts', 'steps', 1, 100000)
+    growth_window: float = param(0.5, 'window of the feedback growth detector', 's', 1e-3, 60.0)
+    growth_factor: float = param(0.0, 'feedback peak growth per window that counts (0 = detector off)', '-', 0.0,
+                                 1e3)
+    growth_windows: int = param(4, 'consecutive growing windows that abort', '-', 1, 1000)
+    growth_floor: float = param(0.01, 'feedback peak below which growth is ignored', 'm', 0.0, 10.0)
 
     def validate(self, dt: float) -> None:
         """Raise TableParameterError naming the setting and its range."""
