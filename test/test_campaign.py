@@ -10,8 +10,8 @@ from shake_table_bringup.campaign import file_matrix, paper_matrix, run_campaign
 from shake_table_bringup.case import Case
 from shake_table_bringup.cli import main
 from shake_table_bringup.errors import CaseError
-from shake_table_paper.results import TABLE1
 from shake_table_bringup.simulation import simulate
+from shake_table_paper.results import TABLE1
 
 
 @pytest.mark.unit

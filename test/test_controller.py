@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from nsbc_controller.controller import SignalBasedController
-from nsbc_controller.settings import ControllerSettings
 from nsbc_controller.errors import ModelParameterError
 from nsbc_controller.feedback import nonlinear_signal_feedback
 from nsbc_controller.feedforward import prepare_feedforward
 from nsbc_controller.filters import DiscreteFilter
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import synthetic_motion
+from nsbc_controller.settings import ControllerSettings
 
 pytestmark = pytest.mark.unit
 

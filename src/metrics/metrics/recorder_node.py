@@ -26,11 +26,11 @@ from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from metrics.bag import MSG_PACKAGE, flush_chunk, project_typestore
-from shake_table_graph.qos import latched_qos, step_qos
-from shake_table_graph.topics import (DIAGNOSTICS_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC, SCORE_TOPIC,
-    STATE_TOPIC, STATUS_TOPIC, STEP_TOPICS, raw_run_tag)
-from shake_table_graph.runtime import run_node
 from shake_table_graph.parameters import declare, declare_run
+from shake_table_graph.qos import latched_qos, step_qos
+from shake_table_graph.runtime import run_node
+from shake_table_graph.topics import (DIAGNOSTICS_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC, SCORE_TOPIC, STATE_TOPIC,
+                                      STATUS_TOPIC, STEP_TOPICS, raw_run_tag)
 from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, RunProgress, Score, StructureDisturbance,
                                   TableState)
 

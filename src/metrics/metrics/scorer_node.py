@@ -17,11 +17,11 @@ import time
 from rclpy.node import Node
 
 from metrics.errors import MetricsError
-from shake_table_graph.qos import latched_qos, step_qos
-from shake_table_graph.topics import COMMAND_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC, SCORE_TOPIC, STATUS_TOPIC
-from shake_table_graph.runtime import finish_when_acked, run_node
-from shake_table_graph.parameters import declare, declare_run
 from metrics.scores import RunningScore
+from shake_table_graph.parameters import declare, declare_run
+from shake_table_graph.qos import latched_qos, step_qos
+from shake_table_graph.runtime import finish_when_acked, run_node
+from shake_table_graph.topics import COMMAND_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC, SCORE_TOPIC, STATUS_TOPIC
 from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, RunProgress, Score
 
 

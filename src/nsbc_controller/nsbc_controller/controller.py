@@ -20,8 +20,8 @@ from numpy.typing import ArrayLike
 from nsbc_controller.feedback import error_feedback, nonlinear_signal_feedback
 from nsbc_controller.feedforward import prepare_feedforward
 from nsbc_controller.filters import DiscreteFilter
-from nsbc_controller.settings import ControllerSettings
 from nsbc_controller.linear_model import DiscreteAccelerationModel
+from nsbc_controller.settings import ControllerSettings
 
 
 @dataclass

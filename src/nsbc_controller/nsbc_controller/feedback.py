@@ -18,9 +18,9 @@ from numpy.polynomial import polynomial as P
 from scipy.signal import butter
 
 from nsbc_controller.errors import ModelParameterError
-from shake_table_paper.values import FEEDBACK_BAND_HZ
 from nsbc_controller.filters import DiscreteFilter
 from nsbc_controller.linear_model import DiscreteAccelerationModel
+from shake_table_paper.values import FEEDBACK_BAND_HZ
 
 #: Band of F_sigma in the paper (Section 3.1) [Hz].
 PAPER_FEEDBACK_BAND_HZ = FEEDBACK_BAND_HZ

@@ -13,15 +13,15 @@ import sys
 import numpy as np
 from rclpy.node import Node
 
-from shake_table_graph.answering import answer_table_states
-from shake_table_graph.qos import step_qos
-from shake_table_graph.topics import COMMAND_TOPIC, stamp_now
-from shake_table_graph.runtime import run_node
-from shake_table_graph.parameters import declare, declare_fields
 from nsbc_controller.controller import PlaybackController, SignalBasedController
-from nsbc_controller.settings import ControllerSettings
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import UNITS, prepare_reference, read_record, synthetic_motion
+from nsbc_controller.settings import ControllerSettings
+from shake_table_graph.answering import answer_table_states
+from shake_table_graph.parameters import declare, declare_fields
+from shake_table_graph.qos import step_qos
+from shake_table_graph.runtime import run_node
+from shake_table_graph.topics import COMMAND_TOPIC, stamp_now
 from shake_table_msgs.msg import ControllerCommand, TableState
 
 

@@ -10,16 +10,16 @@ import sys
 
 from rclpy.node import Node
 
-from shake_table_graph.answering import answer_table_states
-from shake_table_graph.qos import step_qos
-from shake_table_graph.topics import DISTURBANCE_TOPIC, stamp_now
-from shake_table_graph.runtime import run_node
-from shake_table_graph.parameters import declare, declare_fields
-from shake_table_paper.values import TABLE_K0
 from numerical_structure.sdof import SDOFStructure, StructureParameters
 from numerical_structure.springs import TrilinearParameters
 from numerical_structure.velocity import VelocityFusion
+from shake_table_graph.answering import answer_table_states
+from shake_table_graph.parameters import declare, declare_fields
+from shake_table_graph.qos import step_qos
+from shake_table_graph.runtime import run_node
+from shake_table_graph.topics import DISTURBANCE_TOPIC, stamp_now
 from shake_table_msgs.msg import StructureDisturbance, TableState
+from shake_table_paper.values import TABLE_K0
 
 
 def declare_structure(node: Node) -> StructureParameters:

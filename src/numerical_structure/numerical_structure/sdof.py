@@ -15,9 +15,9 @@ from typing import Protocol
 
 from numerical_structure.errors import StructureParameterError
 from numerical_structure.integrator import HoldIntegrator
+from numerical_structure.springs import LinearSpring, RestoringForce, TrilinearParameters, trilinear_spring
 from shake_table_graph.schema import param
 from shake_table_paper.values import STRUCTURE_C1, STRUCTURE_K1, STRUCTURE_M1
-from numerical_structure.springs import LinearSpring, RestoringForce, TrilinearParameters, trilinear_spring
 
 
 @dataclass(frozen=True)

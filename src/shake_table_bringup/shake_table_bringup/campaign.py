@@ -29,8 +29,8 @@ import yaml
 
 from numerical_structure.sdof import StructureParameters
 from shake_table_bringup.case import Case
-from shake_table_bringup.formatting import ProgressLine
 from shake_table_bringup.errors import CaseError
+from shake_table_bringup.formatting import ProgressLine
 from shake_table_paper.results import TABLES
 from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
 

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from nsbc_controller.settings import ControllerSettings
-from nsbc_controller.settings import CONTROLLERS
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import GroundMotion, prepare_reference, read_record, synthetic_motion
+from nsbc_controller.settings import ControllerSettings
+from nsbc_controller.settings import CONTROLLERS
 from numerical_structure.sdof import StructureParameters
 from shake_table_bringup.choices import DT, MODE_HELP, MODES, STRUCTURES
 from shake_table_bringup.errors import CaseError

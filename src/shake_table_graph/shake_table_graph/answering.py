@@ -18,10 +18,10 @@ from collections.abc import Callable
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
-from shake_table_graph.qos import latched_qos, step_qos
-from shake_table_graph.topics import STATE_TOPIC, STATUS_TOPIC, RunBinding
-from shake_table_graph.runtime import finish_when_acked
 from shake_table_graph.parameters import declare, declare_run
+from shake_table_graph.qos import latched_qos, step_qos
+from shake_table_graph.runtime import finish_when_acked
+from shake_table_graph.topics import STATE_TOPIC, STATUS_TOPIC, RunBinding
 from shake_table_msgs.msg import ExperimentStatus, TableState
 
 #: After the end of the run, how long a node waits for the states before the end that have not arrived yet [s].

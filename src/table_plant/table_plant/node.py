@@ -26,12 +26,12 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from shake_table_graph.qos import latched_qos, step_qos
-from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, PROGRESS_TOPIC,
-    STATE_TOPIC, STATUS_TOPIC, new_run_id, run_tag, stamp_now)
-from shake_table_graph.runtime import finish_when_acked, run_node
-from shake_table_graph.parameters import declare, declare_fields
 from numerical_structure.node import declare_structure
+from shake_table_graph.parameters import declare, declare_fields
+from shake_table_graph.qos import latched_qos, step_qos
+from shake_table_graph.runtime import finish_when_acked, run_node
+from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, PROGRESS_TOPIC, STATE_TOPIC,
+                                      STATUS_TOPIC, new_run_id, run_tag, stamp_now)
 from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, RunProgress, StructureDisturbance, TableState
 from table_plant.backends import BACKENDS, SimulatedTable, UDPTable
 from table_plant.loop import (EXIT_PEERS, EXIT_SIGNAL, EXIT_WATCHDOG, ExperimentLoop, LoopSettings, RunState,
