@@ -19,7 +19,7 @@ from shake_table_graph.qos import step_qos
 from shake_table_graph.runtime import run_node
 from shake_table_graph.topics import DISTURBANCE_TOPIC, stamp_now
 from shake_table_msgs.msg import StructureDisturbance, TableState
-from shake_table_paper.values import TABLE_K0
+from shake_table_paper.values import TABLE_K0, VELOCITY_SWITCHING_HZ
 
 
 def declare_structure(node: Node) -> StructureParameters:
@@ -41,8 +41,8 @@ class NumericalStructureNode(Node):
         self.k0b = declare(self, 'k0b', TABLE_K0, 'bare-table equivalent stiffness of u_d = f_d / k0b [N/m]',
                            1e-3, 1e12)
         rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
-        switching = declare(self, 'velocity_switching_hz', 1.0, 'switching frequency of the Eq. 6 fusion [Hz]',
-                            1e-3, 100.0)
+        switching = declare(self, 'velocity_switching_hz', VELOCITY_SWITCHING_HZ,
+                            'switching frequency of the Eq. 6 fusion [Hz]', 1e-3, 100.0)
         substeps = declare(self, 'substeps', 10, 'sub-steps of a step in which the spring yields', 1, 1000)
         dt = 1.0 / rate
         self.structure = SDOFStructure(params, dt, substeps=substeps)

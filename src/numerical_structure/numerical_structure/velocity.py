@@ -10,9 +10,10 @@ from __future__ import annotations
 import math
 
 from numerical_structure.errors import StructureParameterError
+from shake_table_paper.values import VELOCITY_SWITCHING_HZ
 
 #: Switching frequency of the paper (Section 4.1.1): 1.0 * 2 pi rad/s.
-PAPER_SWITCHING_HZ = 1.0
+PAPER_SWITCHING_HZ = VELOCITY_SWITCHING_HZ
 
 
 class VelocityFusion:

@@ -13,11 +13,11 @@ import numpy as np
 
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import GroundMotion, prepare_reference, read_record, synthetic_motion
-from nsbc_controller.settings import ControllerSettings
-from nsbc_controller.settings import CONTROLLERS
+from nsbc_controller.settings import CONTROLLERS, ControllerSettings
 from numerical_structure.sdof import StructureParameters
 from shake_table_bringup.choices import DT, MODE_HELP, MODES, STRUCTURES
 from shake_table_bringup.errors import CaseError
+from shake_table_paper.values import VELOCITY_SWITCHING_HZ
 from table_plant.models import TableParameters
 from table_plant.noise import PAPER_NOISE, SensorNoise
 from table_plant.safety import SafetySettings
@@ -46,7 +46,7 @@ class Case:
     model_tf: tuple[tuple[float, ...], tuple[float, ...]] | None = None   # identified G0d(s) (num, den)
     settings: ControllerSettings = field(default_factory=ControllerSettings)
     playback: str | None = None            # .npy of commands played open loop (identification) instead of a controller
-    velocity_switching_hz: float = 1.0
+    velocity_switching_hz: float = VELOCITY_SWITCHING_HZ
     stroke: float = 0.3
     substeps: int = 10
     safety: SafetySettings = field(default_factory=SafetySettings)   # the plant's interlocks (graph runs)

@@ -28,6 +28,16 @@ DELTA11, DELTA12 = 0.03, 0.045
 #: Stiffness ratios r11, r12 after the first and the second limit of Eq. 11 [-].
 R11, R12 = 0.5, 0.05
 
+# -- Eq. 6 (Section 4.1.1): the table velocity from displacement and acceleration --------------------------------
+#: Switching frequency of the complementary filter, omega_c = 1.0 * 2 pi rad/s [Hz].
+VELOCITY_SWITCHING_HZ = 1.0
+
+# -- Section 4: the table's inner displacement loop -----------------------------------------------------------
+#: Inner PID C_i(s) = (0.25 s^2 + 5.2 s + 20) / (0.01 s^2 + s): numerator and denominator, descending powers of s.
+INNER_PID_NUM, INNER_PID_DEN = (0.25, 5.2, 20.0), (0.01, 1.0, 0.0)
+#: Corner of the first-order filter 50 * 2 pi / (s + 50 * 2 pi) on the displacement error [Hz].
+INNER_ERROR_FILTER_HZ = 50.0
+
 # -- Section 3.1: the controller (Eq. 7-10) ----------------------------------------------------------------------
 #: Band of the nonlinear-signal feedback filter F_sigma [Hz].
 FEEDBACK_BAND_HZ = (0.2, 20.0)

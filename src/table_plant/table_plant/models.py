@@ -33,7 +33,8 @@ from numerical_structure.integrator import HoldIntegrator
 from numerical_structure.sdof import StructureParameters
 from shake_table_graph.schema import param
 from shake_table_paper.values import (ACTUAL_STRUCTURE_C1, ACTUAL_STRUCTURE_K1, ACTUAL_STRUCTURE_M1, ACTUAL_TABLE_C0,
-                                      ACTUAL_TABLE_K0, ACTUAL_TABLE_M0, TABLE_C0, TABLE_DELAY, TABLE_K0, TABLE_M0)
+                                      ACTUAL_TABLE_K0, ACTUAL_TABLE_M0, INNER_ERROR_FILTER_HZ, INNER_PID_DEN,
+                                      INNER_PID_NUM, TABLE_C0, TABLE_DELAY, TABLE_K0, TABLE_M0)
 from table_plant.errors import StrokeLimitError, TableParameterError
 from table_plant.noise import SensorNoise
 
@@ -167,8 +168,9 @@ def _state_space(table: TableParameters, structure: StructureParameters | None):
     else:
         ga, ca, ka = (INNER_LOOP_ACTUATOR[key] for key in ('ga', 'ca', 'ka'))
         # Controller C_i(s) L(s) from the error e = w - y0, as a state space (xc), output v drives the actuator.
-        num = np.polymul([0.25, 5.2, 20.0], [50.0 * 2.0 * np.pi])
-        den = np.polymul([0.01, 1.0, 0.0], [1.0, 50.0 * 2.0 * np.pi])
+        wf = 2.0 * np.pi * INNER_ERROR_FILTER_HZ
+        num = np.polymul(INNER_PID_NUM, [wf])
+        den = np.polymul(INNER_PID_DEN, [1.0, wf])
         ac, bc, cc, dc = tf2ss(num, den)
         nc = ac.shape[0]
         a = np.zeros((2 + nc, 2 + nc))
