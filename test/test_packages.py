@@ -89,3 +89,13 @@ def test_no_core_module_imports_rclpy_or_the_graph_runtime(package):
             continue
         bad = _imports(path) & ({'rclpy', 'rcl_interfaces', 'diagnostic_msgs', 'shake_table_msgs'})
         assert not bad, f'{path.relative_to(SRC)} imports {sorted(bad)}'
+
+
+def test_every_pip_only_rosdep_key_is_defined_in_docs_rosdep_yaml():
+    """A full ROS 2 install resolves the ``-pip`` keys through docs/rosdep.yaml (rosdistro may not define them)."""
+    import yaml
+    defined = yaml.safe_load((SRC.parent / 'docs' / 'rosdep.yaml').read_text())
+    used = {key for package in PYTHON_PACKAGES for key in _declared(package) if key.endswith('-pip')}
+    assert used and used <= set(defined), f'docs/rosdep.yaml misses {sorted(used - set(defined))}'
+    for key in used:
+        assert defined[key]['ubuntu']['pip']['packages'], key

@@ -1,0 +1,18 @@
+# rosdep keys of the project's pip-only dependencies (docs/architecture.md "Packages"), for a full ROS 2 Jazzy
+# install whose rosdep sources do not define them:
+#   echo "yaml file://$PWD/docs/rosdep.yaml" | sudo tee /etc/ros/rosdep/sources.list.d/50-shake-table.list
+#   rosdep update && rosdep install --from-paths src --ignore-src -y
+python3-mcap-pip:
+  debian:
+    pip:
+      packages: [mcap]
+  ubuntu:
+    pip:
+      packages: [mcap]
+python3-rosbags-pip:
+  debian:
+    pip:
+      packages: [rosbags]
+  ubuntu:
+    pip:
+      packages: [rosbags]
