@@ -259,6 +259,7 @@ def test_the_parser_imports_no_numpy_scipy_or_rclpy():
     import subprocess
     import sys
     code = ('import sys; from shake_table_bringup.cli import build_parser; build_parser(); '
+            'import shake_table_bringup.commands, table_plant.target; '    # what `target --help` loads
             'print(sorted(m for m in ("numpy", "scipy", "rclpy", "matplotlib", "rosbags") if m in sys.modules))')
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.strip() == '[]', proc.stdout + proc.stderr

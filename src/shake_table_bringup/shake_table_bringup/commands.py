@@ -1,21 +1,28 @@
-"""The handlers of the ``shake-table`` subcommands (imported only once the command line has been parsed)."""
+"""The handlers of the ``shake-table`` subcommands (imported only once the command line has been parsed).
+
+Each handler imports what its command needs when it runs: ``target`` needs no numpy, ``analyze`` no controller.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from typing import TYPE_CHECKING
 
-from shake_table_bringup.case import Case, on_actual_table
 from shake_table_bringup.errors import CaseError
 from shake_table_bringup.formatting import (ProgressLine, format_run_summary, format_scores, format_summary,
                                             json_default)
 from shake_table_bringup.outputs import check_new_run_dir, check_output_dir, next_run_dir, point_latest
 from table_plant.noise import PAPER_NOISE, SensorNoise
 
+if TYPE_CHECKING:
+    from shake_table_bringup.case import Case
+
 
 def case_from(args: argparse.Namespace, mode: str) -> Case:
     """The case the options of ``simulate``/``run`` describe."""
+    from shake_table_bringup.case import Case, on_actual_table
     if args.no_noise:
         noise: SensorNoise | None = None
     elif args.noise_seed is not None:
@@ -141,6 +148,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         items, paper = file_matrix(Path(args.matrix)), None
     from dataclasses import replace
     if args.actual:
+        from shake_table_bringup.case import on_actual_table
         items = [replace(item, case=on_actual_table(item.case)) for item in items]
     if args.runner:
         items = [replace(item, runner=args.runner) for item in items]

@@ -22,13 +22,11 @@ from typing import Protocol
 
 from table_plant.errors import TableParameterError, TargetFaultError, TargetProtocolError
 from table_plant.models import TableOutput, TablePlant
-from table_plant.udp_protocol import (FLAG_END, FLAG_INTERLOCKED, STATUS_FAULTS, STATUS_INTERLOCK, STATUS_STROKE,
-                                      STATUS_WATCHDOG, CommandPacket, MalformedPacketError, decode_measurement,
-                                      encode_command)
+from table_plant.udp_protocol import (FLAG_END, FLAG_INTERLOCKED, PING_STEP, STATUS_FAULTS, STATUS_INTERLOCK,
+                                      STATUS_STROKE, STATUS_WATCHDOG, CommandPacket, MalformedPacketError,
+                                      decode_measurement, encode_command)
 
 BACKENDS = ('simulated', 'udp')
-#: Step number of the handshake packet: the target answers it without stepping.
-PING_STEP = 2**64 - 1
 
 
 class TableBackend(Protocol):

@@ -22,15 +22,19 @@ import socket
 import sys
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from shake_table_graph.registry import BY_NAME
-from table_plant.backends import PING_STEP
 from table_plant.errors import StrokeLimitError, TablePlantError
-from table_plant.models import TableParameters, TablePlant
 from table_plant.noise import PAPER_NOISE, SensorNoise
 from table_plant.safety import NeutralRamp
-from table_plant.udp_protocol import (FLAG_END, STATUS_RUNNING, STATUS_STROKE, STATUS_WATCHDOG, MalformedPacketError,
-                                      MeasurementPacket, decode_command, encode_measurement, parse_address)
+from table_plant.udp_protocol import (FLAG_END, PING_STEP, STATUS_RUNNING, STATUS_STROKE, STATUS_WATCHDOG,
+                                      MalformedPacketError, MeasurementPacket, decode_command, encode_measurement,
+                                      parse_address)
+
+# The table model (scipy) is imported when a target is created, so that ``shake-table target --help`` answers at once.
+if TYPE_CHECKING:
+    from table_plant.models import TableParameters
 
 FAULTS = ('silent', 'delay', 'sequence', 'garbage')
 DEFAULT_ADDRESS = '127.0.0.1:9870'
@@ -77,10 +81,12 @@ class StandInTarget:
         The target's own watchdog: ramp to neutral when no command came for ``idle_timeout`` [s].
     """
 
-    def __init__(self, address: tuple[str, int], table: TableParameters = TableParameters(),
+    def __init__(self, address: tuple[str, int], table: TableParameters | None = None,
                  noise: SensorNoise = PAPER_NOISE, stroke: float = 0.3, fault: Fault | None = None,
                  idle_timeout: float = 0.5, ramp_time: float = 1.0, dt: float = 0.001) -> None:
-        self.table, self.noise, self.stroke, self.dt = table, noise, stroke, dt
+        from table_plant.models import TableParameters
+        self.table = table if table is not None else TableParameters()
+        self.noise, self.stroke, self.dt = noise, stroke, dt
         self.fault = fault
         self.idle_timeout, self.ramp_time = idle_timeout, ramp_time
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -91,6 +97,7 @@ class StandInTarget:
         self._reset()
 
     def _reset(self) -> None:
+        from table_plant.models import TablePlant
         self.plant = TablePlant(self.table, self.dt, noise=self.noise, stroke=self.stroke)
         self.expected = 0
         self.status = STATUS_RUNNING

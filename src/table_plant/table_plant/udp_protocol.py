@@ -47,6 +47,8 @@ PACKET_SIZE = _BODY.size + _CRC.size          # 44 bytes, both directions
 
 FLAG_INTERLOCKED = 1 << 0
 FLAG_END = 1 << 1
+#: Step number of the handshake packet: the target answers it without stepping.
+PING_STEP = 2**64 - 1
 STATUS_RUNNING = 1 << 0
 STATUS_INTERLOCK = 1 << 1
 STATUS_STROKE = 1 << 2
