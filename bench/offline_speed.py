@@ -22,10 +22,11 @@ import time
 from pathlib import Path
 
 from platform_probe import speed
+from shake_table_bringup.campaign import kobe_ns_path
 from shake_table_bringup.case import Case
 from shake_table_bringup.simulation import simulate
 
-KOBE = Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'records' / 'kobe_jma_1995' / 'RSN1106_KOBE_KJM000.AT2'
+KOBE = kobe_ns_path()
 
 
 def lockstep_factor(duration: float = 10.0) -> dict:

@@ -27,8 +27,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from shake_table_bringup.campaign import kobe_ns_path
+
 ROOT = Path(__file__).resolve().parents[1]
-KOBE = ROOT.parent / 'shared' / 'data' / 'records' / 'kobe_jma_1995' / 'RSN1106_KOBE_KJM000.AT2'
+KOBE = kobe_ns_path(ROOT)
 KINDS = {
     'processes': ['--record', str(KOBE), '--amplitude', '0.8', '--structure', 'nonlinear', '--controller', 'nsbc',
                   '--clock', 'wall', '--launch', 'processes', '--duration', '20'],

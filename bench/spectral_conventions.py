@@ -6,11 +6,11 @@ Prints the table of docs/reproduction.md, "S_f of nonlinear IBC: which spectral 
 """
 import numpy as np
 from scipy.ndimage import uniform_filter1d
+from shake_table_bringup.campaign import kobe_ns_path
 from shake_table_bringup.case import Case
 from shake_table_bringup.simulation import simulate
 from metrics.scores import similarity
-from pathlib import Path
-rec = str(Path(__file__).resolve().parents[2] / 'shared/data/records/kobe_jma_1995/RSN1106_KOBE_KJM000.AT2')
+rec = str(kobe_ns_path())
 dt=0.001
 def sf(r, y, conv):
     n = r.size

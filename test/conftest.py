@@ -6,8 +6,10 @@ from pathlib import Path
 
 import pytest
 
+from shake_table_bringup.campaign import kobe_ns_path
+
 ROOT = Path(__file__).resolve().parents[1]
-KOBE_NS = ROOT.parent / 'shared' / 'data' / 'records' / 'kobe_jma_1995' / 'RSN1106_KOBE_KJM000.AT2'
+KOBE_NS = kobe_ns_path(ROOT)
 
 
 @pytest.fixture(scope='session')

@@ -22,9 +22,6 @@ from nsbc_controller.filters import DiscreteFilter
 from nsbc_controller.linear_model import DiscreteAccelerationModel
 from shake_table_paper.values import FEEDBACK_BAND_HZ
 
-#: Band of F_sigma in the paper (Section 3.1) [Hz].
-PAPER_FEEDBACK_BAND_HZ = FEEDBACK_BAND_HZ
-
 
 def bandpass(band_hz: tuple[float, float], dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Second-order Butterworth band-pass (4th-order filter) in ascending powers of z^-1."""
@@ -49,7 +46,7 @@ def inverse_bandpass_coefficients(model: DiscreteAccelerationModel,
 
 
 def nonlinear_signal_feedback(model: DiscreteAccelerationModel,
-                              band_hz: tuple[float, float] = PAPER_FEEDBACK_BAND_HZ,
+                              band_hz: tuple[float, float] = FEEDBACK_BAND_HZ,
                               gain: float = 1.0) -> DiscreteFilter:
     """``K_sigma(z) = -gain G0a(z)^-1 F_sigma(z)``: the NSBC feedback filter, acting on sigma'' [m/s^2] -> [m].
 
@@ -64,7 +61,7 @@ def nonlinear_signal_feedback(model: DiscreteAccelerationModel,
 
 
 def error_feedback(model: DiscreteAccelerationModel, gain: float,
-                   band_hz: tuple[float, float] = PAPER_FEEDBACK_BAND_HZ) -> DiscreteFilter:
+                   band_hz: tuple[float, float] = FEEDBACK_BAND_HZ) -> DiscreteFilter:
     """``K_e(z) = gain * G0a(z)^-1 F_e(z)`` (Eq. 10) with ``F_e`` the same band-pass, on e'' = r'' - y0''."""
     if not gain >= 0.0:
         raise ModelParameterError(f'error-feedback gain must be >= 0, got {gain}')

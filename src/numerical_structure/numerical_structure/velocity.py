@@ -12,9 +12,6 @@ import math
 from numerical_structure.errors import StructureParameterError
 from shake_table_paper.values import VELOCITY_SWITCHING_HZ
 
-#: Switching frequency of the paper (Section 4.1.1): 1.0 * 2 pi rad/s.
-PAPER_SWITCHING_HZ = VELOCITY_SWITCHING_HZ
-
 
 class VelocityFusion:
     """Discrete Eq. 6, exact for the signals of a 1 ms sampled table.
@@ -35,7 +32,7 @@ class VelocityFusion:
         Switching frequency ``wc / 2 pi`` [Hz], inside (0, Nyquist).
     """
 
-    def __init__(self, dt: float, switching_hz: float = PAPER_SWITCHING_HZ) -> None:
+    def __init__(self, dt: float, switching_hz: float = VELOCITY_SWITCHING_HZ) -> None:
         if not dt > 0.0:
             raise StructureParameterError(f'dt must be > 0 s, got {dt}')
         if not 0.0 < switching_hz < 0.5 / dt:

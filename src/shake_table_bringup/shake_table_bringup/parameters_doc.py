@@ -13,9 +13,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-#: Values a node needs to be created here (the recorder opens its bag at creation).
-_NEEDS = {'recorder': lambda tmp: {'bag_path': str(Path(tmp) / 'bag')}}
-_NEEDS_NAMES = {'bag_path'}
+#: Path parameters a node needs to be created here (the recorder opens its bag at creation); set per run.
+_PER_RUN_PATHS = {'recorder': ('bag_path',)}
 #: Parameters every rclpy node declares itself.
 _RCLPY_OWN = {'use_sim_time', 'start_type_description_service'}
 #: The plant's extra parameters in one of its modes: (node, mode, what they are).
@@ -33,7 +32,8 @@ def _rows(name: str, overrides: dict) -> list[tuple[str, str, str, str]]:
     from shake_table_graph.registry import create
     from shake_table_graph.runtime import Runtime
     with tempfile.TemporaryDirectory() as tmp:
-        values = dict(_NEEDS.get(name, lambda _t: {})(tmp), **overrides)
+        paths = _PER_RUN_PATHS.get(name, ())
+        values = dict({p: str(Path(tmp) / p) for p in paths}, **overrides)
         args = []
         if values:
             path = Path(tmp) / 'params.yaml'
@@ -54,7 +54,7 @@ def _rows(name: str, overrides: dict) -> list[tuple[str, str, str, str]]:
                     elif desc.integer_range:
                         r = desc.integer_range[0]
                         span = f'[{r.from_value}, {r.to_value}]'
-                    default = ('set per run' if pname in _NEEDS_NAMES else
+                    default = ('set per run' if pname in paths else
                                _describe(node.get_parameter(pname).value))
                     rows.append((pname, default, span, desc.description.replace('|', '\\|')))
             finally:
