@@ -12,6 +12,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ExperimentStatus.msg"
   "msg/Score.msg"
   "msg/RunProgress.msg"
+  "msg/StoreyResponse.msg"
+  "msg/NodeFault.msg"
   DEPENDENCIES std_msgs
 )
 

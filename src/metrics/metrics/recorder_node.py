@@ -29,10 +29,10 @@ from metrics.bag import MSG_PACKAGE, flush_chunk, project_typestore
 from shake_table_graph.parameters import declare, declare_run
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
-from shake_table_graph.topics import (DIAGNOSTICS_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC, SCORE_TOPIC, STATE_TOPIC,
-                                      STATUS_TOPIC, STEP_TOPICS, raw_run_tag)
-from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, RunProgress, Score, StructureDisturbance,
-                                  TableState)
+from shake_table_graph.topics import (DIAGNOSTICS_TOPIC, FAULT_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC, SCORE_TOPIC,
+                                      STATE_TOPIC, STATUS_TOPIC, STEP_TOPICS, STOREYS_TOPIC, raw_run_tag)
+from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, NodeFault, RunProgress, Score, StoreyResponse,
+                                  StructureDisturbance, TableState)
 
 _CLASSES = {'TableState': TableState, 'ControllerCommand': ControllerCommand,
             'StructureDisturbance': StructureDisturbance}
@@ -76,6 +76,9 @@ class RecorderNode(Node):
         from diagnostic_msgs.msg import DiagnosticArray
         self._record(DIAGNOSTICS_TOPIC, DiagnosticArray, 'diagnostic_msgs/msg/DiagnosticArray', 100, store,
                      tagged=False)
+        if mode == 'nde':        # a structure model's storeys, decimated; not a per-step topic (not counted)
+            self._record(STOREYS_TOPIC, StoreyResponse, f'{MSG_PACKAGE}/msg/StoreyResponse', step_qos(), store)
+        self._record(FAULT_TOPIC, NodeFault, f'{MSG_PACKAGE}/msg/NodeFault', latched_qos(), store)
         # Status last: its subscription being matched tells the plant the recorder is fully up.
         self._record(STATUS_TOPIC, ExperimentStatus, f'{MSG_PACKAGE}/msg/ExperimentStatus', latched_qos(), store)
         self.create_timer(flush, self.flush)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import polynomial as P
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import eigh
 from scipy.signal import cont2discrete, ss2tf, tf2ss
 
 from nsbc_controller.errors import ModelParameterError
@@ -61,6 +62,58 @@ class PhysicalModel:
         coupling = np.array([self.c1, self.k1])
         den = np.polysub(np.polymul(table, n1), np.polymul(coupling, coupling))
         return self.k0 * n1, den
+
+
+def first_mode_model(m0: float, c0: float, k0: float, mass: ArrayLike, damping: ArrayLike,
+                     stiffness: ArrayLike) -> PhysicalModel:
+    """The controller's Eq. 13 model of the table carrying any linear structure: its first mode as the SDOF.
+
+    Parameters
+    ----------
+    m0, c0, k0 : float
+        The table's equivalent mass [kg], damping [N s/m] and stiffness [N/m] (Eq. 1, 16).
+    mass, damping, stiffness : array_like, (n + 1, n + 1)
+        The structure's ``M``, ``C``, ``K`` over ``[y0, x_1 .. x_n]``, index 0 the DOF it shares with the table
+        (``ShearBuildingParameters.linearization``, ``OpenSeesStructure.linearization``).
+
+    Returns
+    -------
+    PhysicalModel
+        ``m1 = M1*``, ``k1 = w1^2 M1*``, ``c1 = 2 zeta1 w1 M1*`` (the first mode's effective mass, frequency and
+        damping ratio on a fixed base) and ``m0`` plus the rest of the structure's mass, moving with the table.
+
+    Notes
+    -----
+    Derived once for any n in modal coordinates: the influence vector of a base translation ``iota = -K_ss^-1
+    K_sb`` (all ones for a shear building), the first mode ``phi`` of ``(K_ss, M_ss)``, ``L = phi^T M_ss iota``,
+    ``M1* = L^2 / (phi^T M_ss phi)``. A one-storey structure gives its own m1, c1, k1 exactly. The whole n-storey
+    ``G0d`` is not used: its discrete ``G0a(z)`` has 2n + 2 poles within 0.3 % of ``z = 1`` at 1 kHz, and the
+    controller's direct-form filters of such a polynomial lose the low frequencies to round-off (a linear
+    3-storey IBC scored 65 % with it); the first mode carries the base shear the NDE feeds back.
+    """
+    mass, damping, stiffness = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (mass, damping, stiffness))
+    n = mass.shape[0]
+    if not (mass.shape == damping.shape == stiffness.shape == (n, n)) or n < 2:
+        raise ModelParameterError(f'structure matrices must be square, of one size and hold the base and at least '
+                                  f'one DOF, got {mass.shape}, {damping.shape}, {stiffness.shape}')
+    if not all(np.all(np.isfinite(v)) for v in (mass, damping, stiffness)):
+        raise ModelParameterError('structure matrices must be finite')
+    m_ss, c_ss, k_ss = mass[1:, 1:], damping[1:, 1:], stiffness[1:, 1:]
+    try:
+        iota = -np.linalg.solve(k_ss, stiffness[1:, 0])
+        w2, phi = eigh(k_ss, m_ss)
+    except np.linalg.LinAlgError as err:
+        raise ModelParameterError(f'the structure on a fixed base has no modes: {err}') from err
+    if not w2[0] > 0.0:
+        raise ModelParameterError('the structure on a fixed base is not stable (first eigenvalue <= 0)')
+    p = phi[:, 0]
+    modal_mass = float(p @ m_ss @ p)
+    effective = float(p @ m_ss @ iota) ** 2 / modal_mass
+    omega = float(np.sqrt(w2[0]))
+    zeta = float(p @ c_ss @ p) / (2.0 * omega * modal_mass)
+    total = float(iota @ m_ss @ iota) + float(mass[0, 0])
+    return PhysicalModel(m0=m0 + total - effective, c0=c0, k0=k0, m1=effective, c1=2.0 * zeta * omega * effective,
+                         k1=omega ** 2 * effective)
 
 
 def _validated_tf(num: ArrayLike, den: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

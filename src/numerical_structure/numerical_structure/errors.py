@@ -9,3 +9,11 @@ class StructureError(Exception):
 
 class StructureParameterError(StructureError, ValueError):
     """A structural parameter is outside its physical range."""
+
+
+class StructureModelError(StructureError, ValueError):
+    """A structure model file cannot be used: it is missing, malformed, or its model is not physical."""
+
+
+class StructureRuntimeError(StructureError, RuntimeError):
+    """A structure model failed while it ran (an analysis step that did not converge)."""

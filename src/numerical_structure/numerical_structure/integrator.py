@@ -178,3 +178,89 @@ def _composed_substeps(a: np.ndarray, b: np.ndarray, e: np.ndarray, c: np.ndarra
     q_cols = np.column_stack(list(reversed(powers)))          # column j: a^(n-1-j) e, the weight of q_j
     end_rows = _rows(np.hstack([x_i, s_i, e_i]), q_cols)
     return tuple(delta_rows), h_desc, end_rows
+
+
+class MultiSpringIntegrator:
+    """Advance ``x' = A x + B u + E q`` with several hysteretic springs, the inputs ramping over each step.
+
+    The generalisation of :class:`HoldIntegrator` to ``s`` springs (a shear building's storeys): spring ``j`` has
+    the drift ``delta_j = C_j . x + D_j . u`` and the excess force ``q_j`` entering through column ``j`` of ``E``.
+    A step in which every spring stays elastic is exact (zero-order hold of the mid-step inputs and of ``q``);
+    a step in which one yields is redone in ``substeps`` sub-steps, the drifts evaluated with the inputs at the
+    end of each sub-step and every ``q_j`` updated after it (the same first-order splitting as the SDOF's).
+
+    Parameters
+    ----------
+    a, b, e, c_delta, d_delta : array_like
+        ``A`` (n, n), ``B`` (n, m), ``E`` (n, s), ``C`` (s, n), ``D`` (s, m).
+    springs : sequence of RestoringForce
+        One per column of ``E``.
+    dt : float
+        Step [s].
+    substeps : int
+        Sub-steps of a step in which a spring yields.
+    """
+
+    def __init__(self, a: ArrayLike, b: ArrayLike, e: ArrayLike, c_delta: ArrayLike, d_delta: ArrayLike,
+                 springs: Sequence[RestoringForce], dt: float, substeps: int = 10) -> None:
+        a = np.atleast_2d(np.asarray(a, dtype=float))
+        n = a.shape[0]
+        b = np.asarray(b, dtype=float).reshape(n, -1)
+        e = np.asarray(e, dtype=float).reshape(n, -1)
+        if e.shape[1] != len(springs):
+            raise StructureParameterError(f'{len(springs)} springs for {e.shape[1]} force columns')
+        if not dt > 0.0:
+            raise StructureParameterError(f'dt must be > 0 s, got {dt}')
+        if substeps < 1:
+            raise StructureParameterError(f'substeps must be >= 1, got {substeps}')
+        m = b.shape[1]
+        self.n_states, self.n_inputs = n, m
+        self.springs = list(springs)
+        self.substeps = int(substeps)
+        bq = np.hstack([b, e])
+        zero = np.zeros((n, bq.shape[1]))
+        ad, bd, *_ = cont2discrete((a, bq, np.eye(n), zero), dt, method='zoh')
+        ads, bds, *_ = cont2discrete((a, bq, np.eye(n), zero), dt / substeps, method='zoh')
+        self._full = np.hstack([ad, bd])          # x_new = full @ [x, u_mid, q]
+        self._sub = np.hstack([ads, bds])
+        self._c = np.asarray(c_delta, dtype=float).reshape(len(springs), n)
+        self._d = np.asarray(d_delta, dtype=float).reshape(len(springs), m)
+        self.x = np.zeros(n)
+        self.yielded_steps = 0
+
+    def reset(self) -> None:
+        """Zero the state and the springs."""
+        self.x = np.zeros(self.n_states)
+        self.yielded_steps = 0
+        for spring in self.springs:
+            spring.reset()
+
+    def excess(self) -> np.ndarray:
+        """The springs' excess forces ``q`` now [N]."""
+        return np.array([s.excess() for s in self.springs])
+
+    def step(self, u: Sequence[float], u_start: Sequence[float]) -> np.ndarray:
+        """Advance one step, the inputs ramping from ``u_start`` to ``u``; return the new state (also ``self.x``)."""
+        u = np.asarray(u, dtype=float)
+        u0 = np.asarray(u_start, dtype=float)
+        springs = self.springs
+        q = self.excess()
+        x_new = self._full @ np.concatenate([self.x, 0.5 * (u0 + u), q])
+        deltas = self._c @ x_new + self._d @ u
+        if all(s.stays_elastic(d) for s, d in zip(springs, deltas.tolist())):
+            for s, d in zip(springs, deltas.tolist()):
+                s.update(d)
+            self.x = x_new
+            return x_new
+        self.yielded_steps += 1
+        x = self.x
+        n = self.substeps
+        du = u - u0
+        for i in range(1, n + 1):
+            x = self._sub @ np.concatenate([x, u0 + (i - 0.5) / n * du, q])
+            deltas = self._c @ x + self._d @ (u0 + i / n * du)
+            for s, d in zip(springs, deltas.tolist()):
+                s.update(d)
+            q = self.excess()
+        self.x = x
+        return x

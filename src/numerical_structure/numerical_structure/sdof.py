@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Protocol
 
 from numerical_structure.errors import StructureParameterError
 from numerical_structure.integrator import HoldIntegrator
 from numerical_structure.springs import LinearSpring, RestoringForce, TrilinearParameters, trilinear_spring
+from numerical_structure.structure import StructureResponse
 from shake_table_graph.schema import param
 from shake_table_paper.values import STRUCTURE_C1, STRUCTURE_K1, STRUCTURE_M1
 
@@ -73,32 +73,6 @@ class StructureParameters:
         return LinearSpring(self.k1)
 
 
-@dataclass(frozen=True)
-class StructureResponse:
-    """What a structure gives back for one step."""
-
-    force: float            # f_d on the table [N]
-    drift: float            # delta = y1 - y0 [m]
-    restoring_force: float  # f_k(delta) [N]
-
-
-class StructureModel(Protocol):
-    """Interface of a numerical structure driven by the table motion (SDOF now; MDOF, OpenSeesPy later)."""
-
-    @property
-    def mass(self) -> float:
-        """Total mass carried by the table [kg]."""
-        ...
-
-    def step(self, table_displacement: float, table_velocity: float) -> StructureResponse:
-        """Advance one step to the given end-of-step table displacement [m] and velocity [m/s]."""
-        ...
-
-    def reset(self) -> None:
-        """Return to rest."""
-        ...
-
-
 class SDOFStructure:
     """SDOF structure of :class:`StructureParameters`, integrated by :class:`HoldIntegrator`.
 
@@ -132,6 +106,10 @@ class SDOFStructure:
         return self.params.m1
 
     @property
+    def storeys(self) -> int:
+        return 1
+
+    @property
     def yielded_steps(self) -> int:
         """Steps in which the spring yielded (each integrated with sub-steps)."""
         return self._integrator.yielded_steps
@@ -141,12 +119,17 @@ class SDOFStructure:
         self._y0 = 0.0
         self._v0 = 0.0
 
-    def step(self, table_displacement: float, table_velocity: float) -> StructureResponse:
+    def close(self) -> None:
+        pass
+
+    def step(self, table_displacement: float, table_velocity: float,
+             table_acceleration: float = 0.0) -> StructureResponse:
+        """Advance one step (the acceleration is not needed: the table motion ramps over the step)."""
         y1, v1 = self._integrator.step((table_displacement, table_velocity),
                                        (self._y0, self._v0))
         self._y0 = table_displacement
         self._v0 = table_velocity
         drift = y1 - table_displacement
         fk = self._spring.stiffness * drift + self._spring.excess()
-        return StructureResponse(force=self.params.c1 * (v1 - table_velocity) + fk, drift=drift,
-                                 restoring_force=fk)
+        force = self.params.c1 * (v1 - table_velocity) + fk
+        return StructureResponse(force, drift, fk, (drift,), (force,), (-force / self.params.m1,))

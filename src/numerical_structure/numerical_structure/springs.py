@@ -12,6 +12,7 @@ element yields need sub-steps.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -176,3 +177,108 @@ def trilinear_spring(p: TrilinearParameters) -> ParallelElastoPlasticSpring:
     p.validate()
     return ParallelElastoPlasticSpring(
         p.r12 * p.k1, [((1.0 - p.r11) * p.k1, p.delta11), ((p.r11 - p.r12) * p.k1, p.delta12)])
+
+
+def bilinear_spring(k1: float, alpha: float, yield_drift: float) -> ParallelElastoPlasticSpring:
+    """Bilinear kinematic-hardening spring: slope ``k1`` up to ``yield_drift``, then ``alpha k1``.
+
+    The same law as OpenSees' ``Steel01`` without isotropic hardening, and as ``Parallel(Elastic(alpha k1),
+    ElasticPP((1 - alpha) k1, yield_drift))``.
+    """
+    if not k1 > 0.0:
+        raise StructureParameterError(f'stiffness must be > 0 N/m, got {k1}')
+    if not 0.0 <= alpha < 1.0:
+        raise StructureParameterError(f'post-yield stiffness ratio alpha must be in [0, 1), got {alpha}')
+    if not yield_drift > 0.0:
+        raise StructureParameterError(f'yield drift must be > 0 m, got {yield_drift}')
+    return ParallelElastoPlasticSpring(alpha * k1, [((1.0 - alpha) * k1, yield_drift)])
+
+
+class BoucWenSpring:
+    """Bouc-Wen smooth hysteresis ``f_k = alpha k1 delta + (1 - alpha) k1 z``.
+
+    The hysteretic displacement follows ``dz = [1 - |z / dy|^n (beta sgn(d delta z) + gamma)] d delta`` (the normalised
+    form: with ``beta + gamma = 1`` ``z`` saturates at the yield drift ``dy``). It is rate independent, so an
+    increment of drift is integrated in drift (classical 4th-order Runge-Kutta, sub-increments of at most dy / 20).
+    Dissipation is >= 0 for ``beta >= |gamma|`` (checked).
+
+    Parameters
+    ----------
+    k1 : float
+        Initial stiffness [N/m].
+    alpha : float
+        Post-yield stiffness ratio, in [0, 1).
+    yield_drift : float
+        ``dy`` [m].
+    n : float
+        Sharpness of the transition, >= 1.
+    beta, gamma : float
+        Shape of the loops; ``beta + gamma = 1`` and ``beta >= |gamma|``.
+    """
+
+    def __init__(self, k1: float, alpha: float, yield_drift: float, n: float = 2.0, beta: float = 0.5,
+                 gamma: float = 0.5) -> None:
+        if not k1 > 0.0:
+            raise StructureParameterError(f'stiffness must be > 0 N/m, got {k1}')
+        if not 0.0 <= alpha < 1.0:
+            raise StructureParameterError(f'post-yield stiffness ratio alpha must be in [0, 1), got {alpha}')
+        if not yield_drift > 0.0:
+            raise StructureParameterError(f'yield drift must be > 0 m, got {yield_drift}')
+        if not n >= 1.0:
+            raise StructureParameterError(f'Bouc-Wen exponent n must be >= 1, got {n}')
+        if not (abs(beta + gamma - 1.0) < 1e-9 and beta >= abs(gamma)):
+            raise StructureParameterError(
+                f'Bouc-Wen needs beta + gamma = 1 and beta >= |gamma| (dissipation >= 0), got beta={beta}, '
+                f'gamma={gamma}')
+        self._k1 = float(k1)
+        self._alpha = float(alpha)
+        self._dy = float(yield_drift)
+        self._n = float(n)
+        self._beta = float(beta)
+        self._gamma = float(gamma)
+        self._delta = 0.0
+        self._z = 0.0
+        self._q = 0.0
+
+    @property
+    def stiffness(self) -> float:
+        return self._k1
+
+    @property
+    def hysteretic_displacement(self) -> float:
+        """z [m]."""
+        return self._z
+
+    def excess(self) -> float:
+        return self._q
+
+    def stays_elastic(self, delta: float) -> bool:
+        # Smooth law: every increment changes z - delta; only a step that does not move is exact without sub-steps.
+        return delta == self._delta
+
+    def _rate(self, z: float, sign: float) -> float:
+        r = abs(z) / self._dy
+        return 1.0 - r ** self._n * (self._beta * (1.0 if sign * z > 0.0 else -1.0) + self._gamma)
+
+    def update(self, delta: float) -> float:
+        inc = delta - self._delta
+        if inc != 0.0:
+            pieces = max(1, math.ceil(abs(inc) / (0.05 * self._dy)))
+            h = inc / pieces
+            z = self._z
+            rate = self._rate
+            for _ in range(pieces):
+                k1 = rate(z, h)
+                k2 = rate(z + 0.5 * h * k1, h)
+                k3 = rate(z + 0.5 * h * k2, h)
+                k4 = rate(z + h * k3, h)
+                z += h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+            self._z = z
+            self._delta = delta
+            self._q = (1.0 - self._alpha) * self._k1 * (z - delta)
+        return self._k1 * delta + self._q
+
+    def reset(self) -> None:
+        self._delta = 0.0
+        self._z = 0.0
+        self._q = 0.0

@@ -7,13 +7,15 @@ case gives the same physics wherever it runs.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
+from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel, first_mode_model
 from nsbc_controller.records import GroundMotion, prepare_reference, read_record, synthetic_motion
 from nsbc_controller.settings import CONTROLLERS, ControllerSettings
+from numerical_structure.model_file import StructureDefinition, read_structure_model
 from numerical_structure.sdof import StructureParameters
 from shake_table_bringup.choices import DT, MODE_HELP, MODES, STRUCTURES
 from shake_table_bringup.errors import CaseError
@@ -50,6 +52,7 @@ class Case:
     stroke: float = 0.3
     substeps: int = 10
     safety: SafetySettings = field(default_factory=SafetySettings)   # the plant's interlocks (graph runs)
+    structure_file: str | None = None      # a shear_building YAML or an OpenSeesPy .py (with_structure_model)
 
     def validate(self) -> None:
         """Raise CaseError naming the option and its allowed values."""
@@ -63,6 +66,10 @@ class Case:
             raise CaseError(f'amplitude must be in (0, 10] (1.0 = 100 %), got {self.amplitude}')
         if self.substeps < 1:
             raise CaseError(f'substeps must be >= 1, got {self.substeps}')
+        if self.structure_file is not None and self.mode == 'mounted':
+            raise CaseError(f'--structure-model {self.structure_file}: a {self.structure_definition().kind} '
+                            f'structure runs as the NDE\'s numerical structure (--mode nde); the mounted mode '
+                            f'carries the paper\'s SDOF kind only')
 
     @property
     def structure_model(self) -> StructureParameters:
@@ -77,11 +84,20 @@ class Case:
     @property
     def controller_model(self) -> PhysicalModel:
         """The physical parameters of the controller's Eq. 13 model: ``model``, or the plant's initial parameters
-        exactly known (paper Section 3.1)."""
+        exactly known (paper Section 3.1); for a ``structure_file``, the table carrying the first mode of the
+        structure's linearisation (:func:`~nsbc_controller.linear_model.first_mode_model`)."""
         if self.model is not None:
             return self.model
         s, t = self.structure_params, self.table
+        if self.structure_file is not None:
+            return _first_mode(self.structure_file, t.m0, t.c0, t.k0)
         return PhysicalModel(m0=t.m0, c0=t.c0, k0=t.k0, m1=s.m1, c1=s.c1, k1=s.k1)
+
+    def structure_definition(self) -> StructureDefinition | None:
+        """The structure of ``structure_file`` (read once per file and modification time), or None."""
+        if self.structure_file is None:
+            return None
+        return _definition(self.structure_file)
 
     def linear_model(self) -> DiscreteAccelerationModel:
         """The controller's linear model: identified TF if given, else Eq. 13 from :attr:`controller_model`."""
@@ -111,12 +127,39 @@ class Case:
         d['settings'] = asdict(self.controller_settings)
         d['structure_params'] = asdict(self.structure_model)
         d['mode_meaning'] = MODE_HELP[self.mode] if self.mode in MODE_HELP else ''
+        definition = self.structure_definition()
+        if definition is not None:
+            d['structure'] = definition.kind
+            d['structure_model'] = definition.describe()
+            d['structure_params'] = None
         return d
 
 
-def on_actual_table(case: Case) -> Case:
-    """``case`` on the table carrying the steel structure of paper Section 4.2 (the Eq. 17 parameters), its
-    structure keeping the case's Eq. 11 spring."""
-    from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
-    return replace(case, table=ACTUAL_TABLE,
-                   structure_params=replace(ACTUAL_STRUCTURE, trilinear=case.structure_params.trilinear))
+def with_structure_model(case: Case, path: str | Path) -> Case:
+    """``case`` with the structure of a model file: a ``kind: sdof`` file sets the paper's SDOF parameters (so every
+    path, the mounted mode included, runs it as ``--structure``), any other kind becomes ``structure_file``."""
+    definition = _definition(str(path))
+    if definition.kind == 'sdof':
+        return replace(case, structure='nonlinear' if definition.sdof.nonlinear else 'linear',
+                       structure_params=definition.sdof)
+    return replace(case, structure_file=str(path))
+
+
+@lru_cache(maxsize=16)
+def _read(path: str, mtime: float) -> StructureDefinition:
+    return read_structure_model(path)
+
+
+def _definition(path: str) -> StructureDefinition:
+    p = Path(path)
+    return _read(str(p.resolve()) if p.exists() else path, p.stat().st_mtime if p.exists() else 0.0)
+
+
+@lru_cache(maxsize=16)
+def _first_mode_cached(path: str, mtime: float, m0: float, c0: float, k0: float) -> PhysicalModel:
+    return first_mode_model(m0, c0, k0, *_read(path, mtime).linearization())
+
+
+def _first_mode(path: str, m0: float, c0: float, k0: float) -> PhysicalModel:
+    p = Path(path)
+    return _first_mode_cached(str(p.resolve()), p.stat().st_mtime, m0, c0, k0)

@@ -24,6 +24,10 @@ from table_plant.errors import TablePlantError
 from table_plant.noise import PAPER_NOISE
 
 USER_ERRORS = (BringupError, ControllerError, StructureError, TablePlantError)
+STRUCTURE_MODEL_HELP = ('your own structure instead of --structure (docs/structures.md): a .yaml of a built-in kind '
+                        '(sdof: the paper\'s SDOF, mounted or NDE; shear_building: n storeys, NDE) or an OpenSeesPy '
+                        '.py defining build_model(ops) (NDE); the controller\'s model couples its linearisation to '
+                        'the table (Eq. 13) unless --model is given. Examples: examples/structures/')
 ACTUAL_HELP = ('the table carrying the steel structure of Section 4.2 (Eq. 17 parameters: m0 250 kg, c0 4.15 kN '
                's/m, k0 69.09 kN/m; m1 200 kg, c1 120 N s/m, k1 43 kN/m)')
 #: The exit statuses of ``run`` (and of ``simulate``, ``sysid``, ``campaign`` where they apply).
@@ -51,7 +55,8 @@ def _case_options(p: argparse.ArgumentParser) -> None:
     p.add_argument('--window', type=float, nargs=2, metavar=('T0', 'T1'),
                    help='use only T0..T1 seconds of the record, inside it (default: all of it)')
     p.add_argument('--structure', choices=STRUCTURES, default='nonlinear',
-                   help='structure on the table: linear, or the Eq. 11 trilinear spring (default nonlinear)')
+                   help='the paper\'s SDOF on the table: linear, or the Eq. 11 trilinear spring (default nonlinear)')
+    _structure_model_option(p)
     p.add_argument('--controller', choices=CONTROLLERS, default='nsbc',
                    help='ibc (feed-forward only) or nsbc (plus nonlinear-signal feedback) (default nsbc)')
     p.add_argument('--actual', action='store_true', help=ACTUAL_HELP + ' (use it with --mode mounted)')
@@ -63,6 +68,11 @@ def _case_options(p: argparse.ArgumentParser) -> None:
                        help=f'seed of the measurement noise (default {PAPER_NOISE.seed}; noise std '
                             f'{PAPER_NOISE.displacement_std * 1e3:g} mm, {PAPER_NOISE.acceleration_std:g} m/s2)')
     noise.add_argument('--no-noise', action='store_true', help='no measurement noise')
+
+
+def _structure_model_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--structure-model', metavar='FILE',
+                   help=STRUCTURE_MODEL_HELP)
 
 
 def _table_options(p: argparse.ArgumentParser) -> None:
@@ -177,6 +187,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--plant', choices=('bare', 'mounted'), default='bare',
                    help='bare: the bare table (Eq. 16); mounted: the table carrying the steel structure (Eq. 17) '
                         '(default bare)')
+    p.add_argument('--structure-model', metavar='FILE',
+                   help='identify the table disturbed by this structure in an NDE (.yaml or OpenSeesPy .py, '
+                        'docs/structures.md): the model for --model of runs with the same --structure-model '
+                        '(default order 2 + 2 x storeys)')
     p.add_argument('--amplitude-mm', type=float, default=15.0, metavar='MM',
                    help='maximum excitation, in (0, 200] mm (default 15)')
     p.add_argument('--band', type=float, nargs=2, default=(0.1, 50.0), metavar=('LO', 'HI'),
@@ -215,6 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--actual', action='store_true', help='every case on ' + ACTUAL_HELP + ' (table3 is on it '
                                                          'already)')
     p.add_argument('--model', metavar='MODEL.yaml', help='controller model of every case (from shake-table sysid)')
+    _structure_model_option(p)
     p.set_defaults(handler='cmd_campaign')
 
     p = sub.add_parser('report', help='compare runs side by side (HTML and markdown)',

@@ -34,6 +34,9 @@ def case_from(args: argparse.Namespace, mode: str) -> Case:
                 controller=args.controller, mode=mode, noise=noise)
     if args.actual:
         case = on_actual_table(case)
+    if getattr(args, 'structure_model', None):
+        from shake_table_bringup.case import with_structure_model
+        case = with_structure_model(case, args.structure_model)
     if args.model:
         from shake_table_bringup.sysid import with_model
         case = with_model(case, args.model)
@@ -152,6 +155,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         items = [replace(item, case=on_actual_table(item.case)) for item in items]
     if args.runner:
         items = [replace(item, runner=args.runner) for item in items]
+    if args.structure_model:
+        from shake_table_bringup.case import with_structure_model
+        items = [replace(item, case=with_structure_model(item.case, args.structure_model)) for item in items]
     if args.model:
         from shake_table_bringup.sysid import with_model
         items = [replace(item, case=with_model(item.case, args.model)) for item in items]
@@ -181,7 +187,8 @@ def cmd_sysid(args: argparse.Namespace) -> int:
     from shake_table_bringup.sysid import identify
     check_output_dir(args.out)
     r = identify(args.plant, Path(args.out), args.amplitude_mm, tuple(args.band), args.duration, args.order,
-                 args.clock, friction=args.friction, table_backend=args.table_backend, target=args.target)
+                 args.clock, friction=args.friction, table_backend=args.table_backend, target=args.target,
+                 structure_model=args.structure_model)
     num = ' '.join(f'{v:.4g}' for v in r['numerator'])
     den = ' '.join(f'{v:.4g}' for v in r['denominator'])
     print(f"fitted    G0d(s) = [{num}] / [{den}], delay {r['delay_s'] * 1e3:.2f} ms "

@@ -68,7 +68,7 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
     if case.mode == 'nde':
         structure = _structure_parameters(case)
         structure.update({'k0b': t.k0, 'velocity_switching_hz': case.velocity_switching_hz,
-                          'substeps': case.substeps})
+                          'substeps': case.substeps, 'structure_model': case.structure_file or ''})
         params['numerical_structure'] = structure
     if run_id:
         for values in params.values():

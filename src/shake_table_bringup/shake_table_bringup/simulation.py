@@ -17,13 +17,15 @@ import numpy as np
 
 from metrics.scores import Scores, score
 from nsbc_controller.controller import PlaybackController, SignalBasedController
+from numerical_structure.errors import StructureRuntimeError
 from numerical_structure.sdof import SDOFStructure
+from numerical_structure.structure import Structure
 from numerical_structure.velocity import VelocityFusion
 from shake_table_bringup.case import Case
 from shake_table_bringup.choices import DT
 from shake_table_bringup.errors import CaseError
 from table_plant.backends import SimulatedTable
-from table_plant.loop import ExperimentLoop, LoopSettings, RunState
+from table_plant.loop import EXIT_WATCHDOG, ExperimentLoop, LoopSettings, RunState
 from table_plant.models import TablePlant
 from table_plant.noise import SensorNoise
 
@@ -52,6 +54,8 @@ class SimulationResult:
     exit_code: int = 0                # as the plant node's (table_plant.loop: 3 limit, 7 table, ...)
     ramp_displacement: np.ndarray = field(default_factory=lambda: np.zeros(0))   # the ramp to neutral after a trip
     yielded_steps: int = 0
+    storey_drifts: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)))   # (steps, storeys) [m]
+    storey_shears: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)))   # (steps, storeys) [N]
     extra: dict = field(default_factory=dict)
 
     @property
@@ -75,6 +79,8 @@ class SimulationResult:
             'peak_reference_acceleration': float(np.max(np.abs(self.reference))),
             'peak_table_acceleration': float(np.max(np.abs(self.acceleration))) if self.steps else 0.0,
             'yielded_steps': self.yielded_steps,
+            'peak_storey_drifts': [float(v) for v in np.max(np.abs(self.storey_drifts), axis=0)]
+            if self.storey_drifts.size else [],
             'status': self.status,
             'reason': self.reason,
             'exit_code': self.exit_code,
@@ -91,10 +97,13 @@ def build_plant(case: Case) -> TablePlant:
                       stroke=case.stroke, substeps=case.substeps)
 
 
-def build_structure(case: Case) -> tuple[SDOFStructure, VelocityFusion]:
-    """The NDE's numerical structure and its velocity estimator."""
-    return (SDOFStructure(case.structure_model, DT, substeps=case.substeps),
-            VelocityFusion(DT, case.velocity_switching_hz))
+def build_structure(case: Case) -> tuple[Structure, VelocityFusion]:
+    """The NDE's numerical structure (the paper's SDOF, or the case's structure model file) and its velocity
+    estimator."""
+    definition = case.structure_definition()
+    structure = (SDOFStructure(case.structure_model, DT, substeps=case.substeps) if definition is None
+                 else definition.build(DT, case.substeps))
+    return structure, VelocityFusion(DT, case.velocity_switching_hz)
 
 
 def build_controller(case: Case, reference: np.ndarray) -> SignalBasedController | PlaybackController:
@@ -136,6 +145,8 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
     if nde:
         structure, fusion = build_structure(case)
         k0b = case.table.k0
+    storeys: list[tuple[tuple[float, ...], tuple[float, ...]]] = []
+    keep_storeys = storeys.append
     # Python lists in the loop (a float into a list costs a third of a float into a numpy array), arrays after.
     out = {key: [0.0] * n for key in ('acc', 'disp', 'cmd', 'ff', 'fb', 'ud', 'drift', 'fk', 'sigma')}
     acc_out, disp_out, cmd_out = out['acc'], out['disp'], out['cmd']
@@ -166,9 +177,14 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
         disp_out[k] = y.displacement
         if nde:
             velocity = fusion.update(y.displacement, y.acceleration)
-            resp = structure.step(y.displacement, velocity)
+            try:
+                resp = structure.step(y.displacement, velocity, y.acceleration)
+            except StructureRuntimeError as err:   # as the graph's plant on the structure node's fault report
+                loop.trip(f'numerical_structure failed at step {k}: {err}', EXIT_WATCHDOG, 0.0)
+                continue
             drift_out[k] = resp.drift
             fk_out[k] = resp.restoring_force
+            keep_storeys((resp.drifts, resp.storey_shears))
         else:
             drift_out[k] = y.drift
             fk_out[k] = y.restoring_force
@@ -183,14 +199,19 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
         if progress is not None and k % 1000 == 0:
             progress(k, n)
     wall = time.perf_counter() - t0
+    if nde:
+        structure.close()
     m = n if loop.trip_step is None else loop.trip_step
     out = {key: np.array(values[:m]) for key, values in out.items()}
     scored = m > 0 and bool(np.any(ref[:m] != 0.0))          # an identification run has no reference
     scores = score(ref[:m], out['acc'], DT) if scored else Scores(float('nan'), float('nan'), m)
     yielded = structure.yielded_steps if nde else plant.yielded_steps
+    width = len(storeys[0][0]) if storeys else 1
     return SimulationResult(case=case, reference=ref[:m], acceleration=out['acc'], displacement=out['disp'],
                             command=out['cmd'], feedforward=out['ff'], feedback=out['fb'],
                             disturbance=out['ud'], drift=out['drift'], restoring_force=out['fk'],
                             nonlinear_signal=out['sigma'], scores=scores, wall_time=wall,
                             status=loop.state.name.lower(), reason=loop.reason, exit_code=loop.exit_code,
-                            ramp_displacement=np.array(ramp), yielded_steps=yielded)
+                            ramp_displacement=np.array(ramp), yielded_steps=yielded,
+                            storey_drifts=np.array([d for d, _ in storeys[:m]]).reshape(-1, width),
+                            storey_shears=np.array([v for _, v in storeys[:m]]).reshape(-1, width))

@@ -47,10 +47,12 @@ def sysid_case(plant: str, playback: Path, friction: float = 0.0) -> Case:
 def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[float, float] = (0.1, 50.0),
              duration: float = 180.0, order: int | None = None, clock: str = 'lockstep', seed: int = 0,
              segment: float = 20.0, friction: float = 0.0, table_backend: str = 'simulated',
-             target: str = '127.0.0.1:9870') -> dict:
+             target: str = '127.0.0.1:9870', structure_model: str | None = None) -> dict:
     """Run an identification and write ``model.yaml``, ``sysid.json`` and ``frf.png`` into ``out_dir``.
 
-    With ``table_backend='udp'`` the excitation is played on the target at ``target`` (a real table).
+    With ``table_backend='udp'`` the excitation is played on the target at ``target`` (a real table). With
+    ``structure_model`` the bare table is disturbed by that structure in an NDE, and the fit (order 2 + 2 x the
+    structure's DOFs with mass, numerator 2 less) is the controller's model of runs with that structure.
     """
     from shake_table_bringup.launch import run_graph
     if not 0.0 < amplitude_mm <= 200.0:
@@ -64,12 +66,23 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
     playback = out_dir / 'excitation.npy'
     np.save(playback, u)
     case = sysid_case(plant, playback, friction)
+    dofs = 0
+    if structure_model:
+        if plant != 'bare':
+            raise CaseError('--structure-model identifies the bare table disturbed by the structure (NDE): give '
+                            '--plant bare')
+        from shake_table_bringup.case import with_structure_model
+        case = with_structure_model(replace(case, mode='nde'), structure_model)
+        definition = case.structure_definition()
+        dofs = 1 if definition is None else definition.linearization()[0].shape[0] - 1
     outcome = run_graph(case, out_dir / 'run', clock=clock, launch='grouped', table_backend=table_backend,
                         target=target)
     if outcome.summary.get('status') != 'finished':
         raise CaseError(f'identification run did not finish: {outcome.summary.get("reason")}')
     state = read_run(outcome.out_dir / 'bag').state.fields
     frf = frf_h1(state['command'], state['displacement'], DT, segment=segment)
+    if order is None and dofs:
+        order = 2 + 2 * dofs
     n_den, n_num = ORDERS[plant] if order is None else (order, max(0, order - 2))
     model = fit_transfer_function(frf, n_den, n_num, band_hz=band)
     if (n_den, n_num) == (2, 0):
@@ -78,7 +91,7 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
         derived = mounted_table_parameters(model, case.table.m0)
     else:
         derived = {}
-    result = {'plant': plant, 'amplitude_mm': amplitude_mm, 'friction_N': friction, 'band_hz': list(band), 'duration_s': duration,
+    result = {'plant': plant, 'structure_model': structure_model, 'amplitude_mm': amplitude_mm, 'friction_N': friction, 'band_hz': list(band), 'duration_s': duration,
               'numerator': model.num.tolist(), 'denominator': model.den.tolist(), 'delay_s': model.delay,
               'delay_convention': 'table delay minus half a step (held command, end-of-step displacement)',
               'fit_error': model.fit_error, 'derived_parameters': derived,
@@ -88,7 +101,8 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
     model_delay = round((model.delay + 0.5 * DT) / DT) * DT
     (out_dir / 'model.yaml').write_text(yaml.safe_dump({
         'numerator': model.num.tolist(), 'denominator': model.den.tolist(), 'model_delay': model_delay,
-        'source': f'shake-table sysid --plant {plant} --amplitude-mm {amplitude_mm:g}'}, sort_keys=False))
+        'source': f'shake-table sysid --plant {plant} --amplitude-mm {amplitude_mm:g}'
+                  + (f' --structure-model {structure_model}' if structure_model else '')}, sort_keys=False))
     _plot(frf, model, band, out_dir / 'frf.png', f'{plant} table, {amplitude_mm:g} mm excitation')
     return result
 

@@ -17,6 +17,8 @@ STATUS_TOPIC = '/experiment/status'
 SCORE_TOPIC = '/metrics/score'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 PROGRESS_TOPIC = '/experiment/progress'
+STOREYS_TOPIC = '/structure/storeys'
+FAULT_TOPIC = '/experiment/fault'
 #: The recorder and the scorer report their progress every 20 ms and every PROGRESS_EVERY steps they take.
 PROGRESS_EVERY = 200
 

@@ -30,9 +30,10 @@ from numerical_structure.node import declare_structure
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked, run_node
-from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, PROGRESS_TOPIC, STATE_TOPIC,
-                                      STATUS_TOPIC, new_run_id, run_tag, stamp_now)
-from shake_table_msgs.msg import ControllerCommand, ExperimentStatus, RunProgress, StructureDisturbance, TableState
+from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, FAULT_TOPIC, PROGRESS_TOPIC,
+                                      STATE_TOPIC, STATUS_TOPIC, new_run_id, run_tag, stamp_now)
+from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, NodeFault, RunProgress, StructureDisturbance,
+                                  TableState)
 from table_plant.backends import BACKENDS, SimulatedTable, UDPTable
 from table_plant.loop import (EXIT_PEERS, EXIT_SIGNAL, EXIT_WATCHDOG, ExperimentLoop, LoopSettings, RunState,
                               StepRecord)
@@ -143,6 +144,7 @@ class TablePlantNode(Node):
                                                   step_qos()) if self.nde else None)
         self.create_subscription(RunProgress, PROGRESS_TOPIC, self._on_progress, 100)
         self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
+        self.create_subscription(NodeFault, FAULT_TOPIC, self._on_fault, latched_qos())
         self._publish_status(RunState.WAITING, 'waiting for peers', 0)
         self._wait_timer = self.create_timer(0.05, self._wait_for_peers)
         self._run_timers: list = []
@@ -325,6 +327,11 @@ class TablePlantNode(Node):
             self._foreign_message()
             return
         self.loop.disturbance_answer(msg.step, msg.disturbance)
+
+    def _on_fault(self, msg: NodeFault) -> None:
+        if msg.run == self.tag:          # a peer cannot go on: the interlock, with its reason
+            self.loop.trip(f'{msg.node} failed at step {msg.step}: {msg.reason}', EXIT_WATCHDOG, time.perf_counter())
+            self._emit()
 
     def _on_progress(self, msg: RunProgress) -> None:
         if msg.run == self.tag:
