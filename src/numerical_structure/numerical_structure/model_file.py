@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -99,8 +100,14 @@ class StructureDefinition:
 
 
 def _number(path: Path, where: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise StructureModelError(f'{path}: {where} must be a number, got {value!r}')
+    if isinstance(value, str):
+        # PyYAML follows YAML 1.1, where 1.0e5 (no sign in the exponent) is a string, not a float
+        try:
+            value = float(value)
+        except ValueError:
+            pass
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise StructureModelError(f'{path}: {where} must be a finite number, got {value!r}')
     return float(value)
 
 

@@ -32,7 +32,10 @@ import ctypes
 import importlib
 import importlib.util
 import math
+import os
 import runpy
+import sys
+from contextlib import contextmanager
 from pathlib import Path
 from types import ModuleType
 
@@ -273,24 +276,25 @@ class OpenSeesStructure:
         _LIVE.append(str(self.path))
         self._closed = False
         try:
-            for n in self.base_nodes:
-                ops.remove('sp', n, self.dof)
-            matrices = {}
-            eqs: dict[int, list[int]] = {}
-            for name, factors in (('M', (1.0, 0.0, 0.0)), ('C', (0.0, 1.0, 0.0)), ('K', (0.0, 0.0, 1.0))):
+            with _quiet_stderr():
+                for n in self.base_nodes:
+                    ops.remove('sp', n, self.dof)
+                matrices = {}
+                eqs: dict[int, list[int]] = {}
+                for name, factors in (('M', (1.0, 0.0, 0.0)), ('C', (0.0, 1.0, 0.0)), ('K', (0.0, 0.0, 1.0))):
+                    ops.wipeAnalysis()
+                    ops.constraints('Transformation')
+                    ops.numberer('Plain')
+                    ops.system('FullGeneral')
+                    ops.test('NormDispIncr', 1.0, 1)
+                    ops.algorithm('Linear')
+                    ops.integrator('GimmeMCK', *factors)
+                    ops.analysis('Transient')
+                    ops.analyze(1, 0.0)
+                    size = ops.systemSize()
+                    matrices[name] = np.array(ops.printA('-ret'), dtype=float).reshape(size, size)
+                    eqs = {n: ops.nodeDOFs(n) for n in ops.getNodeTags()}
                 ops.wipeAnalysis()
-                ops.constraints('Transformation')
-                ops.numberer('Plain')
-                ops.system('FullGeneral')
-                ops.test('NormDispIncr', 1.0, 1)
-                ops.algorithm('Linear')
-                ops.integrator('GimmeMCK', *factors)
-                ops.analysis('Transient')
-                ops.analyze(1, 0.0)
-                size = ops.systemSize()
-                matrices[name] = np.array(ops.printA('-ret'), dtype=float).reshape(size, size)
-                eqs = {n: ops.nodeDOFs(n) for n in ops.getNodeTags()}
-            ops.wipeAnalysis()
         finally:
             self.reset()
         base_eqs = sorted({eqs[n][self.dof - 1] for n in self.base_nodes})
@@ -305,6 +309,22 @@ class OpenSeesStructure:
         gamma[others, range(1, 1 + len(others))] = 1.0
         m, c, k = (gamma.T @ matrices[name] @ gamma for name in ('M', 'C', 'K'))
         return _condense_massless(m, c, k)
+
+
+@contextmanager
+def _quiet_stderr():
+    """Silence OpenSees' own output (file descriptor 2) for a while: assembling M, C and K with GimmeMCK runs an
+    analysis whose solve of the (singular) matrix fails by design and says so."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
 
 
 def _condense_massless(m: np.ndarray, c: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -163,3 +163,11 @@ def _first_mode_cached(path: str, mtime: float, m0: float, c0: float, k0: float)
 def _first_mode(path: str, m0: float, c0: float, k0: float) -> PhysicalModel:
     p = Path(path)
     return _first_mode_cached(str(p.resolve()), p.stat().st_mtime, m0, c0, k0)
+
+
+def on_actual_table(case: Case) -> Case:
+    """``case`` on the table carrying the steel structure of paper Section 4.2 (the Eq. 17 parameters), its
+    structure keeping the case's Eq. 11 spring."""
+    from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
+    return replace(case, table=ACTUAL_TABLE,
+                   structure_params=replace(ACTUAL_STRUCTURE, trilinear=case.structure_params.trilinear))
