@@ -9,6 +9,13 @@ python3-mcap-pip:
   ubuntu:
     pip:
       packages: [mcap]
+python3-openseespy-pip:
+  debian:
+    pip:
+      packages: [openseespy]
+  ubuntu:
+    pip:
+      packages: [openseespy]
 python3-rosbags-pip:
   debian:
     pip:

@@ -16,7 +16,8 @@ PACKAGES = sorted(p.parent.name for p in SRC.glob('*/package.xml'))
 PYTHON_PACKAGES = [p for p in PACKAGES if (SRC / p / 'setup.py').is_file()]
 #: rosdep keys of the third-party modules (pip-only ones by rosdep's ``-pip`` convention).
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
-               'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags-pip', 'mcap': 'python3-mcap-pip'}
+               'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags-pip', 'mcap': 'python3-mcap-pip',
+               'openseespy': 'python3-openseespy-pip'}
 #: The ROS packages the code imports as Python modules under their own name.
 ROS_MODULES = {'rclpy', 'rcl_interfaces', 'diagnostic_msgs', 'std_msgs', 'builtin_interfaces',
                'ament_index_python'}

@@ -152,7 +152,8 @@ def test_paper_yaml_files_are_the_paper_sdof():
     ('kind: shear_building\nstoreys:\n  - {mass: 10, stiffness: 1.0e5, law: elastic}\n', 'law must be one of'),
     ('kind: shear_building\nstoreys:\n  - {mass: 10, stiffness: 1.0e5, law: bilinear}\n', 'needs yield_drift'),
     ('kind: shear_building\nstoreys:\n  - {mass: 10, stiffness: -1.0}\n', r'storey 1: stiffness must be > 0'),
-    ('kind: shear_building\nstoreys:\n  - {mass: 10, stiffness: 1.0e5, damping: x}\n', 'damping must be a finite number'),
+    ('kind: shear_building\nstoreys:\n  - {mass: 10, stiffness: 1.0e5, damping: x}\n',
+     'damping must be a finite number'),
     ('kind: shear_building\ndamping: rayleigh\nrayleigh: {modes: [1, 1]}\nstoreys:\n'
      '  - {mass: 10, stiffness: 1.0e5}\n  - {mass: 10, stiffness: 1.0e5}\n', 'two Rayleigh modes must differ'),
     ('[1, 2', 'not valid YAML'),
@@ -316,3 +317,38 @@ print(json.dumps({{'status': r.status, 'reason': r.reason, 'exit': r.exit_code, 
     assert out['status'] == 'aborted' and out['exit'] == 5, out
     assert str(path) in out['reason'] and 'did not converge at step 1500' in out['reason'], out
     assert out['ramp'] > 0 and out['steps'] == 1501, out      # the table's states up to the fault's
+
+
+# -- the command line -----------------------------------------------------------------------------------------
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(ROOT / 'scripts' / 'shake-table'), *args], capture_output=True, text=True,
+                          timeout=120, cwd=ROOT)
+
+
+@pytest.mark.parametrize('mode', ['mounted', 'nde'])
+def test_paper_nonlinear_yaml_reproduces_structure_nonlinear_exactly(mode):
+    import json
+    common = ('simulate', '--json', '--mode', mode, '--window', '0', '8', '--amplitude', '0.8')
+    a = json.loads(_cli(*common, '--structure', 'nonlinear').stdout)
+    b = json.loads(_cli(*common, '--structure-model', str(EXAMPLES / 'paper_nonlinear.yaml')).stdout)
+    assert (a['S_t'], a['S_f'], a['peak_drift']) == (b['S_t'], b['S_f'], b['peak_drift'])
+
+
+def test_simulate_with_a_shear_building_reports_every_storey():
+    import json
+    proc = _cli('simulate', '--json', '--mode', 'nde', '--window', '0', '8', '--structure-model',
+                str(EXAMPLES / 'shear3.yaml'))
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out['status'] == 'finished' and len(out['peak_storey_drifts']) == 3
+    assert out['settings']['structure_model']['storeys'] == 3
+
+
+@pytest.mark.parametrize('args,match', [
+    (('--structure-model', 'nowhere.yaml'), 'nowhere.yaml: no such structure model file'),
+    (('--structure-model', str(EXAMPLES / 'shear3.yaml'), '--mode', 'mounted'), 'runs as the NDE'),
+], ids=['missing-file', 'mdof-mounted'])
+def test_structure_model_errors_exit_2_with_one_line(args, match):
+    proc = _cli('simulate', *args)
+    assert proc.returncode == 2, proc.stderr
+    assert match in proc.stderr and 'Traceback' not in proc.stderr, proc.stderr

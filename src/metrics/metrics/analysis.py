@@ -46,6 +46,21 @@ class TopicData:
 
 
 @dataclass
+class StoreyData:
+    """The storey-by-storey response of a structure model (``StoreyResponse``, decimated): one row per message."""
+
+    steps: np.ndarray               # (k,) the steps they answer
+    drift: np.ndarray               # (k, storeys) [m]
+    shear: np.ndarray               # (k, storeys) [N]
+    floor_acceleration: np.ndarray  # (k, storeys) [m/s^2]
+
+    @property
+    def storeys(self) -> int:
+        """Number of storeys."""
+        return int(self.drift.shape[1]) if self.drift.ndim == 2 else 0
+
+
+@dataclass
 class RunData:
     """Everything a bag holds about one run."""
 
@@ -59,6 +74,8 @@ class RunData:
     message_counts: dict[str, int] = field(default_factory=dict)
     #: The bag's topic of each per-step message type (``TableState`` -> ``/table/state``).
     topic_of: dict[str, str] = field(default_factory=dict)
+    #: The structure model's storeys (None when the bag has no ``StoreyResponse``).
+    storeys: StoreyData | None = None
 
     def of_type(self, name: str) -> TopicData | None:
         """The per-step topic whose messages are ``shake_table_msgs/msg/<name>``, or None when the bag has none."""
@@ -104,6 +121,7 @@ def read_run(bag: str | Path) -> RunData:
     counts: dict[str, int] = {}
     status, reason, steps_run, total = 'unknown', '', 0, 0
     online = None
+    storey_rows: dict[int, tuple] = {}
     try:
         # The bag's own message definitions: a bag recorded before a message gained a field stays readable.
         reader = AnyReader([path], default_typestore=store)
@@ -140,6 +158,9 @@ def read_run(bag: str | Path) -> RunData:
                     reason = msg.reason
                     steps_run = int(msg.step)
                 total = int(msg.total_steps)
+            elif name == 'StoreyResponse':
+                storey_rows.setdefault(int(msg.step), (tuple(msg.drift), tuple(msg.shear),
+                                                       tuple(msg.floor_acceleration)))
             elif name == 'Score':
                 online = {'S_t': float(msg.s_t), 'S_f': float(msg.s_f), 'samples': int(msg.samples),
                           'controller': msg.controller}
@@ -155,8 +176,12 @@ def read_run(bag: str | Path) -> RunData:
         topics[topic] = TopicData(steps=np.arange(n), stamps=table[:, 0],
                                   fields={f: table[:, i + 1] for i, f in enumerate(fields)},
                                   duplicates=dup.get(topic, 0))
+    storeys = None
+    if storey_rows:
+        order = sorted(storey_rows)
+        storeys = StoreyData(np.array(order), *(np.array([storey_rows[k][i] for k in order]) for i in range(3)))
     run = RunData(path=path, topics=topics, status=status, reason=reason, steps_run=steps_run, total_steps=total,
-                  online_score=online, message_counts=counts, topic_of=topic_of)
+                  online_score=online, message_counts=counts, topic_of=topic_of, storeys=storeys)
     if status not in ('finished', 'aborted', 'stopping') and run.state is not None:
         # No end status (a recovered bag of a killed recorder): the run is the gap-free prefix of the states.
         missing = np.flatnonzero(np.isnan(run.state.stamps))
@@ -290,7 +315,7 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
     A run that did not finish (aborted, or a bag cut short) is analysed up to its last complete step, with a
     warning in the result.
     """
-    from metrics.plots import write_figures
+    from metrics.plots import write_figures, write_storey_figures
     bag = Path(bag)
     out = Path(out_dir)
     run = read_run(bag)                # a bag that cannot be read leaves no output behind
@@ -333,6 +358,15 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
         result['online_minus_bag'] = {'S_t': online['S_t'] - s['S_t'], 'S_f': online['S_f'] - s['S_f']}
     title = _title(bag.parent, s)
     result['figures'] = [p.name for p in write_figures(signals, dt, title, out, timing)]
+    if run.storeys is not None and run.storeys.steps.size:
+        st = run.storeys
+        keep = st.steps < n
+        result['storeys'] = {'count': st.storeys, 'samples': int(np.count_nonzero(keep)),
+                             'every_steps': int(st.steps[1] - st.steps[0]) if st.steps.size > 1 else 1,
+                             'peak_drift_m': np.max(np.abs(st.drift[keep]), axis=0).tolist(),
+                             'peak_shear_N': np.max(np.abs(st.shear[keep]), axis=0).tolist()}
+        result['figures'] += [p.name for p in write_storey_figures(st.steps[keep], st.drift[keep],
+                                                                   st.shear[keep], title, out)]
     header = ['step', 'time_s'] + [f'{name}_{SIGNAL_UNITS[name]}' for name in signals]
     table = np.column_stack([np.arange(n), np.arange(n) * dt] + [signals[k] for k in signals])
     np.savetxt(out / 'signals.csv', table, delimiter=',', header=','.join(header), comments='', fmt='%.9g')

@@ -128,3 +128,38 @@ def write_figures(signals: dict[str, np.ndarray], dt: float, title: str, out_dir
         fig.suptitle(title, fontsize=10)
         paths.append(_save(fig, out_dir / 'timing.png'))
     return paths
+
+
+def write_storey_figures(steps: np.ndarray, drift: np.ndarray, shear: np.ndarray, title: str,
+                         out_dir: Path, heights: np.ndarray | None = None) -> list[Path]:
+    """Each storey's hysteresis (drift against storey shear) and the peak inter-storey drift profile.
+
+    Parameters
+    ----------
+    steps : ndarray, (k,)
+        The steps of the samples (decimated in a bag: ``StoreyResponse`` every ``storey_every`` steps).
+    drift, shear : ndarray, (k, storeys)
+        Storey drifts [m] and shears [N], bottom up.
+    title : str
+        Case and scores.
+    out_dir : Path
+        Where ``storeys.png`` goes.
+    heights : ndarray, optional
+        Storey heights [m]: the profile is then the drift ratio; without them, the drift [mm].
+    """
+    n = drift.shape[1]
+    fig, axes = plt.subplots(1, n + 1, figsize=(3.2 * (n + 1), 3.6))
+    for i in range(n):
+        ax = axes[i]
+        ax.plot(drift[:, i] * 1e3, shear[:, i] / 1e3, lw=0.6, color='tab:blue')
+        _label(ax, 'drift [mm]', 'storey shear [kN]', f'storey {i + 1}', legend=None)
+    peak = np.max(np.abs(drift), axis=0)
+    ax = axes[n]
+    levels = np.arange(1, n + 1)
+    values, unit = (peak / heights * 100.0, 'peak drift ratio [%]') if heights is not None else (peak * 1e3,
+                                                                                               'peak drift [mm]')
+    ax.plot(np.repeat(values, 2), np.column_stack([levels - 1, levels]).ravel(), color='tab:red', lw=1.5)
+    ax.set_yticks(levels - 0.5, [f'{i}' for i in levels])
+    _label(ax, unit, 'storey', 'peak inter-storey drift', legend=None)
+    fig.suptitle(title, fontsize=9)
+    return [_save(fig, out_dir / 'storeys.png')]

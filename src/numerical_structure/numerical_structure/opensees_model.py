@@ -29,7 +29,6 @@ OpenSees is licensed for education, research and not-for-profit use (its copyrig
 from __future__ import annotations
 
 import ctypes
-import importlib
 import importlib.util
 import math
 import os
@@ -64,9 +63,10 @@ def import_opensees() -> ModuleType:
             # RTLD_GLOBAL: liblapack.so.3, which opensees.so needs, then finds libblas.so.3 already loaded.
             ctypes.CDLL(str(blas), mode=ctypes.RTLD_GLOBAL)
     try:
-        return importlib.import_module('openseespy.opensees')
+        import openseespy.opensees as ops
     except Exception as err:     # openseespy wraps every failure in a bare RuntimeError; keep its cause
         raise StructureModelError(f'openseespy cannot be imported ({err}); scripts/bootstrap installs it') from err
+    return ops
 
 
 def _fail(path: Path, what: str, err: BaseException | None = None) -> StructureModelError:

@@ -10,6 +10,7 @@ from the Eq. 17 parameters until identification provides it), or a YAML file::
     cases:
       - {amplitude: 0.5, structure: nonlinear, controller: nsbc}
       - {amplitude: 0.8, structure: nonlinear, controller: ibc, runner: lockstep, mode: nde}
+      - {amplitude: 0.8, structure_model: ../examples/structures/shear3.yaml, controller: nsbc, mode: nde}
 
 Each finished case leaves ``DIR/cases/<id>/result.json``; a rerun skips those (resume). Graph cases running in
 parallel get their own ``ROS_DOMAIN_ID`` each, so their topics never meet.
@@ -27,15 +28,17 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from numerical_structure.errors import StructureError
 from numerical_structure.sdof import StructureParameters
-from shake_table_bringup.case import Case
+from shake_table_bringup.case import Case, with_structure_model
 from shake_table_bringup.errors import CaseError
 from shake_table_bringup.formatting import ProgressLine
 from shake_table_paper.results import TABLES
 from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
 
 RUNNERS = ('simulate', 'lockstep', 'wall')
-CASE_KEYS = {'amplitude', 'structure', 'controller', 'mode', 'runner', 'window', 'record', 'units', 'noise'}
+CASE_KEYS = {'amplitude', 'structure', 'controller', 'mode', 'runner', 'window', 'record', 'units', 'noise',
+             'structure_model'}
 
 
 @dataclass(frozen=True)
@@ -111,16 +114,22 @@ def file_matrix(path: Path) -> list[CampaignCase]:
             raise CaseError(f'{path}: case {i}: runner must be one of {RUNNERS}, got {runner!r}')
         window = spec.pop('window', None)
         noise = spec.pop('noise', True)
+        model_file = spec.pop('structure_model', None)
         if 'amplitude' in spec:
             spec['amplitude'] = float(spec['amplitude'])
         case = Case(window=tuple(float(v) for v in window) if window else None, **spec)
         if noise is False:
             case = replace(case, noise=None)
         try:
+            if model_file:                  # relative to the campaign file
+                case = with_structure_model(case, (path.parent / model_file) if not Path(model_file).is_absolute()
+                                            else model_file)
             case.validate()
         except CaseError as err:
             raise CaseError(f'{path}: case {i}: {err}') from err
-        out.append(CampaignCase(case, runner, case.structure))
+        except StructureError as err:
+            raise CaseError(f'{path}: case {i}: {err}') from err
+        out.append(CampaignCase(case, runner, Path(model_file).stem if case.structure_file else case.structure))
     return out
 
 
