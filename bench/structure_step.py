@@ -69,7 +69,7 @@ def main() -> None:
     parser.add_argument('--repeat', type=int, default=3, help='runs per structure; medians printed (default 3)')
     args = parser.parse_args()
     import tempfile
-    print(f'python speed before: {speed():.1f} ns/iteration')
+    print(f"python speed before: {speed()['loop_ns_per_iteration']:.1f} ns/iteration")
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / 'motion.npy'
         np.save(path, table_motion(args.seconds))
@@ -86,7 +86,7 @@ def main() -> None:
             p50, p99, mx = (statistics.median(r[i] for r in runs) for i in range(3))
             results[name] = {'p50_us': p50, 'p99_us': p99, 'max_us': mx}
             print(f'{name:44s} {p50:8.1f} {p99:8.1f} {mx:8.0f}')
-    print(f'python speed after:  {speed():.1f} ns/iteration')
+    print(f"python speed after:  {speed()['loop_ns_per_iteration']:.1f} ns/iteration")
     print(json.dumps({'date': time.strftime('%Y-%m-%d'), 'results': results}))
 
 

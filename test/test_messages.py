@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 
 from metrics.bag import MESSAGE_TYPES, MSG_PACKAGE, project_typestore
@@ -23,6 +24,10 @@ SAMPLES = {
     'ExperimentStatus': dict(run=0xDEADBEEF, run_id='20261216-165301-4f2a9c', state=2, reason='reference exhausted', step=40000, total_steps=40000),
     'Score': dict(run=0xDEADBEEF, s_t=99.5, s_f=99.9, samples=40000, controller='nsbc'),
     'RunProgress': dict(run=0xDEADBEEF, node='recorder', steps=1234, ignored=5),
+    'StoreyResponse': dict(run=0xDEADBEEF, step=70, drift=[0.03, 0.02, 0.01], shear=[3000.0, 2000.0, 900.0],
+                           floor_acceleration=[-4.0, -6.5, -9.0]),
+    'NodeFault': dict(run=0xDEADBEEF, node='numerical_structure', step=1500,
+                      reason='shear3_opensees.py: the OpenSees analysis did not converge at step 1500'),
 }
 
 
@@ -86,7 +91,8 @@ def test_bag_round_trip_of_every_message(tmp_path):
             typename = f'{MSG_PACKAGE}/msg/{name}'
             conn = writer.add_connection(f'/test/{name}', typename, typestore=store)
             cls = store.types[typename]
-            fields = dict(SAMPLES[name])
+            # rosbags takes a float64[] as a numpy array
+            fields = {k: np.array(v) if isinstance(v, list) else v for k, v in SAMPLES[name].items()}
             header_cls = store.types['std_msgs/msg/Header']
             stamp_cls = store.types['builtin_interfaces/msg/Time']
             if 'header' in cls.__dataclass_fields__:
@@ -104,7 +110,10 @@ def test_bag_round_trip_of_every_message(tmp_path):
     assert set(seen) == set(MESSAGE_TYPES)
     for name, fields in written.items():
         for field, value in fields.items():
-            assert getattr(seen[name], field) == pytest.approx(value)
+            if isinstance(value, np.ndarray):
+                np.testing.assert_allclose(getattr(seen[name], field), value)
+            else:
+                assert getattr(seen[name], field) == pytest.approx(value)
 
 
 @pytest.mark.unit
