@@ -346,9 +346,71 @@ def test_simulate_with_a_shear_building_reports_every_storey():
 
 @pytest.mark.parametrize('args,match', [
     (('--structure-model', 'nowhere.yaml'), 'nowhere.yaml: no such structure model file'),
-    (('--structure-model', str(EXAMPLES / 'shear3.yaml'), '--mode', 'mounted'), 'runs as the NDE'),
-], ids=['missing-file', 'mdof-mounted'])
+    (('--structure-model', str(ROOT / 'README.md')), 'a structure model is a .yaml file'),
+], ids=['missing-file', 'unknown-suffix'])
 def test_structure_model_errors_exit_2_with_one_line(args, match):
     proc = _cli('simulate', *args)
     assert proc.returncode == 2, proc.stderr
     assert match in proc.stderr and 'Traceback' not in proc.stderr, proc.stderr
+
+
+# -- the mounted mode: the table carries the structure ----------------------------------------------------------
+def test_mounted_one_storey_building_by_partitioning_is_the_exact_mounted_sdof(tmp_path):
+    """The partitioned coupling (the table under the base shear of the step before) against the paper's SDOF in
+    the plant's state space: scores within 0.005 points, drifts within 1 % (measured: 0.52 % at the peak, the lag of
+    one step in the coupling force)."""
+    from shake_table_bringup.case import Case, with_structure_model
+    from shake_table_bringup.simulation import simulate
+    p = StructureParameters()
+    path = tmp_path / 'one.yaml'
+    path.write_text(f'kind: shear_building\nstoreys:\n  - {{mass: {p.m1}, stiffness: {p.k1}, damping: {p.c1}}}\n')
+    base = Case(window=(0.0, 10.0), amplitude=0.8, controller='ibc', structure='linear')
+    exact = simulate(base)
+    parted = simulate(with_structure_model(base, path))
+    assert parted.status == 'finished' and parted.case.structure_file == str(path)
+    assert abs(parted.scores.s_t - exact.scores.s_t) < 0.005
+    assert abs(parted.scores.s_f - exact.scores.s_f) < 0.005
+    np.testing.assert_allclose(parted.drift, exact.drift, atol=1e-2 * np.max(np.abs(exact.drift)))
+
+
+def test_mounted_opensees_paper_sdof_gives_the_table1_linear_ibc_scores(kobe_ns):
+    """Table 1's linear IBC cases (Kobe 0-40 s, 50/80/100 %) with paper_linear_opensees.py carried by the table:
+    within 0.05 points of --structure linear."""
+    code = f'''
+import json
+from shake_table_bringup.case import Case, with_structure_model
+from shake_table_bringup.simulation import simulate
+out = []
+for a in (0.5, 0.8, 1.0):
+    base = Case(record='{kobe_ns}', amplitude=a, window=(0.0, 40.0), controller='ibc', structure='linear')
+    r0 = simulate(base)
+    r = simulate(with_structure_model(base, '{EXAMPLES / 'paper_linear_opensees.py'}'))
+    out.append([r0.scores.s_t, r0.scores.s_f, r.scores.s_t, r.scores.s_f, r.status])
+print(json.dumps(out))
+'''
+    proc = _opensees(code)
+    assert proc.returncode == 0, proc.stderr
+    import json
+    for s_t0, s_f0, s_t, s_f, status in json.loads(proc.stdout.strip().splitlines()[-1]):
+        assert status == 'finished'
+        assert abs(s_t - s_t0) < 0.05 and abs(s_f - s_f0) < 0.05, (s_t0, s_t, s_f0, s_f)
+
+
+def test_a_carried_structure_that_fails_aborts_the_mounted_run_with_the_ramp(tmp_path):
+    path = tmp_path / 'failing.py'
+    path.write_text(FAILING)
+    code = f'''
+import json
+from shake_table_bringup.case import Case
+from shake_table_bringup.simulation import simulate
+r = simulate(Case(mode='mounted', window=(0.0, 3.0), amplitude=0.5, structure_file='{path}',
+                  model=Case().controller_model))
+print(json.dumps({{'status': r.status, 'reason': r.reason, 'exit': r.exit_code, 'ramp': int(r.ramp_displacement.size)}}))
+'''
+    proc = _opensees(code)
+    assert proc.returncode == 0, proc.stderr
+    import json
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out['status'] == 'aborted' and out['exit'] == 5, out
+    assert 'the carried structure failed at step' in out['reason'] and str(path) in out['reason'], out
+    assert out['ramp'] > 0, out

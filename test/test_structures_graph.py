@@ -73,3 +73,31 @@ print(json.dumps({{'status': outcome.summary['status'], 'reason': outcome.summar
     assert out['status'] == 'aborted' and out['exit'] == 5, out
     assert 'numerical_structure failed at step 1500' in out['reason'] and str(path) in out['reason'], out
     assert out['answers'] == 1500 and out['states'] >= 1501, out
+
+
+@pytest.mark.graph
+def test_the_plant_carries_an_opensees_building_in_the_mounted_mode(tmp_path):
+    """--mode mounted with shear3_opensees.py: the plant node carries the model; lockstep gives the offline run."""
+    code = f'''
+import json
+import numpy as np
+from metrics.analysis import read_run
+from shake_table_bringup.case import Case
+from shake_table_bringup.launch import run_graph
+from shake_table_bringup.simulation import simulate
+case = Case(mode='mounted', window=(0.0, 4.0), amplitude=1.0, structure_file='{EXAMPLES / 'shear3_opensees.py'}')
+offline = simulate(case)
+outcome = run_graph(case, __import__('pathlib').Path('{tmp_path}') / 'run', clock='lockstep', launch='grouped')
+run = read_run(outcome.out_dir / 'bag')
+state = run.topics['/table/state'].fields
+print(json.dumps({{'status': outcome.summary['status'], 'lost': outcome.summary['lost_messages'],
+                  'diff': float(np.max(np.abs(state['acceleration'] - offline.acceleration))),
+                  'drift_diff': float(np.max(np.abs(state['structure_drift'] - offline.drift))),
+                  'peak_drift': float(np.max(np.abs(offline.drift)))}}))
+'''
+    proc = _graph(code)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out['status'] == 'finished' and out['lost'] == 0, out
+    assert out['diff'] < 1e-9 and out['drift_diff'] < 1e-12, out
+    assert out['peak_drift'] > 0.005, out

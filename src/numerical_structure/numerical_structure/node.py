@@ -39,14 +39,19 @@ def declare_structure(node: Node) -> StructureParameters:
     return params
 
 
+def declare_structure_model(node: Node) -> str:
+    """Declare ``structure_model`` (shared by the structure node and the plant's mounted mode)."""
+    return declare(node, 'structure_model', '', 'structure model file: a .yaml of a built-in kind or an OpenSeesPy '
+                   '.py (docs/structures.md); empty = the SDOF of the structure parameters')
+
+
 class NumericalStructureNode(Node):
     """Subscribes /table/state; publishes /structure/disturbance (and /structure/storeys for a model file)."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('numerical_structure', **kwargs)
         params = declare_structure(self)
-        model_file = declare(self, 'structure_model', '', 'structure model file: a .yaml of a built-in kind or an '
-                             'OpenSeesPy .py (docs/structures.md); empty = the SDOF of the parameters above')
+        model_file = declare_structure_model(self)
         self.k0b = declare(self, 'k0b', TABLE_K0, 'bare-table equivalent stiffness of u_d = f_d / k0b [N/m]',
                            1e-3, 1e12)
         rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)

@@ -66,10 +66,6 @@ class Case:
             raise CaseError(f'amplitude must be in (0, 10] (1.0 = 100 %), got {self.amplitude}')
         if self.substeps < 1:
             raise CaseError(f'substeps must be >= 1, got {self.substeps}')
-        if self.structure_file is not None and self.mode == 'mounted':
-            raise CaseError(f'--structure-model {self.structure_file}: a {self.structure_definition().kind} '
-                            f'structure runs as the NDE\'s numerical structure (--mode nde); the mounted mode '
-                            f'carries the paper\'s SDOF kind only')
 
     @property
     def structure_model(self) -> StructureParameters:

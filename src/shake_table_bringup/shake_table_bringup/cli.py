@@ -25,9 +25,10 @@ from table_plant.noise import PAPER_NOISE
 
 USER_ERRORS = (BringupError, ControllerError, StructureError, TablePlantError)
 STRUCTURE_MODEL_HELP = ('your own structure instead of --structure (docs/structures.md): a .yaml of a built-in kind '
-                        '(sdof: the paper\'s SDOF, mounted or NDE; shear_building: n storeys, NDE) or an OpenSeesPy '
-                        '.py defining build_model(ops) (NDE); the controller\'s model couples its linearisation to '
-                        'the table (Eq. 13) unless --model is given. Examples: examples/structures/')
+                        '(sdof: the paper\'s SDOF; shear_building: n storeys) or an OpenSeesPy .py defining '
+                        'build_model(ops); the numerical structure in --mode nde, carried by the table in --mode '
+                        'mounted. The controller\'s Eq. 13 model is the table carrying its first mode unless --model '
+                        'is given. Examples: examples/structures/')
 ACTUAL_HELP = ('the table carrying the steel structure of Section 4.2 (Eq. 17 parameters: m0 250 kg, c0 4.15 kN '
                's/m, k0 69.09 kN/m; m1 200 kg, c1 120 N s/m, k1 43 kN/m)')
 #: The exit statuses of ``run`` (and of ``simulate``, ``sysid``, ``campaign`` where they apply).

@@ -49,6 +49,7 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
     plant.update({'table_backend': table_backend, 'target': target})
     if case.mode == 'mounted':
         plant.update(_structure_parameters(case))
+        plant['structure_model'] = case.structure_file or ''
     st = case.controller_settings
     controller = {**parameter_values(st), 'record': case.record or '', 'units': case.units or '',
                   'amplitude': float(case.amplitude),

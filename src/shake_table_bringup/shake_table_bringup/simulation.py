@@ -91,8 +91,12 @@ class SimulationResult:
 
 
 def build_plant(case: Case) -> TablePlant:
-    """The table of ``case``: carrying the structure (mounted) or bare (NDE)."""
-    structure = case.structure_model if case.mode == 'mounted' else None
+    """The table of ``case``: carrying the structure (mounted: the paper's SDOF in its state space, a structure
+    model file's structure coupled by partitioning) or bare (NDE)."""
+    structure = None
+    if case.mode == 'mounted':
+        definition = case.structure_definition()
+        structure = case.structure_model if definition is None else definition.build(DT, case.substeps)
     return TablePlant(case.table, DT, structure=structure, noise=case.noise or _NO_NOISE,
                       stroke=case.stroke, substeps=case.substeps)
 
@@ -136,8 +140,8 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
                         f'got {case.settings.transport_steps}')
     ref = case.reference().acceleration
     n = ref.size
+    controller = build_controller(case, ref)     # first: an OpenSees structure's linearisation builds its model
     plant = build_plant(case)
-    controller = build_controller(case, ref)
     nde = case.mode == 'nde'
     loop = ExperimentLoop(SimulatedTable(plant), LoopSettings(
         steps=n, dt=DT, nde=nde, clock='lockstep', safety=case.safety,
@@ -188,6 +192,8 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
         else:
             drift_out[k] = y.drift
             fk_out[k] = y.restoring_force
+            if plant.carried_response is not None:
+                keep_storeys((plant.carried_response.drifts, plant.carried_response.storey_shears))
         if loop.state is not running:   # finished, or tripped on what the table did: nothing more is answered
             continue
         parts = update(k, y.acceleration)
@@ -201,6 +207,8 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
     wall = time.perf_counter() - t0
     if nde:
         structure.close()
+    elif plant.carried is not None:
+        plant.carried.close()
     m = n if loop.trip_step is None else loop.trip_step
     out = {key: np.array(values[:m]) for key, values in out.items()}
     scored = m > 0 and bool(np.any(ref[:m] != 0.0))          # an identification run has no reference

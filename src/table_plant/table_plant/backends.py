@@ -68,7 +68,8 @@ class SimulatedTable:
         return {}
 
     def close(self) -> None:
-        """Nothing to release."""
+        """Release what the table model carries (an OpenSees structure)."""
+        self.plant.close()
 
 
 def _measured(displacement: float, acceleration: float) -> TableOutput:

@@ -38,6 +38,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import IntEnum
 
+from numerical_structure.errors import StructureRuntimeError
 from table_plant.backends import TableBackend
 from table_plant.errors import StrokeLimitError, TableParameterError, TargetError
 from table_plant.models import TableOutput
@@ -383,6 +384,9 @@ class ExperimentLoop:
             return None
         except TargetError as err:
             self.trip(str(err), EXIT_TARGET, now)
+            return None
+        except StructureRuntimeError as err:     # the structure the table carries failed (mounted mode)
+            self.trip(f'the carried structure failed at step {k}: {err}', EXIT_WATCHDOG, now)
             return None
         self._last_input = command + disturbance
         table_late = out is None

@@ -29,8 +29,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import tf2ss
 
+from numerical_structure.errors import StructureRuntimeError
 from numerical_structure.integrator import HoldIntegrator
 from numerical_structure.sdof import StructureParameters
+from numerical_structure.structure import Structure, StructureResponse
 from shake_table_graph.schema import param
 from shake_table_paper.values import (ACTUAL_STRUCTURE_C1, ACTUAL_STRUCTURE_K1, ACTUAL_STRUCTURE_M1, ACTUAL_TABLE_C0,
                                       ACTUAL_TABLE_K0, ACTUAL_TABLE_M0, INNER_ERROR_FILTER_HZ, INNER_PID_DEN,
@@ -225,8 +227,11 @@ class TablePlant:
         Equivalent table and fidelity level.
     dt : float
         Control period [s] (1 ms).
-    structure : StructureParameters, optional
-        A structure mounted on the table (Eq. 3); without it the table is bare (Eq. 5, NDE).
+    structure : StructureParameters or Structure, optional
+        A structure mounted on the table: the paper's SDOF in the plant's state space (Eq. 3, exact), or any
+        :class:`~numerical_structure.structure.Structure` (a shear building, an OpenSees model) coupled by
+        partitioning: each step the table is advanced under the base shear of the step before, then the structure
+        under the table's motion. Without it the table is bare (Eq. 5, NDE).
     noise : SensorNoise
         Measurement noise.
     stroke : float
@@ -235,13 +240,21 @@ class TablePlant:
         Sub-steps of a step in which the mounted structure's spring yields.
     """
 
-    def __init__(self, table: TableParameters, dt: float = 0.001, structure: StructureParameters | None = None,
-                 noise: SensorNoise = SensorNoise(), stroke: float = 0.3, substeps: int = 10) -> None:
+    def __init__(self, table: TableParameters, dt: float = 0.001,
+                 structure: StructureParameters | Structure | None = None, noise: SensorNoise = SensorNoise(),
+                 stroke: float = 0.3, substeps: int = 10) -> None:
         table.validate(dt)
         noise.validate()
         if not stroke > 0.0:
             raise TableParameterError(f'stroke must be > 0 m, got {stroke}')
         self.table = table
+        #: a carried structure of its own (partitioned coupling), and its latest response
+        self.carried: Structure | None = None
+        self.carried_response: StructureResponse | None = None
+        self.carried_error: StructureRuntimeError | None = None
+        self._fd = 0.0
+        if structure is not None and not isinstance(structure, StructureParameters):
+            self.carried, structure = structure, None
         self.structure = structure
         self.dt = dt
         self.stroke = stroke
@@ -259,8 +272,15 @@ class TablePlant:
 
     @property
     def yielded_steps(self) -> int:
-        """Steps in which the mounted spring yielded."""
+        """Steps in which the mounted spring (or the carried structure) yielded."""
+        if self.carried is not None:
+            return self.carried.yielded_steps
         return self._integrator.yielded_steps
+
+    def close(self) -> None:
+        """Release a carried structure (an OpenSees model)."""
+        if self.carried is not None:
+            self.carried.close()
 
     def step(self, command: float, disturbance: float = 0.0) -> TableOutput:
         """Advance one period with ``command`` u and NDE ``disturbance`` u_d [m] entering the (delayed) loop.
@@ -274,6 +294,8 @@ class TablePlant:
         ------
         StrokeLimitError
             The displacement at the end of the step is beyond ``stroke``.
+        StructureRuntimeError
+            The carried structure failed in this step (it is not stepped again).
         """
         line = self._line
         line.append(command + disturbance)
@@ -282,7 +304,7 @@ class TablePlant:
         v_start = integ.x[1]
         f_max, f_velocity = self._friction
         friction = -f_max * math.tanh(v_start / f_velocity) if f_max else 0.0
-        x = integ.step((w, friction))
+        x = integ.step((w, friction + self._fd))
         y0 = x[0]
         acc = (x[1] - v_start) / self.dt
         k = self.step_index
@@ -295,6 +317,16 @@ class TablePlant:
             spring = self._spring
             fk = spring.stiffness * drift + spring.excess()
             fd = self._c1 * (x[3] - x[1]) + fk
+        elif self.carried is not None and self.carried_error is None:
+            try:
+                resp = self.carried.step(y0, x[1], acc)
+            except StructureRuntimeError as err:
+                # the table has moved; it goes on (to neutral, by the interlock) under the last base shear
+                self.carried_error = err
+                raise
+            self.carried_response = resp
+            self._fd = fd = resp.force
+            drift, fk = resp.drift, resp.restoring_force
         nd, na = self._noise.next() if self._noise.enabled else (0.0, 0.0)
         return TableOutput(displacement=y0 + nd, acceleration=acc + na, true_displacement=y0,
                            true_acceleration=acc, velocity=x[1], structure_force=fd, drift=drift,

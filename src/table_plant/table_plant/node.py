@@ -26,7 +26,8 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from numerical_structure.node import declare_structure
+from numerical_structure.model_file import read_structure_model
+from numerical_structure.node import declare_structure, declare_structure_model
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked, run_node
@@ -78,6 +79,7 @@ class TablePlantNode(Node):
         stroke = declare(self, 'stroke', 0.3, 'stroke limit [m]', 1e-4, 10.0)
         substeps = declare(self, 'substeps', 10, 'sub-steps of a step in which a mounted spring yields', 1, 1000)
         structure = declare_structure(self) if self.mode == 'mounted' else None
+        model_file = declare_structure_model(self) if self.mode == 'mounted' else ''
         default_peers = 3 if self.mode == 'nde' else 2
         self.state_subscribers = declare(self, 'state_subscribers', default_peers,
                                          'subscribers of /table/state to wait for (controller, structure in nde, '
@@ -114,6 +116,8 @@ class TablePlantNode(Node):
             host, port = parse_address(target)
             self.table = UDPTable(host, port, target_timeout if self.clock_mode == 'wall' else answer_timeout)
         else:
+            if model_file:          # a structure of its own, carried by partitioning (TablePlant)
+                structure = read_structure_model(model_file).build(self.dt, substeps)
             self.table = SimulatedTable(TablePlant(table, self.dt, structure=structure, noise=noise,
                                                    stroke=stroke, substeps=substeps))
         self.loop = ExperimentLoop(self.table, LoopSettings(
