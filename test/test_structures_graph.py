@@ -77,7 +77,8 @@ print(json.dumps({{'status': outcome.summary['status'], 'reason': outcome.summar
 
 @pytest.mark.graph
 def test_the_plant_carries_an_opensees_building_in_the_mounted_mode(tmp_path):
-    """--mode mounted with shear3_opensees.py: the plant node carries the model; lockstep gives the offline run."""
+    """--mode mounted with shear3_opensees.py: the plant node carries the model and publishes its storeys; lockstep
+    gives the offline run."""
     code = f'''
 import json
 import numpy as np
@@ -93,7 +94,9 @@ state = run.topics['/table/state'].fields
 print(json.dumps({{'status': outcome.summary['status'], 'lost': outcome.summary['lost_messages'],
                   'diff': float(np.max(np.abs(state['acceleration'] - offline.acceleration))),
                   'drift_diff': float(np.max(np.abs(state['structure_drift'] - offline.drift))),
-                  'peak_drift': float(np.max(np.abs(offline.drift)))}}))
+                  'peak_drift': float(np.max(np.abs(offline.drift))),
+                  'storey_diff': float(np.max(np.abs(run.storeys.drift - offline.storey_drifts[run.storeys.steps]))),
+                  'storey_steps': run.storeys.steps.tolist()[:3]}}))
 '''
     proc = _graph(code)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -101,3 +104,4 @@ print(json.dumps({{'status': outcome.summary['status'], 'lost': outcome.summary[
     assert out['status'] == 'finished' and out['lost'] == 0, out
     assert out['diff'] < 1e-9 and out['drift_diff'] < 1e-12, out
     assert out['peak_drift'] > 0.005, out
+    assert out['storey_steps'] == [0, 10, 20] and out['storey_diff'] < 1e-12, out    # the plant's StoreyResponse

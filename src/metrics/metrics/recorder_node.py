@@ -76,8 +76,8 @@ class RecorderNode(Node):
         from diagnostic_msgs.msg import DiagnosticArray
         self._record(DIAGNOSTICS_TOPIC, DiagnosticArray, 'diagnostic_msgs/msg/DiagnosticArray', 100, store,
                      tagged=False)
-        if mode == 'nde':        # a structure model's storeys, decimated; not a per-step topic (not counted)
-            self._record(STOREYS_TOPIC, StoreyResponse, f'{MSG_PACKAGE}/msg/StoreyResponse', step_qos(), store)
+        # a structure model's storeys, decimated (structure node or mounted plant); not counted as a per-step topic
+        self._record(STOREYS_TOPIC, StoreyResponse, f'{MSG_PACKAGE}/msg/StoreyResponse', step_qos(), store)
         self._record(FAULT_TOPIC, NodeFault, f'{MSG_PACKAGE}/msg/NodeFault', latched_qos(), store)
         # Status last: its subscription being matched tells the plant the recorder is fully up.
         self._record(STATUS_TOPIC, ExperimentStatus, f'{MSG_PACKAGE}/msg/ExperimentStatus', latched_qos(), store)

@@ -18,7 +18,7 @@ from numerical_structure.errors import StructureRuntimeError
 from numerical_structure.model_file import read_structure_model
 from numerical_structure.sdof import SDOFStructure, StructureParameters
 from numerical_structure.springs import TrilinearParameters
-from numerical_structure.structure import Structure
+from numerical_structure.structure import Structure, StructureResponse
 from numerical_structure.velocity import VelocityFusion
 from shake_table_graph.answering import answer_table_states
 from shake_table_graph.parameters import declare, declare_fields
@@ -45,6 +45,22 @@ def declare_structure_model(node: Node) -> str:
                    '.py (docs/structures.md); empty = the SDOF of the structure parameters')
 
 
+def declare_storey_every(node: Node) -> int:
+    """Declare ``storey_every``: the decimation of ``/structure/storeys`` (structure node, mounted plant)."""
+    return declare(node, 'storey_every', 10, 'publish the storey response of a structure model file every this '
+                   'many steps (0 = never)', 0, 100000)
+
+
+def fill_storeys(msg: StoreyResponse, tag: int, step: int, resp: StructureResponse) -> StoreyResponse:
+    """``msg`` filled with the storeys of ``resp`` (the structure node's and the mounted plant's message)."""
+    msg.run = tag
+    msg.step = step
+    msg.drift = resp.drifts
+    msg.shear = resp.storey_shears
+    msg.floor_acceleration = resp.floor_accelerations
+    return msg
+
+
 class NumericalStructureNode(Node):
     """Subscribes /table/state; publishes /structure/disturbance (and /structure/storeys for a model file)."""
 
@@ -58,8 +74,7 @@ class NumericalStructureNode(Node):
         switching = declare(self, 'velocity_switching_hz', VELOCITY_SWITCHING_HZ,
                             'switching frequency of the Eq. 6 fusion [Hz]', 1e-3, 100.0)
         substeps = declare(self, 'substeps', 10, 'sub-steps of a step in which the spring yields', 1, 1000)
-        self.storey_every = declare(self, 'storey_every', 10, 'publish the storey response of a model file every '
-                                    'this many steps (0 = never)', 0, 100000)
+        self.storey_every = declare_storey_every(self)
         dt = 1.0 / rate
         if model_file:
             definition = read_structure_model(model_file)
@@ -107,13 +122,7 @@ class NumericalStructureNode(Node):
         stamp_now(out.header)          # answer time: with the state's stamp it gives the hop latency
         self.pub.publish(out)
         if self.storey_every and msg.step % self.storey_every == 0:
-            st = self._storeys
-            st.run = self.run.tag
-            st.step = msg.step
-            st.drift = resp.drifts
-            st.shear = resp.storey_shears
-            st.floor_acceleration = resp.floor_accelerations
-            self.storey_pub.publish(st)
+            self.storey_pub.publish(fill_storeys(self._storeys, self.run.tag, msg.step, resp))
 
     def _fault(self, step: int, reason: str) -> None:
         """Stop answering and tell the plant, which trips the interlock with this reason."""

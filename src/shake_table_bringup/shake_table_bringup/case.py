@@ -53,6 +53,7 @@ class Case:
     substeps: int = 10
     safety: SafetySettings = field(default_factory=SafetySettings)   # the plant's interlocks (graph runs)
     structure_file: str | None = None      # a shear_building YAML or an OpenSeesPy .py (with_structure_model)
+    storey_every: int = 10                 # a structure file's StoreyResponse every this many steps (0 = none)
 
     def validate(self) -> None:
         """Raise CaseError naming the option and its allowed values."""
@@ -66,6 +67,8 @@ class Case:
             raise CaseError(f'amplitude must be in (0, 10] (1.0 = 100 %), got {self.amplitude}')
         if self.substeps < 1:
             raise CaseError(f'substeps must be >= 1, got {self.substeps}')
+        if self.storey_every < 0:
+            raise CaseError(f'storey_every must be >= 0 (0 = no storey response), got {self.storey_every}')
 
     @property
     def structure_model(self) -> StructureParameters:

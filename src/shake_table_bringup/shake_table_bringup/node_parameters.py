@@ -50,6 +50,7 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
     if case.mode == 'mounted':
         plant.update(_structure_parameters(case))
         plant['structure_model'] = case.structure_file or ''
+        plant['storey_every'] = case.storey_every
     st = case.controller_settings
     controller = {**parameter_values(st), 'record': case.record or '', 'units': case.units or '',
                   'amplitude': float(case.amplitude),
@@ -69,7 +70,8 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
     if case.mode == 'nde':
         structure = _structure_parameters(case)
         structure.update({'k0b': t.k0, 'velocity_switching_hz': case.velocity_switching_hz,
-                          'substeps': case.substeps, 'structure_model': case.structure_file or ''})
+                          'substeps': case.substeps, 'structure_model': case.structure_file or '',
+                          'storey_every': case.storey_every})
         params['numerical_structure'] = structure
     if run_id:
         for values in params.values():

@@ -27,14 +27,15 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from numerical_structure.model_file import read_structure_model
-from numerical_structure.node import declare_structure, declare_structure_model
+from numerical_structure.node import (declare_storey_every, declare_structure, declare_structure_model,
+                                      fill_storeys)
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked, run_node
 from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, FAULT_TOPIC, PROGRESS_TOPIC,
-                                      STATE_TOPIC, STATUS_TOPIC, new_run_id, run_tag, stamp_now)
-from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, NodeFault, RunProgress, StructureDisturbance,
-                                  TableState)
+                                      STATE_TOPIC, STATUS_TOPIC, STOREYS_TOPIC, new_run_id, run_tag, stamp_now)
+from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, NodeFault, RunProgress, StoreyResponse,
+                                  StructureDisturbance, TableState)
 from table_plant.backends import BACKENDS, SimulatedTable, UDPTable
 from table_plant.loop import (EXIT_PEERS, EXIT_SIGNAL, EXIT_WATCHDOG, ExperimentLoop, LoopSettings, RunState,
                               StepRecord)
@@ -80,6 +81,7 @@ class TablePlantNode(Node):
         substeps = declare(self, 'substeps', 10, 'sub-steps of a step in which a mounted spring yields', 1, 1000)
         structure = declare_structure(self) if self.mode == 'mounted' else None
         model_file = declare_structure_model(self) if self.mode == 'mounted' else ''
+        self._storey_every = declare_storey_every(self) if model_file else 0
         default_peers = 3 if self.mode == 'nde' else 2
         self.state_subscribers = declare(self, 'state_subscribers', default_peers,
                                          'subscribers of /table/state to wait for (controller, structure in nde, '
@@ -141,6 +143,9 @@ class TablePlantNode(Node):
         self._late_in_window = 0
 
         self.state_pub = self.create_publisher(TableState, STATE_TOPIC, step_qos())
+        self.storey_pub = (self.create_publisher(StoreyResponse, STOREYS_TOPIC, step_qos())
+                           if self._storey_every else None)
+        self._storeys = StoreyResponse()
         self.status_pub = self.create_publisher(ExperimentStatus, STATUS_TOPIC, latched_qos())
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.cmd_sub = self.create_subscription(ControllerCommand, COMMAND_TOPIC, self._on_command, step_qos())
@@ -410,6 +415,10 @@ class TablePlantNode(Node):
         msg.late_answers = rec.late
         msg.interlocked = rec.interlocked
         self.state_pub.publish(msg)
+        if self.storey_pub is not None and rec.step % self._storey_every == 0 and not rec.interlocked:
+            resp = self.table.plant.carried_response
+            if resp is not None:
+                self.storey_pub.publish(fill_storeys(self._storeys, self.tag, rec.step, resp))
         if not rec.interlocked:
             self._tick_times.append(time.perf_counter())
             if rec.late:
