@@ -3,11 +3,12 @@ controller's first-mode model (docs/structures.md)."""
 
 from __future__ import annotations
 
+import json
 import os
+import re
 import subprocess
 import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,11 +16,11 @@ from scipy import signal
 
 from conftest import ROOT
 from nsbc_controller.linear_model import PhysicalModel, first_mode_model
-from numerical_structure.errors import StructureModelError, StructureParameterError, StructureRuntimeError
+from numerical_structure.errors import StructureModelError, StructureParameterError
 from numerical_structure.model_file import read_structure_model
 from numerical_structure.sdof import SDOFStructure, StructureParameters
 from numerical_structure.shear_building import ShearBuilding, ShearBuildingParameters, Storey
-from numerical_structure.springs import BoucWenSpring, bilinear_spring, trilinear_spring, TrilinearParameters
+from numerical_structure.springs import BoucWenSpring, TrilinearParameters, bilinear_spring, trilinear_spring
 
 pytestmark = pytest.mark.unit
 
@@ -275,7 +276,6 @@ except StructureModelError as err:
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
     assert 'ERROR' in out and str(path) in out, out
-    import re
     assert re.search(match, out), out
 
 
@@ -312,7 +312,6 @@ print(json.dumps({{'status': r.status, 'reason': r.reason, 'exit': r.exit_code, 
 '''
     proc = _opensees(code)
     assert proc.returncode == 0, proc.stderr
-    import json
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out['status'] == 'aborted' and out['exit'] == 5, out
     assert str(path) in out['reason'] and 'did not converge at step 1500' in out['reason'], out
@@ -327,7 +326,6 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 
 @pytest.mark.parametrize('mode', ['mounted', 'nde'])
 def test_paper_nonlinear_yaml_reproduces_structure_nonlinear_exactly(mode):
-    import json
     common = ('simulate', '--json', '--mode', mode, '--window', '0', '8', '--amplitude', '0.8')
     a = json.loads(_cli(*common, '--structure', 'nonlinear').stdout)
     b = json.loads(_cli(*common, '--structure-model', str(EXAMPLES / 'paper_nonlinear.yaml')).stdout)
@@ -335,7 +333,6 @@ def test_paper_nonlinear_yaml_reproduces_structure_nonlinear_exactly(mode):
 
 
 def test_simulate_with_a_shear_building_reports_every_storey():
-    import json
     proc = _cli('simulate', '--json', '--mode', 'nde', '--window', '0', '8', '--structure-model',
                 str(EXAMPLES / 'shear3.yaml'))
     assert proc.returncode == 0, proc.stderr
@@ -390,7 +387,6 @@ print(json.dumps(out))
 '''
     proc = _opensees(code)
     assert proc.returncode == 0, proc.stderr
-    import json
     for s_t0, s_f0, s_t, s_f, status in json.loads(proc.stdout.strip().splitlines()[-1]):
         assert status == 'finished'
         assert abs(s_t - s_t0) < 0.05 and abs(s_f - s_f0) < 0.05, (s_t0, s_t, s_f0, s_f)
@@ -409,7 +405,6 @@ print(json.dumps({{'status': r.status, 'reason': r.reason, 'exit': r.exit_code, 
 '''
     proc = _opensees(code)
     assert proc.returncode == 0, proc.stderr
-    import json
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out['status'] == 'aborted' and out['exit'] == 5, out
     assert 'the carried structure failed at step' in out['reason'] and str(path) in out['reason'], out

@@ -161,7 +161,7 @@ class OpenSeesStructure:
             if missing:
                 raise _fail(self.path, f'{role} {missing} are not nodes of the model')
         for n in base:
-            if dof > len(ops.nodeCoord(n)) * 3 or dof > len(ops.nodeDisp(n)):
+            if dof > len(ops.nodeDisp(n)):
                 raise _fail(self.path, f'dof {dof} is not a DOF of base node {n} (it has {len(ops.nodeDisp(n))})')
         self.base_nodes = list(base)
         self.dof = dof

@@ -179,18 +179,23 @@ def trilinear_spring(p: TrilinearParameters) -> ParallelElastoPlasticSpring:
         p.r12 * p.k1, [((1.0 - p.r11) * p.k1, p.delta11), ((p.r11 - p.r12) * p.k1, p.delta12)])
 
 
-def bilinear_spring(k1: float, alpha: float, yield_drift: float) -> ParallelElastoPlasticSpring:
-    """Bilinear kinematic-hardening spring: slope ``k1`` up to ``yield_drift``, then ``alpha k1``.
-
-    The same law as OpenSees' ``Steel01`` without isotropic hardening, and as ``Parallel(Elastic(alpha k1),
-    ElasticPP((1 - alpha) k1, yield_drift))``.
-    """
+def _check_yielding(k1: float, alpha: float, yield_drift: float) -> None:
+    """Raise StructureParameterError unless k1 > 0, 0 <= alpha < 1 and yield_drift > 0."""
     if not k1 > 0.0:
         raise StructureParameterError(f'stiffness must be > 0 N/m, got {k1}')
     if not 0.0 <= alpha < 1.0:
         raise StructureParameterError(f'post-yield stiffness ratio alpha must be in [0, 1), got {alpha}')
     if not yield_drift > 0.0:
         raise StructureParameterError(f'yield drift must be > 0 m, got {yield_drift}')
+
+
+def bilinear_spring(k1: float, alpha: float, yield_drift: float) -> ParallelElastoPlasticSpring:
+    """Bilinear kinematic-hardening spring: slope ``k1`` up to ``yield_drift``, then ``alpha k1``.
+
+    The same law as OpenSees' ``Steel01`` without isotropic hardening, and as ``Parallel(Elastic(alpha k1),
+    ElasticPP((1 - alpha) k1, yield_drift))``.
+    """
+    _check_yielding(k1, alpha, yield_drift)
     return ParallelElastoPlasticSpring(alpha * k1, [((1.0 - alpha) * k1, yield_drift)])
 
 
@@ -218,12 +223,7 @@ class BoucWenSpring:
 
     def __init__(self, k1: float, alpha: float, yield_drift: float, n: float = 2.0, beta: float = 0.5,
                  gamma: float = 0.5) -> None:
-        if not k1 > 0.0:
-            raise StructureParameterError(f'stiffness must be > 0 N/m, got {k1}')
-        if not 0.0 <= alpha < 1.0:
-            raise StructureParameterError(f'post-yield stiffness ratio alpha must be in [0, 1), got {alpha}')
-        if not yield_drift > 0.0:
-            raise StructureParameterError(f'yield drift must be > 0 m, got {yield_drift}')
+        _check_yielding(k1, alpha, yield_drift)
         if not n >= 1.0:
             raise StructureParameterError(f'Bouc-Wen exponent n must be >= 1, got {n}')
         if not (abs(beta + gamma - 1.0) < 1e-9 and beta >= abs(gamma)):
