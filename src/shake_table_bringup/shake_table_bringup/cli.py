@@ -191,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--structure-model', metavar='FILE',
                    help='identify the table disturbed by this structure in an NDE (.yaml or OpenSeesPy .py, '
                         'docs/structures.md): the model for --model of runs with the same --structure-model '
-                        '(default order 2 + 2 x storeys)')
+                        '(default order 4: the table and the structure\'s first mode)')
     p.add_argument('--amplitude-mm', type=float, default=15.0, metavar='MM',
                    help='maximum excitation, in (0, 200] mm (default 15)')
     p.add_argument('--band', type=float, nargs=2, default=(0.1, 50.0), metavar=('LO', 'HI'),

@@ -51,8 +51,9 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
     """Run an identification and write ``model.yaml``, ``sysid.json`` and ``frf.png`` into ``out_dir``.
 
     With ``table_backend='udp'`` the excitation is played on the target at ``target`` (a real table). With
-    ``structure_model`` the bare table is disturbed by that structure in an NDE, and the fit (order 2 + 2 x the
-    structure's DOFs with mass, numerator 2 less) is the controller's model of runs with that structure.
+    ``structure_model`` the bare table is disturbed by that structure in an NDE, and the fit (by default order 4,
+    numerator 2: the table and the structure's first mode, the form of Eq. 17 and of the controller's model of a
+    structure) is the controller's model of runs with that structure.
     """
     from shake_table_bringup.launch import run_graph
     if not 0.0 < amplitude_mm <= 200.0:
@@ -66,23 +67,20 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
     playback = out_dir / 'excitation.npy'
     np.save(playback, u)
     case = sysid_case(plant, playback, friction)
-    dofs = 0
     if structure_model:
         if plant != 'bare':
             raise CaseError('--structure-model identifies the bare table disturbed by the structure (NDE): give '
                             '--plant bare')
         from shake_table_bringup.case import with_structure_model
         case = with_structure_model(replace(case, mode='nde'), structure_model)
-        definition = case.structure_definition()
-        dofs = 1 if definition is None else definition.linearization()[0].shape[0] - 1
     outcome = run_graph(case, out_dir / 'run', clock=clock, launch='grouped', table_backend=table_backend,
                         target=target)
     if outcome.summary.get('status') != 'finished':
         raise CaseError(f'identification run did not finish: {outcome.summary.get("reason")}')
     state = read_run(outcome.out_dir / 'bag').state.fields
     frf = frf_h1(state['command'], state['displacement'], DT, segment=segment)
-    if order is None and dofs:
-        order = 2 + 2 * dofs
+    if order is None and structure_model:
+        order = 4          # the table and the structure's first mode, as the controller's model (Eq. 17's form)
     n_den, n_num = ORDERS[plant] if order is None else (order, max(0, order - 2))
     model = fit_transfer_function(frf, n_den, n_num, band_hz=band)
     if (n_den, n_num) == (2, 0):
