@@ -12,6 +12,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>shake_table_graph</exec_depend>
   <exec_depend>shake_table_msgs</exec_depend>
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -20,6 +20,7 @@ setup(
         'console_scripts': [
             'scorer = metrics.scorer_node:main',
             'recorder = metrics.recorder_node:main',
+            'live = metrics.live_node:main',
         ],
     },
 )

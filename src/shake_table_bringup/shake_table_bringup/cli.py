@@ -153,6 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--out', metavar='DIR',
                    help='output directory, which must not hold a run (default: a new runs/<date>-<time>, and '
                         'runs/latest pointing at it)')
+    p.add_argument('--live', type=int, nargs='?', const=8765, metavar='PORT',
+                   help='serve the run live to Foxglove or Lichtblick ("open connection", ws://HOST:PORT; '
+                        'docs/live.md) from the metrics process, never the loop\'s (default port 8765)')
     _safety_options(p, watchdog=True)
     _table_options(p)
     p.set_defaults(handler='cmd_run')

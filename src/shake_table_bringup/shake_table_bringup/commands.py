@@ -213,8 +213,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     def progress(step: int, total: int) -> None:
         line(f'  step {step:7d} of {total} ({100.0 * step / total:3.0f} %)')
+    if args.live is not None:
+        if not 1 <= args.live <= 65535:
+            raise CaseError(f'--live PORT must be in [1, 65535], got {args.live}')
+        print(f'live      ws://127.0.0.1:{args.live} (Foxglove or Lichtblick: open connection; layout '
+              f'config/foxglove/nde.json, docs/live.md)')
     outcome = run_graph(case, out, clock=args.clock, launch=args.launch, duration=args.duration,
-                        progress=progress, table_backend=args.table_backend, target=args.target)
+                        progress=progress, table_backend=args.table_backend, target=args.target, live=args.live)
     line.close()
     s = outcome.summary
     print(format_run_summary(s, str(out)))

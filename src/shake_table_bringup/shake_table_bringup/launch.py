@@ -75,7 +75,7 @@ def _check_target(target: str) -> None:
 def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str = 'processes',
               duration: float | None = None, progress: Callable[[int, int], None] | None = None,
               peer_timeout: float = 30.0, realtime: bool = True, table_backend: str = 'simulated',
-              target: str = '127.0.0.1:9870') -> RunOutcome:
+              target: str = '127.0.0.1:9870', live: int | None = None) -> RunOutcome:
     """Run ``case`` as a ROS 2 graph and summarise it from its bag.
 
     Parameters
@@ -98,6 +98,8 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     table_backend, target : str
         ``simulated`` (the model inside the plant node) or ``udp`` (a real-time target at ``target``,
         HOST:PORT; ``shake-table target`` starts the stand-in).
+    live : int, optional
+        Serve the run live to Foxglove on this WebSocket port (the live node, in the metrics process).
     """
     from shake_table_graph.topics import new_run_id
     if clock not in CLOCKS:
@@ -123,7 +125,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     run_id = new_run_id()
     with DomainLock(run_id, out):        # another run on this domain: refused here, before anything is written
         out.mkdir(parents=True, exist_ok=True)
-        params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id)
+        params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id, live)
         params['table_plant']['end_file'] = str(out / END_FILE)
         params_file = out / 'params.yaml'
         write_params(params, params_file)

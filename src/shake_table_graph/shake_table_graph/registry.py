@@ -34,6 +34,7 @@ class NodeSpec:
 #: Every node, in the order the launcher starts them (the recorder first, the plant last).
 NODES = (NodeSpec('recorder', 'metrics', 'recorder', 'metrics.recorder_node', 'RecorderNode', 10),
          NodeSpec('scorer', 'metrics', 'scorer', 'metrics.scorer_node', 'ScorerNode', 10),
+         NodeSpec('live', 'metrics', 'live', 'metrics.live_node', 'LiveNode', 10),
          NodeSpec('numerical_structure', 'numerical_structure', 'numerical_structure', 'numerical_structure.node',
                   'NumericalStructureNode', -12),
          NodeSpec('nsbc_controller', 'nsbc_controller', 'nsbc_controller', 'nsbc_controller.node',
@@ -41,8 +42,9 @@ NODES = (NodeSpec('recorder', 'metrics', 'recorder', 'metrics.recorder_node', 'R
          NodeSpec('table_plant', 'table_plant', 'table_plant', 'table_plant.node', 'TablePlantNode', -15))
 BY_NAME = {spec.name: spec for spec in NODES}
 #: ``--launch grouped``: the 1 kHz loop in one process, the metrics nodes in another (created in this order;
-#: a group takes the priority of its first node).
-GROUPS = {'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'), 'metrics': ('recorder', 'scorer')}
+#: a group takes the priority of its first node). ``live`` runs only with ``shake-table run --live``.
+GROUPS = {'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'),
+          'metrics': ('recorder', 'scorer', 'live')}
 
 
 def spec(name: str) -> NodeSpec:

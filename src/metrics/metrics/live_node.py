@@ -1,0 +1,138 @@
+"""The live node: serves the running graph to Foxglove / Lichtblick over the Foxglove WebSocket protocol.
+
+It runs in the metrics process (``shake-table run --live``), never in the loop's, or alone against any running
+graph (``scripts/run-node metrics live``). It subscribes to the run's topics as raw CDR, passes every message
+through (the per-step topics every ``decimation``-th step) and derives the running S_t / S_f and the hysteresis
+pair (:mod:`metrics.live`). It is no progress peer of the plant: nothing waits for it, and a slow or vanished
+WebSocket client only loses its own queued messages.
+
+Given a ``run_id`` (the launcher's) it serves that run's messages and ends a few seconds after the run ends;
+started alone it serves whatever runs on the ROS domain until SIGINT.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from metrics.errors import MetricsError
+from metrics.live import DEFAULT_PORT, LiveView, message_type
+from shake_table_graph.parameters import declare, declare_run
+from shake_table_graph.qos import latched_qos, step_qos
+from shake_table_graph.runtime import run_node
+from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, SCORE_TOPIC, STATE_TOPIC,
+                                      STATUS_TOPIC, STOREYS_TOPIC, raw_run_tag)
+from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, Score, StoreyResponse, StructureDisturbance,
+                                  TableState)
+
+#: The per-step topics (decimated) and the others (every message), with their classes.
+STEP = {STATE_TOPIC: TableState, COMMAND_TOPIC: ControllerCommand, DISTURBANCE_TOPIC: StructureDisturbance}
+OTHER = {STATUS_TOPIC: ExperimentStatus, SCORE_TOPIC: Score, STOREYS_TOPIC: StoreyResponse}
+
+
+class LiveNode(Node):
+    """Subscribes the graph's topics; serves them and the derived channels on a Foxglove WebSocket server."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('live', **kwargs)
+        port = declare(self, 'port', DEFAULT_PORT, 'WebSocket port of the Foxglove server', 1, 65535)
+        host = declare(self, 'host', '127.0.0.1', 'address the server listens on (0.0.0.0: every interface)')
+        self.decimation = declare(self, 'decimation', 1, 'serve every this many steps of the per-step topics (a '
+                                  'slow link); the status, score, diagnostics and storeys always', 1, 1000)
+        window = declare(self, 'window_s', 5.0, 'window of the running S_t / S_f [s]', 1.0, 600.0)
+        self.scores_every = declare(self, 'scores_every_s', 0.5, 'how often the running S_t / S_f are published '
+                                    '[s]', 0.05, 60.0)
+        self.linger = declare(self, 'linger_s', 2.0, 'keep serving this long after the run ended [s]', 0.0, 600.0)
+        rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
+        self.run = declare_run(self)
+        self.follow_any = not self.run.run_id
+        self.done = False
+        self.exit_code = 0
+        from diagnostic_msgs.msg import DiagnosticArray
+        topics = {t: message_type(c.__name__) for t, c in {**STEP, **OTHER}.items()}
+        topics[DIAGNOSTICS_TOPIC] = 'diagnostic_msgs/msg/DiagnosticArray'
+        try:
+            self.view = LiveView(topics, host, port, window, 1.0 / rate)
+        except MetricsError as err:
+            raise ValueError(str(err)) from err
+        self.forwarded = 0
+        self.ignored = 0
+        self._end_at: float | None = None
+        for topic, cls in STEP.items():
+            self.create_subscription(cls, topic, self._step_callback(topic, cls), step_qos(), raw=True)
+        for topic, cls in OTHER.items():
+            qos = latched_qos() if topic in (STATUS_TOPIC, SCORE_TOPIC) else step_qos()
+            self.create_subscription(cls, topic, self._other_callback(topic, cls), qos, raw=True)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._other_callback(DIAGNOSTICS_TOPIC, None),
+                                 100, raw=True)
+        self.create_timer(self.scores_every, self._scores)
+        self.create_timer(0.1, self._check_end)
+        self.get_logger().info(f'live view: ws://{host}:{self.view.port} (Foxglove or Lichtblick: open connection), '
+                               f'per-step topics every {self.decimation} step(s)')
+
+    def _ours(self, raw: bytes) -> bool:
+        if self.follow_any or raw_run_tag(raw) == self.run.tag:
+            return True
+        self.ignored += 1
+        return False
+
+    def _step_callback(self, topic: str, cls):
+        view = self.view
+
+        def callback(raw: bytes) -> None:
+            if not self._ours(raw):
+                return
+            msg = deserialize_message(raw, cls)
+            now = time.time_ns()
+            if msg.step % self.decimation == 0:
+                view.forward(topic, raw, now)
+                self.forwarded += 1
+            if cls is ControllerCommand:
+                view.add_tracking(msg.step, msg.reference_acceleration, msg.measured_acceleration)
+            elif msg.step % self.decimation == 0:
+                if cls is StructureDisturbance:
+                    view.publish_hysteresis(msg.step, msg.drift, msg.restoring_force, now)
+                elif msg.structure_drift or msg.structure_restoring_force:      # mounted: the plant's structure
+                    view.publish_hysteresis(msg.step, msg.structure_drift, msg.structure_restoring_force, now)
+        return callback
+
+    def _other_callback(self, topic: str, cls):
+        view = self.view
+
+        def callback(raw: bytes) -> None:
+            if cls is ExperimentStatus:
+                status = deserialize_message(raw, ExperimentStatus)
+                if not self.follow_any and not self.run.accepts_status(status.run, status.run_id, status.state):
+                    self.ignored += 1
+                    return
+                if status.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED) and not self.follow_any:
+                    self._end_at = self._end_at or time.monotonic() + self.linger
+            elif cls is not None and not self._ours(raw):
+                return
+            view.forward(topic, raw, time.time_ns())
+            self.forwarded += 1
+        return callback
+
+    def _scores(self) -> None:
+        self.view.publish_scores(time.time_ns())
+
+    def _check_end(self) -> None:
+        if self._end_at is not None and time.monotonic() >= self._end_at and not self.done:
+            self._scores()
+            self.done = True
+
+    def destroy_node(self) -> None:
+        self.view.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the live view until its run ends (with a run_id) or SIGINT/SIGTERM."""
+    return run_node(LiveNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
