@@ -17,7 +17,8 @@ PYTHON_PACKAGES = [p for p in PACKAGES if (SRC / p / 'setup.py').is_file()]
 #: rosdep keys of the third-party modules (pip-only ones by rosdep's ``-pip`` convention).
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags-pip', 'mcap': 'python3-mcap-pip',
-               'openseespy': 'python3-openseespy-pip', 'foxglove': 'python3-foxglove-sdk-pip'}
+               'openseespy': 'python3-openseespy-pip', 'foxglove': 'python3-foxglove-sdk-pip',
+               'websocket': 'python3-websocket'}
 #: The ROS packages the code imports as Python modules under their own name.
 ROS_MODULES = {'rclpy', 'rcl_interfaces', 'diagnostic_msgs', 'std_msgs', 'builtin_interfaces',
                'ament_index_python'}
@@ -32,7 +33,7 @@ ALLOWED = {
     'shake_table_bringup': set(PACKAGES) - {'shake_table_bringup'},
 }
 #: Modules that hold nodes (the only ones that may import rclpy, the plumbing's rclpy parts or messages).
-NODE_MODULES = {'node.py', 'recorder_node.py', 'scorer_node.py'}
+NODE_MODULES = {'node.py', 'recorder_node.py', 'scorer_node.py', 'live_node.py'}
 
 
 def _imports(path: Path) -> set[str]:

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from metrics.errors import MetricsError
-from metrics.live import DEFAULT_PORT, LiveView, message_type
+from metrics.live import DEFAULT_PORT, LiveView, message_type, step_and_doubles
 from shake_table_graph.parameters import declare, declare_run
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
@@ -42,6 +42,8 @@ class LiveNode(Node):
         host = declare(self, 'host', '127.0.0.1', 'address the server listens on (0.0.0.0: every interface)')
         self.decimation = declare(self, 'decimation', 1, 'serve every this many steps of the per-step topics (a '
                                   'slow link); the status, score, diagnostics and storeys always', 1, 1000)
+        self.hysteresis_every = declare(self, 'hysteresis_every', 10, 'a point of /live/hysteresis every this '
+                                        'many steps', 1, 1000)
         window = declare(self, 'window_s', 5.0, 'window of the running S_t / S_f [s]', 1.0, 600.0)
         self.scores_every = declare(self, 'scores_every_s', 0.5, 'how often the running S_t / S_f are published '
                                     '[s]', 0.05, 60.0)
@@ -80,23 +82,29 @@ class LiveNode(Node):
         return False
 
     def _step_callback(self, topic: str, cls):
+        """The per-step topics are read in place (step and a few float64s), never deserialised."""
         view = self.view
+        decimation, every = self.decimation, self.hysteresis_every
+        # (float64 fields to read, the hysteresis pair's indices among them) per message type
+        if cls is ControllerCommand:
+            count, pair = 8, None                  # ..., [1] reference_acceleration, ..., [7] measured_acceleration
+        elif cls is StructureDisturbance:
+            count, pair = 4, (2, 3)                # disturbance, force, drift, restoring_force
+        else:
+            count, pair = 7, (5, 6)                # TableState: ..., structure_drift, structure_restoring_force
 
         def callback(raw: bytes) -> None:
             if not self._ours(raw):
                 return
-            msg = deserialize_message(raw, cls)
+            step, values = step_and_doubles(raw, count)
             now = time.time_ns()
-            if msg.step % self.decimation == 0:
+            if step % decimation == 0:
                 view.forward(topic, raw, now)
                 self.forwarded += 1
-            if cls is ControllerCommand:
-                view.add_tracking(msg.step, msg.reference_acceleration, msg.measured_acceleration)
-            elif msg.step % self.decimation == 0:
-                if cls is StructureDisturbance:
-                    view.publish_hysteresis(msg.step, msg.drift, msg.restoring_force, now)
-                elif msg.structure_drift or msg.structure_restoring_force:      # mounted: the plant's structure
-                    view.publish_hysteresis(msg.step, msg.structure_drift, msg.structure_restoring_force, now)
+            if pair is None:
+                view.add_tracking(step, values[1], values[7])
+            elif step % every == 0 and (values[pair[0]] or values[pair[1]]):   # NDE: the state carries none
+                view.publish_hysteresis(step, values[pair[0]], values[pair[1]], now)
         return callback
 
     def _other_callback(self, topic: str, cls):

@@ -1,0 +1,140 @@
+"""The live view (docs/live.md): a plain Foxglove WebSocket client against a running ``--live`` graph."""
+
+from __future__ import annotations
+
+import json
+import socket
+
+import numpy as np
+import pytest
+
+from metrics.analysis import read_run
+from metrics.bag import project_typestore
+from metrics.live_client import LiveClient
+from shake_table_bringup.case import Case
+from shake_table_bringup.launch import run_graph
+
+pytest.importorskip('rclpy')
+
+#: The topics the live view serves (issue 18) and their message types.
+SERVED = {'/table/state': 'shake_table_msgs/msg/TableState',
+          '/controller/command': 'shake_table_msgs/msg/ControllerCommand',
+          '/structure/disturbance': 'shake_table_msgs/msg/StructureDisturbance',
+          '/experiment/status': 'shake_table_msgs/msg/ExperimentStatus',
+          '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+          '/metrics/score': 'shake_table_msgs/msg/Score'}
+PER_STEP = {'/table/state': 'acceleration', '/controller/command': 'command', '/structure/disturbance': 'force'}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize('clock', [pytest.param('lockstep', marks=pytest.mark.graph),
+                                   pytest.param('wall', marks=pytest.mark.wallclock)])
+def test_a_plain_websocket_client_gets_the_runs_messages_as_the_bag_holds_them(tmp_path, clock):
+    port = free_port()
+    client = LiveClient(port)
+    outcome = run_graph(Case(mode='nde', window=(0.0, 4.0), amplitude=0.5), tmp_path / 'run', clock=clock,
+                        launch='grouped', live=port)
+    got = client.wait_closed(15.0)
+    assert outcome.summary['status'] == 'finished', outcome.summary
+    assert got.server_info is not None and got.server_info['op'] == 'serverInfo'
+    channels = got.by_topic()
+    for topic, typename in SERVED.items():
+        ch = channels[topic]
+        assert (ch['encoding'], ch['schemaEncoding'], ch['schemaName']) == ('cdr', 'ros2msg', typename), ch
+    assert channels['/table/state']['schema'].startswith('uint32 run\nstd_msgs/Header header\nuint64 step')
+    assert 'MSG: builtin_interfaces/Time' in channels['/table/state']['schema']
+    store = project_typestore()
+    run = read_run(outcome.out_dir / 'bag')
+    for topic, field in PER_STEP.items():
+        payloads = got.messages[topic]
+        assert len(payloads) > 1000, (topic, len(payloads))
+        msgs = [store.deserialize_cdr(raw, SERVED[topic]) for _, raw in payloads]
+        steps = np.array([m.step for m in msgs])
+        assert np.all(np.diff(steps) == 1), topic                 # in order, none missing once subscribed
+        values = np.array([getattr(m, field) for m in msgs])
+        np.testing.assert_array_equal(values, run.topics[topic].fields[field][steps])
+    status = [store.deserialize_cdr(raw, SERVED['/experiment/status']) for _, raw in got.messages['/experiment/status']]
+    assert status[-1].state == 2                               # FINISHED, as the bag's
+    scores = [json.loads(raw) for _, raw in got.messages['/live/scores']]
+    assert scores and all(0.0 <= s['S_t'] <= 100.0 for s in scores)
+    hysteresis = [json.loads(raw) for _, raw in got.messages['/live/hysteresis']]
+    assert len(hysteresis) > 300 and {'drift', 'restoring_force', 'step'} <= set(hysteresis[0])
+    assert all(h['step'] % 10 == 0 for h in hysteresis)              # every hysteresis_every (10) steps
+    drift = run.topics['/structure/disturbance'].fields['drift']
+    assert all(h['drift'] == drift[h['step']] for h in hysteresis)
+
+
+@pytest.mark.unit
+def test_the_foxglove_layout_plots_fields_that_the_live_view_serves():
+    """Every path of config/foxglove/nde.json names a served topic and a field of its message (or JSON schema)."""
+    from conftest import ROOT
+    from metrics import live
+    layout = json.loads((ROOT / 'src' / 'shake_table_bringup' / 'config' / 'foxglove' / 'nde.json').read_text())
+    store = project_typestore()
+    derived = {live.SCORES_TOPIC: live._SCORES_SCHEMA, live.HYSTERESIS_TOPIC: live._HYSTERESIS_SCHEMA}
+    paths = []
+    for panel, cfg in layout['configById'].items():
+        paths += [p['value'] for p in cfg.get('paths', [])]
+        if 'xAxisPath' in cfg:
+            paths.append(cfg['xAxisPath']['value'])
+        if 'topicPath' in cfg:
+            assert cfg['topicPath'] in SERVED, panel
+    assert len(paths) >= 10
+    for path in paths:
+        topic, _, field = path.partition('.')
+        if topic in derived:
+            assert field in derived[topic]['properties'], path
+        else:
+            assert field in store.types[SERVED[topic]].__dataclass_fields__, path
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node['first']) + leaves(node['second'])
+    assert sorted(leaves(layout['layout'])) == sorted(layout['configById'])      # every panel placed once
+
+
+@pytest.mark.wallclock
+def test_a_client_that_stops_reading_for_10_s_changes_nothing_in_the_run(tmp_path):
+    """Wall clock, 14 s: the same run without a client and with one that reads nothing for 10 s after its first
+    100 messages. Lost messages stay 0; late steps stay within the run-to-run spread of the default run on this
+    machine (0-4 in the six wall runs of docs/structures.md' table: 4 is the allowance). The client loses
+    messages (its queue of 1024 overflows) and reads again afterwards."""
+    case = Case(mode='nde', window=(0.0, 14.0), amplitude=0.5)
+    without = run_graph(case, tmp_path / 'without', clock='wall', launch='grouped').summary
+    port = free_port()
+    client = LiveClient(port, pause_after=100, pause_s=10.0, receive_buffer=4096)
+    stalled = run_graph(case, tmp_path / 'stalled', clock='wall', launch='grouped', live=port).summary
+    got = client.wait_closed(30.0)
+    assert without['status'] == stalled['status'] == 'finished', (without, stalled)
+    assert without['lost_messages'] == stalled['lost_messages'] == 0
+    assert stalled['late_steps'] <= without['late_steps'] + 4, (without['late_steps'], stalled['late_steps'])
+    states = got.messages['/table/state']
+    assert 100 < len(states) < 14000 * 0.9, len(states)          # it dropped while it did not read
+    store = project_typestore()
+    last = store.deserialize_cdr(states[-1][1], SERVED['/table/state'])
+    assert last.step > 13000, last.step                          # and it read again until the end
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize('name,count', [('TableState', 7), ('ControllerCommand', 8), ('StructureDisturbance', 5)])
+@pytest.mark.parametrize('frame_id', ['', 'structure', 'a frame id of 23 chars.'])
+def test_step_and_doubles_read_in_place_what_deserialisation_gives(name, count, frame_id):
+    from rclpy.serialization import serialize_message
+
+    import shake_table_msgs.msg as msgs
+    from metrics.live import step_and_doubles
+    cls = getattr(msgs, name)
+    msg = cls()
+    msg.header.frame_id = frame_id
+    msg.run = 0xDEADBEEF
+    msg.step = 123456789
+    fields = [f for f, t in cls.get_fields_and_field_types().items() if t == 'double'][:count]
+    for i, f in enumerate(fields):
+        setattr(msg, f, 1.5 + i)
+    step, values = step_and_doubles(serialize_message(msg), count)
+    assert step == 123456789
+    assert values == tuple(getattr(msg, f) for f in fields)
