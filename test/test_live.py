@@ -32,13 +32,17 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.mark.parametrize('clock', [pytest.param('lockstep', marks=pytest.mark.graph),
-                                   pytest.param('wall', marks=pytest.mark.wallclock)])
-def test_a_plain_websocket_client_gets_the_runs_messages_as_the_bag_holds_them(tmp_path, clock):
+@pytest.mark.parametrize('clock,launch', [
+    pytest.param('lockstep', 'grouped', marks=pytest.mark.graph, id='lockstep-from-the-recorder'),
+    pytest.param('lockstep', 'processes', marks=pytest.mark.graph, id='lockstep-own-subscriptions'),
+    pytest.param('wall', 'grouped', marks=pytest.mark.wallclock, id='wall-from-the-recorder')])
+def test_a_plain_websocket_client_gets_the_runs_messages_as_the_bag_holds_them(tmp_path, clock, launch):
+    """Grouped, the live node takes the messages from the recorder of its process; one process per node, it
+    subscribes itself."""
     port = free_port()
     client = LiveClient(port)
     outcome = run_graph(Case(mode='nde', window=(0.0, 4.0), amplitude=0.5), tmp_path / 'run', clock=clock,
-                        launch='grouped', live=port)
+                        launch=launch, live=port)
     got = client.wait_closed(15.0)
     assert outcome.summary['status'] == 'finished', outcome.summary
     assert got.server_info is not None and got.server_info['op'] == 'serverInfo'

@@ -1,9 +1,11 @@
 """The live node: serves the running graph to Foxglove / Lichtblick over the Foxglove WebSocket protocol.
 
 It runs in the metrics process (``shake-table run --live``), never in the loop's, or alone against any running
-graph (``scripts/run-node metrics live``). It subscribes to the run's topics as raw CDR, passes every message
-through (the per-step topics every ``decimation``-th step) and derives the running S_t / S_f and the hysteresis
-pair (:mod:`metrics.live`). It is no progress peer of the plant: nothing waits for it, and a slow or vanished
+graph (``scripts/run-node metrics live``). Beside a recorder it takes the raw CDR of every message from the
+recorder's callbacks (``RecorderNode.taps``): subscribing a second time cost the metrics process ~250 us a step
+more (a second delivery and an rclpy callback for each of 3000 messages a second). Alone it subscribes itself. It
+passes every message through (the per-step topics every ``decimation``-th step) and derives the running S_t / S_f
+and the hysteresis pair (:mod:`metrics.live`). It is no progress peer of the plant: nothing waits for it, and a slow or vanished
 WebSocket client only loses its own queued messages.
 
 Given a ``run_id`` (the launcher's) it serves that run's messages and ends a few seconds after the run ends;
@@ -15,6 +17,7 @@ from __future__ import annotations
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
@@ -53,7 +56,6 @@ class LiveNode(Node):
         self.follow_any = not self.run.run_id
         self.done = False
         self.exit_code = 0
-        from diagnostic_msgs.msg import DiagnosticArray
         topics = {t: message_type(c.__name__) for t, c in {**STEP, **OTHER}.items()}
         topics[DIAGNOSTICS_TOPIC] = 'diagnostic_msgs/msg/DiagnosticArray'
         try:
@@ -63,17 +65,42 @@ class LiveNode(Node):
         self.forwarded = 0
         self.ignored = 0
         self._end_at: float | None = None
-        for topic, cls in STEP.items():
-            self.create_subscription(cls, topic, self._step_callback(topic, cls), step_qos(), raw=True)
-        for topic, cls in OTHER.items():
-            qos = latched_qos() if topic in (STATUS_TOPIC, SCORE_TOPIC) else step_qos()
-            self.create_subscription(cls, topic, self._other_callback(topic, cls), qos, raw=True)
-        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._other_callback(DIAGNOSTICS_TOPIC, None),
-                                 100, raw=True)
+        self._handlers = {topic: self._step_handler(topic, cls) for topic, cls in STEP.items()}
+        self._handlers.update({topic: self._other_handler(topic, cls) for topic, cls in OTHER.items()})
+        self._handlers[DIAGNOSTICS_TOPIC] = self._other_handler(DIAGNOSTICS_TOPIC, None)
+        share = declare(self, 'share_recorder', True, 'take the messages from the recorder of this process (one '
+                        'delivery for both) instead of subscribing a second time')
+        from metrics.recorder_node import in_process_recorder
+        recorder = in_process_recorder() if share else None
+        if recorder is not None:
+            recorder.taps.append(self._tap)            # the recorder filters this run's messages already
+            source = 'the recorder of this process'
+        else:
+            for topic, cls in {**STEP, **OTHER}.items():
+                qos = latched_qos() if topic in (STATUS_TOPIC, SCORE_TOPIC) else step_qos()
+                self.create_subscription(cls, topic, self._subscriber(topic), qos, raw=True)
+            self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._subscriber(DIAGNOSTICS_TOPIC), 100,
+                                     raw=True)
+            source = 'its own subscriptions'
         self.create_timer(self.scores_every, self._scores)
         self.create_timer(0.1, self._check_end)
         self.get_logger().info(f'live view: ws://{host}:{self.view.port} (Foxglove or Lichtblick: open connection), '
-                               f'per-step topics every {self.decimation} step(s)')
+                               f'per-step topics every {self.decimation} step(s), from {source}')
+
+    def _tap(self, topic: str, raw: bytes, log_time_ns: int) -> None:
+        handler = self._handlers.get(topic)
+        if handler is not None:
+            handler(raw, log_time_ns)
+
+    def _subscriber(self, topic: str):
+        handler = self._handlers[topic]
+        tagged = topic not in (STATUS_TOPIC, DIAGNOSTICS_TOPIC)
+
+        def callback(raw: bytes) -> None:
+            if tagged and not self._ours(raw):
+                return
+            handler(raw, time.time_ns())
+        return callback
 
     def _ours(self, raw: bytes) -> bool:
         if self.follow_any or raw_run_tag(raw) == self.run.tag:
@@ -81,7 +108,7 @@ class LiveNode(Node):
         self.ignored += 1
         return False
 
-    def _step_callback(self, topic: str, cls):
+    def _step_handler(self, topic: str, cls):
         """The per-step topics are read in place (step and a few float64s), never deserialised."""
         view = self.view
         decimation, every = self.decimation, self.hysteresis_every
@@ -93,11 +120,8 @@ class LiveNode(Node):
         else:
             count, pair = 7, (5, 6)                # TableState: ..., structure_drift, structure_restoring_force
 
-        def callback(raw: bytes) -> None:
-            if not self._ours(raw):
-                return
+        def handle(raw: bytes, now: int) -> None:
             step, values = step_and_doubles(raw, count)
-            now = time.time_ns()
             if step % decimation == 0:
                 view.forward(topic, raw, now)
                 self.forwarded += 1
@@ -105,12 +129,12 @@ class LiveNode(Node):
                 view.add_tracking(step, values[1], values[7])
             elif step % every == 0 and (values[pair[0]] or values[pair[1]]):   # NDE: the state carries none
                 view.publish_hysteresis(step, values[pair[0]], values[pair[1]], now)
-        return callback
+        return handle
 
-    def _other_callback(self, topic: str, cls):
+    def _other_handler(self, topic: str, cls):
         view = self.view
 
-        def callback(raw: bytes) -> None:
+        def handle(raw: bytes, now: int) -> None:
             if cls is ExperimentStatus:
                 status = deserialize_message(raw, ExperimentStatus)
                 if not self.follow_any and not self.run.accepts_status(status.run, status.run_id, status.state):
@@ -118,11 +142,9 @@ class LiveNode(Node):
                     return
                 if status.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED) and not self.follow_any:
                     self._end_at = self._end_at or time.monotonic() + self.linger
-            elif cls is not None and not self._ours(raw):
-                return
-            view.forward(topic, raw, time.time_ns())
+            view.forward(topic, raw, now)
             self.forwarded += 1
-        return callback
+        return handle
 
     def _scores(self) -> None:
         self.view.publish_scores(time.time_ns())

@@ -38,6 +38,15 @@ _CLASSES = {'TableState': TableState, 'ControllerCommand': ControllerCommand,
             'StructureDisturbance': StructureDisturbance}
 
 
+#: The recorders of this process (the grouped launch's metrics process has one).
+_IN_PROCESS: list = []
+
+
+def in_process_recorder():
+    """The recorder node of this process, or None."""
+    return _IN_PROCESS[-1] if _IN_PROCESS else None
+
+
 class RecorderNode(Node):
     """Subscribes every topic of the graph and writes it to ``bag_path``."""
 
@@ -70,6 +79,10 @@ class RecorderNode(Node):
             topics.pop('/structure/disturbance')
         self.step_topics = tuple(topics)
         self._subs = []
+        #: ``tap(topic, raw, log_time_ns)`` for every message recorded: the live node of the same process takes the
+        #: messages from here rather than subscribing to them a second time (docs/live.md)
+        self.taps: list = []
+        _IN_PROCESS.append(self)
         for topic, name in topics.items():
             self._record(topic, _CLASSES[name], f'{MSG_PACKAGE}/msg/{name}', step_qos(), store)
         self._record(SCORE_TOPIC, Score, f'{MSG_PACKAGE}/msg/Score', latched_qos(), store)
@@ -109,6 +122,8 @@ class RecorderNode(Node):
         is_status = topic == STATUS_TOPIC
         is_state = topic == STATE_TOPIC
 
+        taps = self.taps
+
         def callback(raw: bytes) -> None:
             if is_status:
                 status = deserialize_message(raw, ExperimentStatus)     # a few messages a second: bind, drain
@@ -119,8 +134,11 @@ class RecorderNode(Node):
             elif tagged and raw_run_tag(raw) != run.tag:
                 self.ignored += 1
                 return
-            write(conn, time.time_ns(), raw)
+            now = time.time_ns()
+            write(conn, now, raw)
             counts[topic] += 1
+            for tap in taps:                 # the live view in this process (metrics.live_node)
+                tap(topic, raw, now)
             if topic == SCORE_TOPIC:
                 self._score_seen = True
             elif is_state and counts[topic] % PROGRESS_EVERY == 0:
@@ -150,6 +168,8 @@ class RecorderNode(Node):
 
     def destroy_node(self) -> None:
         self.close()
+        if self in _IN_PROCESS:
+            _IN_PROCESS.remove(self)
         super().destroy_node()
 
 
