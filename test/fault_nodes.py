@@ -25,13 +25,13 @@ from numerical_structure.node import NumericalStructureNode
 from shake_table_bringup.case import Case
 from shake_table_bringup.node_parameters import graph_parameters
 from shake_table_bringup.run_summary import summarize_run
-from shake_table_graph.registry import NODES, create
+from shake_table_graph.registry import NODES, RUN_NODES, create
 from shake_table_graph.runtime import Runtime
 
 ROOT = Path(__file__).resolve().parents[1]
 #: sitecustomize that injects SHAKE_TABLE_FAULT into the node processes (see its docstring).
 FAULTS = ROOT / 'test' / 'fault_injection'
-GRAPH = tuple(spec.name for spec in NODES)
+GRAPH = RUN_NODES
 
 
 def _stalling(base):
@@ -166,7 +166,7 @@ class ProcessGraph:
         self.params = params
         self.logs = {}
         self.procs: dict[str, subprocess.Popen] = {}
-        for spec in NODES:
+        for spec in (s for s in NODES if not s.optional):
             name = spec.name
             log = open(params.parent / f'{name}.log', 'w')
             self.logs[name] = log

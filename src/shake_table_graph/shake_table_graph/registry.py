@@ -25,6 +25,7 @@ class NodeSpec:
     module: str
     cls: str
     nice: int
+    optional: bool = False       # not part of every run (the live view: shake-table run --live)
 
     def node_class(self):
         """The Node subclass (imported now)."""
@@ -34,13 +35,15 @@ class NodeSpec:
 #: Every node, in the order the launcher starts them (the recorder first, the plant last).
 NODES = (NodeSpec('recorder', 'metrics', 'recorder', 'metrics.recorder_node', 'RecorderNode', 10),
          NodeSpec('scorer', 'metrics', 'scorer', 'metrics.scorer_node', 'ScorerNode', 10),
-         NodeSpec('live', 'metrics', 'live', 'metrics.live_node', 'LiveNode', 10),
+         NodeSpec('live', 'metrics', 'live', 'metrics.live_node', 'LiveNode', 10, optional=True),
          NodeSpec('numerical_structure', 'numerical_structure', 'numerical_structure', 'numerical_structure.node',
                   'NumericalStructureNode', -12),
          NodeSpec('nsbc_controller', 'nsbc_controller', 'nsbc_controller', 'nsbc_controller.node',
                   'NSBCControllerNode', -12),
          NodeSpec('table_plant', 'table_plant', 'table_plant', 'table_plant.node', 'TablePlantNode', -15))
 BY_NAME = {spec.name: spec for spec in NODES}
+#: The nodes of every run (without the optional ones).
+RUN_NODES = tuple(spec.name for spec in NODES if not spec.optional)
 #: ``--launch grouped``: the 1 kHz loop in one process, the metrics nodes in another (created in this order;
 #: a group takes the priority of its first node). ``live`` runs only with ``shake-table run --live``.
 GROUPS = {'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'),
