@@ -72,20 +72,32 @@ class LiveNode(Node):
                         'delivery for both) instead of subscribing a second time')
         from metrics.recorder_node import in_process_recorder
         recorder = in_process_recorder() if share else None
+        self._subscribed = True             # False while own subscriptions wait for the run to start
         if recorder is not None:
             recorder.taps.append(self._tap)            # the recorder filters this run's messages already
             source = 'the recorder of this process'
         else:
-            for topic, cls in {**STEP, **OTHER}.items():
-                qos = latched_qos() if topic in (STATUS_TOPIC, SCORE_TOPIC) else step_qos()
-                self.create_subscription(cls, topic, self._subscriber(topic), qos, raw=True)
-            self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._subscriber(DIAGNOSTICS_TOPIC), 100,
+            # The status first; the rest once a run is running: the plant starts when its state topic has as many
+            # subscribers as it has peers, and an early live view would count as one of them (a run started
+            # before its controller listened: no answer to step 0).
+            self._subscribed = False
+            self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._subscriber(STATUS_TOPIC), latched_qos(),
                                      raw=True)
-            source = 'its own subscriptions'
+            source = 'its own subscriptions, from the start of the run'
         self.create_timer(self.scores_every, self._scores)
         self.create_timer(0.1, self._check_end)
         self.get_logger().info(f'live view: ws://{host}:{self.view.port} (Foxglove or Lichtblick: open connection), '
                                f'per-step topics every {self.decimation} step(s), from {source}')
+
+    def _subscribe_all(self) -> None:
+        """The per-step and the other topics (own subscriptions; once a run is RUNNING)."""
+        self._subscribed = True
+        for topic, cls in {**STEP, **OTHER}.items():
+            if topic != STATUS_TOPIC:
+                qos = latched_qos() if topic == SCORE_TOPIC else step_qos()
+                self.create_subscription(cls, topic, self._subscriber(topic), qos, raw=True)
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._subscriber(DIAGNOSTICS_TOPIC), 100,
+                                 raw=True)
 
     def _tap(self, topic: str, raw: bytes, log_time_ns: int) -> None:
         handler = self._handlers.get(topic)
@@ -142,6 +154,8 @@ class LiveNode(Node):
                     return
                 if status.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED) and not self.follow_any:
                     self._end_at = self._end_at or time.monotonic() + self.linger
+                if status.state != ExperimentStatus.WAITING and not self._subscribed:
+                    self._subscribe_all()
             view.forward(topic, raw, now)
             self.forwarded += 1
         return handle
