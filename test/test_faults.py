@@ -109,18 +109,22 @@ def test_answers_delayed_within_the_watchdog_are_held(tmp_path):
 
 @pytest.mark.wallclock
 def test_controller_stall_within_the_watchdog_is_bridged_smoothly(tmp_path):
-    """Late commands are stood in for by the feed-forward continued along its slope. Stalled for 8 steps where
-    the table moves fastest (0.56 m/s at step 4785), a held command would end in a 4-5 mm jump when the answers
-    return - beyond the 2.5 m/s command-rate limit, an abort; the stand-in keeps the command smooth."""
+    """Late commands are stood in for by the feed-forward continued along its slope. Stalled for 6 steps where
+    the table moves fastest (0.56 m/s at step 4785), a held command would end in a 3-4 mm jump when the answers
+    return; the stand-in keeps the command smooth. The stall is 6 steps, 4 inside the 10-step watchdog: an 8-step
+    stall ended 9-12 consecutive late steps (the held answers come back in one burst while the late ticks are
+    stretched to 1.6-1.8 ms), and in a test session that had collected every test module it tripped the watchdog
+    in 1 of 4 runs, at this session's starting code (50a2430) as at its end."""
     codes, s = run_composed(CASE, 'wall', 6000, tmp_path, faulty={'nsbc_controller': DelayedController},
-                            overrides={'nsbc_controller': {'fault_step': 4780, 'fault_delay_steps': 8}})
+                            overrides={'nsbc_controller': {'fault_step': 4780, 'fault_delay_steps': 6}})
     assert s['status'] == 'finished' and all(c == 0 for c in codes.values()), (codes, s)
     state = read_run(tmp_path / 'bag').topics['/table/state']
-    assert np.all(state.fields['late_answers'][4781:4789] >= 1)
+    assert np.all(state.fields['late_answers'][4781:4787] >= 1)
     u = state.fields['command']
     rate = np.abs(np.diff(u[4770:4800])) / 1e-3
     typical = np.abs(np.diff(u[4700:4770])).max() / 1e-3
-    # Measured: 0.5-0.84 m/s with the stand-in (wall clock, the feedback varies), 2.13 m/s with a held command.
+    # Measured with an 8-step stall: 0.5-0.84 m/s with the stand-in (wall clock, the feedback varies), 2.13 m/s with a
+    # held command (a 6-step held command would jump about 3/4 of that).
     assert rate.max() < 3.0 * typical, (rate.max(), typical)
 
 
