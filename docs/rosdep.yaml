@@ -2,6 +2,13 @@
 # install whose rosdep sources do not define them:
 #   echo "yaml file://$PWD/docs/rosdep.yaml" | sudo tee /etc/ros/rosdep/sources.list.d/50-shake-table.list
 #   rosdep update && rosdep install --from-paths src --ignore-src -y
+python3-distributed-pip:
+  debian:
+    pip:
+      packages: [distributed]
+  ubuntu:
+    pip:
+      packages: [distributed]
 python3-foxglove-sdk-pip:
   debian:
     pip:

@@ -16,6 +16,7 @@
   <exec_depend>shake_table_msgs</exec_depend>
   <exec_depend>shake_table_paper</exec_depend>
   <exec_depend>table_plant</exec_depend>
+  <exec_depend>python3-distributed-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -12,17 +12,21 @@ from the Eq. 17 parameters until identification provides it), or a YAML file::
       - {amplitude: 0.8, structure: nonlinear, controller: ibc, runner: lockstep, mode: nde}
       - {amplitude: 0.8, structure_model: ../examples/structures/shear3.yaml, controller: nsbc, mode: nde}
 
-Each finished case leaves ``DIR/cases/<id>/result.json``; a rerun skips those (resume). Graph cases running in
-parallel get their own ``ROS_DOMAIN_ID`` each, so their topics never meet.
+The cases run as tasks on ``dask.distributed`` (:mod:`~shake_table_bringup.engine`: a local cluster by default, or a
+running scheduler). Each ended case leaves ``DIR/cases/<id>/result.json`` (and ``case.json``, the case itself:
+``shake-table simulate --case`` or ``run --case`` reruns it alone); a rerun skips the finished ones (resume) and
+runs the failed ones again. The studies (robustness, delay mismatch, records) are in
+:mod:`~shake_table_bringup.studies`.
 """
 
 from __future__ import annotations
 
-import json
 import csv
+import json
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, replace
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -47,11 +51,15 @@ class CampaignCase:
 
     case: Case
     runner: str
-    label: str              # 'linear', 'nonlinear' or 'actual' (the paper's column)
+    label: str              # 'linear', 'nonlinear' or 'actual' (the paper's column), or a study's label
+    name: str | None = None                     # the case's id when a study names it
+    params: tuple[tuple[str, float], ...] = ()  # a study's drawn or swept parameters, written with the result
 
     @property
     def case_id(self) -> str:
         """Directory name of the case."""
+        if self.name:
+            return self.name
         return (f'{int(round(self.case.amplitude * 100))}pct-{self.label}-{self.case.controller}-'
                 f'{self.case.mode}-{self.runner}')
 
@@ -134,76 +142,129 @@ def file_matrix(path: Path) -> list[CampaignCase]:
 
 
 def run_one(item: CampaignCase, out_dir: Path) -> dict:
-    """Run one case and store its result (called in a worker process).
+    """Run one case (on a worker of the campaign engine) and return its result.
 
-    Errors come back as CaseError naming the case: some library exceptions do not survive pickling.
+    A graph case writes its run directory into ``out_dir/cases/<id>/run`` (a file system the workers share with
+    the client, on a cluster); the result and the case file are written by the client (:func:`run_campaign`).
     """
-    try:
-        return _run_one(item, out_dir)
-    except Exception as err:  # noqa: BLE001 - re-raised with its text, whatever the type
-        raise CaseError(f'case {item.case_id}: {type(err).__name__}: {err}') from None
-
-
-def _run_one(item: CampaignCase, out_dir: Path) -> dict:
-    case_dir = out_dir / 'cases' / item.case_id
     if item.runner == 'simulate':
         from shake_table_bringup.simulation import simulate
         r = simulate(item.case)
-        result = {'S_f': r.scores.s_f, 'S_t': r.scores.s_t, 'status': r.status, 'steps': r.steps}
-    else:
-        from shake_table_bringup.launch import run_graph
-        clock = 'lockstep' if item.runner == 'lockstep' else 'wall'
-        # Grouped: the launch that keeps every answer within its tick (and the 10 ms watchdog), in processes the
-        # supervisor can bound (a node that dies or hangs ends the case, named).
-        s = run_graph(item.case, case_dir / 'run', clock=clock, launch='grouped').summary
-        result = {k: s.get(k) for k in ('S_f', 'S_t', 'status', 'reason', 'steps', 'late_steps', 'lost_messages',
-                                         'mean_rate_hz', 'exit_code')}
-    result.update({'id': item.case_id, 'amplitude': item.case.amplitude, 'label': item.label,
-                   'controller': item.case.controller, 'mode': item.case.mode, 'runner': item.runner})
-    case_dir.mkdir(parents=True, exist_ok=True)
-    (case_dir / 'result.json').write_text(json.dumps(result, indent=2))
-    return result
+        return {'S_f': r.scores.s_f, 'S_t': r.scores.s_t, 'status': r.status, 'reason': r.reason, 'steps': r.steps}
+    from shake_table_bringup.launch import run_graph
+    clock = 'lockstep' if item.runner == 'lockstep' else 'wall'
+    # Grouped: the launch that keeps every answer within its tick (and the 10 ms watchdog), in processes the
+    # supervisor can bound (a node that dies or hangs ends the case, named).
+    s = run_graph(item.case, out_dir / 'cases' / item.case_id / 'run', clock=clock, launch='grouped').summary
+    return {k: s.get(k) for k in ('S_f', 'S_t', 'status', 'reason', 'steps', 'late_steps', 'lost_messages',
+                                  'mean_rate_hz', 'exit_code')}
 
 
-def _init_worker(base_domain: int, counter) -> None:
-    with counter.get_lock():
-        counter.value += 1
-        os.environ['ROS_DOMAIN_ID'] = str(base_domain + counter.value)
+def describe_result(item: CampaignCase, result: dict) -> dict:
+    """``result`` with the case's identity and parameters: what ``table.csv`` and the summaries are built from."""
+    return {**result, 'id': item.case_id, 'amplitude': item.case.amplitude, 'label': item.label,
+            'controller': item.case.controller, 'mode': item.case.mode, 'runner': item.runner,
+            'params': dict(item.params)}
 
 
-def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int = 1, paper: dict | None = None,
-                 progress=None) -> list[dict]:
-    """Run (or resume) ``items`` and write ``table.md``, ``table.csv`` and ``table.png`` into ``out_dir``."""
-    import multiprocessing
+def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = None, paper: dict | None = None,
+                 progress: Callable[[CampaignProgress], None] | None = None, scheduler: str | None = None,
+                 scheduler_file: str | None = None, wall_jobs: int = 1,
+                 writer: Callable[[list[dict], Path], None] | None = None) -> list[dict]:
+    """Run (or resume) ``items`` on the campaign engine and write the tables into ``out_dir``.
+
+    Parameters
+    ----------
+    items : list of CampaignCase
+        The cases; their ids must be unique.
+    out_dir : Path
+        ``cases/<id>/result.json`` and ``case.json`` per case (a finished one is kept and not run again; a failed
+        one is run again), then ``table.md``, ``table.csv``, ``table.png`` (or the study's ``writer``).
+    jobs : int, optional
+        Worker processes of the local cluster (default: one per core); ignored with a scheduler.
+    scheduler, scheduler_file : str, optional
+        A running ``dask scheduler`` to use instead of a local cluster (:func:`~shake_table_bringup.engine.open_client`).
+    wall_jobs : int
+        Wall-clock graph cases in flight at once.
+    writer : callable, optional
+        ``writer(rows, out_dir)`` instead of the paper-style tables (the studies').
+
+    Returns
+    -------
+    list of dict
+        One result per item, in the items' order (:func:`describe_result`).
+    """
+    ids = [item.case_id for item in items]
+    if len(set(ids)) != len(ids):
+        twice = sorted({i for i in ids if ids.count(i) > 1})
+        raise CaseError(f'the matrix has cases with the same id: {twice[:5]}: give them distinct settings')
     out_dir.mkdir(parents=True, exist_ok=True)
     results: dict[str, dict] = {}
     todo = []
     for item in items:
         done = out_dir / 'cases' / item.case_id / 'result.json'
-        if done.is_file():
-            results[item.case_id] = json.loads(done.read_text())
+        kept = json.loads(done.read_text()) if done.is_file() else None
+        if kept is not None and kept.get('status') != 'failed':
+            results[item.case_id] = kept
         else:
             todo.append(item)
-    total = len(items)
+    state = CampaignProgress(total=len(items), kept=len(results), todo=len(todo))
     if progress:
-        progress(len(results), total, f'{len(results)} kept from an earlier run' if results else 'starting')
+        progress(state)
     if todo:
-        base = int(os.environ.get('ROS_DOMAIN_ID', '0')) + 1
-        # spawn, not fork: a forked child of a process that already runs DDS threads (rclpy) can crash.
-        ctx = multiprocessing.get_context('spawn')
-        counter = ctx.Value('i', 0)
-        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx, initializer=_init_worker,
-                                 initargs=(base, counter)) as pool:
-            futures = {pool.submit(run_one, item, out_dir): item for item in todo}
-            for fut in as_completed(futures):
-                r = fut.result()
-                results[r['id']] = r
-                if progress:
-                    progress(len(results), total, f"{r['id']}: S_f {_pct(r['S_f'])} / S_t {_pct(r['S_t'])}"
-                             + ('' if r['status'] == 'finished' else f" ({r['status']})"))
+        from shake_table_bringup.case import case_to_json
+        from shake_table_bringup.engine import open_client, run_cases
+
+        def finish(item: CampaignCase, result: dict) -> None:
+            row = describe_result(item, result)
+            case_dir = out_dir / 'cases' / item.case_id
+            case_dir.mkdir(parents=True, exist_ok=True)
+            (case_dir / 'case.json').write_text(json.dumps(case_to_json(item.case), indent=1))
+            tmp = case_dir / 'result.json.tmp'          # written whole, then renamed: never half a result
+            tmp.write_text(json.dumps(row, indent=2))
+            tmp.replace(case_dir / 'result.json')
+            results[item.case_id] = row
+            state.record(row)
+            if progress:
+                progress(state)
+        with open_client(jobs or os.cpu_count() or 1, scheduler, scheduler_file) as client:
+            run_cases(client, todo, out_dir, finish, wall_jobs)
     ordered = [results[item.case_id] for item in items]
-    write_tables(ordered, out_dir, paper)
+    if writer is None:
+        write_tables(ordered, out_dir, paper)
+    else:
+        writer(ordered, out_dir)
     return ordered
+
+
+@dataclass
+class CampaignProgress:
+    """Where a campaign is: cases kept from an earlier run, done and failed in this one, and the time left."""
+
+    total: int
+    kept: int
+    todo: int
+    done: int = 0
+    failed: int = 0
+    last: str = ''
+    started: float = field(default_factory=time.monotonic)
+
+    def record(self, row: dict) -> None:
+        """Count one ended case."""
+        self.done += 1
+        if row['status'] == 'failed':
+            self.failed += 1
+            self.last = f"{row['id']}: failed: {row.get('error', '')}"[:160]
+        else:
+            self.last = (f"{row['id']}: S_f {_pct(row['S_f'])} / S_t {_pct(row['S_t'])}"
+                         + ('' if row['status'] == 'finished' else f" ({row['status']})"))
+
+    @property
+    def eta_s(self) -> float | None:
+        """Estimated seconds left (the mean time per case of this run so far), None before the first case."""
+        if not self.done:
+            return None
+        return (time.monotonic() - self.started) / self.done * (self.todo - self.done)
 
 
 def _pct(value, spec: str = '.2f') -> str:
@@ -254,15 +315,29 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
     plt.close(fig)
 
 
-def progress_printer(stream=None):
-    """``show(done, total, what)``: a progress bar of the cases
+def progress_printer(stream=None) -> Callable[[CampaignProgress], None]:
+    """A progress bar of a campaign: cases done / failed / total and the estimated time left
     (:class:`~shake_table_bringup.formatting.ProgressLine`)."""
     line = ProgressLine(stream)
 
-    def show(done: int, total: int, what: str) -> None:
+    def show(p: CampaignProgress) -> None:
+        ended = p.kept + p.done
         width = 30
-        fill = int(width * done / total) if total else width
-        line(f"[{'#' * fill}{'.' * (width - fill)}] {done}/{total} {what}")
-        if done == total:
+        fill = int(width * ended / p.total) if p.total else width
+        eta = p.eta_s
+        left = '' if eta is None or p.done == p.todo else f', ~{_duration(eta)} left'
+        kept = f', {p.kept} kept from an earlier run' if p.kept else ''
+        line(f"[{'#' * fill}{'.' * (width - fill)}] {ended}/{p.total} done, {p.failed} failed{kept}{left}"
+             + (f'  {p.last}' if p.last else ''))
+        if ended == p.total:
             line.close()
     return show
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    if seconds < 60:
+        return f'{seconds} s'
+    if seconds < 3600:
+        return f'{seconds // 60} min {seconds % 60:02d} s'
+    return f'{seconds // 3600} h {seconds % 3600 // 60:02d} min'

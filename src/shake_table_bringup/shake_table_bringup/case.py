@@ -170,3 +170,69 @@ def on_actual_table(case: Case) -> Case:
     from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
     return replace(case, table=ACTUAL_TABLE,
                    structure_params=replace(ACTUAL_STRUCTURE, trilinear=case.structure_params.trilinear))
+
+
+#: The format tag of a case file (``case.json``: a campaign writes one beside each case's result).
+CASE_FORMAT = 'shake-table-case/1'
+
+
+def case_to_json(case: Case) -> dict:
+    """``case`` as a JSON-ready document that :func:`read_case` turns back into the same case, to the last bit
+    (floats are written as Python's shortest repr, which reads back exactly)."""
+    return {'format': CASE_FORMAT, 'case': asdict(case)}
+
+
+def read_case(path: str | Path) -> Case:
+    """The case of a ``case.json`` (:func:`case_to_json`), validated; CaseError names the file and the field."""
+    import json
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text())
+    except (OSError, ValueError) as err:
+        raise CaseError(f'{p}: cannot read the case file: {err}') from err
+    if not isinstance(doc, dict) or doc.get('format') != CASE_FORMAT or not isinstance(doc.get('case'), dict):
+        raise CaseError(f'{p}: not a case file (expected {{"format": "{CASE_FORMAT}", "case": {{...}}}}, as a '
+                        'campaign writes in cases/<id>/case.json)')
+    try:
+        case = _from_json(Case, doc['case'], 'case')
+        case.validate()
+    except CaseError as err:
+        raise CaseError(f'{p}: {err}') from err
+    return case
+
+
+def _from_json(cls: type, value: object, where: str):
+    """An instance of the dataclass ``cls`` from its ``asdict`` form (nested dataclasses, tuples, dicts)."""
+    import typing
+    from dataclasses import fields, is_dataclass
+    if not isinstance(value, dict):
+        raise CaseError(f'{where}: expected a mapping, got {type(value).__name__}')
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in fields(cls)}
+    unknown = set(value) - names
+    if unknown:
+        raise CaseError(f'{where}: unknown field(s) {sorted(unknown)}; allowed: {sorted(names)}')
+
+    def convert(tp, v, at: str):
+        if v is None:
+            return None
+        origin, args = typing.get_origin(tp), typing.get_args(tp)
+        if origin in (typing.Union, __import__('types').UnionType):
+            return convert(next(a for a in args if a is not type(None)), v, at)
+        if is_dataclass(tp):
+            return _from_json(tp, v, at)
+        if origin is tuple:
+            if not isinstance(v, (list, tuple)):
+                raise CaseError(f'{at}: expected a list, got {v!r}')
+            kinds = [args[0]] * len(v) if len(args) == 2 and args[1] is Ellipsis else list(args)
+            if len(kinds) != len(v):
+                raise CaseError(f'{at}: expected {len(kinds)} values, got {len(v)}')
+            return tuple(convert(k, x, f'{at}[{i}]') for i, (k, x) in enumerate(zip(kinds, v)))
+        if origin is dict:
+            return {key: convert(args[1], x, f'{at}.{key}') for key, x in v.items()}
+        if tp is float:
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise CaseError(f'{at}: expected a number, got {v!r}')
+            return float(v)
+        return v
+    return cls(**{name: convert(hints[name], v, f'{where}.{name}') for name, v in value.items()})

@@ -40,10 +40,15 @@ EXIT_STATUSES = ('exit status: 0 finished; 2 a parameter, file or option error (
 
 
 def _mode_option(p: argparse.ArgumentParser, default: str) -> None:
-    p.add_argument('--mode', choices=MODES, default=default,
-                   help='; '.join(f'{m}: {MODE_HELP[m]}' for m in MODES) + f' (default {default})')
+    # No argparse default: ``--case`` refuses a --mode given beside it (commands.case_from applies the default).
+    p.add_argument('--mode', choices=MODES, help='; '.join(f'{m}: {MODE_HELP[m]}' for m in MODES)
+                   + f' (default {default})')
+    p.set_defaults(default_mode=default)
 
 def _case_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--case', metavar='CASE.json',
+                   help='run exactly the case of a case file (a campaign writes one per case: '
+                        'OUT/cases/<id>/case.json); the case options below (and --mode) are then not allowed')
     p.add_argument('--record', metavar='FILE',
                    help='ground-motion record: PEER .AT2 (in the units of its header, g) or two-column '
                         'time,acceleration text/CSV (m/s2); default: the built-in seeded synthetic motion (40 s, '
@@ -212,23 +217,45 @@ def build_parser() -> argparse.ArgumentParser:
     _table_options(p)
     p.set_defaults(handler='cmd_sysid')
 
-    p = sub.add_parser('campaign', help='run a matrix of cases and tabulate them beside the paper',
-                       description='Run the cases of paper Table 1, 2 or 3 (or of a YAML file: see '
-                                   'shake_table_bringup/campaign.py), resumable (finished cases are kept) and in '
-                                   'parallel; write OUT/table.md, table.csv and table.png.',
+    p = sub.add_parser('campaign', help='run a matrix of cases or a study, on a local Dask cluster or a scheduler',
+                       description='Run the cases of paper Table 1, 2 or 3, a study (robustness, delay mismatch, '
+                                   'records) or a campaign YAML file as tasks on dask.distributed: a local cluster '
+                                   'of worker processes by default, or a running "dask scheduler" '
+                                   '(docs/studies.md). Resumable: finished cases are kept, failed ones run again. '
+                                   'Writes OUT/table.csv (every case, with its parameters) and OUT/cases/<id>/ '
+                                   '(result.json; case.json, which "simulate --case" reruns alone); the paper '
+                                   'matrices also table.md and table.png, the studies summary.md/.json and figures.',
                        epilog='exit status: 0 every case finished; 2 an option or file error; 3 a case did not '
-                              'finish')
-    p.add_argument('--matrix', required=True, metavar='table1|table2|table3|FILE.yaml',
+                              'finish (failed, aborted or incomplete: see table.csv)')
+    p.add_argument('--matrix', required=True, nargs='+', metavar='NAME',
                    help='table1: the offline simulation (9 cases); table2: the NDE graph on the wall clock (9 '
-                        'cases, ~7 min); table3: the table carrying the steel structure (3 cases); or a campaign '
-                        'YAML file')
+                        'cases, ~7 min); table3: the table carrying the steel structure (3 cases); robustness: '
+                        'perturbed plants, IBC and NSBC on the same seeded draws; delay-mismatch: the model delay '
+                        'swept against the table\'s; "records DIR": every record of DIR; a study YAML file '
+                        '("study: robustness" ...); or a campaign YAML file (shake_table_bringup/campaign.py)')
     p.add_argument('--out', required=True, metavar='DIR',
                    help='campaign directory: DIR/cases/<case>/ and the tables; an existing one is resumed')
-    p.add_argument('--jobs', type=int, default=1, metavar='N', help='cases run in parallel (default 1)')
+    study = p.add_argument_group('studies', 'override the study\'s settings (shake_table_bringup/studies.py)')
+    study.add_argument('--samples', type=int, metavar='N', help='robustness: perturbed plants drawn (default 100)')
+    study.add_argument('--seed', type=int, metavar='S',
+                       help='robustness: seed of the draws; the same seed gives the same draws on any cluster '
+                            '(default 1)')
+    study.add_argument('--amplitudes', type=float, nargs='+', metavar='A',
+                       help='records: the amplitudes of every record (default 0.5 0.8)')
+    engine = p.add_argument_group('engine', 'where the cases run (dask.distributed)')
+    engine.add_argument('--jobs', type=int, metavar='N',
+                        help='worker processes of the local cluster (default: one per core)')
+    engine.add_argument('--scheduler', metavar='ADDRESS',
+                        help='run on the cluster of a running "dask scheduler" (tcp://host:8786) instead; graph '
+                             'cases need workers started with --resources ros_graph=1')
+    engine.add_argument('--scheduler-file', metavar='FILE', help='the same, by the scheduler\'s --scheduler-file')
+    engine.add_argument('--wall-jobs', type=int, default=1, metavar='N',
+                        help='wall-clock graph cases in flight at once (default 1: a wall-clock graph needs the '
+                             'cores of its machine to hold the 1 kHz tick)')
     p.add_argument('--runner', choices=('simulate', 'lockstep', 'wall'),
                    help='override how every case runs: simulate (offline), lockstep (the graph, deterministic), '
                         'wall (the graph at 1 kHz) (default: each case\'s own, as the matrix says)')
-    p.add_argument('--record', metavar='FILE', help='JMA Kobe NS record for the paper matrices (default: '
+    p.add_argument('--record', metavar='FILE', help='JMA Kobe NS record for the paper matrices and studies (default: '
                                                     '../shared/data/records/kobe_jma_1995/RSN1106_KOBE_KJM000.AT2)')
     p.add_argument('--actual', action='store_true', help='every case on ' + ACTUAL_HELP + ' (table3 is on it '
                                                          'already)')
@@ -236,10 +263,11 @@ def build_parser() -> argparse.ArgumentParser:
     _structure_model_option(p)
     p.set_defaults(handler='cmd_campaign')
 
-    p = sub.add_parser('report', help='compare runs side by side (HTML and markdown)',
+    p = sub.add_parser('report', help='compare runs side by side, and campaigns (HTML and markdown)',
                        description='One self-contained HTML page (figures embedded) and a markdown summary of '
-                                   'the runs, with the paper\'s values where a run is one of the paper\'s cases.')
-    p.add_argument('runs', nargs='+', metavar='RUN_DIR', help='--out directories of shake-table run')
+                                   'the runs, with the paper\'s values where a run is one of the paper\'s cases; '
+                                   'a campaign directory adds its summary table and figures.')
+    p.add_argument('runs', nargs='+', metavar='DIR', help='--out directories of shake-table run or campaign')
     p.add_argument('--out', required=True, metavar='DIR', help='output directory: report.html and report.md')
     p.set_defaults(handler='cmd_report')
     return parser

@@ -20,9 +20,13 @@ if TYPE_CHECKING:
     from shake_table_bringup.case import Case
 
 
-def case_from(args: argparse.Namespace, mode: str) -> Case:
-    """The case the options of ``simulate``/``run`` describe."""
+def case_from(args: argparse.Namespace, mode: str | None) -> Case:
+    """The case the options of ``simulate``/``run`` describe (or the case file of ``--case``); ``mode`` None is
+    the command's default mode."""
     from shake_table_bringup.case import Case, on_actual_table
+    if getattr(args, 'case', None):
+        return _case_file(args, mode)
+    mode = mode or args.default_mode
     if args.no_noise:
         noise: SensorNoise | None = None
     elif args.noise_seed is not None:
@@ -40,6 +44,29 @@ def case_from(args: argparse.Namespace, mode: str) -> Case:
     if args.model:
         from shake_table_bringup.sysid import with_model
         case = with_model(case, args.model)
+    if getattr(args, 'feedback_gain', None) is not None:
+        from dataclasses import replace
+        case = replace(case, settings=replace(case.settings, feedback_gain=args.feedback_gain))
+    if hasattr(args, 'limit'):
+        case = with_safety(case, args)
+    return case
+
+
+#: The case options ``--case`` replaces, with their defaults: given with ``--case``, they are an error.
+_CASE_OPTIONS = {'record': None, 'units': None, 'amplitude': 1.0, 'window': None, 'structure': 'nonlinear',
+                 'controller': 'nsbc', 'actual': False, 'model': None, 'structure_model': None, 'noise_seed': None,
+                 'no_noise': False}
+
+
+def _case_file(args: argparse.Namespace, mode: str) -> Case:
+    from shake_table_bringup.case import read_case
+    given = sorted(f"--{k.replace('_', '-')}" for k, default in _CASE_OPTIONS.items()
+                   if getattr(args, k, default) != default)
+    if given:
+        raise CaseError(f'--case {args.case}: the case file sets the case; drop {", ".join(given)}')
+    case = read_case(args.case)
+    if mode is not None:
+        raise CaseError(f'--case {args.case}: the case file sets the mode ({case.mode}); drop --mode')
     if getattr(args, 'feedback_gain', None) is not None:
         from dataclasses import replace
         case = replace(case, settings=replace(case.settings, feedback_gain=args.feedback_gain))
@@ -140,32 +167,105 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    """A matrix of cases, resumable and parallel, tabulated beside the paper."""
+    """A matrix of cases or a study on the campaign engine, resumable, tabulated."""
+    from dataclasses import replace
     from pathlib import Path
 
     from shake_table_bringup.campaign import file_matrix, paper_matrix, progress_printer, run_campaign
     from shake_table_paper.results import TABLES
-    if args.matrix in TABLES:
-        items, paper = paper_matrix(args.matrix, args.record), TABLES[args.matrix]
+    study = _study_of(args)
+    paper, writer = None, None
+    if study is not None:
+        from shake_table_bringup.studies import study_matrix, study_writer
+        items, writer = study_matrix(study), study_writer(study)
+    elif len(args.matrix) != 1:
+        raise CaseError(f'--matrix {" ".join(args.matrix)}: only "records" takes an argument (the directory)')
+    elif args.matrix[0] in TABLES:
+        items, paper = paper_matrix(args.matrix[0], args.record), TABLES[args.matrix[0]]
     else:
-        items, paper = file_matrix(Path(args.matrix)), None
-    from dataclasses import replace
+        items = file_matrix(Path(args.matrix[0]))
     if args.actual:
         from shake_table_bringup.case import on_actual_table
         items = [replace(item, case=on_actual_table(item.case)) for item in items]
     if args.runner:
         items = [replace(item, runner=args.runner) for item in items]
     if args.structure_model:
+        if study is not None and study.kind == 'robustness':
+            raise CaseError('--structure-model: the robustness study perturbs the paper\'s SDOF (k1, c1, yield '
+                            'displacement); give the structure of the others in the study file or run them without it')
         from shake_table_bringup.case import with_structure_model
         items = [replace(item, case=with_structure_model(item.case, args.structure_model)) for item in items]
     if args.model:
         from shake_table_bringup.sysid import with_model
         items = [replace(item, case=with_model(item.case, args.model)) for item in items]
     check_output_dir(args.out)
-    rows = run_campaign(items, Path(args.out), jobs=args.jobs, paper=paper, progress=progress_printer())
-    print((Path(args.out) / 'table.md').read_text(), end='')
-    print(f'written   {args.out}/table.md, table.csv, table.png')
-    return 0 if all(r['status'] == 'finished' for r in rows) else 3
+    out = Path(args.out)
+    print(f'campaign  {len(items)} cases on '
+          + (f'the cluster of {args.scheduler or args.scheduler_file}' if args.scheduler or args.scheduler_file
+             else f'a local cluster of {args.jobs or _cores()} worker processes') + f', into {out}/', flush=True)
+    rows = run_campaign(items, out, jobs=args.jobs, paper=paper, progress=progress_printer(),
+                        scheduler=args.scheduler, scheduler_file=args.scheduler_file, wall_jobs=args.wall_jobs,
+                        writer=writer)
+    if study is None:
+        print((out / 'table.md').read_text(), end='')
+        print(f'written   {out}/table.md, table.csv, table.png')
+    else:
+        print((out / 'summary.md').read_text(), end='')
+        figures = ', '.join(sorted(p.name for p in out.glob('*.png')))
+        print(f'written   {out}/table.csv, summary.md, summary.json, {figures}')
+    failed = [r for r in rows if r['status'] != 'finished']
+    for r in failed[:5]:
+        print(f"not finished: {r['id']}: {r['status']}: {r.get('error') or r.get('reason') or ''}", file=sys.stderr)
+    if len(failed) > 5:
+        print(f'not finished: {len(failed) - 5} more (table.csv)', file=sys.stderr)
+    return 0 if not failed else 3
+
+
+def _cores() -> int:
+    import os
+    return os.cpu_count() or 1
+
+
+def _study_of(args: argparse.Namespace):
+    """The study that ``--matrix`` names (with ``--samples``, ``--seed``, ``--amplitudes``, ``--record``), or
+    None for a paper matrix or a campaign file."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from shake_table_bringup.studies import STUDIES, Study, read_study
+    name, rest = args.matrix[0], args.matrix[1:]
+    study = None
+    if name in STUDIES:
+        if name == 'records':
+            if len(rest) != 1:
+                raise CaseError('--matrix records DIR: give the directory of the records')
+            study = Study(kind=name, records=rest[0])
+        elif rest:
+            raise CaseError(f'--matrix {name} takes no argument, got {" ".join(rest)}')
+        else:
+            study = Study(kind=name)
+    elif name.endswith(('.yaml', '.yml')) and not rest:
+        import yaml
+        try:
+            doc = yaml.safe_load(Path(name).read_text())
+        except (OSError, yaml.YAMLError):
+            doc = None                   # file_matrix names the error
+        if isinstance(doc, dict) and 'study' in doc:
+            study = read_study(Path(name))
+    if study is None:
+        for option in ('samples', 'seed', 'amplitudes'):
+            if getattr(args, option) is not None:
+                raise CaseError(f'--{option} is for the studies (--matrix robustness, delay-mismatch, records DIR or '
+                                'a study file)')
+        return None
+    changes = {k: getattr(args, k) for k in ('samples', 'seed') if getattr(args, k) is not None}
+    if args.amplitudes:
+        changes['amplitudes'] = tuple(args.amplitudes)
+    if args.record:
+        changes['record'] = args.record
+    study = replace(study, **changes)
+    study.validate('--matrix ' + ' '.join(args.matrix))
+    return study
 
 
 def cmd_report(args: argparse.Namespace) -> int:

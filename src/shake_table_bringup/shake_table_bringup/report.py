@@ -64,14 +64,58 @@ HEAD = ['run', 'case', 'duration [s]', 'S_f / S_t [%]', 'paper S_f / S_t (the 40
         'late steps', 'lost', 'status']
 
 
+def is_campaign_dir(path: Path) -> bool:
+    """Whether ``path`` is the ``--out`` of ``shake-table campaign`` (its table.csv and cases/)."""
+    return (path / 'table.csv').is_file() and (path / 'cases').is_dir()
+
+
+def _campaign_section(path: Path) -> tuple[str, list[str]]:
+    """A campaign's markdown (its summary.md, or table.md) and its figures as HTML parts."""
+    md_file = path / 'summary.md' if (path / 'summary.md').is_file() else path / 'table.md'
+    md = md_file.read_text() if md_file.is_file() else ''
+    parts = [f'<h2>campaign {html.escape(path.name)}</h2>', _markdown_table_html(md)]
+    for fig in sorted(path.glob('*.png')):
+        data = base64.b64encode(fig.read_bytes()).decode()
+        parts.append(f'<h3>{html.escape(fig.stem.replace("_", " "))}</h3><img style="max-width:1200px" '
+                     f'src="data:image/png;base64,{data}">')
+    return f'## campaign {path.name}\n\n' + '\n'.join(l for l in md.splitlines() if not l.startswith('# ')).strip() \
+        + '\n', parts
+
+
+def _markdown_table_html(md: str) -> str:
+    rows = [line.strip('|').split('|') for line in md.splitlines() if line.startswith('|') and '---' not in line]
+    if not rows:
+        return ''
+    head, body = rows[0], rows[1:]
+    return ('<table><tr>' + ''.join(f'<th>{html.escape(c.strip())}</th>' for c in head) + '</tr>'
+            + ''.join('<tr>' + ''.join(f'<td>{html.escape(c.strip())}</td>' for c in r) + '</tr>' for r in body)
+            + '</table>')
+
+
 def write_report(run_dirs: list[Path], out: Path) -> tuple[Path, Path]:
-    """Write ``out/report.html`` (figures embedded) and ``out/report.md``; return both paths."""
-    runs = [load_run(Path(d)) for d in run_dirs]
+    """Write ``out/report.html`` (figures embedded) and ``out/report.md``; return both paths.
+
+    A directory may be a run (``shake-table run --out``) or a campaign (``shake-table campaign --out``): the runs
+    are compared side by side, each campaign gets its summary table and figures.
+    """
+    campaigns = [Path(d) for d in run_dirs if is_campaign_dir(Path(d))]
+    runs = [load_run(Path(d)) for d in run_dirs if not is_campaign_dir(Path(d))]
     out.mkdir(parents=True, exist_ok=True)
+    sections = [_campaign_section(c) for c in campaigns]
+    md_path = out / 'report.md'
+    if not runs:
+        md_path.write_text('# Shake-table campaigns\n\n' + '\n'.join(m for m, _ in sections))
+        html_path = out / 'report.html'
+        html_path.write_text('\n'.join(['<!doctype html><html><head><meta charset="utf-8"><title>Shake-table '
+                                        'campaigns</title><style>body{font-family:sans-serif;margin:2em} '
+                                        'table{border-collapse:collapse} td,th{border:1px solid #999;padding:4px '
+                                        '8px}</style></head><body><h1>Shake-table campaigns</h1>',
+                                        *[p for _, ps in sections for p in ps], '</body></html>']))
+        return html_path, md_path
     md = ['| ' + ' | '.join(HEAD) + ' |', '|' + '---|' * len(HEAD)]
     md += ['| ' + ' | '.join(_row(r)) + ' |' for r in runs]
-    md_path = out / 'report.md'
-    md_path.write_text('# Shake-table NDE runs\n\n' + '\n'.join(md) + '\n')
+    md_path.write_text('# Shake-table NDE runs\n\n' + '\n'.join(md) + '\n'
+                       + ''.join('\n' + m for m, _ in sections))
     parts = ['<!doctype html><html><head><meta charset="utf-8"><title>Shake-table NDE runs</title><style>',
              'body{font-family:sans-serif;margin:2em} table{border-collapse:collapse} td,th{border:1px solid #999;'
              'padding:4px 8px} .grid{display:grid;grid-template-columns:repeat(%d,1fr);gap:8px} img{width:100%%}'
@@ -92,6 +136,7 @@ def write_report(run_dirs: list[Path], out: Path) -> tuple[Path, Path]:
             else:
                 parts.append('<div>-</div>')
         parts.append('</div>')
+    parts += [p for _, ps in sections for p in ps]
     parts.append('</body></html>')
     html_path = out / 'report.html'
     html_path.write_text('\n'.join(parts))
