@@ -151,11 +151,46 @@ def run_one(item: CampaignCase, out_dir: Path) -> dict:
         from shake_table_bringup.simulation import simulate
         r = simulate(item.case)
         return {'S_f': r.scores.s_f, 'S_t': r.scores.s_t, 'status': r.status, 'reason': r.reason, 'steps': r.steps}
-    from shake_table_bringup.launch import run_graph
+    return _run_graph_case(item, out_dir)
+
+
+#: A graph case's run may take this long beyond five times its duration before it is killed (its own supervisor
+#: bounds every wait of the run; this bounds the worker's wait for the run).
+GRAPH_CASE_SLACK_S = 180.0
+
+
+def _run_graph_case(item: CampaignCase, out_dir: Path) -> dict:
+    """``shake-table run --case`` of the case in a process of its own: a run installs its signal handlers (a
+    Dask worker runs tasks in threads) and is the very command a user reruns it with."""
+    import shutil
+    import subprocess
+    import sys
+
+    from shake_table_bringup.case import case_to_json
+    case_dir = out_dir / 'cases' / item.case_id
+    run_dir = case_dir / 'run'
+    if run_dir.exists():            # what an earlier attempt that did not finish left behind
+        shutil.rmtree(run_dir)
+    case_dir.mkdir(parents=True, exist_ok=True)
+    case_file = case_dir / 'case.json'
+    case_file.write_text(json.dumps(case_to_json(item.case), indent=1))
     clock = 'lockstep' if item.runner == 'lockstep' else 'wall'
     # Grouped: the launch that keeps every answer within its tick (and the 10 ms watchdog), in processes the
     # supervisor can bound (a node that dies or hangs ends the case, named).
-    s = run_graph(item.case, out_dir / 'cases' / item.case_id / 'run', clock=clock, launch='grouped').summary
+    command = [sys.executable, '-m', 'shake_table_bringup.cli', 'run', '--case', str(case_file), '--clock', clock,
+               '--launch', 'grouped', '--out', str(run_dir)]
+    timeout = GRAPH_CASE_SLACK_S + 5.0 * item.case.reference().acceleration.size * 1e-3
+    log = case_dir / 'run.log'
+    with open(log, 'w') as f:
+        try:
+            code = subprocess.run(command, stdout=f, stderr=subprocess.STDOUT, timeout=timeout).returncode
+        except subprocess.TimeoutExpired:
+            raise CaseError(f'the run did not end within {timeout:.0f} s (killed; its log: {log})') from None
+    summary_path = run_dir / 'summary.json'
+    if not summary_path.is_file():
+        tail = log.read_text().strip().splitlines()[-3:]
+        raise CaseError(f'the run wrote no summary (exit status {code}): {" / ".join(tail)}')
+    s = json.loads(summary_path.read_text())
     return {k: s.get(k) for k in ('S_f', 'S_t', 'status', 'reason', 'steps', 'late_steps', 'lost_messages',
                                   'mean_rate_hz', 'exit_code')}
 

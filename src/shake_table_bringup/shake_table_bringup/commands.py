@@ -202,7 +202,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     out = Path(args.out)
     print(f'campaign  {len(items)} cases on '
           + (f'the cluster of {args.scheduler or args.scheduler_file}' if args.scheduler or args.scheduler_file
-             else f'a local cluster of {args.jobs or _cores()} worker processes') + f', into {out}/', flush=True)
+             else f'a local cluster of {args.jobs or _cores()} worker process(es)') + f', into {out}/', flush=True)
     rows = run_campaign(items, out, jobs=args.jobs, paper=paper, progress=progress_printer(),
                         scheduler=args.scheduler, scheduler_file=args.scheduler_file, wall_jobs=args.wall_jobs,
                         writer=writer)

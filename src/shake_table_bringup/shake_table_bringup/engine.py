@@ -124,7 +124,7 @@ def open_client(jobs: int, scheduler: str | None = None, scheduler_file: str | N
         return
     if jobs < 1:
         raise CaseError(f'--jobs must be >= 1, got {jobs}')
-    cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None,
+    cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=':0',
                            resources={GRAPH_RESOURCE: 1}, silence_logs=logging.ERROR)
     try:
         client = Client(cluster, timeout=CONNECT_TIMEOUT_S)
