@@ -4,7 +4,6 @@ worker, failed cases, resume."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys

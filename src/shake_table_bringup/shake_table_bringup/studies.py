@@ -320,22 +320,23 @@ def _finished(rows: list[dict], controller: str) -> list[dict]:
 def _robustness_figure(rows: list[dict], out_dir: Path) -> None:
     plt = _pyplot()
     controllers = list(dict.fromkeys(r['controller'] for r in rows))
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    for ax, key in zip(axes, ('S_t', 'S_f')):
-        values = [[r[key] for r in _finished(rows, c)] for c in controllers]
-        flat = [v for vs in values for v in vs]
-        if flat:
-            bins = np.linspace(min(flat), max(flat), 40) if max(flat) > min(flat) else 10
-            for c, vs in zip(controllers, values):
-                ax.hist(vs, bins=bins, alpha=0.6, label=f'{c.upper()} (n={len(vs)}, 5th pct '
-                        f'{np.percentile(vs, 5):.2f} %)' if vs else c.upper())
-        ax.set_xlabel(f'{key} [%]')
-        ax.set_ylabel('cases')
-        ax.grid(alpha=0.3)
-        ax.legend(loc='upper left')
+    # one panel per score and controller, each on its own range: NSBC's spread is a hundredth of IBC's
+    fig, axes = plt.subplots(2, len(controllers), figsize=(5.5 * len(controllers), 7), squeeze=False)
+    for row, key in enumerate(('S_t', 'S_f')):
+        for col, c in enumerate(controllers):
+            ax = axes[row, col]
+            values = [r[key] for r in _finished(rows, c)]
+            if values:
+                ax.hist(values, bins=30, color=f'C{col}', alpha=0.8)
+                stats = statistics(values)
+                ax.axvline(stats['p5'], color='k', ls='--', lw=1, label=f"5th percentile {stats['p5']:.2f} %")
+                ax.axvline(stats['mean'], color='k', lw=1, label=f"mean {stats['mean']:.2f} %")
+                ax.legend(loc='upper left', fontsize=8)
+            ax.set_title(f'{c.upper()}: {key} over {len(values)} perturbed plants')
+            ax.set_xlabel(f'{key} [%]')
+            ax.set_ylabel('cases')
+            ax.grid(alpha=0.3)
     fig.suptitle('Robustness: S_t and S_f over the perturbed plants, the controller on its nominal model')
-    axes[0].set_title('S_t (table acceleration tracking)')
-    axes[1].set_title('S_f (structure response)')
     fig.tight_layout()
     fig.savefig(out_dir / 'distribution.png', dpi=100)
     plt.close(fig)
