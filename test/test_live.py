@@ -106,7 +106,7 @@ def test_a_client_that_stops_reading_for_10_s_changes_nothing_in_the_run(tmp_pat
     """Wall clock, 14 s: the same run without a client and with one that reads nothing for 10 s after its first
     100 messages. Lost messages stay 0; late steps stay within the run-to-run spread of the default run on this
     machine (0-4 in the six wall runs of docs/structures.md' table: 4 is the allowance). The client loses
-    messages (its queue of 1024 overflows) and reads again afterwards."""
+    messages (its queue of 4096 overflows) and reads again afterwards."""
     case = Case(mode='nde', window=(0.0, 14.0), amplitude=0.5)
     without = run_graph(case, tmp_path / 'without', clock='wall', launch='grouped').summary
     port = free_port()

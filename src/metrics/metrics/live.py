@@ -76,7 +76,9 @@ class LiveView:
     dt : float
         Control period [s].
     backlog : int
-        Messages queued per client before its oldest are dropped.
+        Messages queued per client before its oldest are dropped: 4096 is about 1.3 s of the run at 1 kHz (about
+        3.1 messages a step), 0.6 s of a lockstep run at its ~2 kHz. (1024, 0.15 s of a lockstep run, dropped a
+        message for a client that was reading, in one of the test suite's runs.)
 
     Raises
     ------
@@ -85,7 +87,7 @@ class LiveView:
     """
 
     def __init__(self, topics: dict[str, str], host: str = '127.0.0.1', port: int = DEFAULT_PORT,
-                 window_s: float = 5.0, dt: float = 0.001, backlog: int = 1024) -> None:
+                 window_s: float = 5.0, dt: float = 0.001, backlog: int = 4096) -> None:
         import foxglove
         store = project_typestore()
         try:
