@@ -1,9 +1,12 @@
 """Benchmark (not a test): timing of the NDE graph in each configuration, side by side in one run.
 
     scripts/bench bench/loop_timing.py [--duration S] [--json FILE]
+    scripts/bench bench/loop_timing.py --baseline REV [--rounds N] [--duration S]
 
 Configurations: one process per node vs composed in one process, each with rclpy's EventsExecutor (used by
-the nodes) and with SingleThreadedExecutor (the baseline). Case: the default run (built-in motion, nonlinear
+the nodes) and with SingleThreadedExecutor (the baseline). With ``--baseline REV``: the default launch (grouped)
+of this checkout and of REV (built in a temporary directory, bench/baseline.py), measured in turn, ``--rounds``
+runs each, medians and their ratio; the loop process's CPU per step is ``cpu_s['loop']`` / steps. Case: the default run (built-in motion, nonlinear
 structure, NSBC, NDE, wall clock). Every figure comes from the run's bag (``summary.json``). Before each
 configuration the machine's Python speed is measured (``platform_probe.speed``, ns per loop iteration): on the
 shared development machine it has varied 2-5x within an hour, and every figure of the graph moves with it.
@@ -15,6 +18,7 @@ import argparse
 import json
 import os
 import platform
+import sys
 import tempfile
 from dataclasses import replace
 from pathlib import Path
@@ -33,22 +37,79 @@ COLUMNS = [('speed_ns', 'speed ns', '.0f'), ('mean_rate_hz', 'rate Hz', '.2f'), 
            ('hop_controller_p99_ms', 'ctl p99', '.3f'), ('lost_messages', 'lost', 'd')]
 
 
+def measure(launch: str, duration: float, out: Path) -> dict:
+    """One wall-clock run of the default case in ``launch``: the summary's timing, CPU and steps."""
+    # The timing is measured, not guarded: a watchdog of 100 s lets every configuration run its course.
+    case = Case(mode='nde', safety=replace(SafetySettings(), watchdog_steps=100_000))
+    speed_ns = speed(repeat=3)['loop_ns_per_iteration']
+    s = run_graph(case, out, clock='wall', launch=launch, duration=duration).summary
+    return ({k: s.get(k) for k, _, _ in COLUMNS} | {'speed_ns': speed_ns, 'cpu_s': s.get('cpu_s'),
+                                                    'S_t': s.get('S_t'), 'steps': s.get('steps'),
+                                                    'late_steps': s.get('late_steps'), 'status': s.get('status')})
+
+
+BASELINE_ROWS = [('loop CPU us/step', lambda r: 1e6 * r['cpu_s']['loop'] / r['steps'], '.0f'),
+                 ('metrics CPU us/step', lambda r: 1e6 * r['cpu_s']['metrics'] / r['steps'], '.0f'),
+                 ('late steps', lambda r: r['late_steps'], '.0f'), ('lost', lambda r: r['lost_messages'], '.0f'),
+                 ('period p50 ms', lambda r: r['period_p50_ms'], '.3f'),
+                 ('period p99 ms', lambda r: r['period_p99_ms'], '.3f'),
+                 ('periods > 2 ms', lambda r: r['periods_over_2ms'], '.0f'),
+                 ('answered in tick', lambda r: r['answered_within_tick'], '.4f'),
+                 ('speed probe ns', lambda r: r['speed_ns'], '.1f')]
+
+
+def compare(rev: str, rounds: int, duration: float, json_path: str | None) -> None:
+    """The default launch of this checkout and of ``rev``, in turn, ``rounds`` runs each."""
+    from baseline import baseline, current, median
+    sides = [baseline(rev), current()]
+    runs: dict[str, list[dict]] = {side.name: [] for side in sides}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(rounds):
+            for side in sides:
+                out = Path(tmp) / f'{i}-{side.name.replace(" ", "_")}.json'
+                side.run([sys.executable, str(Path(__file__).resolve()), '--one', 'grouped', '--duration',
+                          str(duration), '--json', str(out)], timeout=duration * 10 + 300, check=True)
+                r = json.loads(out.read_text())
+                runs[side.name].append(r)
+                print(f'round {i + 1}/{rounds} {side.name}: {r["status"]}, loop CPU '
+                      f'{1e6 * r["cpu_s"]["loop"] / r["steps"]:.0f} us/step, late {r["late_steps"]}, '
+                      f'lost {r["lost_messages"]}, p99 {r["period_p99_ms"]:.3f} ms', file=sys.stderr, flush=True)
+    base, cur = (runs[s.name] for s in sides)
+    print(f'machine: {os.cpu_count()} cores, {platform.machine()}, Python {platform.python_version()}; default '
+          f'launch (grouped), default case (built-in motion, NDE, NSBC, wall clock), {duration:g} s, medians of '
+          f'{rounds} runs each, measured in turn')
+    print(f'{"":22s}{sides[0].name:>18s}{"current":>12s}{"ratio":>8s}')
+    table = {}
+    for name, get, fmt in BASELINE_ROWS:
+        b, c = median([get(r) for r in base]), median([get(r) for r in cur])
+        ratio = c / b if b else float('nan')
+        table[name] = {'baseline': b, 'current': c, 'ratio': ratio}
+        print(f'{name:22s}{format(b, fmt):>18s}{format(c, fmt):>12s}{ratio:8.2f}')
+    if json_path:
+        Path(json_path).write_text(json.dumps({'rev': rev, 'rounds': rounds, 'table': table, 'runs': runs},
+                                              indent=2))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=20.0, help='seconds per configuration')
     parser.add_argument('--json', help='also write the results here')
+    parser.add_argument('--baseline', metavar='REV', help='compare the default launch with this revision')
+    parser.add_argument('--rounds', type=int, default=3, help='--baseline: runs of each side (default 3)')
+    parser.add_argument('--one', metavar='LAUNCH', help=argparse.SUPPRESS)    # one run, for --baseline
     args = parser.parse_args()
+    if args.one:
+        with tempfile.TemporaryDirectory() as tmp:
+            Path(args.json).write_text(json.dumps(measure(args.one, args.duration, Path(tmp) / 'run')))
+        return
+    if args.baseline:
+        compare(args.baseline, args.rounds, args.duration, args.json)
+        return
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for launch, executor in CONFIGS:
             os.environ['SHAKE_TABLE_EXECUTOR'] = executor
-            speed_ns = speed(repeat=3)['loop_ns_per_iteration']
-            # The timing is measured, not guarded: a watchdog of 100 s lets every configuration run its course.
-            case = Case(mode='nde', safety=replace(SafetySettings(), watchdog_steps=100_000))
-            s = run_graph(case, Path(tmp) / f'{launch}-{executor}', clock='wall', launch=launch,
-                          duration=args.duration).summary
-            results[f'{launch}/{executor}'] = ({k: s.get(k) for k, _, _ in COLUMNS} | {'speed_ns': speed_ns}
-                                               | {'cpu_s': s.get('cpu_s'), 'S_t': s.get('S_t')})
+            results[f'{launch}/{executor}'] = measure(launch, args.duration, Path(tmp) / f'{launch}-{executor}')
     os.environ.pop('SHAKE_TABLE_EXECUTOR', None)
     print(f'machine: {os.cpu_count()} cores, {platform.machine()}, Python {platform.python_version()}; '
           f'{args.duration:g} s per configuration')

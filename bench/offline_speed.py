@@ -1,6 +1,7 @@
 """Benchmark (not a test): wall time and real-time factor of the offline simulation.
 
     scripts/bench bench/offline_speed.py [--repeat N] [--profile]
+    scripts/bench bench/offline_speed.py --baseline REV [--repeat N]
 
 Runs the 40 s nonlinear NSBC case (JMA Kobe NS when ../shared has it, else the built-in synthetic motion) and
 the other Table 1 kinds side by side in one process, and prints median wall times and real-time factors; then
@@ -8,6 +9,11 @@ the real-time factor of the lockstep graph. With --profile it also prints where 
 functions by own time). The machine's Python speed (``platform_probe.speed``, ns per loop iteration) is measured
 before and after: the real-time factors scale with it, and on the shared development machine it has varied 2-5x
 within an hour.
+
+With ``--baseline REV``: ``shake-table simulate`` of Kobe 0-40 s, nonlinear NSBC, as a whole process (start-up
+included: ``python -m shake_table_bringup.cli simulate ... --json``, timed from outside) in this checkout and in
+REV (built in a temporary directory, bench/baseline.py), in turn, ``--repeat`` runs each; the step loop's time is
+the run's own ``wall_time_s``. Medians and their ratio.
 """
 
 from __future__ import annotations
@@ -45,11 +51,49 @@ def lockstep_factor(duration: float = 10.0) -> dict:
     return {'experiment_s': duration, 'wall_s': wall, 'real_time_factor': duration / wall}
 
 
+def compare(rev: str, repeat: int) -> None:
+    """Whole-process ``simulate`` (Kobe 0-40 s, nonlinear NSBC) of this checkout and of ``rev``, in turn."""
+    import sys
+
+    from baseline import baseline, current, median
+    if not KOBE.is_file():
+        raise SystemExit(f'--baseline needs the JMA Kobe record at {KOBE}')
+    sides = [baseline(rev), current()]
+    argv = [sys.executable, '-m', 'shake_table_bringup.cli', 'simulate', '--record', str(KOBE), '--window', '0',
+            '40', '--structure', 'nonlinear', '--controller', 'nsbc', '--json']
+    runs: dict[str, list[tuple[float, float]]] = {side.name: [] for side in sides}
+    probe = [speed(repeat=3)['loop_ns_per_iteration']]
+    for i in range(repeat):
+        for side in sides:
+            t0 = time.perf_counter()
+            out = side.run(argv, timeout=300, capture_output=True, text=True, check=True)
+            whole = time.perf_counter() - t0
+            loop = json.loads(out.stdout.strip().splitlines()[-1])['wall_time_s']
+            runs[side.name].append((whole, loop))
+            print(f'run {i + 1}/{repeat} {side.name}: whole process {whole:.3f} s, step loop {loop:.3f} s',
+                  file=sys.stderr, flush=True)
+    probe.append(speed(repeat=3)['loop_ns_per_iteration'])
+    base, cur = (runs[s.name] for s in sides)
+    print(f'machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, speed probe '
+          f'{probe[0]:.1f} ns before, {probe[1]:.1f} after; simulate, JMA Kobe NS 0-40 s, 100 %, nonlinear NSBC, '
+          f'mounted; medians of {repeat} runs each, measured in turn')
+    print(f'{"":26s}{sides[0].name:>18s}{"current":>12s}{"speedup":>9s}')
+    for name, idx in (('whole process [s]', 0), ('step loop [s]', 1)):
+        b, c = median([r[idx] for r in base]), median([r[idx] for r in cur])
+        print(f'{name:26s}{b:18.3f}{c:12.3f}{b / c:9.2f}')
+    for name, rows in (('baseline', base), ('current', cur)):
+        print(f'step loop real-time factor, {name}: {40.0 / median([r[1] for r in rows]):.0f}x')
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--repeat', type=int, default=5, help='runs per case (median reported)')
     parser.add_argument('--profile', action='store_true', help='profile the nonlinear NSBC case once')
+    parser.add_argument('--baseline', metavar='REV', help='compare the whole-process simulate with this revision')
     args = parser.parse_args()
+    if args.baseline:
+        compare(args.baseline, args.repeat)
+        return
     record = str(KOBE) if KOBE.is_file() else None
     kinds = [('nonlinear', 'nsbc'), ('nonlinear', 'ibc'), ('linear', 'ibc')]
     speed_before = speed(repeat=3)['loop_ns_per_iteration']
