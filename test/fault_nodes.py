@@ -6,7 +6,6 @@ The faulty nodes are subclasses of the real ones that change only what they publ
 
 from __future__ import annotations
 
-import copy
 import json
 import os
 import signal
@@ -27,6 +26,7 @@ from shake_table_bringup.node_parameters import graph_parameters
 from shake_table_bringup.run_summary import summarize_run
 from shake_table_graph.registry import NODES, RUN_NODES, create
 from shake_table_graph.runtime import Runtime
+from shake_table_graph.wire import CONTROLLER_COMMAND, STRUCTURE_DISTURBANCE, step_of
 
 ROOT = Path(__file__).resolve().parents[1]
 #: sitecustomize that injects SHAKE_TABLE_FAULT into the node processes (see its docstring).
@@ -46,13 +46,13 @@ def _stalling(base):
             self._held: deque = deque()
             real = self.pub.publish
 
-            def publish(msg) -> None:
-                if self.fault_step <= msg.step < self.fault_step + self.delay:
-                    self._held.append(copy.deepcopy(msg))       # the node reuses its message object
+            def publish(raw: bytes) -> None:          # the nodes publish CDR bytes (shake_table_graph.wire)
+                if self.fault_step <= step_of(raw) < self.fault_step + self.delay:
+                    self._held.append(raw)
                     return
                 while self._held:
                     real(self._held.popleft())
-                real(msg)
+                real(raw)
             self.pub.publish = publish
     Stalling.__name__ = f'Stalling{base.__name__}'
     return Stalling
@@ -70,10 +70,10 @@ class NaNStructure(NumericalStructureNode):
         self.fault_step = self.declare_parameter('fault_step', 1000).value
         real = self.pub.publish
 
-        def publish(msg) -> None:
-            if msg.step == self.fault_step:
-                msg.disturbance = float('nan')
-            real(msg)
+        def publish(raw: bytes) -> None:
+            if STRUCTURE_DISTURBANCE.read(raw).step == self.fault_step:
+                raw = STRUCTURE_DISTURBANCE.replace(raw, disturbance=float('nan'))
+            real(raw)
         self.pub.publish = publish
 
 
@@ -86,10 +86,11 @@ class JumpController(NSBCControllerNode):
         self.offset = self.declare_parameter('fault_offset', 0.5).value
         real = self.pub.publish
 
-        def publish(msg) -> None:
+        def publish(raw: bytes) -> None:
+            msg = CONTROLLER_COMMAND.read(raw)
             if msg.step == self.fault_step:
-                msg.command += self.offset
-            real(msg)
+                raw = CONTROLLER_COMMAND.replace(raw, command=msg.command + self.offset)
+            real(raw)
         self.pub.publish = publish
 
 

@@ -117,28 +117,9 @@ def test_a_client_that_stops_reading_for_10_s_changes_nothing_in_the_run(tmp_pat
     assert without['lost_messages'] == stalled['lost_messages'] == 0
     assert stalled['late_steps'] <= without['late_steps'] + 4, (without['late_steps'], stalled['late_steps'])
     states = got.messages['/table/state']
-    assert 100 < len(states) < 14000 * 0.9, len(states)          # it dropped while it did not read
     store = project_typestore()
-    last = store.deserialize_cdr(states[-1][1], SERVED['/table/state'])
-    assert last.step > 13000, last.step                          # and it read again until the end
-
-
-@pytest.mark.unit
-@pytest.mark.parametrize('name,count', [('TableState', 7), ('ControllerCommand', 8), ('StructureDisturbance', 5)])
-@pytest.mark.parametrize('frame_id', ['', 'structure', 'a frame id of 23 chars.'])
-def test_step_and_doubles_read_in_place_what_deserialisation_gives(name, count, frame_id):
-    from rclpy.serialization import serialize_message
-
-    import shake_table_msgs.msg as msgs
-    from metrics.live import step_and_doubles
-    cls = getattr(msgs, name)
-    msg = cls()
-    msg.header.frame_id = frame_id
-    msg.run = 0xDEADBEEF
-    msg.step = 123456789
-    fields = [f for f, t in cls.get_fields_and_field_types().items() if t == 'double'][:count]
-    for i, f in enumerate(fields):
-        setattr(msg, f, 1.5 + i)
-    step, values = step_and_doubles(serialize_message(msg), count)
-    assert step == 123456789
-    assert values == tuple(getattr(msg, f) for f in fields)
+    steps = np.array([store.deserialize_cdr(raw, SERVED['/table/state']).step for _, raw in states])
+    gap = int(np.max(np.diff(steps)))
+    # it lost messages while it did not read (what its queue of 4096 and the sockets' buffers could not hold) ...
+    assert 100 < len(states) < 14000 and gap > 1, (len(states), gap)
+    assert steps[-1] > 13000, steps[-1]                          # ... and it read again until the end

@@ -12,7 +12,6 @@ client that reads slowly loses the oldest queued messages (``backlog`` per clien
 
 from __future__ import annotations
 
-import struct
 from collections import deque
 
 import numpy as np
@@ -35,23 +34,6 @@ _HYSTERESIS_SCHEMA = {'type': 'object', 'title': 'shake_table_live/Hysteresis', 
     'step': {'type': 'integer'},
     'drift': {'type': 'number', 'description': 'first-storey drift [m]'},
     'restoring_force': {'type': 'number', 'description': 'first-storey restoring force [N]'}}}
-
-
-def step_and_doubles(raw: bytes, count: int) -> tuple[int, tuple[float, ...]]:
-    """The ``step`` and the first ``count`` float64 fields after it of a per-step message's raw CDR, read in place.
-
-    Every per-step message starts ``uint32 run``, ``std_msgs/Header header``, ``uint64 step``, then float64s:
-    after the 4-byte encapsulation header come run, stamp (sec, nanosec), the frame_id string (uint32 length with
-    its NUL, the bytes), then step aligned to 8 from the start of the data. Reading them costs ~1 us where
-    ``rclpy.serialization.deserialize_message`` costs 29 us (measured here): at 3 kHz that is the live view's
-    largest cost in the metrics process.
-    """
-    order = '<' if raw[1] & 1 else '>'
-    (length,) = struct.unpack_from(order + 'I', raw, 16)
-    pos = 20 + length
-    pos = 4 + ((pos - 4 + 7) & ~7)
-    values = struct.unpack_from(f'{order}Q{count}d', raw, pos)
-    return values[0], values[1:]
 
 
 def ros2msg_schema(typename: str, store=None) -> bytes:

@@ -16,18 +16,20 @@ from __future__ import annotations
 
 import sys
 import time
+from operator import attrgetter
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from metrics.errors import MetricsError
-from metrics.live import DEFAULT_PORT, LiveView, message_type, step_and_doubles
+from metrics.live import DEFAULT_PORT, LiveView, message_type
 from shake_table_graph.parameters import declare, declare_run
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
 from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, SCORE_TOPIC, STATE_TOPIC,
                                       STATUS_TOPIC, STOREYS_TOPIC, raw_run_tag)
+from shake_table_graph.wire import CONTROLLER_COMMAND, STRUCTURE_DISTURBANCE, TABLE_STATE
 from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, Score, StoreyResponse, StructureDisturbance,
                                   TableState)
 
@@ -121,26 +123,31 @@ class LiveNode(Node):
         return False
 
     def _step_handler(self, topic: str, cls):
-        """The per-step topics are read in place (step and a few float64s), never deserialised."""
+        """The per-step topics are read in place (shake_table_graph.wire: ~2 us), never deserialised (29 us)."""
         view = self.view
         decimation, every = self.decimation, self.hysteresis_every
-        # (float64 fields to read, the hysteresis pair's indices among them) per message type
         if cls is ControllerCommand:
-            count, pair = 8, None                  # ..., [1] reference_acceleration, ..., [7] measured_acceleration
-        elif cls is StructureDisturbance:
-            count, pair = 4, (2, 3)                # disturbance, force, drift, restoring_force
+            read = CONTROLLER_COMMAND.read
+
+            def derive(m, now: int) -> None:
+                view.add_tracking(m.step, m.reference_acceleration, m.measured_acceleration)
         else:
-            count, pair = 7, (5, 6)                # TableState: ..., structure_drift, structure_restoring_force
+            if cls is StructureDisturbance:
+                read, pair = STRUCTURE_DISTURBANCE.read, ('drift', 'restoring_force')
+            else:
+                read, pair = TABLE_STATE.read, ('structure_drift', 'structure_restoring_force')
+            drift, force = (attrgetter(name) for name in pair)
+
+            def derive(m, now: int) -> None:
+                if m.step % every == 0 and (drift(m) or force(m)):     # NDE: the state carries none
+                    view.publish_hysteresis(m.step, drift(m), force(m), now)
 
         def handle(raw: bytes, now: int) -> None:
-            step, values = step_and_doubles(raw, count)
-            if step % decimation == 0:
+            m = read(raw)
+            if m.step % decimation == 0:
                 view.forward(topic, raw, now)
                 self.forwarded += 1
-            if pair is None:
-                view.add_tracking(step, values[1], values[7])
-            elif step % every == 0 and (values[pair[0]] or values[pair[1]]):   # NDE: the state carries none
-                view.publish_hysteresis(step, values[pair[0]], values[pair[1]], now)
+            derive(m, now)
         return handle
 
     def _other_handler(self, topic: str, cls):

@@ -21,8 +21,9 @@ from shake_table_graph.answering import answer_table_states
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import step_qos
 from shake_table_graph.runtime import run_node
-from shake_table_graph.topics import COMMAND_TOPIC, stamp_now
-from shake_table_msgs.msg import ControllerCommand, TableState
+from shake_table_graph.topics import COMMAND_TOPIC
+from shake_table_graph.wire import CONTROLLER_COMMAND
+from shake_table_msgs.msg import ControllerCommand
 
 
 def reference_from_parameters(record: str, units: str, amplitude: float, window: list[float], dt: float):
@@ -73,15 +74,15 @@ class NSBCControllerNode(Node):
                              f'command_limit {command_limit * 1e3:.1f} mm: lower the amplitude')
         self._next = 0
         self._last_acc = 0.0
-        self._msg = ControllerCommand()
-        self._msg.header.frame_id = 'controller'
+        self._write = CONTROLLER_COMMAND.writer('controller').write     # CDR bytes in place (shake_table_graph.wire)
         self.pub = self.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos())
         self.run = answer_table_states(self, self.pub, self._on_state, 3, 'table_plant, scorer, recorder')
         self.get_logger().info(f'nsbc_controller ready: {kind.upper()}, {name}, '
                                f'{self.controller.steps} steps prepared, peak feed-forward '
                                f'{abs(self.controller.feedforward).max() * 1e3:.1f} mm')
 
-    def _on_state(self, msg: TableState) -> None:
+    def _on_state(self, msg) -> None:
+        """Answer one table state (a :data:`~shake_table_graph.wire.TABLE_STATE` view: step, acceleration, ...)."""
         k = msg.step
         if k < self._next:
             return
@@ -92,19 +93,10 @@ class NSBCControllerNode(Node):
         parts = ctrl.update(k, msg.acceleration)
         self._next = k + 1
         self._last_acc = msg.acceleration
-        out = self._msg
-        out.run = self.run.tag
-        out.step = k
-        out.command = parts.command
-        out.reference_acceleration = parts.reference_acceleration
-        out.feedforward = parts.feedforward
-        out.feedback = parts.feedback
-        out.model_acceleration = parts.model_acceleration
-        out.nonlinear_signal = parts.nonlinear_signal
-        out.next_feedforward = parts.next_feedforward
-        out.measured_acceleration = msg.acceleration
-        stamp_now(out.header)          # answer time: with the state's stamp it gives the hop latency
-        self.pub.publish(out)
+        # stamped now, the answer time: with the state's stamp it gives the hop latency
+        self.pub.publish(self._write(self.run.tag, k, parts.command, parts.reference_acceleration, parts.feedforward,
+                                     parts.feedback, parts.model_acceleration, parts.nonlinear_signal,
+                                     parts.next_feedforward, msg.acceleration))
 
 
 def main(args: list[str] | None = None) -> int:

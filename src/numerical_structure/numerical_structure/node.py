@@ -24,8 +24,9 @@ from shake_table_graph.answering import answer_table_states
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
-from shake_table_graph.topics import DISTURBANCE_TOPIC, FAULT_TOPIC, STOREYS_TOPIC, stamp_now
-from shake_table_msgs.msg import NodeFault, StoreyResponse, StructureDisturbance, TableState
+from shake_table_graph.topics import DISTURBANCE_TOPIC, FAULT_TOPIC, STOREYS_TOPIC
+from shake_table_graph.wire import STRUCTURE_DISTURBANCE
+from shake_table_msgs.msg import NodeFault, StoreyResponse, StructureDisturbance
 from shake_table_paper.values import TABLE_K0, VELOCITY_SWITCHING_HZ
 
 
@@ -89,8 +90,7 @@ class NumericalStructureNode(Node):
         self.fusion = VelocityFusion(dt, switching)
         self._next = 0
         self._failed = False
-        self._msg = StructureDisturbance()
-        self._msg.header.frame_id = 'structure'
+        self._write = STRUCTURE_DISTURBANCE.writer('structure').write   # CDR bytes in place (shake_table_graph.wire)
         self._storeys = StoreyResponse()
         self.pub = self.create_publisher(StructureDisturbance, DISTURBANCE_TOPIC, step_qos())
         self.storey_pub = self.create_publisher(StoreyResponse, STOREYS_TOPIC, step_qos()) \
@@ -99,7 +99,8 @@ class NumericalStructureNode(Node):
         self.run = answer_table_states(self, self.pub, self._on_state, 2, 'table_plant, recorder')
         self.get_logger().info(f'numerical_structure ready: {what}')
 
-    def _on_state(self, msg: TableState) -> None:
+    def _on_state(self, msg) -> None:
+        """Answer one table state (a :data:`~shake_table_graph.wire.TABLE_STATE` view: step, displacement, ...)."""
         if msg.step < self._next or self._failed:
             return                                   # a duplicate (answered already), or the model has failed
         if msg.step > self._next:
@@ -111,16 +112,9 @@ class NumericalStructureNode(Node):
             self._fault(msg.step, str(err))
             return
         self._next = msg.step + 1
-        out = self._msg
-        out.run = self.run.tag
-        out.step = msg.step
-        out.disturbance = resp.force / self.k0b
-        out.force = resp.force
-        out.drift = resp.drift
-        out.restoring_force = resp.restoring_force
-        out.table_velocity = velocity
-        stamp_now(out.header)          # answer time: with the state's stamp it gives the hop latency
-        self.pub.publish(out)
+        # stamped now, the answer time: with the state's stamp it gives the hop latency
+        self.pub.publish(self._write(self.run.tag, msg.step, resp.force / self.k0b, resp.force, resp.drift,
+                                     resp.restoring_force, velocity))
         if self.storey_every and msg.step % self.storey_every == 0:
             self.storey_pub.publish(fill_storeys(self._storeys, self.run.tag, msg.step, resp))
 

@@ -22,13 +22,14 @@ from shake_table_graph.parameters import declare, declare_run
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked
 from shake_table_graph.topics import STATE_TOPIC, STATUS_TOPIC, RunBinding
+from shake_table_graph.wire import TABLE_STATE
 from shake_table_msgs.msg import ExperimentStatus, TableState
 
 #: After the end of the run, how long a node waits for the states before the end that have not arrived yet [s].
 END_WAIT_S = 1.0
 
 
-def answer_table_states(node: Node, publisher: Publisher, on_state: Callable[[TableState], None],
+def answer_table_states(node: Node, publisher: Publisher, on_state: Callable[[object], None],
                         subscribers: int, receivers: str) -> RunBinding:
     """Set up steps 1-3 on ``node`` (which gets ``done`` and ``exit_code`` attributes).
 
@@ -39,7 +40,8 @@ def answer_table_states(node: Node, publisher: Publisher, on_state: Callable[[Ta
     publisher : Publisher
         Its per-step answer publisher.
     on_state : callable
-        Callback for each ``TableState``.
+        Callback for each ``TableState`` of the run, as a :data:`~shake_table_graph.wire.TABLE_STATE` view (its
+        fields read in place from the CDR bytes: ``step``, ``displacement``, ``acceleration``, ...).
     subscribers : int
         Default of the ``answer_subscribers`` parameter: how many subscribers the answers need.
     receivers : str
@@ -72,7 +74,10 @@ def answer_table_states(node: Node, publisher: Publisher, on_state: Callable[[Ta
             end['deadline'] = time.monotonic() + END_WAIT_S
             end['timer'] = node.create_timer(0.01, finish_when_answered)
 
-    def guarded(msg: TableState) -> None:
+    read = TABLE_STATE.read
+
+    def guarded(raw: bytes) -> None:
+        msg = read(raw)                  # the fields in place, not rclpy's message object (shake_table_graph.wire)
         if msg.run != run.tag or msg.interlocked or (end['step'] is not None and msg.step >= end['step']):
             return
         on_state(msg)
@@ -81,7 +86,7 @@ def answer_table_states(node: Node, publisher: Publisher, on_state: Callable[[Ta
     def subscribe_when_matched() -> None:
         if run.bound and publisher.get_subscription_count() >= required:
             timer.cancel()
-            node.create_subscription(TableState, STATE_TOPIC, guarded, step_qos())
+            node.create_subscription(TableState, STATE_TOPIC, guarded, step_qos(), raw=True)
             node.get_logger().info('answer subscribers matched: answering the table states')
 
     node.create_subscription(ExperimentStatus, STATUS_TOPIC, on_status, latched_qos())

@@ -76,10 +76,3 @@ class RunBinding:
                 return False
             self.run_id, self.tag = run_id, run
         return run == self.tag
-
-
-def stamp_now(header) -> None:
-    """Set ``header.stamp`` to the wall time now (cheaper in the 1 kHz path than going through a ROS clock)."""
-    now = time.time_ns()
-    header.stamp.sec = now // 1_000_000_000
-    header.stamp.nanosec = now % 1_000_000_000

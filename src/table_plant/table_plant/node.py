@@ -33,7 +33,8 @@ from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked, run_node
 from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, FAULT_TOPIC, PROGRESS_TOPIC,
-                                      STATE_TOPIC, STATUS_TOPIC, STOREYS_TOPIC, new_run_id, run_tag, stamp_now)
+                                      STATE_TOPIC, STATUS_TOPIC, STOREYS_TOPIC, new_run_id, run_tag)
+from shake_table_graph.wire import CONTROLLER_COMMAND, STRUCTURE_DISTURBANCE, TABLE_STATE
 from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, NodeFault, RunProgress, StoreyResponse,
                                   StructureDisturbance, TableState)
 from table_plant.backends import BACKENDS, SimulatedTable, UDPTable
@@ -128,9 +129,8 @@ class TablePlantNode(Node):
             lockstep_window=window))
         self.done = False
         self.exit_code = 0
-        self._state = TableState()
-        self._state.header.frame_id = 'table'
-        self._state.run = self.tag
+        self._write_state = TABLE_STATE.writer('table').write   # CDR bytes in place (shake_table_graph.wire)
+        self._read_command, self._read_disturbance = CONTROLLER_COMMAND.read, STRUCTURE_DISTURBANCE.read
         self._status = ExperimentStatus()
         self._status.run = self.tag
         self._status.run_id = self.run_id
@@ -148,9 +148,10 @@ class TablePlantNode(Node):
         self._storeys = StoreyResponse()
         self.status_pub = self.create_publisher(ExperimentStatus, STATUS_TOPIC, latched_qos())
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
-        self.cmd_sub = self.create_subscription(ControllerCommand, COMMAND_TOPIC, self._on_command, step_qos())
+        self.cmd_sub = self.create_subscription(ControllerCommand, COMMAND_TOPIC, self._on_command, step_qos(),
+                                                raw=True)
         self.dist_sub = (self.create_subscription(StructureDisturbance, DISTURBANCE_TOPIC, self._on_disturbance,
-                                                  step_qos()) if self.nde else None)
+                                                  step_qos(), raw=True) if self.nde else None)
         self.create_subscription(RunProgress, PROGRESS_TOPIC, self._on_progress, 100)
         self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
         self.create_subscription(NodeFault, FAULT_TOPIC, self._on_fault, latched_qos())
@@ -324,14 +325,16 @@ class TablePlantNode(Node):
             self.get_logger().warning('messages of another experiment on this ROS domain: ignored (they carry '
                                       'another run tag)')
 
-    def _on_command(self, msg: ControllerCommand) -> None:
+    def _on_command(self, raw: bytes) -> None:
+        msg = self._read_command(raw)
         if msg.run != self.tag:
             self._foreign_message()
             return
         self.loop.command_answer(msg.step, msg.command, msg.feedforward, msg.next_feedforward, msg.feedback,
                                  msg.nonlinear_signal)
 
-    def _on_disturbance(self, msg: StructureDisturbance) -> None:
+    def _on_disturbance(self, raw: bytes) -> None:
+        msg = self._read_disturbance(raw)
         if msg.run != self.tag:
             self._foreign_message()
             return
@@ -401,20 +404,10 @@ class TablePlantNode(Node):
         return False
 
     def _publish_state(self, rec: StepRecord) -> None:
-        msg = self._state
         out = rec.output
-        stamp_now(msg.header)
-        msg.step = rec.step
-        msg.displacement = out.displacement
-        msg.acceleration = out.acceleration
-        msg.command = rec.command
-        msg.disturbance = rec.disturbance
-        msg.structure_force = out.structure_force
-        msg.structure_drift = out.drift
-        msg.structure_restoring_force = out.restoring_force
-        msg.late_answers = rec.late
-        msg.interlocked = rec.interlocked
-        self.state_pub.publish(msg)
+        self.state_pub.publish(self._write_state(self.tag, rec.step, out.displacement, out.acceleration, rec.command,
+                                                 rec.disturbance, out.structure_force, out.drift, out.restoring_force,
+                                                 rec.late, rec.interlocked))
         if self.storey_pub is not None and rec.step % self._storey_every == 0 and not rec.interlocked:
             resp = self.table.plant.carried_response
             if resp is not None:
