@@ -58,10 +58,11 @@ BASELINE_ROWS = [('loop CPU us/step', lambda r: 1e6 * r['cpu_s']['loop'] / r['st
                  ('speed probe ns', lambda r: r['speed_ns'], '.1f')]
 
 
-def compare(rev: str, rounds: int, duration: float, json_path: str | None) -> None:
-    """The default launch of this checkout and of ``rev``, in turn, ``rounds`` runs each."""
+def compare(revs: list[str], rounds: int, duration: float, json_path: str | None) -> None:
+    """The default launch of this checkout and of each of ``revs``, in turn, ``rounds`` runs each; the ratio is
+    this checkout's figure over the first revision's."""
     from baseline import baseline, current, median
-    sides = [baseline(rev), current()]
+    sides = [baseline(rev) for rev in revs] + [current()]
     runs: dict[str, list[dict]] = {side.name: [] for side in sides}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(rounds):
@@ -74,19 +75,18 @@ def compare(rev: str, rounds: int, duration: float, json_path: str | None) -> No
                 print(f'round {i + 1}/{rounds} {side.name}: {r["status"]}, loop CPU '
                       f'{1e6 * r["cpu_s"]["loop"] / r["steps"]:.0f} us/step, late {r["late_steps"]}, '
                       f'lost {r["lost_messages"]}, p99 {r["period_p99_ms"]:.3f} ms', file=sys.stderr, flush=True)
-    base, cur = (runs[s.name] for s in sides)
     print(f'machine: {os.cpu_count()} cores, {platform.machine()}, Python {platform.python_version()}; default '
           f'launch (grouped), default case (built-in motion, NDE, NSBC, wall clock), {duration:g} s, medians of '
           f'{rounds} runs each, measured in turn')
-    print(f'{"":22s}{sides[0].name:>18s}{"current":>12s}{"ratio":>8s}')
+    print(f'{"":22s}' + ''.join(f'{s.name:>22s}' for s in sides) + f'{"ratio":>8s}')
     table = {}
     for name, get, fmt in BASELINE_ROWS:
-        b, c = median([get(r) for r in base]), median([get(r) for r in cur])
-        ratio = c / b if b else float('nan')
-        table[name] = {'baseline': b, 'current': c, 'ratio': ratio}
-        print(f'{name:22s}{format(b, fmt):>18s}{format(c, fmt):>12s}{ratio:8.2f}')
+        values = [median([get(r) for r in runs[s.name]]) for s in sides]
+        ratio = values[-1] / values[0] if values[0] else float('nan')
+        table[name] = {s.name: v for s, v in zip(sides, values)} | {'ratio': ratio}
+        print(f'{name:22s}' + ''.join(f'{format(v, fmt):>22s}' for v in values) + f'{ratio:8.2f}')
     if json_path:
-        Path(json_path).write_text(json.dumps({'rev': rev, 'rounds': rounds, 'table': table, 'runs': runs},
+        Path(json_path).write_text(json.dumps({'revs': revs, 'rounds': rounds, 'table': table, 'runs': runs},
                                               indent=2))
 
 
@@ -94,7 +94,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=20.0, help='seconds per configuration')
     parser.add_argument('--json', help='also write the results here')
-    parser.add_argument('--baseline', metavar='REV', help='compare the default launch with this revision')
+    parser.add_argument('--baseline', metavar='REV', nargs='+',
+                        help='compare the default launch with these revisions (the ratio: over the first)')
     parser.add_argument('--rounds', type=int, default=3, help='--baseline: runs of each side (default 3)')
     parser.add_argument('--one', metavar='LAUNCH', help=argparse.SUPPRESS)    # one run, for --baseline
     args = parser.parse_args()
