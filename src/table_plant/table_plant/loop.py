@@ -298,6 +298,12 @@ class ExperimentLoop:
             late_at = max(late_at, self._first_look + 0.5 * self.dt)
         return late_at
 
+    def quiet_until_tick(self, now: float) -> bool:
+        """Whether only the clock can make the next tick due: a running wall-clock loop before its deadline
+        (answers that arrive before it change nothing until then), so the adapter may handle every event until
+        :meth:`wait_time` in one call."""
+        return self._wall and self.state is RunState.RUNNING and now < self._next_tick
+
     def wait_time(self, now: float) -> float:
         """How long the adapter may wait for messages before asking :meth:`due` again [s]."""
         state = self.state

@@ -31,7 +31,7 @@ from numerical_structure.node import (declare_storey_every, declare_structure, d
                                       fill_storeys)
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
-from shake_table_graph.runtime import finish_when_acked, run_node
+from shake_table_graph.runtime import finish_when_acked, run_node, spin_for
 from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, FAULT_TOPIC, PROGRESS_TOPIC,
                                       STATE_TOPIC, STATUS_TOPIC, STOREYS_TOPIC, new_run_id, run_tag)
 from shake_table_graph.wire import CONTROLLER_COMMAND, STRUCTURE_DISTURBANCE, TABLE_STATE
@@ -382,7 +382,10 @@ class TablePlantNode(Node):
                     if loop.state is not running:
                         self._emit()
                     continue
-                executor.spin_once(timeout_sec=loop.wait_time(now))
+                if loop.quiet_until_tick(now):     # every event until the deadline in one call into the executor
+                    spin_for(executor, loop.wait_time(now))
+                else:                              # the next answer may make the tick due: back at each event
+                    executor.spin_once(timeout_sec=loop.wait_time(now))
                 spins += 1
             else:
                 executor.spin_once(timeout_sec=0.01)
