@@ -6,8 +6,8 @@
 Configurations: one process per node vs composed in one process, each with rclpy's EventsExecutor (used by
 the nodes) and with SingleThreadedExecutor (the baseline). With ``--baseline REV``: the default launch (grouped)
 of this checkout and of REV (built in a temporary directory, bench/baseline.py), measured in turn, ``--rounds``
-runs each, medians and their ratio; the loop process's CPU per step is ``cpu_s['loop']`` / steps. Case: the default run (built-in motion, nonlinear
-structure, NSBC, NDE, wall clock). Every figure comes from the run's bag (``summary.json``). Before each
+runs each, medians and their ratio; the loop process's CPU per step is ``cpu_s['loop']`` / steps. Case: the
+default run (built-in motion, nonlinear structure, NSBC, NDE, wall clock). Every figure comes from the run's bag (``summary.json``). Before each
 configuration the machine's Python speed is measured (``platform_probe.speed``, ns per loop iteration): on the
 shared development machine it has varied 2-5x within an hour, and every figure of the graph moves with it.
 """

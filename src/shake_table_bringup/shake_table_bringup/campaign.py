@@ -218,7 +218,8 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
     jobs : int, optional
         Worker processes of the local cluster (default: one per core); ignored with a scheduler.
     scheduler, scheduler_file : str, optional
-        A running ``dask scheduler`` to use instead of a local cluster (:func:`~shake_table_bringup.engine.open_client`).
+        A running ``dask scheduler`` to use instead of a local cluster
+        (:func:`~shake_table_bringup.engine.open_client`).
     wall_jobs : int
         Wall-clock graph cases in flight at once.
     writer : callable, optional

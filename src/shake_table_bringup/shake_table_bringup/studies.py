@@ -312,6 +312,15 @@ def _pyplot():
     return plt
 
 
+def _save(plt, fig, path: Path, title: str | None = None) -> None:
+    """Title, lay out, write and close a study figure."""
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def _finished(rows: list[dict], controller: str) -> list[dict]:
     return [r for r in rows if r['controller'] == controller and r['status'] == 'finished'
             and r['S_t'] is not None and math.isfinite(r['S_t'])]
@@ -336,10 +345,8 @@ def _robustness_figure(rows: list[dict], out_dir: Path) -> None:
             ax.set_xlabel(f'{key} [%]')
             ax.set_ylabel('cases')
             ax.grid(alpha=0.3)
-    fig.suptitle('Robustness: S_t and S_f over the perturbed plants, the controller on its nominal model')
-    fig.tight_layout()
-    fig.savefig(out_dir / 'distribution.png', dpi=100)
-    plt.close(fig)
+    _save(plt, fig, out_dir / 'distribution.png',
+          'Robustness: S_t and S_f over the perturbed plants, the controller on its nominal model')
     # S_t against each drawn parameter: which perturbation costs the score
     names = ['k0', 'c0', 'delay', 'k1', 'c1', 'delta11']
     fig, axes = plt.subplots(2, 3, figsize=(13, 7), sharey=True)
@@ -352,10 +359,7 @@ def _robustness_figure(rows: list[dict], out_dir: Path) -> None:
     for ax in axes[:, 0]:
         ax.set_ylabel('S_t [%]')
     axes[0, 0].legend()
-    fig.suptitle('Robustness: S_t against each perturbed parameter')
-    fig.tight_layout()
-    fig.savefig(out_dir / 'sensitivity.png', dpi=100)
-    plt.close(fig)
+    _save(plt, fig, out_dir / 'sensitivity.png', 'Robustness: S_t against each perturbed parameter')
 
 
 def _delay_figure(rows: list[dict], out_dir: Path) -> None:
@@ -373,10 +377,8 @@ def _delay_figure(rows: list[dict], out_dir: Path) -> None:
         ax.set_ylabel(f'{key} [%]')
         ax.grid(alpha=0.3)
         ax.legend()
-    fig.suptitle('Delay mismatch: the scores against the error of the controller\'s model delay')
-    fig.tight_layout()
-    fig.savefig(out_dir / 'delay_mismatch.png', dpi=100)
-    plt.close(fig)
+    _save(plt, fig, out_dir / 'delay_mismatch.png',
+          'Delay mismatch: the scores against the error of the controller\'s model delay')
 
 
 def _records_figure(rows: list[dict], out_dir: Path) -> None:
@@ -400,6 +402,4 @@ def _records_figure(rows: list[dict], out_dir: Path) -> None:
     ax.grid(alpha=0.3, axis='y')
     ax.legend()
     ax.set_title('Records: S_t per record (missing bar: the case did not finish; see table.csv)')
-    fig.tight_layout()
-    fig.savefig(out_dir / 'records.png', dpi=100)
-    plt.close(fig)
+    _save(plt, fig, out_dir / 'records.png')
