@@ -234,8 +234,7 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
     if len(set(ids)) != len(ids):
         twice = sorted({i for i in ids if ids.count(i) > 1})
         raise CaseError(f'the matrix has cases with the same id: {twice[:5]}: give them distinct settings')
-    out_dir.mkdir(parents=True, exist_ok=True)
-    results: dict[str, dict] = {}
+    results: dict[str, dict] = {}      # out_dir is made by the first result: a cluster never reached leaves nothing
     todo = []
     for item in items:
         done = out_dir / 'cases' / item.case_id / 'result.json'
@@ -266,6 +265,7 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
         with open_client(jobs or os.cpu_count() or 1, scheduler, scheduler_file) as client:
             run_cases(client, todo, out_dir, finish, wall_jobs)
     ordered = [results[item.case_id] for item in items]
+    out_dir.mkdir(parents=True, exist_ok=True)
     if writer is None:
         write_tables(ordered, out_dir, paper)
     else:
