@@ -5,8 +5,8 @@ graph (``scripts/run-node metrics live``). Beside a recorder it takes the raw CD
 recorder's callbacks (``RecorderNode.taps``): subscribing a second time cost the metrics process ~250 us a step
 more (a second delivery and an rclpy callback for each of 3000 messages a second). Alone it subscribes itself. It
 passes every message through (the per-step topics every ``decimation``-th step) and derives the running S_t / S_f
-and the hysteresis pair (:mod:`metrics.live`). It is no progress peer of the plant: nothing waits for it, and a slow or vanished
-WebSocket client only loses its own queued messages.
+and the hysteresis pair (:mod:`metrics.live`). It is no progress peer of the plant: nothing waits for it, and a slow
+or vanished WebSocket client only loses its own queued messages.
 
 Given a ``run_id`` (the launcher's) it serves that run's messages and ends a few seconds after the run ends;
 started alone it serves whatever runs on the ROS domain until SIGINT.

@@ -76,7 +76,8 @@ def kobe_ns_path(root: Path | None = None) -> Path:
     root = root or Path(os.environ.get('SHAKE_TABLE_ROOT') or Path(__file__).resolve().parents[3])
     return root.parent / 'shared' / 'data' / 'records' / 'kobe_jma_1995' / 'RSN1106_KOBE_KJM000.AT2'
 
-def _kobe(record: str | None) -> str:
+def kobe_record(record: str | None) -> str:
+    """``record``, or the JMA Kobe NS record of ``../shared``; CaseError when the file is not there."""
     path = Path(record) if record else kobe_ns_path()
     if not path.is_file():
         raise CaseError(f'record {path} not found: the paper matrices need JMA Kobe NS (pass --record FILE)')
@@ -85,7 +86,7 @@ def _kobe(record: str | None) -> str:
 
 def paper_matrix(name: str, record: str | None = None) -> list[CampaignCase]:
     """The cases of paper Table 1, 2 or 3."""
-    rec = _kobe(record)
+    rec = kobe_record(record)
     if name == 'table1':
         return [CampaignCase(Case(record=rec, amplitude=a, structure=s, controller=c, window=(0.0, 40.0)),
                              'simulate', s) for (a, s, c) in TABLES['table1']]
@@ -292,7 +293,7 @@ class CampaignProgress:
             self.failed += 1
             self.last = f"{row['id']}: failed: {row.get('error', '')}"[:160]
         else:
-            self.last = (f"{row['id']}: S_f {_pct(row['S_f'])} / S_t {_pct(row['S_t'])}"
+            self.last = (f"{row['id']}: S_f {score_text(row['S_f'])} / S_t {score_text(row['S_t'])}"
                          + ('' if row['status'] == 'finished' else f" ({row['status']})"))
 
     @property
@@ -303,7 +304,7 @@ class CampaignProgress:
         return (time.monotonic() - self.started) / self.done * (self.todo - self.done)
 
 
-def _pct(value, spec: str = '.2f') -> str:
+def score_text(value, spec: str = '.2f') -> str:
     """A score as text: 'n/a' for a case that has none (aborted, or S_f of an incomplete bag)."""
     return 'n/a' if value is None or not np.isfinite(value) else format(value, spec)
 
@@ -318,11 +319,11 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
     for r in rows:
         p = ref(r)
         lines.append(f"| {100 * r['amplitude']:g} % | {r['label']} | {r['controller'].upper()} | {r['mode']} | "
-                     f"{r['runner']} | {_pct(r['S_f'])} / {_pct(r['S_t'])}"
+                     f"{r['runner']} | {score_text(r['S_f'])} / {score_text(r['S_t'])}"
                      f"{'' if r['status'] == 'finished' else ' (' + r['status'] + ')'} | "
                      f"{f'{p[0]:.2f} / {p[1]:.2f}' if p else '-'} |")
-        table.append((r['amplitude'], r['label'], r['controller'], r['mode'], r['runner'], _pct(r['S_f'], '.4f'),
-                      _pct(r['S_t'], '.4f'), p[0] if p else '', p[1] if p else ''))
+        table.append((r['amplitude'], r['label'], r['controller'], r['mode'], r['runner'], score_text(r['S_f'], '.4f'),
+                      score_text(r['S_t'], '.4f'), p[0] if p else '', p[1] if p else ''))
     (out_dir / 'table.md').write_text('\n'.join(lines) + '\n')
     with open(out_dir / 'table.csv', 'w', newline='') as f:
         csv.writer(f, lineterminator='\n').writerows(table)

@@ -49,6 +49,7 @@ def _case_options(p: argparse.ArgumentParser) -> None:
     p.add_argument('--case', metavar='CASE.json',
                    help='run exactly the case of a case file (a campaign writes one per case: '
                         'OUT/cases/<id>/case.json); the case options below (and --mode) are then not allowed')
+    first = len(p._actions)
     p.add_argument('--record', metavar='FILE',
                    help='ground-motion record: PEER .AT2 (in the units of its header, g) or two-column '
                         'time,acceleration text/CSV (m/s2); default: the built-in seeded synthetic motion (40 s, '
@@ -74,6 +75,8 @@ def _case_options(p: argparse.ArgumentParser) -> None:
                        help=f'seed of the measurement noise (default {PAPER_NOISE.seed}; noise std '
                             f'{PAPER_NOISE.displacement_std * 1e3:g} mm, {PAPER_NOISE.acceleration_std:g} m/s2)')
     noise.add_argument('--no-noise', action='store_true', help='no measurement noise')
+    # what --case replaces: each option and its default (commands._case_file refuses one that was given)
+    p.set_defaults(case_option_defaults={a.dest: (a.option_strings[-1], a.default) for a in p._actions[first:]})
 
 
 def _structure_model_option(p: argparse.ArgumentParser) -> None:

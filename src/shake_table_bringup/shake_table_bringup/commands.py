@@ -52,16 +52,10 @@ def case_from(args: argparse.Namespace, mode: str | None) -> Case:
     return case
 
 
-#: The case options ``--case`` replaces, with their defaults: given with ``--case``, they are an error.
-_CASE_OPTIONS = {'record': None, 'units': None, 'amplitude': 1.0, 'window': None, 'structure': 'nonlinear',
-                 'controller': 'nsbc', 'actual': False, 'model': None, 'structure_model': None, 'noise_seed': None,
-                 'no_noise': False}
-
-
 def _case_file(args: argparse.Namespace, mode: str) -> Case:
     from shake_table_bringup.case import read_case
-    given = sorted(f"--{k.replace('_', '-')}" for k, default in _CASE_OPTIONS.items()
-                   if getattr(args, k, default) != default)
+    given = sorted(option for dest, (option, default) in args.case_option_defaults.items()
+                   if getattr(args, dest, default) != default)
     if given:
         raise CaseError(f'--case {args.case}: the case file sets the case; drop {", ".join(given)}')
     case = read_case(args.case)

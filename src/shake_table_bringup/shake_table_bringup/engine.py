@@ -142,7 +142,7 @@ def graph_capable_workers(client: Client) -> int:
     return sum(1 for w in workers.values() if w.get('resources', {}).get(GRAPH_RESOURCE, 0) >= 1)
 
 
-def failed_result(item: CampaignCase, error: BaseException | str) -> dict:
+def failed_result(error: BaseException | str) -> dict:
     """The result of a case that did not run to an end: status ``failed`` and its error."""
     text = error if isinstance(error, str) else f'{type(error).__name__}: {error}'
     return {'status': 'failed', 'error': text, 'S_f': None, 'S_t': None, 'steps': 0}
@@ -154,7 +154,7 @@ def run_task(item: CampaignCase, out_dir: str) -> dict:
     try:
         return run_one(item, Path(out_dir))
     except Exception as err:  # noqa: BLE001 - any error of one case is that case's result, never the study's end
-        result = failed_result(item, err)
+        result = failed_result(err)
         result['traceback'] = ''.join(traceback.format_exception(err)[-3:])
         return result
 
@@ -203,7 +203,7 @@ def run_cases(client: Client, items: list[CampaignCase], out_dir: Path, on_resul
             try:
                 result = fut.result()
             except Exception as err:  # noqa: BLE001 - KilledWorker, CancelledError, a lost scheduler: the case's end
-                result = failed_result(item, err)
+                result = failed_result(err)
             on_result(item, result)
             if item.runner == 'wall' and queued:
                 submit(queued.pop(0))

@@ -43,7 +43,7 @@ import numpy as np
 import yaml
 
 from nsbc_controller.settings import CONTROLLERS
-from shake_table_bringup.campaign import RUNNERS, CampaignCase, _kobe, _pct
+from shake_table_bringup.campaign import RUNNERS, CampaignCase, kobe_record, score_text
 from shake_table_bringup.case import Case
 from shake_table_bringup.choices import DT, MODES, STRUCTURES
 from shake_table_bringup.errors import CaseError
@@ -147,7 +147,7 @@ def study_matrix(study: Study) -> list[CampaignCase]:
     study.validate()
     if study.kind == 'records':
         return _records(study)
-    base = Case(record=_kobe(study.record), amplitude=study.amplitude, window=study.window,
+    base = Case(record=kobe_record(study.record), amplitude=study.amplitude, window=study.window,
                 structure=study.structure, mode=study.mode)
     if not study.noise:
         base = replace(base, noise=None)
@@ -283,7 +283,7 @@ def write_study(study: Study, rows: list[dict], out_dir: Path) -> None:
         for r in rows:
             p = r.get('params', {})
             w.writerow([r['id'], r['controller'], r['mode'], r['runner'], r['amplitude'],
-                        *[p.get(k, '') for k in param_names], _pct(r['S_t'], '.6f'), _pct(r['S_f'], '.6f'),
+                        *[p.get(k, '') for k in param_names], score_text(r['S_t'], '.6f'), score_text(r['S_f'], '.6f'),
                         r['status'], r.get('error') or (r.get('reason') if r['status'] != 'finished' else '') or ''])
     summary = {'study': study.kind, 'settings': asdict(study),
                'controllers': summarize(rows)}
@@ -299,7 +299,7 @@ def summary_markdown(summary: dict) -> str:
              '| controller | cases | finished | failed | S_t mean | S_t std | S_t p5 | S_t worst | S_f mean | '
              'S_f std | S_f p5 | S_f worst |', '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for controller, s in summary['controllers'].items():
-        stats = [_pct(s[key][q], '.3f') for key in ('S_t', 'S_f') for q in ('mean', 'std', 'p5', 'worst')]
+        stats = [score_text(s[key][q], '.3f') for key in ('S_t', 'S_f') for q in ('mean', 'std', 'p5', 'worst')]
         lines.append(f"| {controller.upper()} | {s['cases']} | {s['finished']} | {s['failed']} | "
                      + ' | '.join(stats) + ' |')
     return '\n'.join(lines) + '\n'

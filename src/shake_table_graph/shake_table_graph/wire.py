@@ -22,6 +22,15 @@ from collections.abc import Sequence
 
 #: The encapsulation header of little-endian plain CDR (what rmw_fastrtps writes on x86 and arm64).
 CDR_LE = b'\x00\x01\x00\x00'
+#: run, stamp sec, stamp nanosec, frame_id length (with its NUL), from offset 4; by byte order (flag bit 0 set: LE)
+_HEAD = (struct.Struct('>IiII'), struct.Struct('<IiII'))
+_STEP = (struct.Struct('>Q'), struct.Struct('<Q'))
+
+
+def _body(raw: bytes, head: struct.Struct) -> tuple[tuple, int]:
+    """The header fields of a per-step message and where its ``step`` starts."""
+    fields = head.unpack_from(raw, 4)
+    return fields, 4 + ((16 + fields[3] + 7) & ~7)
 
 
 class WireType:
@@ -48,16 +57,14 @@ class WireType:
     def read(self, raw: bytes):
         """The message's fields as a view (attributes ``run``, ``stamp_ns``, ``step`` and the others)."""
         little = raw[1] & 1
-        head = struct.unpack_from('<IiII' if little else '>IiII', raw, 4)
-        pos = 4 + ((16 + head[3] + 7) & ~7)
+        head, pos = _body(raw, _HEAD[little])
         values = (self._le if little else self._be).unpack_from(raw, pos)
         return self.view(head[0], head[1] * 1_000_000_000 + head[2], *values)
 
     def replace(self, raw: bytes, **changes: float) -> bytes:
         """``raw`` with some fields after the header changed (``step``, ``disturbance``, ...), the header kept."""
         little = raw[1] & 1
-        (length,) = struct.unpack_from('<I' if little else '>I', raw, 16)
-        pos = 4 + ((16 + length + 7) & ~7)
+        _, pos = _body(raw, _HEAD[little])
         layout = self._le if little else self._be
         values = list(layout.unpack_from(raw, pos))
         for name, value in changes.items():
@@ -92,8 +99,7 @@ class WireWriter:
 def step_of(raw: bytes) -> int:
     """The ``step`` of any per-step message's CDR bytes."""
     little = raw[1] & 1
-    (length,) = struct.unpack_from('<I' if little else '>I', raw, 16)
-    return struct.unpack_from('<Q' if little else '>Q', raw, 4 + ((16 + length + 7) & ~7))[0]
+    return _STEP[little].unpack_from(raw, _body(raw, _HEAD[little])[1])[0]
 
 
 def _view_class(name: str, fields: Sequence[str]) -> type:
