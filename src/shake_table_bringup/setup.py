@@ -1,6 +1,6 @@
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'shake_table_bringup'
 
@@ -14,8 +14,12 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/foxglove', glob('config/foxglove/*.json')),
     ],
+    # The offline simulation's step loop, compiled (plain C on the CPython API: no dependency). Without fused
+    # multiply-adds, so that its arithmetic rounds as Python's does and its numbers are the Python loop's.
+    ext_modules=[Extension('shake_table_bringup._offline_loop', ['shake_table_bringup/_offline_loop.c'],
+                           extra_compile_args=['-O2', '-ffp-contract=off', '-fno-fast-math', '-std=c99'])],
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='Shake-table NDE lab maintainers',
     maintainer_email='maintainers@shake-table-lab.org',
     description='Bring-up of the NDE lab: parameter files, the shake-table command (simulate, run, analyze), the offline simulation and the graph launcher.',

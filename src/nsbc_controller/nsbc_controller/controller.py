@@ -87,6 +87,16 @@ class SignalBasedController:
         """Commands for steps 0 .. transport_steps - 1, applied before any state has been answered (zeros)."""
         return [0.0] * self.settings.transport_steps
 
+    def kernel_state(self) -> dict | None:
+        """The filters, the commands in flight and the prepared signals as the compiled offline loop takes them
+        (``_offline_loop.c``), or None for a transport other than one step."""
+        if self.settings.transport_steps != 1:
+            return None
+        return {'model': self._model.kernel_state(),
+                'k_sigma': self._k_sigma.kernel_state() if self._k_sigma is not None else None,
+                'k_e': self._k_e.kernel_state() if self._k_e is not None else None,
+                'applied': tuple(self._applied), 'feedforward': self._ff, 'reference': self._ref}
+
     def update(self, step: int, measured_acceleration: float) -> CommandParts:
         """Answer the state of ``step``: return the command for ``step + transport_steps``.
 

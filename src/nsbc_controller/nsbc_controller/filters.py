@@ -42,6 +42,10 @@ class DiscreteFilter:
         p = self.poles()
         return bool(p.size == 0 or np.max(np.abs(p)) < 1.0)
 
+    def kernel_state(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+        """``(b, a, state)`` as the compiled offline loop takes them (``_offline_loop.c``)."""
+        return self.b, self.a, tuple(self._z)
+
     def reset(self) -> None:
         """Zero the state."""
         self._z = [0.0] * len(self._z)

@@ -100,6 +100,20 @@ class HoldIntegrator:
         if self.spring is not None:
             self.spring.reset()
 
+    def kernel_state(self) -> tuple | None:
+        """The integrator's rows and state as the compiled offline loop takes them (``_offline_loop.c``): ``(n, m,
+        substeps, full rows, held drift row, c_delta, d_delta, sub-step drift rows, impulse response, end rows, x,
+        yielded steps, spring)``, the matrices flattened by rows; None when its spring has no compiled form."""
+        spring = None
+        if self.spring is not None:
+            spring = self.spring.kernel_state()
+            if spring is None:
+                return None
+        flat = lambda rows: tuple(v for row in rows for v in row)   # noqa: E731
+        return (self.n_states, self.n_inputs, self.substeps, flat(self._full), self._delta_held, self._c, self._d,
+                flat(self._delta_rows), self._h_desc, flat(self._end_rows), tuple(self.x), self.yielded_steps,
+                spring)
+
     def drift(self, u: Sequence[float]) -> float:
         """Drift ``c_delta . x + d_delta . u`` for the current state."""
         return sum(map(mul, self._c, self.x)) + sum(map(mul, self._d, u))

@@ -122,6 +122,11 @@ class SDOFStructure:
     def close(self) -> None:
         pass
 
+    def kernel_state(self) -> tuple | None:
+        """``(integrator, (y0, v0) of the step before, c1)`` as the compiled offline loop takes them, or None."""
+        integrator = self._integrator.kernel_state()
+        return None if integrator is None else (integrator, (self._y0, self._v0), self.params.c1)
+
     def step(self, table_displacement: float, table_velocity: float,
              table_acceleration: float = 0.0) -> StructureResponse:
         """Advance one step (the acceleration is not needed: the table motion ramps over the step)."""

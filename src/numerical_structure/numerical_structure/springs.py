@@ -45,6 +45,11 @@ class RestoringForce(Protocol):
         """Return to the virgin, unloaded state."""
         ...
 
+    def kernel_state(self) -> tuple | None:
+        """The law and its state as the compiled offline loop takes them (``_offline_loop.c``), or None when it
+        has no compiled form."""
+        ...
+
 
 class LinearSpring:
     """Linear spring ``f_k = k1 * delta``."""
@@ -69,6 +74,9 @@ class LinearSpring:
 
     def reset(self) -> None:
         pass
+
+    def kernel_state(self) -> tuple:
+        return (1, self._k, self._k, (), (), (), 0.0, 0.0)
 
 
 class ParallelElastoPlasticSpring:
@@ -145,6 +153,9 @@ class ParallelElastoPlasticSpring:
         self._z = [0.0] * len(self._weights)
         self._delta = 0.0
         self._q = 0.0
+
+    def kernel_state(self) -> tuple:
+        return (2, self._k1, self._k_lin, self._weights, self._limits, tuple(self._z), self._delta, self._q)
 
 
 @dataclass(frozen=True)
@@ -282,3 +293,6 @@ class BoucWenSpring:
         self._delta = 0.0
         self._z = 0.0
         self._q = 0.0
+
+    def kernel_state(self) -> None:
+        return None           # the Runge-Kutta of the law is not in the compiled loop

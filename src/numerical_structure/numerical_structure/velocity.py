@@ -51,6 +51,10 @@ class VelocityFusion:
         self._v = velocity
         self._y_prev = displacement
 
+    def kernel_state(self) -> tuple[float, float, float, float, float]:
+        """``(alpha, gain_d, gain_a, v, y_prev)`` as the compiled offline loop takes them (``_offline_loop.c``)."""
+        return self._alpha, self._gain_d, self._gain_a, self._v, self._y_prev
+
     def update(self, displacement: float, acceleration: float) -> float:
         """Take the samples of one step; return the velocity estimate at the end of the step [m/s]."""
         self._v = (self._alpha * self._v + self._gain_d * (displacement - self._y_prev)

@@ -118,7 +118,8 @@ def build_controller(case: Case, reference: np.ndarray) -> SignalBasedController
 
 
 
-def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> SimulationResult:
+def simulate(case: Case, progress: Callable[[int, int], None] | None = None,
+             compiled: bool = True) -> SimulationResult:
     """Run ``case`` offline through the experiment loop and score it (Eq. 12).
 
     Parameters
@@ -127,6 +128,10 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
         The case (its ``safety`` settings are the interlocks, as in a graph run).
     progress : callable, optional
         Called as ``progress(step, total)`` about every simulated second.
+    compiled : bool
+        Take the compiled step loop (``shake_table_bringup.compiled``) for a case it covers. Its numbers are the
+        Python loop's to the last bit; a run that would trip an interlock is run again by the Python loop, which
+        trips, ramps and reports as the graph does. False: the Python loop always.
 
     Returns
     -------
@@ -139,16 +144,40 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
         raise CaseError(f'the experiment loop answers every state in the next step: transport_steps must be 1, '
                         f'got {case.settings.transport_steps}')
     ref = case.reference().acceleration
-    n = ref.size
+    parts = _parts(case, ref)
+    if compiled:
+        from shake_table_bringup.compiled import kernel_spec, run_kernel
+        spec = kernel_spec(case, ref, *parts)       # None: a case the compiled loop does not cover
+        if spec is not None:
+            result = run_kernel(case, ref, spec)
+            if result is not None:
+                if progress is not None:
+                    progress(ref.size, ref.size)
+                return result
+            parts = _parts(case, ref)               # it stopped before an interlock: the run again, in Python
+    return _run_python(case, ref, progress, parts)
+
+
+def _parts(case: Case, ref: np.ndarray):
+    """The cores of one run, fresh: controller, plant, the plant's experiment loop, and (NDE) the structure and
+    its velocity estimator."""
     controller = build_controller(case, ref)     # first: an OpenSees structure's linearisation builds its model
     plant = build_plant(case)
     nde = case.mode == 'nde'
     loop = ExperimentLoop(SimulatedTable(plant), LoopSettings(
-        steps=n, dt=DT, nde=nde, clock='lockstep', safety=case.safety,
+        steps=ref.size, dt=DT, nde=nde, clock='lockstep', safety=case.safety,
         initial_command=controller.initial_commands()[0]))
-    if nde:
-        structure, fusion = build_structure(case)
-        k0b = case.table.k0
+    structure, fusion = build_structure(case) if nde else (None, None)
+    return controller, plant, loop, structure, fusion
+
+
+def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None] | None,
+                parts: tuple) -> SimulationResult:
+    """The step loop in Python, on the fresh cores of ``_parts``: every case, every interlock."""
+    n = ref.size
+    controller, plant, loop, structure, fusion = parts
+    nde = structure is not None
+    k0b = case.table.k0
     storeys: list[tuple[tuple[float, ...], tuple[float, ...]]] = []
     keep_storeys = storeys.append
     # Python lists in the loop (a float into a list costs a third of a float into a numpy array), arrays after.
@@ -211,15 +240,23 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None) -> 
         plant.carried.close()
     m = n if loop.trip_step is None else loop.trip_step
     out = {key: np.array(values[:m]) for key, values in out.items()}
+    width = len(storeys[0][0]) if storeys else 1
+    return assemble(case, ref, out, m, wall, status=loop.state.name.lower(), reason=loop.reason,
+                    exit_code=loop.exit_code, ramp=np.array(ramp),
+                    yielded=structure.yielded_steps if nde else plant.yielded_steps,
+                    storey_drifts=np.array([d for d, _ in storeys[:m]]).reshape(-1, width),
+                    storey_shears=np.array([v for _, v in storeys[:m]]).reshape(-1, width))
+
+
+def assemble(case: Case, ref: np.ndarray, out: dict[str, np.ndarray], m: int, wall: float, *, status: str,
+             reason: str, exit_code: int, ramp: np.ndarray, yielded: int, storey_drifts: np.ndarray,
+             storey_shears: np.ndarray) -> SimulationResult:
+    """The result of a run of ``m`` steps from its time histories (``out``: the keys of the step loop), scored."""
     scored = m > 0 and bool(np.any(ref[:m] != 0.0))          # an identification run has no reference
     scores = score(ref[:m], out['acc'], DT) if scored else Scores(float('nan'), float('nan'), m)
-    yielded = structure.yielded_steps if nde else plant.yielded_steps
-    width = len(storeys[0][0]) if storeys else 1
     return SimulationResult(case=case, reference=ref[:m], acceleration=out['acc'], displacement=out['disp'],
                             command=out['cmd'], feedforward=out['ff'], feedback=out['fb'],
                             disturbance=out['ud'], drift=out['drift'], restoring_force=out['fk'],
-                            nonlinear_signal=out['sigma'], scores=scores, wall_time=wall,
-                            status=loop.state.name.lower(), reason=loop.reason, exit_code=loop.exit_code,
-                            ramp_displacement=np.array(ramp), yielded_steps=yielded,
-                            storey_drifts=np.array([d for d, _ in storeys[:m]]).reshape(-1, width),
-                            storey_shears=np.array([v for _, v in storeys[:m]]).reshape(-1, width))
+                            nonlinear_signal=out['sigma'], scores=scores, wall_time=wall, status=status,
+                            reason=reason, exit_code=exit_code, ramp_displacement=ramp, yielded_steps=yielded,
+                            storey_drifts=storey_drifts, storey_shears=storey_shears)

@@ -149,15 +149,31 @@ class _NoiseSource:
         self._a: list[float] = []
         self.enabled = noise.displacement_std > 0.0 or noise.acceleration_std > 0.0
 
+    def _draw_block(self) -> None:
+        block = self._rng.standard_normal((2, self._BLOCK))
+        self._d = (block[0] * self._noise.displacement_std).tolist()
+        self._a = (block[1] * self._noise.acceleration_std).tolist()
+        self._i = 0
+
     def next(self) -> tuple[float, float]:
         if self._i >= self._BLOCK:
-            block = self._rng.standard_normal((2, self._BLOCK))
-            self._d = (block[0] * self._noise.displacement_std).tolist()
-            self._a = (block[1] * self._noise.acceleration_std).tolist()
-            self._i = 0
+            self._draw_block()
         i = self._i
         self._i += 1
         return self._d[i], self._a[i]
+
+    def take(self, n: int) -> tuple[list[float], list[float]]:
+        """The next ``n`` draws at once (the same values ``next`` would give), displacement and acceleration."""
+        d: list[float] = []
+        a: list[float] = []
+        while len(d) < n:
+            if self._i >= self._BLOCK:
+                self._draw_block()
+            j = min(self._BLOCK, self._i + n - len(d))
+            d += self._d[self._i:j]
+            a += self._a[self._i:j]
+            self._i = j
+        return d, a
 
 
 def _state_space(table: TableParameters, structure: StructureParameters | None):
@@ -281,6 +297,17 @@ class TablePlant:
         """Release a carried structure (an OpenSees model)."""
         if self.carried is not None:
             self.carried.close()
+
+    def kernel_state(self, steps: int) -> dict | None:
+        """The plant as the compiled offline loop takes it for a run of ``steps`` (``_offline_loop.c``), its noise
+        drawn for every step; None when it has no compiled form (a carried structure, a spring without one)."""
+        integrator = self._integrator.kernel_state() if self.carried is None else None
+        if integrator is None:
+            return None
+        noise = self._noise.take(steps) if self._noise.enabled else ([], [])
+        return {'plant': integrator, 'plant_structure': int(self.structure is not None), 'delay_line': tuple(self._line),
+                'friction': self._friction[0], 'friction_velocity': self._friction[1], 'stroke': self.stroke,
+                'dt': self.dt, 'noise_displacement': noise[0], 'noise_acceleration': noise[1]}
 
     def step(self, command: float, disturbance: float = 0.0) -> TableOutput:
         """Advance one period with ``command`` u and NDE ``disturbance`` u_d [m] entering the (delayed) loop.

@@ -257,6 +257,14 @@ class SafetyMonitor:
             self._last_command = command
         return trip
 
+    def kernel_state(self) -> dict | None:
+        """The fast path's bounds and state as the compiled offline loop takes them (``_offline_loop.c``), or None
+        with a growth detector (not compiled)."""
+        if self._growth is not None:
+            return None
+        return {'in_bounds': self._in_bounds, 'out_bounds': self._out_bounds, 'last_command': self._last_command,
+                'monitor_fusion': self._fusion.kernel_state()}
+
     def check_outputs(self, step: int, displacement: float, acceleration: float) -> Trip | None:
         """Check the measured result of ``step`` (the velocity is estimated from both, Eq. 6)."""
         if math.isfinite(displacement) and math.isfinite(acceleration):

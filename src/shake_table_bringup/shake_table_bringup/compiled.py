@@ -1,0 +1,91 @@
+"""The offline simulation's step loop, compiled (``_offline_loop.c``): which cases it covers, and their state.
+
+``simulation.simulate`` hands a case here first. The compiled loop covers the paper's cases: the table bare (NDE)
+or carrying the paper's SDOF in its state space (mounted), either table fidelity, friction, sensor noise, the SDOF
+numerical structure with a linear or Eq. 11 (trilinear / bilinear) spring, the NSBC or IBC controller (with or
+without error feedback), and the interlocks' limits. It runs them with the Python cores' arithmetic, operation for
+operation, so its numbers are theirs to the last bit (``test_compiled_loop.py``), about 100 times faster.
+
+Not covered, and run by the Python loop: a shear building or an OpenSees model, a Bouc-Wen spring, a played-back
+command, the feedback-growth detector; and any run in the step at which it would leave the fast path (a value
+beyond a limit or not finite, the stroke): the compiled loop stops there and the case is run again in Python, which
+trips, counts indications and ramps to neutral exactly as the graph's plant does.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from nsbc_controller.controller import SignalBasedController
+from numerical_structure.sdof import SDOFStructure
+from numerical_structure.velocity import VelocityFusion
+from shake_table_bringup.case import Case
+from shake_table_bringup.simulation import SimulationResult, assemble
+from table_plant.loop import ExperimentLoop
+from table_plant.models import TablePlant
+
+try:
+    from shake_table_bringup import _offline_loop
+except ImportError:          # a checkout that was not built (scripts/bootstrap builds it): the Python loop runs
+    _offline_loop = None
+
+#: The rows of the compiled loop's output, in order (the time histories of ``simulation``).
+ROWS = ('acc', 'disp', 'cmd', 'ff', 'fb', 'ud', 'drift', 'fk', 'sigma', 'force')
+_NO_FUSION = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def available() -> bool:
+    """Whether the compiled loop is built (``scripts/bootstrap`` builds it)."""
+    return _offline_loop is not None
+
+
+def kernel_spec(case: Case, ref: np.ndarray, controller: object, plant: TablePlant, loop: ExperimentLoop,
+                structure: object | None, fusion: VelocityFusion | None) -> dict | None:
+    """What the compiled loop takes for this run, from its fresh cores; None when it does not cover the case.
+
+    The cores are left untouched when the case is not covered; otherwise the plant's noise has been drawn for
+    every step and they must not be run again.
+    """
+    if _offline_loop is None or not isinstance(controller, SignalBasedController):
+        return None
+    control = controller.kernel_state()
+    monitor = loop.monitor.kernel_state()
+    if control is None or monitor is None:
+        return None
+    spec: dict = {'steps': int(ref.size), 'nde': int(structure is not None), 'k0b': case.table.k0,
+                  'initial_command': float(loop.settings.initial_command), 'structure': None,
+                  'structure_c1': 0.0, 'structure_fusion': _NO_FUSION}
+    if structure is not None:
+        state = structure.kernel_state() if isinstance(structure, SDOFStructure) else None
+        if state is None:
+            return None
+        integrator, start, c1 = state
+        spec.update(structure=integrator, structure_start=start, structure_c1=c1,
+                    structure_fusion=fusion.kernel_state())
+    table = plant.kernel_state(ref.size)            # last: it draws the noise of the run
+    if table is None:
+        return None
+    spec.update(control)
+    spec.update(monitor)
+    spec.update(table)
+    return spec
+
+
+def run_kernel(case: Case, ref: np.ndarray, spec: dict) -> SimulationResult | None:
+    """Run ``spec`` in the compiled loop; None when it stopped before a step it does not cover (an interlock)."""
+    n = spec['steps']
+    out = np.zeros((len(ROWS), n))
+    t0 = time.perf_counter()
+    done, plant_yielded, structure_yielded = _offline_loop.run(spec, out)
+    wall = time.perf_counter() - t0
+    if done < n:
+        return None
+    series = dict(zip(ROWS, out))
+    nde = bool(spec['nde'])
+    width_rows = (series['drift'].reshape(-1, 1), series['force'].reshape(-1, 1)) if nde else (
+        np.zeros((0, 1)), np.zeros((0, 1)))
+    return assemble(case, ref, series, n, wall, status='finished', reason='reference exhausted', exit_code=0,
+                    ramp=np.array([]), yielded=structure_yielded if nde else plant_yielded,
+                    storey_drifts=width_rows[0], storey_shears=width_rows[1])
