@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -273,3 +274,20 @@ def test_target_options_reach_the_target_and_other_commands_refuse_unknown_ones(
     with pytest.raises(SystemExit) as exc:
         main(['simulate', '--listen', 'x'])
     assert exc.value.code == 2 and 'unrecognized arguments: --listen x' in capsys.readouterr().err
+
+
+@pytest.mark.unit
+def test_simulate_of_a_record_imports_no_scipy(tmp_path):
+    """A record's ``simulate`` designs its filters and holds with ``discrete_time`` (scipy's import alone would
+    cost it most of its time, bench/offline_speed.py) and runs the compiled step loop."""
+    t = np.arange(1500) * 0.01
+    record = tmp_path / 'sine.csv'
+    record.write_text(''.join(f'{ti:.2f},{0.5 * np.sin(2 * np.pi * 1.5 * ti) * min(ti, 1.0):.6f}\n' for ti in t))
+    code = ('import sys, json; from shake_table_bringup.cli import main; import io, contextlib; out = io.StringIO()\n'
+            f'with contextlib.redirect_stdout(out): code = main(["simulate", "--record", {str(record)!r}, "--json"])\n'
+            'summary = json.loads(out.getvalue().splitlines()[-1])\n'
+            'print(code, summary["status"], sorted(m.split(".")[0] for m in sys.modules if m.split(".")[0] in '
+            '("scipy", "rclpy", "matplotlib")), "shake_table_bringup._offline_loop" in sys.modules)')
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ['0', 'finished', '[]', 'True'], proc.stdout + proc.stderr

@@ -25,9 +25,11 @@ ROS_MODULES = {'rclpy', 'rcl_interfaces', 'diagnostic_msgs', 'std_msgs', 'builti
 #: What a package may import from this workspace (docs/architecture.md "Packages").
 ALLOWED = {
     'shake_table_graph': {'shake_table_msgs'},
-    'numerical_structure': {'shake_table_msgs', 'shake_table_graph', 'shake_table_paper'},
-    'nsbc_controller': {'shake_table_msgs', 'shake_table_graph', 'shake_table_paper'},
-    'table_plant': {'shake_table_msgs', 'shake_table_graph', 'shake_table_paper', 'numerical_structure'},
+    'discrete_time': set(),
+    'numerical_structure': {'shake_table_msgs', 'shake_table_graph', 'shake_table_paper', 'discrete_time'},
+    'nsbc_controller': {'shake_table_msgs', 'shake_table_graph', 'shake_table_paper', 'discrete_time'},
+    'table_plant': {'shake_table_msgs', 'shake_table_graph', 'shake_table_paper', 'numerical_structure',
+                    'discrete_time'},
     'metrics': {'shake_table_msgs', 'shake_table_graph'},
     'shake_table_paper': set(),
     'shake_table_bringup': set(PACKAGES) - {'shake_table_bringup'},

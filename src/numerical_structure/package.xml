@@ -7,6 +7,7 @@
   <maintainer email="maintainers@shake-table-lab.org">Shake-table NDE lab maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>discrete_time</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>shake_table_graph</exec_depend>
   <exec_depend>shake_table_msgs</exec_depend>

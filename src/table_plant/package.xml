@@ -7,6 +7,7 @@
   <maintainer email="maintainers@shake-table-lab.org">Shake-table NDE lab maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>discrete_time</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>numerical_structure</exec_depend>
   <exec_depend>rclpy</exec_depend>
@@ -14,7 +15,6 @@
   <exec_depend>shake_table_msgs</exec_depend>
   <exec_depend>shake_table_paper</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

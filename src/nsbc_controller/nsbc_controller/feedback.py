@@ -1,7 +1,7 @@
 """Nonlinear-signal feedback ``K_sigma = -G0a^-1 F_sigma`` (paper Eq. 10, 14, 15) and error feedback ``K_e``.
 
 ``F_sigma`` is the second-order Butterworth band-pass of the paper (0.2-20 Hz by default), designed directly in
-discrete time (``scipy.signal.butter``, bilinear). Its numerator ``b0 (1 - z^-2)^2`` contains ``(1 - z^-1)^2``,
+discrete time (``discrete_time.butterworth.butter``, bilinear). Its numerator ``b0 (1 - z^-2)^2`` contains ``(1 - z^-1)^2``,
 which cancels the double zero at ``z = 1`` of the discrete ``G0a(z)`` exactly, so
 
     K_sigma(z) = -b0 (1 + z^-1)^2 A_G(z) / (A_bp(z) B_G,reduced(z))
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.polynomial import polynomial as P
-from scipy.signal import butter
 
+from discrete_time.butterworth import butter
 from nsbc_controller.errors import ModelParameterError
 from nsbc_controller.filters import DiscreteFilter
 from nsbc_controller.linear_model import DiscreteAccelerationModel
@@ -30,7 +30,7 @@ def bandpass(band_hz: tuple[float, float], dt: float) -> tuple[np.ndarray, np.nd
     if not 0.0 < lo < hi < nyquist:
         raise ModelParameterError(
             f'feedback band must satisfy 0 < low < high < Nyquist ({nyquist:g} Hz), got {band_hz}')
-    b, a = butter(2, [lo, hi], btype='bandpass', fs=1.0 / dt)
+    b, a = butter(2, (lo, hi), 'bandpass', fs=1.0 / dt)
     return np.asarray(b, dtype=float), np.asarray(a, dtype=float)
 
 

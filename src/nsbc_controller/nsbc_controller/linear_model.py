@@ -15,9 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import polynomial as P
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import eigh
-from scipy.signal import cont2discrete, ss2tf, tf2ss
 
+from discrete_time.hold import ss2tf, tf2ss, zoh
 from nsbc_controller.errors import ModelParameterError
 from shake_table_graph.schema import param
 from shake_table_paper.values import STRUCTURE_C1, STRUCTURE_K1, STRUCTURE_M1, TABLE_C0, TABLE_K0, TABLE_M0
@@ -98,6 +97,7 @@ def first_mode_model(m0: float, c0: float, k0: float, mass: ArrayLike, damping: 
                                   f'one DOF, got {mass.shape}, {damping.shape}, {stiffness.shape}')
     if not all(np.all(np.isfinite(v)) for v in (mass, damping, stiffness)):
         raise ModelParameterError('structure matrices must be finite')
+    from scipy.linalg import eigh          # here: the structure files' linearisation, not every command's start
     m_ss, c_ss, k_ss = mass[1:, 1:], damping[1:, 1:], stiffness[1:, 1:]
     try:
         iota = -np.linalg.solve(k_ss, stiffness[1:, 0])
@@ -158,13 +158,13 @@ class DiscreteAccelerationModel:
         a_c, b_c, c_c, _ = tf2ss(self.num_s, self.den_s)
         # Velocity output C A x (C B = 0 for relative degree >= 2).
         c_v = c_c @ a_c
-        ad, bd, *_ = cont2discrete((a_c, b_c, c_c, np.zeros((1, 1))), dt, method='zoh')
+        ad, bd = zoh(a_c, b_c, dt)
         n = ad.shape[0]
         c_acc = c_v @ (ad - np.eye(n)) / dt
         d_acc = c_v @ bd / dt
         num_z, den_z = ss2tf(ad, bd, c_acc, d_acc)
         # ss2tf: descending powers of z with equal lengths -> ascending powers of z^-1.
-        self.b = np.asarray(num_z[0], dtype=float)
+        self.b = np.asarray(num_z, dtype=float)
         self.a = np.asarray(den_z, dtype=float)
         quotient, remainder = P.polydiv(self.b, [1.0, -2.0, 1.0])
         if np.max(np.abs(remainder)) > 1e-8 * np.max(np.abs(self.b)):

@@ -8,7 +8,7 @@ Two-column text / CSV
     ``time, acceleration`` per line, separated by commas, semicolons or white space; ``#`` starts a comment; an
     optional non-numeric header line. Time must increase uniformly.
 
-Resampling uses ``scipy.signal.resample_poly`` (polyphase FIR with a Kaiser window): an anti-aliased (and
+Resampling is ``scipy.signal.resample_poly``'s (``discrete_time.resampling``: polyphase FIR with a Kaiser window): an anti-aliased (and
 anti-imaging) rational-rate conversion, so a 50 Hz record becomes a 1 kHz reference without the staircase of a
 hold or the kinks of linear interpolation.
 """
@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import bilinear, butter, lfilter, resample_poly, sosfiltfilt
 
+from discrete_time.resampling import resample_poly
 from nsbc_controller.errors import RecordError
 
 G = 9.80665
@@ -251,6 +251,9 @@ def synthetic_motion(duration: float = 40.0, dt: float = 0.001, pga: float = 8.1
     """
     if not (duration > 1.0 and dt > 0.0 and pga > 0.0):
         raise RecordError('synthetic motion needs duration > 1 s, dt > 0 and pga > 0')
+    # Only the built-in motion's generation needs scipy.signal's filtering: imported here, so a record's run does not
+    # pay the 0.7 s import.
+    from scipy.signal import bilinear, butter, lfilter, sosfiltfilt
     rng = np.random.default_rng(seed)
     n = int(round(duration / dt))
     t = np.arange(n) * dt

@@ -6,7 +6,7 @@ excess force ``q = f_k - k1 delta`` (see :mod:`numerical_structure.springs`)::
     x' = A x + B u + e q,        delta = c . x + d . u
 
 With the inputs ``u`` held over a step (the 1 ms hold of the control system), the linear part is discretised
-exactly (zero-order hold, ``scipy.signal.cont2discrete``). ``q`` is constant while no element of the spring yields,
+exactly (zero-order hold, ``discrete_time.hold.zoh``). ``q`` is constant while no element of the spring yields,
 so such a step is exact too. A step in which an element yields is redone in ``substeps`` sub-steps with ``q``
 updated after each (first-order operator splitting); ``test_integrator`` shows the sub-step convergence.
 
@@ -24,8 +24,8 @@ from operator import mul
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.signal import cont2discrete
 
+from discrete_time.hold import zoh
 from numerical_structure.errors import StructureParameterError
 from numerical_structure.springs import RestoringForce
 
@@ -79,8 +79,8 @@ class HoldIntegrator:
         self.n_inputs = m
         self.spring = spring
         bq = np.hstack([b, e])
-        ad, bd, *_ = cont2discrete((a, bq, np.eye(n), np.zeros((n, m + 1))), dt, method='zoh')
-        ads, bds, *_ = cont2discrete((a, bq, np.eye(n), np.zeros((n, m + 1))), dt / substeps, method='zoh')
+        ad, bd = zoh(a, bq, dt)
+        ads, bds = zoh(a, bq, dt / substeps)
         self._full = _rows(ad, bd)
         self._sub = _rows(ads, bds)
         self._c = tuple(float(v) for v in (np.zeros(n) if c_delta is None else np.asarray(c_delta, float)))
@@ -232,9 +232,8 @@ class MultiSpringIntegrator:
         self.springs = list(springs)
         self.substeps = int(substeps)
         bq = np.hstack([b, e])
-        zero = np.zeros((n, bq.shape[1]))
-        ad, bd, *_ = cont2discrete((a, bq, np.eye(n), zero), dt, method='zoh')
-        ads, bds, *_ = cont2discrete((a, bq, np.eye(n), zero), dt / substeps, method='zoh')
+        ad, bd = zoh(a, bq, dt)
+        ads, bds = zoh(a, bq, dt / substeps)
         self._full = np.hstack([ad, bd])          # x_new = full @ [x, u_mid, q]
         self._sub = np.hstack([ads, bds])
         self._c = np.asarray(c_delta, dtype=float).reshape(len(springs), n)

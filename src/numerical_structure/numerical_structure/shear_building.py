@@ -20,7 +20,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import eigh
 
 from numerical_structure.errors import StructureParameterError
 from numerical_structure.integrator import MultiSpringIntegrator
@@ -164,6 +163,7 @@ class ShearBuildingParameters:
         t = self.incidence()
         m = np.diag([s.mass for s in self.storeys])
         k = t @ np.diag([s.stiffness for s in self.storeys]) @ t.T
+        from scipy.linalg import eigh      # here: only a shear building's modes need it, not every command's start
         w2, phi = eigh(k, m)
         return np.sqrt(w2) / (2.0 * math.pi), phi
 

@@ -100,13 +100,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from shake_table_bringup.preflight import preflight
     from shake_table_bringup.simulation import simulate
     case = case_from(args, args.mode)
-    for warning in preflight(case).warnings:     # run's checks: a case that run would refuse is refused here too
+    checked = preflight(case)           # run's checks: a case that run would refuse is refused here too
+    for warning in checked.warnings:
         print(f'warning: {warning}', file=sys.stderr)
     line = ProgressLine(lines=False)            # a terminal only: simulate takes a second or two
 
     def progress(step: int, total: int) -> None:
         line(f'  simulating {step / 1000:6.1f} s of {total / 1000:.1f} s ({100.0 * step / total:3.0f} %)')
-    result = simulate(case, None if args.json else progress)
+    result = simulate(case, None if args.json else progress, prepared=checked.prepared)
     line.close()
     summary = result.summary()
     if args.json:

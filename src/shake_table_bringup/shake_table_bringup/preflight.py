@@ -6,7 +6,7 @@ Each failure is one exception with one message naming the parameter or file and 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -26,6 +26,8 @@ class Preflight:
     peak_command_time: float    # when it occurs [s]
     command_bound: float        # the bound it was checked against [m]
     warnings: tuple[str, ...] = ()   # what the user should know before the table moves
+    #: the prepared reference and the controller built for it, not stepped: ``simulate`` takes them as they are
+    prepared: tuple[np.ndarray, object] | None = field(default=None, repr=False, compare=False)
 
 
 def preflight(case: Case, duration: float | None = None) -> Preflight:
@@ -92,4 +94,4 @@ def preflight(case: Case, duration: float | None = None) -> Preflight:
             f'at most {case.amplitude * rate_limit.bound / rates[j]:.3f}, shorten the run, or raise the limit '
             f'(--limit command_rate=...)')
     return Preflight(steps=steps, peak_command=peak, peak_command_time=i * DT, command_bound=bound,
-                     warnings=tuple(motion.warnings))
+                     warnings=tuple(motion.warnings), prepared=(reference, controller))

@@ -118,8 +118,8 @@ def build_controller(case: Case, reference: np.ndarray) -> SignalBasedController
 
 
 
-def simulate(case: Case, progress: Callable[[int, int], None] | None = None,
-             compiled: bool = True) -> SimulationResult:
+def simulate(case: Case, progress: Callable[[int, int], None] | None = None, compiled: bool = True,
+             prepared: tuple[np.ndarray, object] | None = None) -> SimulationResult:
     """Run ``case`` offline through the experiment loop and score it (Eq. 12).
 
     Parameters
@@ -132,6 +132,9 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None,
         Take the compiled step loop (``shake_table_bringup.compiled``) for a case it covers. Its numbers are the
         Python loop's to the last bit; a run that would trip an interlock is run again by the Python loop, which
         trips, ramps and reports as the graph does. False: the Python loop always.
+    prepared : (ndarray, controller), optional
+        The case's reference and its controller, built and not yet stepped (``Preflight.prepared``): not prepared
+        a second time.
 
     Returns
     -------
@@ -143,8 +146,8 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None,
     if case.settings.transport_steps != 1:
         raise CaseError(f'the experiment loop answers every state in the next step: transport_steps must be 1, '
                         f'got {case.settings.transport_steps}')
-    ref = case.reference().acceleration
-    parts = _parts(case, ref)
+    ref, controller = prepared if prepared is not None else (case.reference().acceleration, None)
+    parts = _parts(case, ref, controller)
     if compiled:
         from shake_table_bringup.compiled import kernel_spec, run_kernel
         spec = kernel_spec(case, ref, *parts)       # None: a case the compiled loop does not cover
@@ -158,10 +161,11 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None,
     return _run_python(case, ref, progress, parts)
 
 
-def _parts(case: Case, ref: np.ndarray):
-    """The cores of one run, fresh: controller, plant, the plant's experiment loop, and (NDE) the structure and
-    its velocity estimator."""
-    controller = build_controller(case, ref)     # first: an OpenSees structure's linearisation builds its model
+def _parts(case: Case, ref: np.ndarray, controller: object | None = None):
+    """The cores of one run, fresh: controller (``controller``, if given and not stepped), plant, the plant's
+    experiment loop, and (NDE) the structure and its velocity estimator."""
+    if controller is None:
+        controller = build_controller(case, ref)     # first: an OpenSees structure's linearisation builds its model
     plant = build_plant(case)
     nde = case.mode == 'nde'
     loop = ExperimentLoop(SimulatedTable(plant), LoopSettings(

@@ -1,1 +1,1 @@
-"""Shake table plant of the NDE lab: table models (pure numpy/scipy) and the table_plant node."""
+"""Shake table plant of the NDE lab: table models (pure numpy) and the table_plant node."""

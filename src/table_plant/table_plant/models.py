@@ -27,8 +27,8 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import tf2ss
 
+from discrete_time.hold import tf2ss
 from numerical_structure.errors import StructureRuntimeError
 from numerical_structure.integrator import HoldIntegrator
 from numerical_structure.sdof import StructureParameters

@@ -32,7 +32,7 @@ from table_plant.udp_protocol import (FLAG_END, PING_STEP, STATUS_RUNNING, STATU
                                       MalformedPacketError, MeasurementPacket, decode_command, encode_measurement,
                                       parse_address)
 
-# The table model (scipy) is imported when a target is created, so that ``shake-table target --help`` answers at once.
+# The table model (numpy) is imported when a target is created, so that ``shake-table target --help`` answers at once.
 if TYPE_CHECKING:
     from table_plant.models import TableParameters
 
