@@ -4,7 +4,8 @@
     scripts/bench bench/offline_speed.py --baseline REV [--repeat N]
 
 Runs the 40 s nonlinear NSBC case (JMA Kobe NS when ../shared has it, else the built-in synthetic motion) and
-the other Table 1 kinds side by side in one process, and prints median wall times and real-time factors; then
+the other Table 1 kinds side by side in one process, and prints median wall times and real-time factors (of the
+compiled step loop, and the Python loop's time on the same case: ``simulate(case, compiled=False)``); then
 the real-time factor of the lockstep graph. With --profile it also prints where the time goes (cProfile, top
 functions by own time). The machine's Python speed (``platform_probe.speed``, ns per loop iteration) is measured
 before and after: the real-time factors scale with it, and on the shared development machine it has varied 2-5x
@@ -12,8 +13,9 @@ within an hour.
 
 With ``--baseline REV``: ``shake-table simulate`` of Kobe 0-40 s, nonlinear NSBC, as a whole process (start-up
 included: ``python -m shake_table_bringup.cli simulate ... --json``, timed from outside) in this checkout and in
-REV (built in a temporary directory, bench/baseline.py), in turn, ``--repeat`` runs each; the step loop's time is
-the run's own ``wall_time_s``. Medians and their ratio.
+REV (built in a temporary directory, bench/baseline.py), in turn, ``--repeat`` runs each after one untimed run
+per side (which writes the byte code of a fresh checkout); the step loop's time is the run's own ``wall_time_s``.
+Medians and their ratio, and the scores each side computed.
 """
 
 from __future__ import annotations
@@ -62,6 +64,11 @@ def compare(rev: str, repeat: int) -> None:
     argv = [sys.executable, '-m', 'shake_table_bringup.cli', 'simulate', '--record', str(KOBE), '--window', '0',
             '40', '--structure', 'nonlinear', '--controller', 'nsbc', '--json']
     runs: dict[str, list[tuple[float, float]]] = {side.name: [] for side in sides}
+    scores = {}
+    for side in sides:              # untimed: byte code written, files in the page cache
+        out = side.run(argv, timeout=300, capture_output=True, text=True, check=True)
+        summary = json.loads(out.stdout.strip().splitlines()[-1])
+        scores[side.name] = (summary['S_t'], summary['S_f'])
     probe = [speed(repeat=3)['loop_ns_per_iteration']]
     for i in range(repeat):
         for side in sides:
@@ -83,6 +90,8 @@ def compare(rev: str, repeat: int) -> None:
         print(f'{name:26s}{b:18.3f}{c:12.3f}{b / c:9.2f}')
     for name, rows in (('baseline', base), ('current', cur)):
         print(f'step loop real-time factor, {name}: {40.0 / median([r[1] for r in rows]):.0f}x')
+    for side in sides:
+        print(f'scores, {side.name}: S_t {scores[side.name][0]:.6f} %, S_f {scores[side.name][1]:.6f} %')
 
 
 def main() -> None:
@@ -100,12 +109,13 @@ def main() -> None:
     cases = {}
     for structure, controller in kinds:
         case = Case(record=record, amplitude=1.0, structure=structure, controller=controller, window=(0.0, 40.0))
-        walls, sims = [], []
+        walls, sims, python_loop = [], [], []
         for _ in range(args.repeat):
             t0 = time.perf_counter()
             r = simulate(case)
             walls.append(time.perf_counter() - t0)
             sims.append(r.wall_time)
+            python_loop.append(simulate(case, compiled=False).wall_time)
         duration = r.steps * 0.001
         key = f'{structure} {controller}'
         cases[key] = {
@@ -114,16 +124,19 @@ def main() -> None:
             'median_loop_wall_s': statistics.median(sims),
             'real_time_factor_total': duration / statistics.median(walls),
             'real_time_factor_loop': duration / statistics.median(sims),
+            'median_python_loop_wall_s': statistics.median(python_loop),
             'yielded_steps': r.yielded_steps,
         }
     results = {'speed_ns_before': speed_before, **cases, 'speed_ns_after': speed(repeat=3)['loop_ns_per_iteration']}
     print(f'machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, '
           f'{results["speed_ns_before"]:.0f} ns per loop iteration before, {results["speed_ns_after"]:.0f} after; '
           f'record: {"JMA Kobe NS 0-40 s" if record else "built-in synthetic 40 s"}, 100 %')
-    print(f'{"case":16s} {"total [s]":>10s} {"loop [s]":>9s} {"RTF total":>10s} {"RTF loop":>9s} {"yield steps":>12s}')
+    print(f'{"case":16s} {"total [s]":>10s} {"loop [s]":>9s} {"RTF total":>10s} {"RTF loop":>9s} {"yield steps":>12s} '
+          f'{"Python loop [s]":>16s}')
     for key, v in cases.items():
         print(f'{key:16s} {v["median_total_wall_s"]:10.3f} {v["median_loop_wall_s"]:9.3f} '
-              f'{v["real_time_factor_total"]:10.0f} {v["real_time_factor_loop"]:9.0f} {v["yielded_steps"]:12d}')
+              f'{v["real_time_factor_total"]:10.0f} {v["real_time_factor_loop"]:9.0f} {v["yielded_steps"]:12d} '
+              f'{v["median_python_loop_wall_s"]:16.3f}')
     lockstep = lockstep_factor()
     print(f'lockstep graph (composed, NDE, built-in motion, 10 s): {lockstep["wall_s"]:.2f} s wall, '
           f'{lockstep["real_time_factor"]:.1f}x real time')

@@ -7,6 +7,7 @@ import pytest
 from scipy import linalg, signal
 
 from discrete_time.butterworth import butter
+from discrete_time.filtering import bilinear, lfilter, lfilter_zi, sosfiltfilt
 from discrete_time.hold import expm, ss2tf, tf2ss, zoh
 from discrete_time.resampling import resample_poly
 
@@ -104,3 +105,49 @@ def test_resample_poly_refuses_bad_factors() -> None:
         resample_poly(np.zeros(10), 0, 1)
     with pytest.raises(ValueError, match='1-D'):
         resample_poly(np.zeros((2, 10)), 2, 1)
+
+
+# the built-in motion's ground filter (Clough-Penzien) at 1 kHz
+GROUND = (np.polymul([2.0 * 0.6 * 4 * np.pi, (4 * np.pi) ** 2], [1.0, 0.0, 0.0]),
+          np.polymul([1.0, 2.0 * 0.6 * 4 * np.pi, (4 * np.pi) ** 2], [1.0, 2.0 * 0.7 * 1.4 * np.pi, (1.4 * np.pi) ** 2]))
+
+
+def test_bilinear_equals_scipy() -> None:
+    for mine, theirs in zip(bilinear(*GROUND, fs=1000.0), signal.bilinear(*GROUND, fs=1000.0)):
+        np.testing.assert_allclose(mine, theirs, rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize('design', ['ground', 'butter-bandpass'])
+def test_lfilter_and_its_steady_state_equal_scipy(design: str) -> None:
+    b, a = signal.bilinear(*GROUND, fs=1000.0) if design == 'ground' else signal.butter(2, (1.0, 20.0), 'bandpass',
+                                                                                         fs=1000.0)
+    x = RNG.standard_normal(5000)
+    np.testing.assert_allclose(lfilter(b, a, x)[0], signal.lfilter(b, a, x), rtol=1e-12, atol=1e-14)
+    zi = signal.lfilter_zi(b, a)
+    np.testing.assert_allclose(lfilter_zi(b, a), zi, rtol=1e-12, atol=1e-14)
+    y, zf = lfilter(b, a, x, zi * x[0])
+    y_ref, zf_ref = signal.lfilter(b, a, x, zi=zi * x[0])
+    np.testing.assert_allclose(y, y_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(zf, zf_ref, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize('order,band,btype', [(2, 0.1, 'highpass'), (4, (1.0, 30.0), 'bandpass')],
+                         ids=['highpass-1-section', 'bandpass-4-sections'])
+def test_sosfiltfilt_equals_scipy(order: int, band, btype: str) -> None:
+    sos = signal.butter(order, band, btype, fs=1000.0, output='sos')
+    x = np.cumsum(RNG.standard_normal(8000)) * 1e-3
+    np.testing.assert_allclose(sosfiltfilt(sos, x), signal.sosfiltfilt(sos, x), rtol=0.0,
+                               atol=1e-13 * np.max(np.abs(x)))
+
+
+def test_sosfiltfilt_of_one_butter_section_is_zero_phase() -> None:
+    b, a = butter(2, 5.0, 'lowpass', fs=1000.0)
+    t = np.arange(4000) * 1e-3
+    x = np.sin(2 * np.pi * 0.5 * t)
+    y = sosfiltfilt(np.concatenate((b, a))[np.newaxis, :], x)
+    np.testing.assert_allclose(y[500:-500], x[500:-500], atol=1e-4)     # 0.5 Hz passes, without delay
+
+
+def test_sosfiltfilt_refuses_a_short_signal() -> None:
+    with pytest.raises(ValueError, match='longer than 9 samples'):
+        sosfiltfilt(signal.butter(2, 0.1, 'highpass', fs=1000.0, output='sos'), np.zeros(9))

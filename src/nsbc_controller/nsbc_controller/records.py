@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from discrete_time.butterworth import butter
+from discrete_time.filtering import bilinear, lfilter, sosfiltfilt
 from discrete_time.resampling import resample_poly
 from nsbc_controller.errors import RecordError
 
@@ -251,9 +253,6 @@ def synthetic_motion(duration: float = 40.0, dt: float = 0.001, pga: float = 8.1
     """
     if not (duration > 1.0 and dt > 0.0 and pga > 0.0):
         raise RecordError('synthetic motion needs duration > 1 s, dt > 0 and pga > 0')
-    # Only the built-in motion's generation needs scipy.signal's filtering: imported here, so a record's run does not
-    # pay the 0.7 s import.
-    from scipy.signal import bilinear, butter, lfilter, sosfiltfilt
     rng = np.random.default_rng(seed)
     n = int(round(duration / dt))
     t = np.arange(n) * dt
@@ -261,10 +260,9 @@ def synthetic_motion(duration: float = 40.0, dt: float = 0.001, pga: float = 8.1
     wf = 2.0 * math.pi * corner_hz
     b, a = bilinear(np.polymul([2.0 * damping * wg, wg**2], [1.0, 0.0, 0.0]),
                     np.polymul([1.0, 2.0 * damping * wg, wg**2], [1.0, 2.0 * 0.7 * wf, wf**2]), fs=1.0 / dt)
-    acc = lfilter(b, a, rng.standard_normal(n))
+    acc = lfilter(b, a, rng.standard_normal(n))[0]
     envelope = np.where(t < 2.0, (t / 2.0) ** 2, np.where(t < 10.0, 1.0, np.exp(-0.25 * (t - 10.0))))
     acc = acc * envelope
-    sos = butter(2, 0.1, btype='highpass', fs=1.0 / dt, output='sos')
-    acc = sosfiltfilt(sos, acc)
+    acc = sosfiltfilt(np.concatenate(butter(2, 0.1, 'highpass', fs=1.0 / dt))[np.newaxis, :], acc)
     acc *= pga / np.max(np.abs(acc))
     return GroundMotion(acc, dt, f'synthetic-seed{seed}', f'built-in synthetic motion (seed {seed})')
