@@ -19,6 +19,17 @@ SUBPROTOCOL = 'foxglove.sdk.v1'
 MESSAGE_DATA = 0x01
 
 
+def serving(port: int, host: str = '127.0.0.1', timeout: float = 0.5) -> bool:
+    """Whether a live view answers a WebSocket handshake at ``ws://host:port`` now (the connection is closed at
+    once)."""
+    import websocket
+    try:
+        websocket.create_connection(f'ws://{host}:{port}', subprotocols=[SUBPROTOCOL], timeout=timeout).close()
+    except (OSError, websocket.WebSocketException):
+        return False
+    return True
+
+
 @dataclass
 class Received:
     """What a client got."""

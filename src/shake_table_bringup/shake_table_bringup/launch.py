@@ -18,6 +18,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -132,7 +133,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         nodes = [spec.name for spec in NODES if spec.name in params]
         if launch in ('processes', 'grouped'):
             supervision = _run_processes(nodes, params_file, progress, run_id, peer_timeout, realtime,
-                                         grouped=launch == 'grouped')
+                                         grouped=launch == 'grouped', live=live)
         else:
             t0 = os.times()
             supervision = _run_composed(nodes, params_file, progress, run_id)
@@ -182,8 +183,23 @@ def _raise_priority(pid: int, name: str, nice: int) -> bool:
         return False
 
 
+#: How long a run waits for the live view's WebSocket server before it starts the other nodes [s].
+LIVE_START_S = 20.0
+
+
+def _wait_for_live_view(port: int, proc: subprocess.Popen, timeout: float) -> bool:
+    """Whether the live view serves on ``port`` within ``timeout`` s (False at once if ``proc`` ends)."""
+    from metrics.live_client import serving
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        if serving(port):
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, peer_timeout: float,
-                   realtime: bool = True, grouped: bool = False):
+                   realtime: bool = True, grouped: bool = False, live: int | None = None):
     from shake_table_bringup.supervisor import Supervisor
     from shake_table_graph.registry import GROUPS, spec
     from shake_table_graph.runtime import Runtime
@@ -195,8 +211,10 @@ def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, p
         jobs = [(group, [sys.executable, '-m', 'shake_table_graph.compose', *[n for n in members if n in nodes]],
                  spec(members[0]).nice) for group, members in GROUPS.items()]
     else:
+        # The live view first: alone, it subscribes once the run is running, so it must be up by then or it
+        # misses the start of the run (a short lockstep run: all of it).
         jobs = [(name, [sys.executable, _executable(spec(name).package, spec(name).executable)], spec(name).nice)
-                for name in nodes]
+                for name in sorted(nodes, key=lambda n: n != 'live')]
     try:
         with Runtime() as runtime:
             for name, cmd, nice in jobs:
@@ -208,6 +226,10 @@ def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, p
                                                process_group=0)
                 if realtime:
                     _raise_priority(procs[name].pid, name, nice)
+                if name == 'live' and not grouped and live is not None \
+                        and not _wait_for_live_view(live, procs[name], LIVE_START_S):
+                    print(f'shake-table run: the live view did not listen on port {live} within {LIVE_START_S:g} s '
+                          f'(see {log_paths[name]}); starting the run without waiting for it', file=sys.stderr)
             supervisor = Supervisor(procs, log_paths, 'loop' if grouped else 'table_plant', run_id, peer_timeout,
                                     progress)
             monitor = _Monitor(runtime.context, run_id, supervisor.on_status)
