@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from numerical_structure.errors import StructureModelError, StructureParameterError
 from numerical_structure.sdof import SDOFStructure, StructureParameters
@@ -196,6 +195,7 @@ def read_structure_model(path: str | Path) -> StructureDefinition:
     if path.suffix not in ('.yaml', '.yml'):
         raise StructureModelError(f'{path}: a structure model is a .yaml file (built-in kinds: sdof, '
                                   f'shear_building) or a .py OpenSeesPy file, not {path.suffix or "no suffix"}')
+    import yaml                     # here: a structure file's, not every command's start (15 ms)
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as err:
