@@ -24,6 +24,7 @@ from numerical_structure.node import NumericalStructureNode
 from shake_table_bringup.case import Case
 from shake_table_bringup.node_parameters import graph_parameters
 from shake_table_bringup.run_summary import summarize_run
+from shake_table_graph import intra
 from shake_table_graph.registry import NODES, RUN_NODES, create
 from shake_table_graph.runtime import Runtime
 from shake_table_graph.wire import CONTROLLER_COMMAND, STRUCTURE_DISTURBANCE, step_of
@@ -115,7 +116,8 @@ def run_composed(case: Case, clock: str, steps: int, out: Path, faulty: dict | N
     """
     params = write_params(case, clock, steps, out, overrides)
     nodes = []
-    with Runtime(['--ros-args', '--params-file', str(params)], handle_signals=False) as runtime:
+    with Runtime(['--ros-args', '--params-file', str(params)], handle_signals=False) as runtime, \
+            intra.composed(GRAPH):
         try:
             for name in GRAPH:
                 cls = (faulty or {}).get(name)

@@ -18,6 +18,7 @@ from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalMode
 from nsbc_controller.records import UNITS, prepare_reference, read_record, synthetic_motion
 from nsbc_controller.settings import ControllerSettings
 from shake_table_graph.answering import answer_table_states
+from shake_table_graph.intra import StepPublisher
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import step_qos
 from shake_table_graph.runtime import run_node
@@ -75,7 +76,7 @@ class NSBCControllerNode(Node):
         self._next = 0
         self._last_acc = 0.0
         self._write = CONTROLLER_COMMAND.writer('controller').write     # CDR bytes in place (shake_table_graph.wire)
-        self.pub = self.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos())
+        self.pub = StepPublisher(self, ControllerCommand, COMMAND_TOPIC, step_qos())   # intra-process too
         self.run = answer_table_states(self, self.pub, self._on_state, 3, 'table_plant, scorer, recorder')
         self.get_logger().info(f'nsbc_controller ready: {kind.upper()}, {name}, '
                                f'{self.controller.steps} steps prepared, peak feed-forward '

@@ -21,6 +21,7 @@ from numerical_structure.springs import TrilinearParameters
 from numerical_structure.structure import Structure, StructureResponse
 from numerical_structure.velocity import VelocityFusion
 from shake_table_graph.answering import answer_table_states
+from shake_table_graph.intra import StepPublisher
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
@@ -92,7 +93,7 @@ class NumericalStructureNode(Node):
         self._failed = False
         self._write = STRUCTURE_DISTURBANCE.writer('structure').write   # CDR bytes in place (shake_table_graph.wire)
         self._storeys = StoreyResponse()
-        self.pub = self.create_publisher(StructureDisturbance, DISTURBANCE_TOPIC, step_qos())
+        self.pub = StepPublisher(self, StructureDisturbance, DISTURBANCE_TOPIC, step_qos())   # intra-process too
         self.storey_pub = self.create_publisher(StoreyResponse, STOREYS_TOPIC, step_qos()) \
             if self.storey_every else None
         self.fault_pub = self.create_publisher(NodeFault, FAULT_TOPIC, latched_qos())

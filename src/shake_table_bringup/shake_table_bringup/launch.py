@@ -250,6 +250,7 @@ def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, p
 
 def _run_composed(nodes: list[str], params_file: Path, progress, run_id: str):
     from shake_table_bringup.supervisor import Supervision
+    from shake_table_graph import intra
     from shake_table_graph.registry import create
     from shake_table_graph.runtime import Runtime
     created = []
@@ -260,7 +261,7 @@ def _run_composed(nodes: list[str], params_file: Path, progress, run_id: str):
         result.step = int(msg.step)
         if progress is not None and msg.total_steps:
             progress(int(msg.step), int(msg.total_steps))
-    with Runtime(['--ros-args', '--params-file', str(params_file)]) as runtime:
+    with Runtime(['--ros-args', '--params-file', str(params_file)]) as runtime, intra.composed(nodes):
         try:
             for name in nodes:
                 created.append(create(name, runtime.context))

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
+from shake_table_graph.intra import StepPublisher, subscribe_step
 from shake_table_graph.parameters import declare, declare_run
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked
@@ -29,7 +30,7 @@ from shake_table_msgs.msg import ExperimentStatus, TableState
 END_WAIT_S = 1.0
 
 
-def answer_table_states(node: Node, publisher: Publisher, on_state: Callable[[object], None],
+def answer_table_states(node: Node, publisher: Publisher | StepPublisher, on_state: Callable[[object], None],
                         subscribers: int, receivers: str) -> RunBinding:
     """Set up steps 1-3 on ``node`` (which gets ``done`` and ``exit_code`` attributes).
 
@@ -86,7 +87,7 @@ def answer_table_states(node: Node, publisher: Publisher, on_state: Callable[[ob
     def subscribe_when_matched() -> None:
         if run.bound and publisher.get_subscription_count() >= required:
             timer.cancel()
-            node.create_subscription(TableState, STATE_TOPIC, guarded, step_qos(), raw=True)
+            subscribe_step(node, TableState, STATE_TOPIC, guarded, step_qos())   # in the process when composed
             node.get_logger().info('answer subscribers matched: answering the table states')
 
     node.create_subscription(ExperimentStatus, STATUS_TOPIC, on_status, latched_qos())

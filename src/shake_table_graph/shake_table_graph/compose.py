@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import sys
 
+from shake_table_graph import intra
 from shake_table_graph.registry import BY_NAME
 from shake_table_graph.runtime import run_nodes
 
@@ -23,7 +24,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f'usage: python -m shake_table_graph.compose NODE... --ros-args ...; nodes: {", ".join(BY_NAME)}'
               + (f' (unknown: {", ".join(unknown)})' if unknown else ''), file=sys.stderr)
         return 2
-    return run_nodes([BY_NAME[n].node_class() for n in names], argv)
+    with intra.composed(names):         # the loop's nodes deliver to each other in the process
+        return run_nodes([BY_NAME[n].node_class() for n in names], argv)
 
 
 if __name__ == '__main__':

@@ -29,6 +29,7 @@ from rclpy.node import Node
 from numerical_structure.model_file import read_structure_model
 from numerical_structure.node import (declare_storey_every, declare_structure, declare_structure_model,
                                       fill_storeys)
+from shake_table_graph.intra import StepPublisher, in_process, local_subscriptions, subscribe_step
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked, run_node, spin_for
@@ -142,16 +143,15 @@ class TablePlantNode(Node):
         self._tick_times: list[float] = []
         self._late_in_window = 0
 
-        self.state_pub = self.create_publisher(TableState, STATE_TOPIC, step_qos())
+        self.state_pub = StepPublisher(self, TableState, STATE_TOPIC, step_qos())   # intra-process too
         self.storey_pub = (self.create_publisher(StoreyResponse, STOREYS_TOPIC, step_qos())
                            if self._storey_every else None)
         self._storeys = StoreyResponse()
         self.status_pub = self.create_publisher(ExperimentStatus, STATUS_TOPIC, latched_qos())
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
-        self.cmd_sub = self.create_subscription(ControllerCommand, COMMAND_TOPIC, self._on_command, step_qos(),
-                                                raw=True)
-        self.dist_sub = (self.create_subscription(StructureDisturbance, DISTURBANCE_TOPIC, self._on_disturbance,
-                                                  step_qos(), raw=True) if self.nde else None)
+        self.cmd_sub = subscribe_step(self, ControllerCommand, COMMAND_TOPIC, self._on_command, step_qos())
+        self.dist_sub = (subscribe_step(self, StructureDisturbance, DISTURBANCE_TOPIC, self._on_disturbance,
+                                        step_qos()) if self.nde else None)
         self.create_subscription(RunProgress, PROGRESS_TOPIC, self._on_progress, 100)
         self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
         self.create_subscription(NodeFault, FAULT_TOPIC, self._on_fault, latched_qos())
@@ -229,8 +229,9 @@ class TablePlantNode(Node):
         if self.state_pub.get_subscription_count() < self.state_subscribers:
             missing.append(f'{STATE_TOPIC} subscribers {self.state_pub.get_subscription_count()}/'
                            f'{self.state_subscribers}')
-        if self.count_subscribers(COMMAND_TOPIC) < self.command_subscribers:
-            missing.append(f'{COMMAND_TOPIC} subscribers {self.count_subscribers(COMMAND_TOPIC)}/'
+        command_subscribers = self.count_subscribers(COMMAND_TOPIC) + local_subscriptions(COMMAND_TOPIC)
+        if command_subscribers < self.command_subscribers:
+            missing.append(f'{COMMAND_TOPIC} subscribers {command_subscribers}/'
                            f'{self.command_subscribers} (scorer, recorder)')
         if self.cmd_sub.get_publisher_count() < 1:
             missing.append(f'{COMMAND_TOPIC} publisher (nsbc_controller)')
@@ -365,6 +366,7 @@ class TablePlantNode(Node):
         cpu0 = time.process_time()
         wall = self.clock_mode == 'wall'
         running = RunState.RUNNING
+        answers_in_process = in_process(self.cmd_sub) and (self.dist_sub is None or in_process(self.dist_sub))
         while not self.done and rclpy.ok(context=context):
             if stop and self._on_signal(stop):
                 break
@@ -382,7 +384,13 @@ class TablePlantNode(Node):
                     if loop.state is not running:
                         self._emit()
                     continue
-                if loop.quiet_until_tick(now):     # every event until the deadline in one call into the executor
+                if loop.quiet_until_tick(now) and answers_in_process:
+                    # The answers come inside the state's publish (shake_table_graph.intra); what the executor has
+                    # (progress reports, timers: ~100 events a second) waits to the deadline. A sleep costs 12 us of
+                    # CPU, an idle spin_for 55.
+                    time.sleep(loop.wait_time(now))
+                    executor.spin_once(timeout_sec=0.0)
+                elif loop.quiet_until_tick(now):   # every event until the deadline in one call into the executor
                     spin_for(executor, loop.wait_time(now))
                 else:                              # the next answer may make the tick due: back at each event
                     executor.spin_once(timeout_sec=loop.wait_time(now))

@@ -1,0 +1,116 @@
+"""Intra-process delivery of the per-step messages between the nodes of the 1 kHz loop composed in one process.
+
+rclcpp delivers between a publisher and a subscription of one process without the middleware (intra-process
+communication); rclpy does not, and there each of the loop process's four deliveries a step (the state to the
+controller and to the structure, their answers to the plant) cost an executor wake-up, a take and a callback:
+most of that process's CPU. When the plant, the controller and the structure share a process (``--launch grouped``
+and ``composed``), :func:`composed` turns this on for the topics one of them publishes and another takes:
+
+- the publisher (:class:`StepPublisher`) publishes through the middleware, for the nodes of other processes (the
+  recorder, the scorer, a live view, ``ros2 topic echo``), and then calls the callback of each subscription of
+  this process with the same CDR bytes;
+- such a subscription (:func:`subscribe_step`) takes no middleware subscription, so nothing arrives twice;
+- the counts the nodes wait for before a run (subscribers of a publisher, publishers of a subscription) include
+  the intra-process ones, so the start-up handshakes are those of the middleware.
+
+The messages, the bag and every other process see are unchanged; one process per node (``--launch processes``)
+uses the middleware alone. The callbacks run in the publisher's call: the plant's tick publishes the state, the
+controller and the structure answer inside that call, and their answers are in before the plant's next tick.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+
+from shake_table_graph.topics import COMMAND_TOPIC, DISTURBANCE_TOPIC, STATE_TOPIC
+
+#: The per-step topics and the loop node that publishes each.
+PUBLISHER_OF = {STATE_TOPIC: 'table_plant', COMMAND_TOPIC: 'nsbc_controller', DISTURBANCE_TOPIC: 'numerical_structure'}
+
+_composed: set[str] = set()                       # the loop's nodes composed in this process
+_callbacks: dict[str, list[Callable[[bytes], None]]] = {}
+_publishers: dict[str, int] = {}
+
+
+@contextmanager
+def composed(names: Iterable[str]) -> Iterator[None]:
+    """Intra-process delivery among the loop nodes of ``names`` while the block runs (the nodes are created in it).
+
+    Only the topics whose publisher and subscriber are both among them are delivered in the process; a run with
+    one of them alone in a process (or none) uses the middleware alone.
+    """
+    global _composed
+    if _composed:
+        raise RuntimeError('intra-process delivery is already set up in this process')
+    loop = set(names) & set(PUBLISHER_OF.values())
+    _composed = loop if len(loop) > 1 else set()
+    try:
+        yield
+    finally:
+        _composed = set()
+        _callbacks.clear()
+        _publishers.clear()
+
+
+def _local(topic: str, node_name: str) -> bool:
+    return node_name in _composed and PUBLISHER_OF.get(topic) in _composed
+
+
+class StepPublisher:
+    """A per-step publisher: the middleware's, plus a direct call of this process's subscriptions (module
+    docstring). Everything else (``wait_for_all_acked``, ``topic_name``, ...) is the rclpy publisher's."""
+
+    def __init__(self, node: Node, msg_type, topic: str, qos) -> None:
+        self._publisher: Publisher = node.create_publisher(msg_type, topic, qos)
+        self._local = _local(topic, node.get_name())
+        if self._local:
+            _publishers[topic] = _publishers.get(topic, 0) + 1
+        self._callbacks = _callbacks.setdefault(topic, []) if self._local else []
+
+    def publish(self, raw: bytes) -> None:
+        """Publish the CDR bytes ``raw`` (:mod:`shake_table_graph.wire`)."""
+        self._publisher.publish(raw)
+        for callback in self._callbacks:
+            callback(raw)
+
+    def get_subscription_count(self) -> int:
+        """The middleware's subscriptions and this process's."""
+        return self._publisher.get_subscription_count() + len(self._callbacks)
+
+    def __getattr__(self, name: str):
+        return getattr(self._publisher, name)
+
+
+class _LocalSubscription:
+    """A subscription served by this process's :class:`StepPublisher` (no middleware subscription)."""
+
+    def __init__(self, topic: str, callback: Callable[[bytes], None]) -> None:
+        self.topic_name = topic
+        _callbacks.setdefault(topic, []).append(callback)
+
+    def get_publisher_count(self) -> int:
+        """The publishers of this process (the middleware's are not subscribed)."""
+        return _publishers.get(self.topic_name, 0)
+
+
+def subscribe_step(node: Node, msg_type, topic: str, callback: Callable[[bytes], None], qos):
+    """A raw (CDR bytes) subscription of ``node`` to the per-step ``topic``: in the process when its publisher is
+    composed with ``node``, else the middleware's."""
+    if _local(topic, node.get_name()):
+        return _LocalSubscription(topic, callback)
+    return node.create_subscription(msg_type, topic, callback, qos, raw=True)
+
+
+def in_process(subscription) -> bool:
+    """Whether ``subscription`` (of :func:`subscribe_step`) is served in the process: its messages arrive inside
+    their publisher's call, not through the executor."""
+    return isinstance(subscription, _LocalSubscription)
+
+
+def local_subscriptions(topic: str) -> int:
+    """How many subscriptions of this process ``topic`` has in the process (for a count of the ROS graph's)."""
+    return len(_callbacks.get(topic, ())) if topic in PUBLISHER_OF and PUBLISHER_OF[topic] in _composed else 0
