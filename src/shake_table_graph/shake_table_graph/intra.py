@@ -32,6 +32,7 @@ from shake_table_graph.topics import COMMAND_TOPIC, DISTURBANCE_TOPIC, STATE_TOP
 PUBLISHER_OF = {STATE_TOPIC: 'table_plant', COMMAND_TOPIC: 'nsbc_controller', DISTURBANCE_TOPIC: 'numerical_structure'}
 
 _composed: set[str] = set()                       # the loop's nodes composed in this process
+_loop_only = False                                # ... and no other node
 _callbacks: dict[str, list[Callable[[bytes], None]]] = {}
 _publishers: dict[str, int] = {}
 
@@ -43,15 +44,17 @@ def composed(names: Iterable[str]) -> Iterator[None]:
     Only the topics whose publisher and subscriber are both among them are delivered in the process; a run with
     one of them alone in a process (or none) uses the middleware alone.
     """
-    global _composed
+    global _composed, _loop_only
     if _composed:
         raise RuntimeError('intra-process delivery is already set up in this process')
     loop = set(names) & set(PUBLISHER_OF.values())
     _composed = loop if len(loop) > 1 else set()
+    _loop_only = bool(_composed) and set(names) <= loop
     try:
         yield
     finally:
         _composed = set()
+        _loop_only = False
         _callbacks.clear()
         _publishers.clear()
 
@@ -109,6 +112,12 @@ def in_process(subscription) -> bool:
     """Whether ``subscription`` (of :func:`subscribe_step`) is served in the process: its messages arrive inside
     their publisher's call, not through the executor."""
     return isinstance(subscription, _LocalSubscription)
+
+
+def loop_only() -> bool:
+    """Whether this process holds the loop's nodes, delivering to each other in the process, and no other node:
+    then its executor has no per-step work (``--launch grouped``; ``composed`` has the recorder and the scorer)."""
+    return _loop_only
 
 
 def local_subscriptions(topic: str) -> int:

@@ -29,7 +29,7 @@ from rclpy.node import Node
 from numerical_structure.model_file import read_structure_model
 from numerical_structure.node import (declare_storey_every, declare_structure, declare_structure_model,
                                       fill_storeys)
-from shake_table_graph.intra import StepPublisher, in_process, local_subscriptions, subscribe_step
+from shake_table_graph.intra import StepPublisher, in_process, local_subscriptions, loop_only, subscribe_step
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked, run_node, spin_for
@@ -366,8 +366,15 @@ class TablePlantNode(Node):
         cpu0 = time.process_time()
         wall = self.clock_mode == 'wall'
         running = RunState.RUNNING
-        answers_in_process = in_process(self.cmd_sub) and (self.dist_sub is None or in_process(self.dist_sub))
-        while not self.done and rclpy.ok(context=context):
+        # The answers come inside the state's publish and the executor has no per-step work (grouped launch)
+        quiet_executor = loop_only() and in_process(self.cmd_sub) and (self.dist_sub is None
+                                                                       or in_process(self.dist_sub))
+        iterations = 0
+        while not self.done:
+            # rclpy.ok takes a lock and calls into rcl: 5 % of this thread's Python at two iterations a step
+            if not iterations & 31 and not rclpy.ok(context=context):
+                break
+            iterations += 1
             if stop and self._on_signal(stop):
                 break
             if loop.active:
@@ -384,7 +391,7 @@ class TablePlantNode(Node):
                     if loop.state is not running:
                         self._emit()
                     continue
-                if loop.quiet_until_tick(now) and answers_in_process:
+                if loop.quiet_until_tick(now) and quiet_executor:
                     # The answers come inside the state's publish (shake_table_graph.intra); what the executor has
                     # (progress reports, timers: ~100 events a second) waits to the deadline. A sleep costs 12 us of
                     # CPU, an idle spin_for 55.
