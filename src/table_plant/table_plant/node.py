@@ -391,16 +391,13 @@ class TablePlantNode(Node):
                     if loop.state is not running:
                         self._emit()
                     continue
-                quiet = loop.quiet_until_tick(now)
-                if quiet and quiet_executor:
+                if loop.quiet_until_tick(now) and quiet_executor:
                     # The answers come inside the state's publish (shake_table_graph.intra); what the executor has
-                    # (progress reports, timers: ~150 events a second) waits to the deadline and is taken one event
-                    # every other step (500 a second). A sleep costs 12 us of CPU, an idle spin_for 55, an idle
-                    # spin_once 11.
+                    # (progress reports, timers: ~100 events a second) waits to the deadline. A sleep costs 12 us of
+                    # CPU, an idle spin_for 55.
                     time.sleep(loop.wait_time(now))
-                    if not loop.k & 1:
-                        executor.spin_once(timeout_sec=0.0)
-                elif quiet:                        # every event until the deadline in one call into the executor
+                    executor.spin_once(timeout_sec=0.0)
+                elif loop.quiet_until_tick(now):   # every event until the deadline in one call into the executor
                     spin_for(executor, loop.wait_time(now))
                 else:                              # the next answer may make the tick due: back at each event
                     executor.spin_once(timeout_sec=loop.wait_time(now))
