@@ -85,6 +85,8 @@ class StepPublisher:
         return self._publisher.get_subscription_count() + len(self._callbacks)
 
     def __getattr__(self, name: str):
+        if name == '_publisher':            # not created (its creation raised): no recursion
+            raise AttributeError(name)
         return getattr(self._publisher, name)
 
 
