@@ -36,6 +36,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from shake_table_graph.middleware import use_graph_profile
+
 
 #: After a signal, how long the other nodes of a plant's process may take to finish the run [s].
 GRACE_S = 30.0
@@ -174,6 +176,7 @@ class Runtime:
         self._old_handlers: tuple | None = None
 
     def __enter__(self) -> Runtime:
+        use_graph_profile()             # read by the middleware when this process's first participant is created
         rclpy.init(args=self.args, context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         if self.handle_signals:
             self._old_handlers = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
