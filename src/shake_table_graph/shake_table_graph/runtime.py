@@ -157,7 +157,9 @@ class Runtime:
 
     The context is initialised without rclpy's signal handlers (they would invalidate it before the nodes can log
     and clean up); with ``handle_signals`` SIGINT and SIGTERM set :attr:`stop` instead, and the previous handlers
-    are back after the ``with``. On leaving, the executor and the context are shut down.
+    are back after the ``with``. On leaving, the executor and the context are shut down. Before the context is
+    initialised, the graph's Fast DDS profile is chosen for the process unless the user has one
+    (:func:`shake_table_graph.middleware.use_graph_profile`).
 
     Parameters
     ----------
