@@ -6,7 +6,6 @@ from __future__ import annotations
 import time
 
 import pytest
-import rclpy
 from rclpy.node import Node
 
 from shake_table_graph import intra
@@ -20,11 +19,9 @@ pytestmark = pytest.mark.graph
 
 
 @pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
+def context(rclpy_context):
+    """The project's runtime context (conftest.py): the graph's Fast DDS profile, as every node has it."""
+    return rclpy_context
 
 
 def _state(step: int) -> bytes:
