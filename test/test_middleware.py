@@ -50,15 +50,17 @@ def _run(role: str, amount: str, profile: Path | str) -> subprocess.Popen:
 def _wakeups_per_sample(profile: Path | str) -> tuple[float, str]:
     """Publish 1000 samples at ~1 kHz to a reader of another process; the publisher's event-thread wake-ups per
     sample, and what both processes wrote (Fast DDS logs to stdout)."""
-    sub = _run('sub', '1000', profile)
+    procs = [_run('sub', '1000', profile)]
     try:
-        pub = _run('pub', '1000', profile)
+        procs.append(_run('pub', '1000', profile))
+        sub, pub = procs
         out, pub_err = pub.communicate(timeout=60)
         sub_out, sub_err = sub.communicate(timeout=60)
     finally:
-        for p in (sub,):
+        for p in procs:                            # a timeout above: neither outlives the test
             if p.poll() is None:
                 p.kill()
+                p.wait(timeout=10)
     assert pub.returncode == 0, out + pub_err
     assert int(sub_out.split()[-1]) == 1000, sub_out + sub_err      # reliable: every sample arrived
     return float(out.split()[-1]), out + pub_err + sub_out + sub_err

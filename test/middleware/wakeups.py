@@ -1,7 +1,9 @@
-"""Helper of test_middleware.py: ``wakeups.py sub N`` takes std_msgs/String on /wakeups until N have come (30 s at
-most) and prints how many came;
-``wakeups.py pub N`` publishes N reliable messages at ~1 kHz to it and prints how many times Fast DDS's event
-thread of this process was woken per message (its voluntary context switches, from /proc)."""
+"""Helper of test_middleware.py, one process each:
+
+- ``wakeups.py sub N`` takes std_msgs/String on /wakeups until N have come (30 s at most) and prints how many came;
+- ``wakeups.py pub N`` publishes N reliable messages at ~1 kHz to it and prints how many times Fast DDS's event
+  thread of this process was woken per message (its voluntary context switches, from /proc).
+"""
 
 from __future__ import annotations
 
