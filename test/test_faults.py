@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -247,9 +248,11 @@ def test_a_killed_recorder_is_noticed_within_a_second_and_loses_at_most_the_last
 
 
 @pytest.mark.wallclock
-@pytest.mark.parametrize('sig,launch', [(signal.SIGINT, 'grouped'), (signal.SIGTERM, 'processes')],
-                         ids=['SIGINT-grouped', 'SIGTERM-processes'])
-def test_signal_to_the_run_ramps_to_neutral_and_finalises_the_bag(tmp_path, sig, launch):
+@pytest.mark.parametrize('sig,launch,twice', [(signal.SIGINT, 'grouped', False), (signal.SIGTERM, 'processes', False),
+                                              (signal.SIGINT, 'grouped', True)],
+                         ids=['SIGINT-grouped', 'SIGTERM-processes', 'SIGINT-twice-grouped'])
+def test_signal_to_the_run_ramps_to_neutral_and_finalises_the_bag(tmp_path, sig, launch, twice):
+    """A second signal 0.3 s into the 1 s ramp (an impatient Ctrl-C) does not cut it: the ramp completes."""
     out = tmp_path / 'run'
     # One process per node stalls for 10-90 ms now and then on 2 cores (docs/reliability.md): the signal is under
     # test there, not the watchdog. The grouped launch keeps the default.
@@ -260,6 +263,9 @@ def test_signal_to_the_run_ramps_to_neutral_and_finalises_the_bag(tmp_path, sig,
     try:
         wait_for_step(1500, 90.0)
         proc.send_signal(sig)
+        if twice:
+            time.sleep(0.3)
+            proc.send_signal(sig)
         output, _ = proc.communicate(timeout=90)
     finally:
         if proc.poll() is None:
@@ -267,6 +273,9 @@ def test_signal_to_the_run_ramps_to_neutral_and_finalises_the_bag(tmp_path, sig,
     assert proc.returncode == EXIT_SIGNAL, output
     name = signal.Signals(sig).name
     assert f'the run aborted: {name} received' in output, output
+    if twice:
+        assert f'{name} again: the table is being ramped to neutral; waiting for it' in output, output
+        assert (out / 'plant_end.json').is_file()
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['status'] == 'aborted' and summary['reason'].startswith(f'{name} received')
     plant = 'loop' if launch == 'grouped' else 'table_plant'

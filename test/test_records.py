@@ -105,3 +105,48 @@ def test_synthetic_motion_is_seeded_and_kobe_like():
     assert a.pga == pytest.approx(8.18)
     assert a.duration == pytest.approx(40.0)
     assert not np.array_equal(a.acceleration, synthetic_motion(seed=2).acceleration)
+
+
+@pytest.mark.parametrize('header,units', [
+    ('# time [s], acceleration [g]\n', 'g'),
+    ('time,acc[gal]\n', 'gal'),
+    ('# units: cm/s^2\n', 'gal'),
+    ('# acceleration in g\n', 'g'),
+    ('t (s); a (m/s^2)\n', 'm/s2'),
+], ids=['comment-brackets-g', 'header-line-gal', 'units-colon-cm/s^2', 'in-g', 'parentheses-m/s^2'])
+def test_a_text_header_names_the_units_of_its_values(tmp_path, header, units):
+    values = {'g': 0.84, 'gal': 818.0, 'm/s2': 8.18}[units]
+    p = write(tmp_path, 'r.txt', f'{header}0 0.0\n0.01 {values}\n0.02 0.0\n')
+    m = read_record(p)
+    assert m.units == units
+    assert m.pga == pytest.approx(8.2, rel=0.01)
+
+
+def test_units_that_contradict_a_text_header_are_refused(tmp_path):
+    p = write(tmp_path, 'r.txt', '# time [s], acceleration [g]\n0 0.1\n0.01 0.84\n')
+    with pytest.raises(RecordError, match=r'r.txt: --units gal contradicts the header, which names g \(line 1'):
+        read_record(p, 'gal')
+    assert read_record(p, 'g').units == 'g'
+
+
+def test_a_text_header_with_two_units_is_refused(tmp_path):
+    p = write(tmp_path, 'r.txt', '# acceleration [g]\n# units: gal\n0 0.1\n0.01 0.84\n')
+    with pytest.raises(RecordError, match='two different units of acceleration'):
+        read_record(p)
+
+
+@pytest.mark.parametrize('name,text,units,match', [
+    ('gal-as-g.txt', '0 0\n0.01 818\n', 'g', r'implausible .* a units mistake; if the values are in gal \(PGA 8.18'),
+    ('gal-as-m.txt', '0 0\n0.01 818\n', None, r'read as m/s2 .* give --units gal'),
+    ('gal-as-g.at2', AT2_HEADER + 'NPTS=    2, DT=   .0100 SEC\n 0.0 818.0\n', None, r'read as g .*--units gal'),
+], ids=['text-gal-read-as-g', 'text-gal-read-as-m/s2', 'at2-gal-read-as-g'])
+def test_a_peak_implausible_for_its_units_is_named_a_units_mistake(tmp_path, name, text, units, match):
+    with pytest.raises(RecordError, match=match) as info:
+        read_record(write(tmp_path, name, text), units)
+    assert name in str(info.value)
+
+
+def test_a_g_record_read_as_gal_is_warned_about(tmp_path):
+    m = read_record(write(tmp_path, 'g-as-gal.txt', '0 0\n0.01 0.84\n'), 'gal')
+    assert m.pga == pytest.approx(0.0084)
+    assert len(m.warnings) == 1 and 'implausibly small' in m.warnings[0] and '--units g' in m.warnings[0]

@@ -6,7 +6,12 @@ PEER AT2
     Four header lines, the fourth ``NPTS = n, DT = dt SEC``, then values (in g unless ``units`` says otherwise).
 Two-column text / CSV
     ``time, acceleration`` per line, separated by commas, semicolons or white space; ``#`` starts a comment; an
-    optional non-numeric header line. Time must increase uniformly.
+    optional non-numeric header line. Time must increase uniformly. Units of the acceleration named in the header
+    or the comments before the data (``acc [g]``, ``acceleration (cm/s^2)``, ``units: gal``) are read; without
+    them the values are m/s^2. ``--units`` that contradicts them is refused.
+
+Every record is checked for a peak that is implausible for its units (beyond 5 g: a gal file read as g), which
+is named as a units mistake with the units that would make it plausible.
 
 Resampling is ``scipy.signal.resample_poly``'s (``discrete_time.resampling``: polyphase FIR with a Kaiser window): an anti-aliased (and
 anti-imaging) rational-rate conversion, so a 50 Hz record becomes a 1 kHz reference without the staircase of a
@@ -42,6 +47,7 @@ class GroundMotion:
     name: str
     source: str
     warnings: tuple[str, ...] = ()     # what the user should know (units that contradict the file's header)
+    units: str = 'm/s2'                # the units the file's values were read in
 
     @property
     def duration(self) -> float:
@@ -108,27 +114,84 @@ def read_at2(path: str | Path, units: str | None = None) -> GroundMotion:
         raise RecordError(f'{p}: header says NPTS = {npts} but the file holds {len(values)} values')
     if npts == 0:
         raise RecordError(f'{p}: the record is empty (NPTS = 0)')
-    return GroundMotion(np.asarray(values) * factor, dt, p.stem, str(p), warnings)
+    return GroundMotion(np.asarray(values) * factor, dt, p.stem, str(p), warnings, units)
 
 
-def read_two_column(path: str | Path, units: str = 'm/s2') -> GroundMotion:
-    """Read ``time, acceleration`` rows (text or CSV, ``#`` comments, optional header line)."""
+#: Units a text record's header may name, as the ``units`` they mean (lower case, spaces removed).
+_TEXT_UNITS = {'g': 'g', 'gal': 'gal', 'cm/s2': 'gal', 'cm/s^2': 'gal', 'cm/s/s': 'gal', 'cm/sec2': 'gal',
+               'cm/sec^2': 'gal', 'cm/sec/sec': 'gal', 'cm/s²': 'gal', 'm/s2': 'm/s2', 'm/s^2': 'm/s2',
+               'm/s/s': 'm/s2', 'm/sec2': 'm/s2', 'm/sec^2': 'm/s2', 'm/sec/sec': 'm/s2', 'm/s²': 'm/s2',
+               'mps2': 'm/s2'}
+#: Units of time a header names beside the acceleration's (not a contradiction).
+_TIME_UNITS = {'s', 'sec', 'second', 'seconds', 'ms'}
+_UNIT_PATTERNS = (re.compile(r'[\[(]\s*([^\])]+?)\s*[\])]'),                 # acc [g], acceleration (cm/s^2)
+                  re.compile(r'units?\s*(?:of|in|[:=])\s*([a-z0-9/^*.²]+)', re.IGNORECASE),   # units: gal
+                  re.compile(r'\bin\s+(g|gal|[cm]?m/s(?:\^?2|/s|²)|cm/sec(?:\^?2|/sec))\b', re.IGNORECASE))
+
+
+def text_header_units(header: list[tuple[int, str]], path: str = '') -> tuple[str, str] | None:
+    """The acceleration units that a text record's header lines and comments name, as ``(units, line)``.
+
+    Parameters
+    ----------
+    header : list of (int, str)
+        ``(line number, text)`` of the comments and the non-numeric header line before the first sample.
+    path : str
+        The file, for the message.
+
+    Returns
+    -------
+    (str, str) or None
+        ``g``, ``gal`` or ``m/s2`` and the line that names them; None when the header names no units.
+
+    Raises
+    ------
+    RecordError
+        The header names two different acceleration units.
+    """
+    found: list[tuple[str, int, str]] = []
+    for number, text in header:
+        for pattern in _UNIT_PATTERNS:
+            for m in pattern.finditer(text):
+                token = m.group(1).replace(' ', '').lower().rstrip('.,;')
+                if token in _TIME_UNITS:
+                    continue
+                units = _TEXT_UNITS.get(token)
+                if units is not None and (units, number) not in {(u, n) for u, n, _t in found}:
+                    found.append((units, number, text.strip()))
+    kinds = dict.fromkeys(f[0] for f in found)
+    if len(kinds) > 1:
+        raise RecordError(f'{path}: the header names two different units of acceleration: '
+                          + ', '.join(f'{u} (line {n}: {t!r})' for u, n, t in found))
+    return (found[0][0], f'line {found[0][1]}: {found[0][2]!r}') if found else None
+
+
+def read_two_column(path: str | Path, units: str | None = None) -> GroundMotion:
+    """Read ``time, acceleration`` rows (text or CSV, ``#`` comments, optional header line).
+
+    The acceleration is in the units the header names (:func:`text_header_units`), else in ``units``, else
+    m/s^2; ``units`` that contradict the header are refused (RecordError naming both)."""
     p = Path(path)
-    factor = _units_factor(units, str(p))
     times: list[float] = []
     values: list[float] = []
-    for number, raw in enumerate(_read_lines(p), start=1):
-        line = raw.split('#', 1)[0].strip()
+    header: list[tuple[int, str]] = []
+    lines = _read_lines(p)
+    for number, raw in enumerate(lines, start=1):
+        head, _, comment = raw.partition('#')
+        if not times and not values and comment.strip():
+            header.append((number, comment))
+        line = head.strip()
         if not line:
             continue
         tokens = [t for t in re.split(r'[,;\s]+', line) if t]
+        if not times and not values and not _is_number(tokens[0]):
+            header.append((number, line))      # a header line such as "time,acc[g]" or "t (s); a (g)"
+            continue
         if len(tokens) != 2:
             raise RecordError(f'{p}:{number}: expected 2 columns (time, acceleration), got {len(tokens)}')
         try:
             t, v = float(tokens[0]), float(tokens[1])
         except ValueError:
-            if not times and not values:
-                continue                      # a header line such as "time,acc"
             raise RecordError(f'{p}:{number}: not a number in {line!r}') from None
         if not (math.isfinite(t) and math.isfinite(v)):
             raise RecordError(f'{p}:{number}: non-finite value in {line!r}')
@@ -144,7 +207,21 @@ def read_two_column(path: str | Path, units: str = 'm/s2') -> GroundMotion:
     if bad.size:
         raise RecordError(f'{p}: time step is not uniform (sample {bad[0] + 2} steps by {steps[bad[0]]:g} s, '
                           f'the record by {dt:g} s)')
-    return GroundMotion(np.asarray(values) * factor, dt, p.stem, str(p))
+    declared = text_header_units(header, str(p))
+    if declared is not None and units is not None and units != declared[0]:
+        raise RecordError(f'{p}: --units {units} contradicts the header, which names {declared[0]} '
+                          f'({declared[1]}): give --units {declared[0]} or none')
+    units = declared[0] if declared is not None else (units or 'm/s2')
+    factor = _units_factor(units, str(p))
+    return GroundMotion(np.asarray(values) * factor, dt, p.stem, str(p), units=units)
+
+
+def _is_number(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
 
 
 def _read_lines(p: Path) -> list[str]:
@@ -166,9 +243,38 @@ def read_record(path: str | Path, units: str | None = None) -> GroundMotion:
     """Read a record by its extension: ``.at2`` as PEER AT2 (the units of its header, else g), anything else as
     two columns (m/s^2 unless ``units`` says otherwise)."""
     p = Path(path)
-    if p.suffix.lower() == '.at2':
-        return read_at2(p, units)
-    return read_two_column(p, units or 'm/s2')
+    motion = read_at2(p, units) if p.suffix.lower() == '.at2' else read_two_column(p, units)
+    return check_plausible_pga(motion)
+
+
+#: The largest peak ground acceleration a record may have [m/s^2]: 5 g, beyond the largest ever recorded (~4 g).
+PGA_PLAUSIBLE_MAX = 5.0 * G
+#: Below this peak [m/s^2] (5 gal) a record is far below any shaking a table test is made for.
+PGA_PLAUSIBLE_MIN = 0.05
+
+
+def check_plausible_pga(motion: GroundMotion) -> GroundMotion:
+    """``motion``, refused when its peak is implausible for an earthquake in the units it was read in.
+
+    A peak beyond :data:`PGA_PLAUSIBLE_MAX` is a units mistake (a gal file read as g is 981 times too strong):
+    RecordError names the units that would make it plausible. A peak below :data:`PGA_PLAUSIBLE_MIN` (a g file
+    read as gal) is added to the motion's warnings.
+    """
+    pga = motion.pga
+    if not PGA_PLAUSIBLE_MIN <= pga <= PGA_PLAUSIBLE_MAX:
+        raw = pga / UNITS[motion.units]
+        fits = [u for u, f in UNITS.items() if u != motion.units and PGA_PLAUSIBLE_MIN <= raw * f <= PGA_PLAUSIBLE_MAX
+                and raw * f >= 0.1]
+        hint = ('; if the values are in ' + ' or '.join(f'{u} (PGA {raw * UNITS[u]:.3g} m/s^2)' for u in fits)
+                + ', give --units ' + fits[0]) if fits else ''
+        what = (f'{motion.source}: PGA {pga:.4g} m/s^2 ({pga / G:.3g} g) with the values read as {motion.units} '
+                f'(peak value {raw:.4g})')
+        if pga > PGA_PLAUSIBLE_MAX:
+            raise RecordError(f'{what} is implausible for an earthquake record (beyond 5 g): a units mistake'
+                              f'{hint}')
+        return replace(motion, warnings=(*motion.warnings, f'{what} is implausibly small for a shake-table '
+                                                          f'record (below 5 gal): a units mistake?{hint}'))
+    return motion
 
 
 def resample(motion: GroundMotion, dt: float) -> GroundMotion:

@@ -13,7 +13,9 @@ until every process has ended:
 * "stopped" is SIGINT, then SIGKILL ``KILL_AFTER_S`` later;
 * SIGINT/SIGTERM of the launcher goes to the plant: before the run it ends the run at once (ABORTED,
   ``<SIGNAL> received before the run started``), during the run it ramps the table to neutral and ends it; the
-  other nodes follow the plant's status; a second signal stops every node at once;
+  other nodes follow the plant's status; a second signal stops every node at once - except while the table is
+  being ramped to neutral, which no signal cuts (it is answered with a line saying so; ``SIGNAL_GRACE_S`` bounds
+  the wait);
 * when the plant's process has ended without reporting the end of the run, the others are stopped;
 * a run that has not started ``START_BOUND_S`` after the plant's peer timeout, or whose plant falls silent for
   ``STATUS_SILENCE_S`` while running, is stopped.
@@ -113,6 +115,7 @@ class Supervisor:
         self._killed: set[str] = set()
         self._expected_exits = False      # a stop was asked for: exits are not faults
         self._signal_name = ''
+        self._signals_answered = 0
         self._plant_gone_at: float | None = None
 
     # -- the status of the run --------------------------------------------------------------------------
@@ -262,13 +265,23 @@ class Supervisor:
         if self._signalled_at is None:
             self._signalled_at = now
             self._signal_name = stop.signal_name
+            self._signals_answered = stop.count
             self._expected_exits = True
             if self.plant in alive:
                 self.procs[self.plant].send_signal(signal.Signals[stop.signal_name])
             else:
                 self._stop(alive, '')
-        elif stop.count > 1 or (not self.result.ended and now - self._signalled_at > SIGNAL_GRACE_S):
+        elif not self.result.ended and now - self._signalled_at > SIGNAL_GRACE_S:
             self._stop(alive, '')
+        elif stop.count > self._signals_answered:
+            self._signals_answered = stop.count
+            if self.result.started and not self.result.ended and self.plant in alive:
+                # The table is being ramped to neutral: stopping the nodes now would cut the ramp (a jump of the
+                # table) and the bag's record of it. The bound above still holds.
+                print(f'shake-table run: {stop.signal_name} again: the table is being ramped to neutral; waiting '
+                      f'for it (at most {SIGNAL_GRACE_S - (now - self._signalled_at):.0f} s more)', file=sys.stderr)
+            else:
+                self._stop(alive, '')
 
     def finish(self) -> Supervision:
         """The result, once every process has ended: a signal that ended a run whose plant never reported its end

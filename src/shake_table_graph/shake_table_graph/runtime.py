@@ -9,7 +9,8 @@ half-way, and every node is destroyed (recorder: bag finalised) before the proce
 
 In a process that holds the table plant, a signal during the run is an interlock: the plant ramps the table to
 neutral and ends the run, and the other nodes of the process finish with it (within ``GRACE_S``); a second
-signal stops at once. Elsewhere a signal stops the process at once.
+signal never cuts the ramp (the plant says that it completes it), and stops at once once the table is at rest.
+Elsewhere a signal stops the process at once.
 
 Teardown: the nodes are removed from the executor, which is given a moment to unregister their callbacks from
 the middleware, before they are destroyed (EventsExecutor keeps a subscription in use until it has); then the

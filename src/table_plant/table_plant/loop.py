@@ -481,6 +481,12 @@ class ExperimentLoop:
         return self._ramp.start if self._ramp is not None else self._last_input
 
     @property
+    def ramp_steps_left(self) -> int:
+        """Steps of the ramp to neutral still to take (0 when no ramp is under way)."""
+        ramp = self._ramp
+        return ramp.steps - ramp.i if ramp is not None else 0
+
+    @property
     def ramp_time(self) -> float:
         """Duration of the ramp to neutral [s]."""
         return self._ramp_steps * self.dt

@@ -138,6 +138,7 @@ class TablePlantNode(Node):
         self._created = time.time()
         self._others: dict[int, ExperimentStatus] = {}      # the latest status of every other run seen
         self._foreign = 0                                    # messages of other runs ignored
+        self._signals_seen = 0                               # SIGINT/SIGTERM already answered
         self._settle_until: float | None = None
         self._t_start = time.monotonic()
         self._tick_times: list[float] = []
@@ -409,15 +410,27 @@ class TablePlantNode(Node):
 
     def _on_signal(self, stop) -> bool:
         """SIGINT/SIGTERM: the interlock during the run, the end of a run that has not started; True to stop the
-        clock loop at once (a second signal while the run is being ended)."""
+        clock loop at once (a further signal once the table is at rest: the run has ended).
+
+        A further signal during the ramp to neutral never cuts it - a cut ramp is a jump of the table - it is
+        answered with a line saying that the ramp is being completed."""
         state = self.loop.state
         if state is RunState.RUNNING:
             self.loop.trip(f'{stop.signal_name} received', EXIT_SIGNAL, time.perf_counter())
             self._emit()
+            self._signals_seen = stop.count
         elif state is RunState.WAITING:
             self.loop.trip(f'{stop.signal_name} received before the run started', EXIT_SIGNAL, time.perf_counter())
             self._emit()
-        elif stop.count > 1:
+            self._signals_seen = stop.count
+        elif state is RunState.STOPPING:
+            if stop.count > self._signals_seen:
+                self._signals_seen = stop.count
+                left = self.loop.ramp_steps_left
+                self.get_logger().warning(
+                    f'{stop.signal_name} again: the ramp to neutral is not cut (a cut ramp is a jump of the table); '
+                    f'waiting for its last {left} steps ({left * self.loop.dt:.2f} s)')
+        elif stop.count > max(1, self._signals_seen):
             return True
         return False
 
