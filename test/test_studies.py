@@ -141,14 +141,14 @@ def test_a_case_that_raises_is_recorded_failed_and_the_study_goes_on(tmp_path, c
     out, err = capsys.readouterr()
     assert code == 3
     table = (tmp_path / 'c' / 'table.csv').read_text().splitlines()
-    assert table[0].startswith('id,controller,mode,runner,amplitude,record,amplitude')
+    assert table[0].startswith('id,controller,mode,runner,amplitude,record,S_t'), 'one amplitude column'
     by_id = {line.split(',')[0]: line for line in table[1:]}
     assert set(by_id) == {'broken-50pct-ibc', 'broken-50pct-nsbc', 'sine-50pct-ibc', 'sine-50pct-nsbc'}
     assert ',failed,' in by_id['broken-50pct-nsbc'] and 'broken.txt' in by_id['broken-50pct-nsbc']
     assert ',finished,' in by_id['sine-50pct-nsbc']
     assert 'not finished: broken-50pct-ibc: failed:' in err
     summary = json.loads((tmp_path / 'c' / 'summary.json').read_text())
-    assert summary['controllers']['nsbc']['failed'] == 1 and summary['controllers']['nsbc']['finished'] == 1
+    assert summary['controllers']['nsbc 50 %']['failed'] == 1 and summary['controllers']['nsbc 50 %']['finished'] == 1
     assert (tmp_path / 'c' / 'records.png').stat().st_size > 5_000
     # a failed case is run again on resume (it may have failed for a reason that is gone); a finished one is not
     np.savetxt(records / 'broken.txt', np.column_stack([t, 2.0 * np.sin(2 * np.pi * 2.5 * t)]))
@@ -270,3 +270,56 @@ def test_simulate_case_file_reruns_the_case_and_refuses_other_case_options(tmp_p
     bad.write_text(json.dumps({'format': 'shake-table-case/1', 'case': {'amplitude': 'loud'}}))
     assert main(['simulate', '--case', str(bad)]) == 2
     assert "case.amplitude: expected a number, got 'loud'" in capsys.readouterr().err
+
+
+def test_a_study_rerun_with_another_seed_into_its_directory_runs_the_changed_cases(tmp_path, kobe_ns, capsys):
+    """The same case ids, other draws: a kept case must be the same case (its content), never the old seed's."""
+    spec = tmp_path / 'robust.yaml'
+    spec.write_text(f'study: robustness\nrecord: {kobe_ns}\nsamples: 2\nwindow: [0, 2]\ncontrollers: [ibc]\n')
+    out = tmp_path / 'r'
+    assert main(['campaign', '--matrix', str(spec), '--seed', '1', '--jobs', '1', '--out', str(out)]) == 0
+    capsys.readouterr()
+    assert main(['campaign', '--matrix', str(spec), '--seed', '7', '--jobs', '1', '--out', str(out)]) == 0
+    printed = capsys.readouterr()
+    assert '2 case(s) in' in printed.out and 'run again' in printed.out
+    assert 'kept from an earlier run' not in printed.err
+    study = read_study(spec)
+    table = (out / 'table.csv').read_text().splitlines()
+    head = table[0].split(',')
+    k0 = [float(line.split(',')[head.index('k0')]) for line in table[1:]]
+    seven = [draw_sample(replace(study, seed=7), Case(), i)['k0'] for i in range(2)]
+    np.testing.assert_allclose(k0, seven, rtol=1e-12)
+    assert json.loads((out / 'summary.json').read_text())['settings']['seed'] == 7
+    # the same study again: every case is kept
+    assert main(['campaign', '--matrix', str(spec), '--seed', '7', '--jobs', '1', '--out', str(out)]) == 0
+    assert '2 kept from an earlier run' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('how', ['option', 'study-file'])
+def test_a_records_study_runs_its_window(tmp_path, capsys, how):
+    records = tmp_path / 'records'
+    records.mkdir()
+    t = np.arange(0, 6.0, 0.01)
+    np.savetxt(records / 'sine.txt', np.column_stack([t, 2.0 * np.sin(2 * np.pi * 1.5 * t)]))
+    if how == 'option':
+        args = ['--matrix', 'records', str(records), '--window', '1', '2.5']
+    else:
+        spec = tmp_path / 'records.yaml'
+        spec.write_text(f'study: records\nrecords: {records}\nwindow: [1, 2.5]\n')
+        args = ['--matrix', str(spec)]
+    assert main(['campaign', *args, '--amplitudes', '0.5', '--jobs', '1', '--out', str(tmp_path / 'c')]) == 0
+    result = json.loads((tmp_path / 'c' / 'cases' / 'sine-50pct-nsbc' / 'result.json').read_text())
+    assert result['steps'] == 1500, 'the window of 1.5 s, not the whole 6 s record'
+    assert read_case(tmp_path / 'c' / 'cases' / 'sine-50pct-nsbc' / 'case.json').window == (1.0, 2.5)
+    assert json.loads((tmp_path / 'c' / 'summary.json').read_text())['settings']['window'] == [1.0, 2.5]
+
+
+def test_a_records_study_without_a_window_runs_each_whole_record():
+    assert Study(kind='records', records='x').window is None
+    assert Study(kind='robustness').window == (0.0, 40.0)
+
+
+def test_window_is_refused_for_a_paper_matrix(tmp_path, capsys):
+    assert main(['campaign', '--matrix', 'table1', '--window', '0', '10', '--out', str(tmp_path / 'a')]) == 2
+    assert "--window: the paper matrix table1 runs the paper's 0-40 s" in capsys.readouterr().err
+    assert not (tmp_path / 'a').exists()

@@ -22,8 +22,10 @@ runs the failed ones again. The studies (robustness, delay mismatch, records) ar
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import os
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -37,6 +39,7 @@ from numerical_structure.sdof import StructureParameters
 from shake_table_bringup.case import Case, with_structure_model
 from shake_table_bringup.errors import CaseError
 from shake_table_bringup.formatting import ProgressLine
+from shake_table_bringup.outputs import MARKER, mark_directory, refuse_other_kind
 from shake_table_paper.results import TABLES
 from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
 
@@ -197,10 +200,49 @@ def _run_graph_case(item: CampaignCase, out_dir: Path) -> dict:
 
 
 def describe_result(item: CampaignCase, result: dict) -> dict:
-    """``result`` with the case's identity and parameters: what ``table.csv`` and the summaries are built from."""
+    """``result`` with the case's identity and parameters: what ``table.csv`` and the summaries are built from;
+    ``case_key`` (:func:`case_key`) is what a rerun compares to keep it."""
     return {**result, 'id': item.case_id, 'amplitude': item.case.amplitude, 'label': item.label,
             'controller': item.case.controller, 'mode': item.case.mode, 'runner': item.runner,
-            'params': dict(item.params)}
+            'params': dict(item.params), 'case_key': case_key(item)}
+
+
+def case_key(item: CampaignCase) -> str:
+    """The content of a case: a SHA-256 of the case as its ``case.json`` writes it, the runner, the study's
+    parameters and the content of every file it reads (the record, a structure file, a played command).
+
+    A campaign rerun into the same directory keeps a case only when its key is the same: a case with the same id
+    but another seed's draws, another record or an edited record file is run again.
+    """
+    import hashlib
+
+    from shake_table_bringup.case import case_to_json
+    case = item.case
+    files = {name: _file_digest(path) for name, path in (('record', case.record), ('structure_file',
+                                                                                    case.structure_file),
+                                                         ('playback', case.playback)) if path}
+    doc = {'case': case_to_json(case), 'runner': item.runner, 'params': [list(p) for p in item.params],
+           'files': files}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _file_digest(path: str) -> str:
+    """SHA-256 of a file's content ('missing' when it cannot be read: the case itself will say why)."""
+    p = Path(path)
+    try:
+        stat = p.stat()
+    except OSError:
+        return 'missing'
+    return _digest_cached(str(p.resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=256)
+def _digest_cached(path: str, _mtime_ns: int, _size: int) -> str:
+    import hashlib
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return 'missing'
 
 
 def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = None, paper: dict | None = None,
@@ -235,16 +277,33 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
     if len(set(ids)) != len(ids):
         twice = sorted({i for i in ids if ids.count(i) > 1})
         raise CaseError(f'the matrix has cases with the same id: {twice[:5]}: give them distinct settings')
+    refuse_other_kind(out_dir, 'campaign')
     results: dict[str, dict] = {}      # out_dir is made by the first result: a cluster never reached leaves nothing
-    todo = []
+    todo, changed = [], []
     for item in items:
         done = out_dir / 'cases' / item.case_id / 'result.json'
-        kept = json.loads(done.read_text()) if done.is_file() else None
+        try:
+            kept = json.loads(done.read_text()) if done.is_file() else None
+        except ValueError:
+            kept = None                 # unreadable: the case runs again
+        if kept is not None and kept.get('case_key') != case_key(item):
+            changed.append(item.case_id)  # the same id, another case (seed, record, settings): it runs again
+            kept = None
         if kept is not None and kept.get('status') != 'failed':
             results[item.case_id] = kept
         else:
             todo.append(item)
     state = CampaignProgress(total=len(items), kept=len(results), todo=len(todo))
+    if changed:
+        state.notes.append(f'{len(changed)} case(s) in {out_dir} were run before with other settings (another seed, '
+                           f'record, file content or version), so they run again: '
+                           f'{", ".join(changed[:3])}{", ..." if len(changed) > 3 else ""}')
+    current = {item.case_id for item in items}
+    others = sorted(d.name for d in (out_dir / 'cases').iterdir() if d.is_dir() and d.name not in current) \
+        if (out_dir / 'cases').is_dir() else []
+    if others:
+        state.notes.append(f'{len(others)} case(s) in {out_dir}/cases are not part of this campaign and are left out '
+                           f'of its tables: {", ".join(others[:3])}{", ..." if len(others) > 3 else ""}')
     if progress:
         progress(state)
     if todo:
@@ -255,6 +314,8 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
             row = describe_result(item, result)
             case_dir = out_dir / 'cases' / item.case_id
             case_dir.mkdir(parents=True, exist_ok=True)
+            if not (out_dir / MARKER).is_file():
+                mark_directory(out_dir, 'campaign', out_dir.name)
             (case_dir / 'case.json').write_text(json.dumps(case_to_json(item.case), indent=1))
             tmp = case_dir / 'result.json.tmp'          # written whole, then renamed: never half a result
             tmp.write_text(json.dumps(row, indent=2))
@@ -267,6 +328,8 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
             run_cases(client, todo, out_dir, finish, wall_jobs)
     ordered = [results[item.case_id] for item in items]
     out_dir.mkdir(parents=True, exist_ok=True)
+    if not (out_dir / MARKER).is_file():
+        mark_directory(out_dir, 'campaign', out_dir.name)
     if writer is None:
         write_tables(ordered, out_dir, paper)
     else:
@@ -285,6 +348,7 @@ class CampaignProgress:
     failed: int = 0
     last: str = ''
     started: float = field(default_factory=time.monotonic)
+    notes: list[str] = field(default_factory=list)   # said once, before the progress bar (changed cases ...)
 
     def record(self, row: dict) -> None:
         """Count one ended case."""
@@ -356,8 +420,13 @@ def progress_printer(stream=None) -> Callable[[CampaignProgress], None]:
     """A progress bar of a campaign: cases done / failed / total and the estimated time left
     (:class:`~shake_table_bringup.formatting.ProgressLine`)."""
     line = ProgressLine(stream)
+    said: set[str] = set()
 
     def show(p: CampaignProgress) -> None:
+        for note in p.notes:
+            if note not in said:
+                said.add(note)
+                print(f'note      {note}', file=stream or sys.stdout, flush=True)
         ended = p.kept + p.done
         width = 30
         fill = int(width * ended / p.total) if p.total else width

@@ -245,6 +245,10 @@ def build_parser() -> argparse.ArgumentParser:
                             '(default 1)')
     study.add_argument('--amplitudes', type=float, nargs='+', metavar='A',
                        help='records: the amplitudes of every record (default 0.5 0.8)')
+    study.add_argument('--window', type=float, nargs=2, metavar=('T0', 'T1'),
+                       help='the part of each record that runs [s], for a study or every case of a campaign file '
+                            '(default: the study\'s - 0-40 s of Kobe; the whole of each record for records - or '
+                            'each case\'s own); the paper matrices run their 0-40 s and refuse it')
     engine = p.add_argument_group('engine', 'where the cases run (dask.distributed)')
     engine.add_argument('--jobs', type=int, metavar='N',
                         help='worker processes of the local cluster (default: one per core)')

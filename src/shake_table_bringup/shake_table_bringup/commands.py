@@ -6,6 +6,7 @@ Each handler imports what its command needs when it runs: ``target`` needs no nu
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from typing import TYPE_CHECKING
@@ -176,9 +177,15 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     elif len(args.matrix) != 1:
         raise CaseError(f'--matrix {" ".join(args.matrix)}: only "records" takes an argument (the directory)')
     elif args.matrix[0] in TABLES:
+        if args.window:
+            raise CaseError(f'--window: the paper matrix {args.matrix[0]} runs the paper\'s 0-40 s of Kobe; give the '
+                            'window in a campaign file or a study')
         items, paper = paper_matrix(args.matrix[0], args.record), TABLES[args.matrix[0]]
     else:
         items = file_matrix(Path(args.matrix[0]))
+        if args.window:
+            window = (float(args.window[0]), float(args.window[1]))
+            items = [replace(item, case=replace(item.case, window=window)) for item in items]
     if args.actual:
         from shake_table_bringup.case import on_actual_table
         items = [replace(item, case=on_actual_table(item.case)) for item in items]
@@ -193,14 +200,18 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if args.model:
         from shake_table_bringup.sysid import with_model
         items = [replace(item, case=with_model(item.case, args.model)) for item in items]
+    from shake_table_bringup.outputs import OutputLock, refuse_other_kind
     check_output_dir(args.out)
     out = Path(args.out)
-    print(f'campaign  {len(items)} cases on '
-          + (f'the cluster of {args.scheduler or args.scheduler_file}' if args.scheduler or args.scheduler_file
-             else f'a local cluster of {args.jobs or _cores()} worker process(es)') + f', into {out}/', flush=True)
-    rows = run_campaign(items, out, jobs=args.jobs, paper=paper, progress=progress_printer(),
-                        scheduler=args.scheduler, scheduler_file=args.scheduler_file, wall_jobs=args.wall_jobs,
-                        writer=writer)
+    refuse_other_kind(out, 'campaign')
+    with OutputLock(out, 'campaign', ' '.join(args.matrix)):   # another command writing there: refused at once
+        print(f'campaign  {len(items)} cases on '
+              + (f'the cluster of {args.scheduler or args.scheduler_file}' if args.scheduler or args.scheduler_file
+                 else f'a local cluster of {args.jobs or _cores()} worker process(es)') + f', into {out}/',
+              flush=True)
+        rows = run_campaign(items, out, jobs=args.jobs, paper=paper, progress=progress_printer(),
+                            scheduler=args.scheduler, scheduler_file=args.scheduler_file, wall_jobs=args.wall_jobs,
+                            writer=writer)
     if study is None:
         print((out / 'table.md').read_text(), end='')
         print(f'written   {out}/table.md, table.csv, table.png')
@@ -258,6 +269,8 @@ def _study_of(args: argparse.Namespace):
         changes['amplitudes'] = tuple(args.amplitudes)
     if args.record:
         changes['record'] = args.record
+    if args.window:
+        changes['window'] = (float(args.window[0]), float(args.window[1]))
     study = replace(study, **changes)
     study.validate('--matrix ' + ' '.join(args.matrix))
     return study
@@ -302,8 +315,10 @@ def cmd_sysid(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """The NDE graph at 1 kHz (or in lockstep), recorded to DIR/bag, summarised in DIR/summary.json."""
     from shake_table_bringup.launch import run_graph
+    from shake_table_graph.topics import new_run_id
     case = case_from(args, args.mode)
-    out = check_new_run_dir(args.out) if args.out else next_run_dir()
+    run_id = new_run_id()
+    out = check_new_run_dir(args.out) if args.out else next_run_dir(run_id)
     line = ProgressLine()
 
     def progress(step: int, total: int) -> None:
@@ -313,8 +328,15 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise CaseError(f'--live PORT must be in [1, 65535], got {args.live}')
         print(f'live      ws://127.0.0.1:{args.live} (Foxglove or Lichtblick: open connection; layout '
               f'config/foxglove/nde.json, docs/live.md)')
-    outcome = run_graph(case, out, clock=args.clock, launch=args.launch, duration=args.duration,
-                        progress=progress, table_backend=args.table_backend, target=args.target, live=args.live)
+    try:
+        outcome = run_graph(case, out, clock=args.clock, launch=args.launch, duration=args.duration,
+                            progress=progress, table_backend=args.table_backend, target=args.target,
+                            live=args.live, run_id=run_id)
+    except BaseException:
+        if not args.out:                # the new run directory made for this run, left empty: nothing behind
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
     line.close()
     s = outcome.summary
     print(format_run_summary(s, str(out)))

@@ -30,37 +30,37 @@ def domain_id() -> int:
         return 0
 
 
-class DomainLock:
-    """Hold the ROS domain for one run (a context manager).
+class HeldLock:
+    """An ``flock`` on a file in the temporary directory, held by one process (a context manager).
+
+    The holder's ``info`` (a JSON object) is written into the file, for the message that another process gets when
+    it cannot take the lock (:meth:`busy`). The kernel releases the lock when its holder ends, however it ends.
 
     Parameters
     ----------
-    run_id : str
-        The run that takes the domain.
-    out_dir : path
-        Where it writes, for the message another run gets.
-    domain : int, optional
-        The ROS domain (default: this process's).
+    name : str
+        The lock file's name in the temporary directory.
+    info : dict
+        Who holds it (written into the file).
     """
 
-    def __init__(self, run_id: str, out_dir: str | Path, domain: int | None = None) -> None:
-        self.domain = domain_id() if domain is None else domain
-        self.path = Path(tempfile.gettempdir()) / f'shake-table-ros-domain-{self.domain}.lock'
-        self.info = {'run_id': run_id, 'pid': os.getpid(), 'out': str(out_dir),
-                     'started': time.strftime('%Y-%m-%d %H:%M:%S')}
+    def __init__(self, name: str, info: dict) -> None:
+        self.path = Path(tempfile.gettempdir()) / name
+        self.info = info
         self._fd: int | None = None
 
-    def __enter__(self) -> DomainLock:
+    def busy(self, holder: dict) -> Exception:
+        """The exception to raise when ``holder`` (what the holder wrote) holds the lock."""
+        raise NotImplementedError
+
+    def __enter__(self):
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             holder = self._holder(fd)
             os.close(fd)
-            raise DomainBusyError(
-                f'the ROS domain (ROS_DOMAIN_ID={self.domain}) is held by experiment {holder.get("run_id", "?")} '
-                f'(shake-table run, pid {holder.get("pid", "?")}, since {holder.get("started", "?")}, writing '
-                f'{holder.get("out", "?")}): wait for it to end or give this run another ROS_DOMAIN_ID') from None
+            raise self.busy(holder) from None
         os.ftruncate(fd, 0)
         os.write(fd, json.dumps(self.info).encode())
         self._fd = fd
@@ -77,3 +77,30 @@ class DomainLock:
         if self._fd is not None:
             os.close(self._fd)           # releases the lock
             self._fd = None
+
+
+class DomainLock(HeldLock):
+    """Hold the ROS domain for one run (a context manager).
+
+    Parameters
+    ----------
+    run_id : str
+        The run that takes the domain.
+    out_dir : path
+        Where it writes, for the message another run gets.
+    domain : int, optional
+        The ROS domain (default: this process's).
+    """
+
+    def __init__(self, run_id: str, out_dir: str | Path, domain: int | None = None) -> None:
+        self.domain = domain_id() if domain is None else domain
+        super().__init__(f'shake-table-ros-domain-{self.domain}.lock',
+                         {'run_id': run_id, 'pid': os.getpid(), 'out': str(out_dir),
+                          'started': time.strftime('%Y-%m-%d %H:%M:%S')})
+
+    def busy(self, holder: dict) -> Exception:
+        """DomainBusyError naming the run that holds the domain."""
+        return DomainBusyError(
+            f'the ROS domain (ROS_DOMAIN_ID={self.domain}) is held by experiment {holder.get("run_id", "?")} '
+            f'(shake-table run, pid {holder.get("pid", "?")}, since {holder.get("started", "?")}, writing '
+            f'{holder.get("out", "?")}): wait for it to end or give this run another ROS_DOMAIN_ID')

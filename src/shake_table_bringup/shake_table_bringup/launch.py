@@ -25,6 +25,7 @@ from pathlib import Path
 
 from shake_table_bringup.case import Case
 from shake_table_bringup.domain import DomainLock
+from shake_table_bringup.outputs import OutputLock, check_new_run_dir, mark_directory
 from shake_table_bringup.errors import CaseError
 from shake_table_bringup.node_parameters import graph_parameters, write_params
 from shake_table_bringup.preflight import preflight
@@ -76,7 +77,7 @@ def _check_target(target: str) -> None:
 def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str = 'processes',
               duration: float | None = None, progress: Callable[[int, int], None] | None = None,
               peer_timeout: float = 30.0, realtime: bool = True, table_backend: str = 'simulated',
-              target: str = '127.0.0.1:9870', live: int | None = None) -> RunOutcome:
+              target: str = '127.0.0.1:9870', live: int | None = None, run_id: str | None = None) -> RunOutcome:
     """Run ``case`` as a ROS 2 graph and summarise it from its bag.
 
     Parameters
@@ -101,6 +102,8 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         HOST:PORT; ``shake-table target`` starts the stand-in).
     live : int, optional
         Serve the run live to Foxglove on this WebSocket port (the live node, in the metrics process).
+    run_id : str, optional
+        The run's identity (default: a new one, :func:`~shake_table_graph.topics.new_run_id`).
     """
     from shake_table_graph.topics import new_run_id
     if clock not in CLOCKS:
@@ -121,11 +124,13 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
                             'would have to be on the target')
     out = Path(out_dir)
     bag = out / 'bag'
-    if bag.exists():
-        raise CaseError(f'{bag} exists already: choose another --out or remove it')
-    run_id = new_run_id()
-    with DomainLock(run_id, out):        # another run on this domain: refused here, before anything is written
+    run_id = run_id or new_run_id()
+    # Another command writing into this directory, or another run on this domain: refused here, before anything
+    # is written; what the directory holds is checked once it is held.
+    with OutputLock(out, 'run', run_id), DomainLock(run_id, out):
+        check_new_run_dir(out)
         out.mkdir(parents=True, exist_ok=True)
+        mark_directory(out, 'run', run_id)
         params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id, live)
         params['table_plant']['end_file'] = str(out / END_FILE)
         params_file = out / 'params.yaml'

@@ -49,6 +49,8 @@ from shake_table_bringup.choices import DT, MODES, STRUCTURES
 from shake_table_bringup.errors import CaseError
 
 STUDIES = ('robustness', 'delay-mismatch', 'records')
+#: The part of JMA Kobe NS the paper runs [s], the robustness and delay-mismatch studies' default window.
+KOBE_WINDOW = (0.0, 40.0)
 #: The default standard deviations of the robustness study: relative for k0, c0, k1, c1 and the yield
 #: displacement, seconds for the delay. k0 5 % is the order of the RTHS benchmark's draw of its actuator
 #: stiffness (sigma 50e3 on 1190e3 N/m, 4.2 %; Silva et al. 2020).
@@ -69,7 +71,9 @@ class Study:
     records: str | None = None                # the directory of the records study
     amplitude: float = 0.8
     amplitudes: tuple[float, ...] = (0.5, 0.8)
-    window: tuple[float, float] | None = (0.0, 40.0)
+    #: the part of each record that runs [s]; None = the whole record; by default 0-40 s of Kobe (robustness,
+    #: delay-mismatch) and the whole of each record (records)
+    window: tuple[float, float] | None | str = 'default'
     structure: str = 'nonlinear'
     mode: str = 'mounted'
     runner: str = 'simulate'
@@ -79,9 +83,18 @@ class Study:
     table_delays_ms: tuple[int, ...] = (4,)
     noise: bool = True
 
+    def __post_init__(self) -> None:
+        if self.window == 'default':
+            object.__setattr__(self, 'window', None if self.kind == 'records' else KOBE_WINDOW)
+
     def validate(self, where: str = 'study') -> None:
         """Raise CaseError naming the field and its allowed values."""
+        w = self.window
         checks = [
+            (w is None or (isinstance(w, tuple) and len(w) == 2
+                           and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in w)
+                           and 0.0 <= w[0] < w[1]),
+             f'window must be [T0, T1] in seconds with 0 <= T0 < T1 (or null: the whole record), got {w!r}'),
             (self.kind in STUDIES, f'study must be one of {STUDIES}, got {self.kind!r}'),
             (isinstance(self.samples, int) and 1 <= self.samples <= 1_000_000,
              f'samples must be a whole number in [1, 1000000], got {self.samples!r}'),
@@ -123,6 +136,8 @@ def read_study(path: Path) -> Study:
     spec = dict(doc)
     kind = spec.pop('study')
     for key in ('amplitudes', 'controllers', 'model_delays_ms', 'table_delays_ms', 'window'):
+        if key == 'window' and key in spec and spec[key] is None:
+            continue                       # null: the whole record
         if key in spec:
             if not isinstance(spec[key], list):
                 raise CaseError(f'{path}: {key} must be a list, got {spec[key]!r}')
@@ -226,14 +241,14 @@ def _records(study: Study) -> list[CampaignCase]:
     out = []
     for path in record_files(study.records):
         for amplitude in study.amplitudes:
-            case = Case(record=str(path), amplitude=amplitude, window=None, structure=study.structure,
+            case = Case(record=str(path), amplitude=amplitude, window=study.window, structure=study.structure,
                         mode=study.mode)
             if not study.noise:
                 case = replace(case, noise=None)
             for controller in study.controllers:
                 out.append(CampaignCase(replace(case, controller=controller), study.runner, path.stem,
                                         name=f'{_slug(path.stem)}-{int(round(amplitude * 100))}pct-{controller}',
-                                        params=(('record', path.name), ('amplitude', amplitude))))
+                                        params=(('record', path.name),)))
     return out
 
 
@@ -252,16 +267,23 @@ def statistics(values: list[float | None]) -> dict:
             'p5': float(np.percentile(v, 5)), 'worst': float(v.min())}
 
 
-def summarize(rows: list[dict]) -> dict:
-    """Per controller: cases, finished, failed and the statistics of S_t and S_f over the finished cases."""
+def group_of(row: dict, by_amplitude: bool = False) -> str:
+    """The group a study's row is summarised in: its controller, and its amplitude where the study has several
+    (records: a 50 % and a 100 % record are not one population)."""
+    return f"{row['controller']} {100 * row['amplitude']:g} %" if by_amplitude else row['controller']
+
+
+def summarize(rows: list[dict], by_amplitude: bool = False) -> dict:
+    """Per group (:func:`group_of`): cases, finished, failed and the statistics of S_t and S_f over the finished
+    cases."""
     out = {}
-    for controller in dict.fromkeys(r['controller'] for r in rows):
-        mine = [r for r in rows if r['controller'] == controller]
+    for group in dict.fromkeys(group_of(r, by_amplitude) for r in rows):
+        mine = [r for r in rows if group_of(r, by_amplitude) == group]
         finished = [r for r in mine if r['status'] == 'finished']
-        out[controller] = {'cases': len(mine), 'finished': len(finished),
-                           'failed': sum(r['status'] == 'failed' for r in mine),
-                           'S_t': statistics([r['S_t'] for r in finished]),
-                           'S_f': statistics([r['S_f'] for r in finished])}
+        out[group] = {'cases': len(mine), 'finished': len(finished),
+                      'failed': sum(r['status'] == 'failed' for r in mine),
+                      'S_t': statistics([r['S_t'] for r in finished]),
+                      'S_f': statistics([r['S_f'] for r in finished])}
     return out
 
 
@@ -286,7 +308,7 @@ def write_study(study: Study, rows: list[dict], out_dir: Path) -> None:
                         *[p.get(k, '') for k in param_names], score_text(r['S_t'], '.6f'), score_text(r['S_f'], '.6f'),
                         r['status'], r.get('error') or (r.get('reason') if r['status'] != 'finished' else '') or ''])
     summary = {'study': study.kind, 'settings': asdict(study),
-               'controllers': summarize(rows)}
+               'controllers': summarize(rows, by_amplitude=study.kind == 'records')}
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, default=list))
     (out_dir / 'summary.md').write_text(summary_markdown(summary))
     figures = {'robustness': _robustness_figure, 'delay-mismatch': _delay_figure, 'records': _records_figure}
@@ -400,6 +422,7 @@ def _records_figure(rows: list[dict], out_dir: Path) -> None:
     low = min((r['S_t'] for r in rows if r['status'] == 'finished' and r['S_t'] is not None), default=50.0)
     ax.set_ylim(max(0.0, min(50.0, low - 5.0)), 100.5)
     ax.grid(alpha=0.3, axis='y')
-    ax.legend()
+    # beside the axes, never over the bars
+    ax.legend(loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
     ax.set_title('Records: S_t per record (missing bar: the case did not finish; see table.csv)')
     _save(plt, fig, out_dir / 'records.png')
