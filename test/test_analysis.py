@@ -218,3 +218,17 @@ def test_the_delay_estimate_is_the_lag_of_the_direct_cross_correlation_peak(shif
     assert tracking_criteria(ref, response, DT)['delay_estimate_ms'] == pytest.approx(
         float(np.argmax(direct) - 100), abs=1e-9)
     assert tracking_criteria(ref, response, DT)['delay_estimate_ms'] == pytest.approx(float(shift))
+
+
+@pytest.mark.unit
+def test_an_incomplete_run_is_analysed_without_s_f(tmp_path, capfd):
+    """A bag that misses states has S_t on the steps that have their data and no S_f; the online scorer's S_f
+    has nothing to be compared with (this raised TypeError)."""
+    write_bag(tmp_path / 'bag', 3000, 3000, finished=True, with_score=True, drop=set(range(100, 140)))
+    result = analyze_bag(tmp_path / 'bag', tmp_path / 'out')
+    assert result['S_f'] is None and result['S_t'] is not None
+    assert result['online_minus_bag']['S_f'] is None
+    from shake_table_bringup.cli import main
+    assert main(['analyze', str(tmp_path / 'bag'), '--out', str(tmp_path / 'out2')]) == 0
+    out = capfd.readouterr().out
+    assert 'S_t = ' in out and 'S_f' in out

@@ -39,13 +39,22 @@ acc = run.topics['/table/state'].fields['acceleration']
 storeys = run.storeys
 print(json.dumps({{'status': outcome.summary['status'], 'lost': outcome.summary['lost_messages'],
                   'diff': float(np.max(np.abs(acc - offline.acceleration))), 'storey_steps': storeys.steps.tolist()[:3],
-                  'drift_diff': float(np.max(np.abs(storeys.drift - offline.storey_drifts[storeys.steps])))}}))
+                  'drift_diff': float(np.max(np.abs(storeys.drift - offline.storey_drifts[storeys.steps]))),
+                  'kept': outcome.summary['structure_model'],
+                  'title': __import__('metrics.analysis').analysis._title(outcome.out_dir, outcome.summary)}}))
 '''
     proc = _graph(code)
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out['status'] == 'finished' and out['lost'] == 0, out
     assert out['diff'] < 1e-9, out
+    # the run directory keeps the model it ran, with its hash; analyze names it, not the unused SDOF parameter
+    import hashlib
+    source = (EXAMPLES / 'shear3_opensees.py').read_bytes()
+    assert out['kept']['copy'] == 'structure_model/shear3_opensees.py'
+    assert (tmp_path / 'run' / out['kept']['copy']).read_bytes() == source
+    assert out['kept']['sha256'] == hashlib.sha256(source).hexdigest()
+    assert out['title'].startswith('nde shear3_opensees.py NSBC 100 %'), out['title']
     assert out['storey_steps'] == [0, 10, 20], out
     assert out['drift_diff'] < 1e-12, out
 

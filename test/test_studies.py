@@ -323,3 +323,21 @@ def test_window_is_refused_for_a_paper_matrix(tmp_path, capsys):
     assert main(['campaign', '--matrix', 'table1', '--window', '0', '10', '--out', str(tmp_path / 'a')]) == 2
     assert "--window: the paper matrix table1 runs the paper's 0-40 s" in capsys.readouterr().err
     assert not (tmp_path / 'a').exists()
+
+
+def test_a_case_file_says_each_fact_once(tmp_path):
+    """``controller`` and ``settings.kind``, ``structure`` and ``structure_params.nonlinear`` never disagree."""
+    from shake_table_bringup.case import case_to_json
+    case = Case(controller='ibc', structure='linear')
+    doc = case_to_json(case)['case']
+    assert doc['settings']['kind'] == 'ibc' and doc['structure_params']['nonlinear'] is False
+    path = tmp_path / 'case.json'
+    path.write_text(json.dumps(case_to_json(case)))
+    assert read_case(path) == case
+    doc['settings']['kind'] = 'nsbc'
+    path.write_text(json.dumps({'format': 'shake-table-case/2', 'case': doc}))
+    with pytest.raises(CaseError, match=r"case.json: case.settings.kind 'nsbc' contradicts case.controller 'ibc'"):
+        read_case(path)
+    # a file of the earlier format (its nested values the defaults) is read by its top-level values
+    path.write_text(json.dumps({'format': 'shake-table-case/1', 'case': doc}))
+    assert read_case(path).controller_settings.kind == 'ibc' and read_case(path) == case

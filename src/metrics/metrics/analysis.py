@@ -303,10 +303,13 @@ def _title(run_dir: Path, s: dict) -> str:
         ctrl = p.get('nsbc_controller', {}).get('ros__parameters', {})
         structure = (p.get('numerical_structure') or p.get('table_plant', {})).get('ros__parameters', {})
         record = Path(ctrl.get('record') or 'built-in synthetic').name
-        case = (f"{plant.get('mode', '?')} {structure.get('structure', '')} {str(ctrl.get('controller', '')).upper()} "
+        # a structure file is the structure; its ``structure`` parameter is the unused SDOF default then
+        model = structure.get('structure_model') or ''
+        what = Path(model).name if model else structure.get('structure', '')
+        case = (f"{plant.get('mode', '?')} {what} {str(ctrl.get('controller', '')).upper()} "
                 f"{100 * float(ctrl.get('amplitude', 1.0)):g} % {record} - ")
-    scores = (f"S_f {s['S_f']:.2f} % / S_t {s['S_t']:.2f} %" if s.get('S_t') is not None else 'not scored')
-    return case + scores
+    parts = [f"{name} {s[name]:.2f} %" for name in ('S_f', 'S_t') if s.get(name) is not None]
+    return case + (' / '.join(parts) if parts else 'not scored')
 
 
 def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict:
@@ -355,7 +358,10 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
     result['tracking'] = tracking_criteria(signals['reference'], signals['acceleration'], dt)
     online = run.online_score
     if online is not None and s.get('S_t') is not None and math.isfinite(online['S_t']):
-        result['online_minus_bag'] = {'S_t': online['S_t'] - s['S_t'], 'S_f': online['S_f'] - s['S_f']}
+        # S_f is None for an incomplete bag (a spectrum needs every sample): no difference to give
+        result['online_minus_bag'] = {
+            'S_t': online['S_t'] - s['S_t'],
+            'S_f': online['S_f'] - s['S_f'] if s.get('S_f') is not None and online.get('S_f') is not None else None}
     title = _title(bag.parent, s)
     result['figures'] = [p.name for p in write_figures(signals, dt, title, out, timing)]
     if run.storeys is not None and run.storeys.steps.size:

@@ -108,23 +108,31 @@ def write_figures(signals: dict[str, np.ndarray], dt: float, title: str, out_dir
         _label(ax, 'time [s]', 'nonlinear signal [m/s$^2$]', title)
         paths.append(_save(fig, out_dir / 'nonlinear_signal.png'))
 
-    if timing is not None and timing.get('periods') is not None and timing['periods'].size:
-        periods = timing['periods'] * 1e3
+    periods = None if timing is None or timing.get('periods') is None else timing['periods'] * 1e3
+    if periods is not None:
+        periods = periods[np.isfinite(periods)]     # a lost state leaves no period on either side
+    if periods is not None and periods.size:
         late = timing['late_answers']
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.0))
-        axes[0].hist(np.clip(periods, 0, 5), bins=100, color='tab:blue')
+        axes[0].hist(np.clip(periods, 0, 5), bins=np.linspace(0.0, 5.0, 101), color='tab:blue')   # 50 us bins
         axes[0].set_yscale('log')
         axes[0].set_xlabel('loop period [ms] (clipped at 5)')
         axes[0].set_ylabel('steps')
         axes[0].set_title(f"p50 {timing['p50_ms']:.3f} ms, p99 {timing['p99_ms']:.3f} ms, "
                           f'max {periods.max():.1f} ms', fontsize=9)
         per_second = late.size // 1000
-        if per_second:
-            counts = (late[:per_second * 1000] > 0).reshape(per_second, 1000).sum(axis=1)
+        counts = ((late[:per_second * 1000] > 0).reshape(per_second, 1000).sum(axis=1) if per_second
+                  else np.zeros(0))
+        if counts.any():
             axes[1].bar(np.arange(per_second), counts, width=1.0, color='tab:red', label='steps with late answers')
+            axes[1].legend()
+        else:                           # say so, rather than draw an empty panel
+            axes[1].text(0.5, 0.5, f'no step with a late answer\nin {late.size} steps', ha='center', va='center',
+                         transform=axes[1].transAxes, fontsize=12, color='0.3')
+            axes[1].set_xlim(0, max(1, per_second))
+            axes[1].set_ylim(0, 1)
         axes[1].set_xlabel('time [s]')
         axes[1].set_ylabel('late steps per second')
-        axes[1].legend()
         fig.suptitle(title, fontsize=10)
         paths.append(_save(fig, out_dir / 'timing.png'))
     return paths

@@ -203,8 +203,9 @@ class OpenSeesStructure:
         return max(1, len(self.floor_nodes))
 
     @property
-    def yielded_steps(self) -> int:
-        return 0
+    def yielded_steps(self) -> int | None:
+        # OpenSees does not say when a material yields: None ("not known"), never a 0 that reads as "elastic"
+        return None
 
     def step(self, table_displacement: float, table_velocity: float,
              table_acceleration: float = 0.0) -> StructureResponse:

@@ -63,8 +63,8 @@ class Structure(Protocol):
         ...
 
     @property
-    def yielded_steps(self) -> int:
-        """Steps in which a hysteretic element yielded (0 where the model does not tell)."""
+    def yielded_steps(self) -> int | None:
+        """Steps in which a hysteretic element yielded (None where the model does not tell: an OpenSees model)."""
         ...
 
     def step(self, table_displacement: float, table_velocity: float,

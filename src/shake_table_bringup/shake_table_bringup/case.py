@@ -55,6 +55,15 @@ class Case:
     structure_file: str | None = None      # a shear_building YAML or an OpenSeesPy .py (with_structure_model)
     storey_every: int = 10                 # a structure file's StoreyResponse every this many steps (0 = none)
 
+    def __post_init__(self) -> None:
+        # One value per fact: the controller kind and the structure's linearity are ``controller`` and
+        # ``structure``; the nested settings carry the same values, never others.
+        if isinstance(self.settings, ControllerSettings) and self.settings.kind != self.controller:
+            object.__setattr__(self, 'settings', replace(self.settings, kind=self.controller))
+        nonlinear = self.structure == 'nonlinear'
+        if isinstance(self.structure_params, StructureParameters) and self.structure_params.nonlinear != nonlinear:
+            object.__setattr__(self, 'structure_params', replace(self.structure_params, nonlinear=nonlinear))
+
     def validate(self) -> None:
         """Raise CaseError naming the option and its allowed values."""
         if self.structure not in STRUCTURES:
@@ -172,8 +181,11 @@ def on_actual_table(case: Case) -> Case:
                    structure_params=replace(ACTUAL_STRUCTURE, trilinear=case.structure_params.trilinear))
 
 
-#: The format tag of a case file (``case.json``: a campaign writes one beside each case's result).
-CASE_FORMAT = 'shake-table-case/1'
+#: The format tag of a case file (``case.json``: a campaign writes one beside each case's result). Version 2 has
+#: one value per fact (``settings.kind`` is ``controller``, ``structure_params.nonlinear`` is ``structure``); a
+#: version-1 file, whose nested values were the defaults whatever the case, is read by its top-level values.
+CASE_FORMAT = 'shake-table-case/2'
+_CASE_FORMATS = ('shake-table-case/1', CASE_FORMAT)
 
 
 def case_to_json(case: Case) -> dict:
@@ -190,15 +202,30 @@ def read_case(path: str | Path) -> Case:
         doc = json.loads(p.read_text())
     except (OSError, ValueError) as err:
         raise CaseError(f'{p}: cannot read the case file: {err}') from err
-    if not isinstance(doc, dict) or doc.get('format') != CASE_FORMAT or not isinstance(doc.get('case'), dict):
+    if not isinstance(doc, dict) or doc.get('format') not in _CASE_FORMATS or not isinstance(doc.get('case'), dict):
         raise CaseError(f'{p}: not a case file (expected {{"format": "{CASE_FORMAT}", "case": {{...}}}}, as a '
                         'campaign writes in cases/<id>/case.json)')
     try:
+        if doc['format'] == CASE_FORMAT:
+            _refuse_contradictions(doc['case'])
         case = _from_json(Case, doc['case'], 'case')
         case.validate()
     except CaseError as err:
         raise CaseError(f'{p}: {err}') from err
     return case
+
+
+def _refuse_contradictions(doc: dict) -> None:
+    """CaseError when a case document says one fact twice with two values."""
+    settings, structure = doc.get('settings'), doc.get('structure_params')
+    if isinstance(settings, dict) and 'kind' in settings and 'controller' in doc \
+            and settings['kind'] != doc['controller']:
+        raise CaseError(f'case.settings.kind {settings["kind"]!r} contradicts case.controller '
+                        f'{doc["controller"]!r}: give one value')
+    if isinstance(structure, dict) and 'nonlinear' in structure and 'structure' in doc \
+            and bool(structure['nonlinear']) != (doc['structure'] == 'nonlinear'):
+        raise CaseError(f'case.structure_params.nonlinear {structure["nonlinear"]!r} contradicts case.structure '
+                        f'{doc["structure"]!r}: give one value')
 
 
 def _from_json(cls: type, value: object, where: str):

@@ -153,9 +153,10 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     for w in result['warnings']:
         print(f'warning: {w}', file=sys.stderr)
     tr = result['tracking']
-    print(f"scores    {format_scores(result)}   "
-          f"({result['scored_steps']} steps; online scorer: "
-          f"{'same to 1e-6' if abs(result.get('online_minus_bag', {}).get('S_t', 1.0)) < 1e-6 else 'differs'})")
+    diff = result.get('online_minus_bag')
+    online = ('none in the bag' if diff is None else 'same to 1e-6' if all(
+        abs(v) < 1e-6 for v in diff.values() if v is not None) else 'differs')
+    print(f"scores    {format_scores(result)}   ({result['scored_steps']} steps; online scorer: {online})")
     print(f"tracking  delay {tr['delay_estimate_ms']:.1f} ms, RMS error {tr['normalized_rms_error_pct']:.2f} %, "
           f"peak error {tr['normalized_peak_error_pct']:+.2f} %")
     print(f"written   {args.out}/analysis.json, signals.csv, {', '.join(result['figures'])}")

@@ -131,6 +131,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         check_new_run_dir(out)
         out.mkdir(parents=True, exist_ok=True)
         mark_directory(out, 'run', run_id)
+        kept_model = keep_structure_model(case.structure_file, out) if case.structure_file else None
         params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id, live)
         params['table_plant']['end_file'] = str(out / END_FILE)
         params_file = out / 'params.yaml'
@@ -149,6 +150,8 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     summary.update({'run_id': run_id, 'clock': clock, 'launch': launch, 'exit_codes': codes,
                     'cpu_s': supervision.cpu, 'settings': case.describe()})
     summary['input_warnings'] = list(checked.warnings)
+    if kept_model is not None:
+        summary['structure_model'] = kept_model
     summary['exit_code'] = run_exit_code(summary, codes, 'loop' if launch == 'grouped' else 'table_plant')
     if summary['status'] != 'finished' and not summary.get('steps') and bag.exists() and not holds_states(bag):
         import shutil
@@ -156,6 +159,19 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         summary['bag_removed'] = 'no step ran'
     (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=str))
     return RunOutcome(summary=summary, exit_codes=codes, out_dir=out)
+
+
+def keep_structure_model(path: str, out: Path) -> dict:
+    """Copy a run's structure model file into ``out/structure_model/`` and return where it came from, where the
+    copy is and its SHA-256: a run directory says exactly which structure it ran, even once the file is edited."""
+    import hashlib
+    import shutil
+    source = Path(path)
+    copy = out / 'structure_model' / source.name
+    copy.parent.mkdir(exist_ok=True)
+    shutil.copy2(source, copy)
+    return {'path': str(source.resolve()), 'copy': str(copy.relative_to(out)),
+            'sha256': hashlib.sha256(copy.read_bytes()).hexdigest()}
 
 
 class _Monitor:

@@ -53,7 +53,7 @@ class SimulationResult:
     reason: str = ''
     exit_code: int = 0                # as the plant node's (table_plant.loop: 3 limit, 7 table, ...)
     ramp_displacement: np.ndarray = field(default_factory=lambda: np.zeros(0))   # the ramp to neutral after a trip
-    yielded_steps: int = 0
+    yielded_steps: int | None = 0     # None: the structure model does not tell (OpenSees)
     storey_drifts: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)))   # (steps, storeys) [m]
     storey_shears: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)))   # (steps, storeys) [N]
     extra: dict = field(default_factory=dict)
@@ -70,7 +70,9 @@ class SimulationResult:
             'S_f': self.scores.s_f,
             'steps': self.steps,
             'duration_s': self.steps * DT,
-            'peak_drift': float(np.max(np.abs(self.drift))) if self.steps else 0.0,
+            # the largest drift of any storey (storey 1's is ``peak_storey_drifts[0]``)
+            'peak_drift': (float(np.max(np.abs(self.storey_drifts))) if self.storey_drifts.size
+                           else float(np.max(np.abs(self.drift))) if self.steps else 0.0),
             'peak_table_displacement': float(np.max(np.abs(np.concatenate([self.displacement,
                                                                            self.ramp_displacement]))))
             if self.steps or self.ramp_displacement.size else 0.0,
@@ -253,7 +255,7 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
 
 
 def assemble(case: Case, ref: np.ndarray, out: dict[str, np.ndarray], m: int, wall: float, *, status: str,
-             reason: str, exit_code: int, ramp: np.ndarray, yielded: int, storey_drifts: np.ndarray,
+             reason: str, exit_code: int, ramp: np.ndarray, yielded: int | None, storey_drifts: np.ndarray,
              storey_shears: np.ndarray) -> SimulationResult:
     """The result of a run of ``m`` steps from its time histories (``out``: the keys of the step loop), scored."""
     scored = m > 0 and bool(np.any(ref[:m] != 0.0))          # an identification run has no reference
