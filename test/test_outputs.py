@@ -61,3 +61,24 @@ def test_run_refuses_a_campaign_directory_and_campaign_a_run_directory(tmp_path,
     assert main(['campaign', '--matrix', str(spec), '--out', str(run)]) == 2
     assert 'the directory holds a run' in capsys.readouterr().err
     assert sorted(p.name for p in run.iterdir()) == [MARKER], 'nothing written into it'
+
+
+def test_the_bag_estimate_covers_the_measured_bags():
+    """The sizes of 20 s runs measured on this machine (metrics.bag): the estimate is above each, within 1.5x."""
+    from metrics.bag import estimate_bag_bytes
+    for mode, storeys, measured in (('nde', 0, 8_678_502), ('mounted', 0, 6_061_482), ('nde', 3, 9_006_429)):
+        estimate = estimate_bag_bytes(21000, mode, storeys, 10 if storeys else 0)
+        assert measured < estimate < 1.5 * measured, (mode, storeys, estimate)
+
+
+def test_a_run_that_does_not_fit_on_its_disk_is_refused_before_anything_moves(tmp_path, capsys, monkeypatch):
+    import shutil
+    from collections import namedtuple
+    usage = namedtuple('usage', 'total used free')
+    monkeypatch.setattr(shutil, 'disk_usage', lambda path: usage(10**9, 10**9 - 3_000_000, 3_000_000))
+    out = tmp_path / 'r'
+    assert main(['run', '--clock', 'lockstep', '--duration', '20', '--out', str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "the run's bag (20000 steps and the ramp's 1000) needs about 12.0 MB" in err, err
+    assert 'has 3.0 MB free: free 9.0 MB or more, or choose another --out' in err, err
+    assert not out.exists(), 'nothing written'

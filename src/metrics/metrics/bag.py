@@ -59,3 +59,32 @@ def flush_chunk(writer) -> int:
         storage.close_chunk()
         storage.bio.flush()
     return storage.bio.tell()
+
+
+#: What a run's bag takes on disk per step of the run [bytes], by mode: every per-step topic, the progress and
+#: diagnostics, MCAP's records and chunk indexes. Measured on 20 s runs of the default case (2026-12-18: NDE 433.9
+#: lockstep and 434.8 wall clock, mounted 303.1; docs/reliability.md "A full disk"); the estimate adds a margin.
+BAG_BYTES_PER_STEP = {'nde': 435, 'mounted': 305}
+#: ... and per ``StoreyResponse`` sample and storey (shear3.yaml, 3 storeys every 10 steps: 16.4 bytes per step
+#: more than the SDOF's, 55 per storey and sample).
+BAG_BYTES_PER_STOREY_SAMPLE = 60
+#: The margin of :func:`estimate_bag_bytes` over the measured sizes, and what a bag takes whatever its length
+#: (the last chunk, up to 1 MiB, metadata and schemas) [bytes].
+BAG_MARGIN, BAG_FIXED_BYTES = 1.2, 1_000_000
+
+
+def estimate_bag_bytes(steps: int, mode: str, storeys: int = 0, storey_every: int = 0) -> int:
+    """The disk space a run of ``steps`` steps needs for its bag (an upper estimate) [bytes].
+
+    Parameters
+    ----------
+    steps : int
+        Steps of the run, its ramp to neutral included.
+    mode : str
+        ``nde`` (with the structure's disturbances) or ``mounted``/``bare``.
+    storeys, storey_every : int
+        A structure file's storeys and how often their response is published (0: none).
+    """
+    per_step = BAG_BYTES_PER_STEP['nde' if mode == 'nde' else 'mounted']
+    storey = BAG_BYTES_PER_STOREY_SAMPLE * storeys * (steps // storey_every) if storeys and storey_every else 0
+    return int(BAG_MARGIN * (per_step * steps + storey)) + BAG_FIXED_BYTES

@@ -8,6 +8,11 @@ from the complete chunks (``shake-table recover``).
 The bag is finalised (metadata.yaml written) at the end of the run and on SIGINT/SIGTERM. At the end, the node
 waits until every per-step topic holds every step of the run and the score has arrived, or ``drain_timeout``.
 
+A write that fails (a full disk: ``ENOSPC``) ends the recording, never the recorder: it stops writing, keeps the
+chunks already in the file and tells the plant (``/node/fault``: ``no space left on device``), which trips the
+interlock and ramps the table; the bag is recovered from those chunks once space is free (``shake-table
+recover``).
+
 Only the messages of the recorder's own run are written (the ``run`` tag every project message carries first,
 read from the raw bytes), so another experiment on the same ROS domain never gets into the bag. Every 20 ms the
 recorder reports on ``/experiment/progress`` how many steps it holds of every per-step topic: the plant paces a
@@ -17,6 +22,8 @@ a recorder catching up a backlog handles its messages before its timer, and is b
 
 from __future__ import annotations
 
+import errno
+import os
 import sys
 import time
 from pathlib import Path
@@ -74,6 +81,9 @@ class RecorderNode(Node):
         self._score_seen = False
         self._deadline = 0.0
         self._drain_timer = None
+        self.storage_error: OSError | None = None   # the write that failed: nothing more is written
+        self.flushed_steps = 0              # steps of every per-step topic in the file at the last flush
+        self._fault_pub = self.create_publisher(NodeFault, FAULT_TOPIC, latched_qos())
         topics = dict(STEP_TOPICS)
         if mode == 'mounted':
             topics.pop('/structure/disturbance')
@@ -103,7 +113,28 @@ class RecorderNode(Node):
     def flush(self) -> None:
         """Close the pending MCAP chunk and push it to the file, so a hard kill cannot lose it."""
         if self.writer is not None:
-            flush_chunk(self.writer)
+            steps = min(self.counts[t] for t in self.step_topics)
+            try:
+                flush_chunk(self.writer)
+            except OSError as err:
+                self._storage_failed(err)
+            else:
+                self.flushed_steps = steps
+
+    def _storage_failed(self, err: OSError) -> None:
+        """A write to the bag failed: stop writing (the file keeps its complete chunks) and tell the plant."""
+        if self.storage_error is not None:
+            return
+        self.storage_error = err
+        self.writer = None               # closing it would write again; the chunks in the file are what is kept
+        steps = min(self.counts[t] for t in self.step_topics)
+        what = 'no space left on device' if err.errno == errno.ENOSPC else (os.strerror(err.errno or 0) or str(err))
+        reason = (f'{what} writing {self.bag_path} (the bag keeps the chunks flushed before it; free space, then '
+                  f'shake-table recover {self.bag_path})')
+        self.get_logger().error(f'recording stopped at step {steps}: {reason}; the file holds at least the '
+                                f'{self.flushed_steps} steps of the last flush')
+        if self.run.bound:
+            self._fault_pub.publish(NodeFault(run=self.run.tag, node=self.get_name(), step=steps, reason=reason))
 
     def _report_progress(self) -> None:
         if self.run.bound:
@@ -134,8 +165,14 @@ class RecorderNode(Node):
             elif tagged and raw_run_tag(raw) != run.tag:
                 self.ignored += 1
                 return
+            if self.storage_error is not None:
+                return                       # the recording has ended (module docstring)
             now = time.time_ns()
-            write(conn, now, raw)
+            try:
+                write(conn, now, raw)
+            except OSError as err:
+                self._storage_failed(err)
+                return
             counts[topic] += 1
             for tap in taps:                 # the live view in this process (metrics.live_node)
                 tap(topic, raw, now)
@@ -153,17 +190,22 @@ class RecorderNode(Node):
 
     def _drain(self) -> None:
         complete = all(self.counts[t] >= self._steps_run for t in self.step_topics)
-        if (complete and (self._score_seen or not self.wait_for_score)) or time.monotonic() > self._deadline:
+        if (complete and (self._score_seen or not self.wait_for_score)) or time.monotonic() > self._deadline \
+                or self.storage_error is not None:
             self._drain_timer.cancel()
-            if not complete:
+            if not complete and self.storage_error is None:
                 self.get_logger().warning(f'bag incomplete after {self.drain_timeout:g} s: {self.counts}')
             self.done = True
 
     def close(self) -> None:
         """Finalise the bag (idempotent)."""
         if self.writer is not None:
-            self.writer.close()
-            self.writer = None
+            writer, self.writer = self.writer, None
+            try:
+                writer.close()
+            except OSError as err:       # the disk filled at the very end: the flushed chunks are kept
+                self._storage_failed(err)
+                return
             self.get_logger().info(f'bag finalised: {self.bag_path} ({sum(self.counts.values())} messages)')
 
     def destroy_node(self) -> None:

@@ -115,16 +115,24 @@ def recover_bag(bag: str | Path) -> RecoveryReport:
     for stale in (tmp, killed):
         if stale.exists():
             raise BagError(f'{stale} exists: remove it before recovering {path}')
-    writer = Writer(tmp, version=9, storage_plugin=StoragePlugin.MCAP)
-    writer.open()
-    conns = {cid: writer.add_connection(topic, schemas[sid], typestore=store)
-             for cid, (topic, sid) in channels.items()}
-    messages.sort(key=lambda m: m[0])
-    for log_time, cid, raw in messages:
-        writer.write(conns[cid], log_time, raw)
-        topic = channels[cid][0]
-        report.per_topic[topic] = report.per_topic.get(topic, 0) + 1
-    writer.close()
+    try:
+        writer = Writer(tmp, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer.open()
+        conns = {cid: writer.add_connection(topic, schemas[sid], typestore=store)
+                 for cid, (topic, sid) in channels.items()}
+        messages.sort(key=lambda m: m[0])
+        for log_time, cid, raw in messages:
+            writer.write(conns[cid], log_time, raw)
+            topic = channels[cid][0]
+            report.per_topic[topic] = report.per_topic.get(topic, 0) + 1
+        writer.close()
+    except OSError as err:
+        import shutil
+        shutil.rmtree(tmp, ignore_errors=True)      # nothing half-written; the original is untouched
+        size = files[0].stat().st_size
+        raise BagError(f'{path}: the recovered bag cannot be written next to it ({err.strerror or err}); it needs '
+                       f'about {size / 1e6:.1f} MB free on {path.parent}: free space, then run shake-table recover '
+                       f'{path}') from err
     report.messages = len(messages)
     report.original = killed
     path.rename(killed)

@@ -14,6 +14,7 @@ bag. The exit statuses are listed in :mod:`~shake_table_bringup.run_summary`.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import subprocess
@@ -23,11 +24,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from metrics.bag import estimate_bag_bytes
 from shake_table_bringup.case import Case
+from shake_table_bringup.choices import DT
 from shake_table_bringup.domain import DomainLock
-from shake_table_bringup.outputs import OutputLock, check_new_run_dir, mark_directory
 from shake_table_bringup.errors import CaseError
 from shake_table_bringup.node_parameters import graph_parameters, write_params
+from shake_table_bringup.outputs import OutputLock, check_free_space, check_new_run_dir, mark_directory
 from shake_table_bringup.preflight import preflight
 from shake_table_bringup.run_summary import END_FILE, holds_states, run_exit_code, summarize_run
 from shake_table_graph.registry import NODES
@@ -124,6 +127,12 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
                             'would have to be on the target')
     out = Path(out_dir)
     bag = out / 'bag'
+    ramp = max(1, round(case.safety.ramp_time / DT))
+    definition = case.structure_definition()
+    # an OpenSees model tells its floors only once built: counted as 20 for the estimate
+    storeys = (definition.storeys or 20) if definition is not None and case.storey_every else 0
+    check_free_space(out, estimate_bag_bytes(steps + ramp, case.mode, storeys, case.storey_every),
+                     f"the run's bag ({steps} steps and the ramp's {ramp})")
     run_id = run_id or new_run_id()
     # Another command writing into this directory, or another run on this domain: refused here, before anything
     # is written; what the directory holds is checked once it is held.
@@ -157,8 +166,24 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         import shutil
         shutil.rmtree(bag)               # the table never moved: no bag that looks like a run
         summary['bag_removed'] = 'no step ran'
-    (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=str))
+    write_summary(out, summary)
     return RunOutcome(summary=summary, exit_codes=codes, out_dir=out)
+
+
+def write_summary(out: Path, summary: dict) -> None:
+    """``out/summary.json``, written whole (a temporary file renamed); where it cannot be written (a full disk) the
+    summary is printed to standard error instead, with why, and ``summary['summary_file']`` says so."""
+    text = json.dumps(summary, indent=2, default=str)
+    tmp = out / 'summary.json.tmp'
+    try:
+        tmp.write_text(text)
+        tmp.replace(out / 'summary.json')
+    except OSError as err:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        summary['summary_file'] = f'not written ({err.strerror or err}): printed to standard error'
+        print(f'shake-table run: {out}/summary.json cannot be written ({err.strerror or err}); the summary:\n{text}',
+              file=sys.stderr)
 
 
 def keep_structure_model(path: str, out: Path) -> dict:

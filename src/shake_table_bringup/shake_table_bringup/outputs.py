@@ -16,12 +16,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
 
 from shake_table_bringup.domain import HeldLock
-from shake_table_bringup.errors import CaseError
+from shake_table_bringup.errors import CaseError, PreflightError
 
 #: Where ``shake-table run`` puts a run without ``--out``, and the link to the newest one.
 RUNS_DIR, LATEST = Path('runs'), 'latest'
@@ -118,6 +119,27 @@ class OutputLock(HeldLock):
         return CaseError(f'--out {self.out}: the directory is being written by another {holder.get("kind", "command")} '
                          f'({holder.get("id", "?")}, pid {holder.get("pid", "?")}, since '
                          f'{holder.get("started", "?")}): choose another --out or wait for it to end')
+
+
+def check_free_space(path: str | Path, needed: int, what: str) -> None:
+    """PreflightError (nothing is run) when the file system of ``path`` has less than ``needed`` bytes free.
+
+    Parameters
+    ----------
+    path : path
+        Where the output goes (it need not exist: its nearest existing ancestor's file system is asked).
+    needed : int
+        The bytes the output will take [bytes].
+    what : str
+        What needs them, for the message (``the run's bag of 40000 steps``).
+    """
+    ancestor = Path(path).resolve()
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    free = shutil.disk_usage(ancestor).free
+    if free < needed:
+        raise PreflightError(f'{what} needs about {needed / 1e6:.1f} MB, and {ancestor} has {free / 1e6:.1f} MB '
+                             f'free: free {(needed - free) / 1e6:.1f} MB or more, or choose another --out')
 
 
 def check_new_run_dir(path: str | Path) -> Path:

@@ -72,9 +72,14 @@ def summarize_run(bag: Path, codes: dict[str, int], supervision=None) -> dict:
         try:
             report = recover_bag(bag)
         except BagError as err:
-            return {'status': 'aborted', 'steps': 0,
-                    'reason': f'the recorder ended without finalising {bag}, and it could not be recovered: {err}'
-                              + (f'; {fault}' if fault else '')}
+            # what the plant said of the end: its own record, or its status as the launcher heard it (a full disk
+            # keeps the plant from writing its record)
+            end = _plant_end(bag.parent / END_FILE)
+            said = end['reason'] if end else (supervision.reason if supervision is not None else '')
+            return {'status': 'aborted', 'steps': end['step'] if end else (supervision.step if supervision else 0),
+                    'reason': (f'{said}; ' if said else '')
+                    + f'the recorder ended without finalising {bag}, and it could not be recovered: {err}'
+                    + (f'; {fault}' if fault else ''), 'bag_unrecovered': str(bag)}
         recovered = {'messages': report.messages, 'chunks': report.chunks,
                      'truncated_bytes': report.truncated_bytes, 'original': str(bag) + '.killed'}
     summary = summarize(read_run(bag), DT)

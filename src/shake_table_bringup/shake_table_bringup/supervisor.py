@@ -61,6 +61,7 @@ class Supervision:
     cpu: dict[str, float] = field(default_factory=dict)      # CPU seconds of every process
     started: bool = False                                    # the plant reported RUNNING
     ended: str = ''                                          # the plant's final state ('finished', 'aborted')
+    reason: str = ''                                         # and its reason, as the plant's status said it
     step: int = 0                                            # the last step the plant reported
     fault: str = ''                                          # what went wrong that the plant did not report
     exit_code: int = 0                                       # the run's exit status when ``fault`` is set
@@ -126,9 +127,11 @@ class Supervisor:
         r.step = int(msg.step)
         if msg.state == 1:
             r.started = True
-        elif msg.state in (2, 3) and not r.ended:
-            r.ended = 'finished' if msg.state == 2 else 'aborted'
-            self._ended_at = self._status_at
+        elif msg.state in (2, 3) and not r.reason:
+            r.reason = str(msg.reason)
+            if not r.ended:
+                r.ended = 'finished' if msg.state == 2 else 'aborted'
+                self._ended_at = self._status_at
         if self.progress is not None and msg.total_steps:
             self.progress(int(msg.step), int(msg.total_steps))
 

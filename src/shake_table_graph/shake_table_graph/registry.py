@@ -15,8 +15,10 @@ class NodeSpec:
     """One node of the graph.
 
     ``name`` is its node name and its key in the parameter YAML; ``nice`` the priority the launcher gives its
-    process where it may (the 1 kHz loop high; the recorder and scorer low: they catch up from their queues when
-    the loop leaves them a core - SCHED_FIFO was rejected, docs/architecture.md "Processes").
+    process where it may: the 1 kHz loop highest; the recorder and scorer below it but above the lab PC's other
+    work (nice 0), so that a busy PC cannot starve them for longer than their 1 s queues hold - the plant's
+    ``progress_timeout`` (docs/reliability.md "A lab PC is not idle"). SCHED_FIFO was rejected
+    (docs/architecture.md "Processes").
     """
 
     name: str
@@ -33,9 +35,9 @@ class NodeSpec:
 
 
 #: Every node, in the order the launcher starts them (the recorder first, the plant last).
-NODES = (NodeSpec('recorder', 'metrics', 'recorder', 'metrics.recorder_node', 'RecorderNode', 10),
-         NodeSpec('scorer', 'metrics', 'scorer', 'metrics.scorer_node', 'ScorerNode', 10),
-         NodeSpec('live', 'metrics', 'live', 'metrics.live_node', 'LiveNode', 10, optional=True),
+NODES = (NodeSpec('recorder', 'metrics', 'recorder', 'metrics.recorder_node', 'RecorderNode', -5),
+         NodeSpec('scorer', 'metrics', 'scorer', 'metrics.scorer_node', 'ScorerNode', -5),
+         NodeSpec('live', 'metrics', 'live', 'metrics.live_node', 'LiveNode', -5, optional=True),
          NodeSpec('numerical_structure', 'numerical_structure', 'numerical_structure', 'numerical_structure.node',
                   'NumericalStructureNode', -12),
          NodeSpec('nsbc_controller', 'nsbc_controller', 'nsbc_controller', 'nsbc_controller.node',
