@@ -284,3 +284,55 @@ def test_signal_to_the_run_ramps_to_neutral_and_finalises_the_bag(tmp_path, sig,
     assert (out / 'bag' / 'metadata.yaml').is_file()
     _assert_ramped_bag(out / 'bag', int(summary['steps']), complete=('/table/state', '/controller/command',
                                                                       '/structure/disturbance'))
+
+
+@pytest.mark.wallclock
+def test_a_disk_that_fills_during_the_run_ends_it_through_the_interlock(tmp_path):
+    """The run's output on a small tmpfs that another process fills at step 3000: the recorder reports it, the
+    interlock ramps the table (exit 5, the reason naming the recorder and the full disk), the summary is printed
+    where it cannot be written, and once space is freed ``recover`` gives the bag of every flushed step."""
+    import os
+    import re
+    if os.geteuid() != 0:
+        pytest.skip('mounting a small tmpfs needs root')
+    disk = tmp_path / 'disk'
+    disk.mkdir()
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=16m', 'tmpfs', str(disk)], capture_output=True,
+                             text=True)
+    if mounted.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs here: {mounted.stderr.strip()}')
+    try:
+        out = disk / 'run'
+        proc = subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'run', '--duration', '20', '--out', str(out)],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            wait_for_step(3000, 90.0)
+            filler = disk / 'filler'
+            with open(filler, 'wb') as f:                 # what else fills the disk: to the last byte
+                try:
+                    while True:
+                        f.write(b'\0' * 65536)
+                        f.flush()
+                except OSError:
+                    pass
+            output, _ = proc.communicate(timeout=120)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 5, output
+        fault = re.search(r'recorder failed at step (\d+): no space left on device writing \S+ \(the file keeps at '
+                          r'least the (\d+) steps of its last flush', output)
+        assert fault, output
+        flushed = int(fault.group(2))
+        assert 2000 < flushed <= int(fault.group(1)), fault.group(0)
+        assert 'summary.json cannot be written' in output and '"status": "aborted"' in output, output
+        assert 'shake-table recover' in output
+        filler.unlink()
+        recovered = subprocess.run([str(ROOT / 'scripts' / 'shake-table'), 'recover', str(out / 'bag')],
+                                   capture_output=True, text=True, timeout=120)
+        assert recovered.returncode == 0, recovered.stdout + recovered.stderr
+        state = read_run(out / 'bag').topics['/table/state']
+        assert not np.any(np.isnan(state.stamps)), 'the recovered states form a gap-free prefix'
+        assert flushed <= state.stamps.size <= int(fault.group(1)), (flushed, state.stamps.size)
+    finally:
+        subprocess.run(['umount', '-l', str(disk)], capture_output=True)

@@ -129,10 +129,9 @@ class RecorderNode(Node):
         self.writer = None               # closing it would write again; the chunks in the file are what is kept
         steps = min(self.counts[t] for t in self.step_topics)
         what = 'no space left on device' if err.errno == errno.ENOSPC else (os.strerror(err.errno or 0) or str(err))
-        reason = (f'{what} writing {self.bag_path} (the bag keeps the chunks flushed before it; free space, then '
-                  f'shake-table recover {self.bag_path})')
-        self.get_logger().error(f'recording stopped at step {steps}: {reason}; the file holds at least the '
-                                f'{self.flushed_steps} steps of the last flush')
+        reason = (f'{what} writing {self.bag_path} (the file keeps at least the {self.flushed_steps} steps of its '
+                  f'last flush; free space, then shake-table recover {self.bag_path})')
+        self.get_logger().error(f'recording stopped at step {steps}: {reason}')
         if self.run.bound:
             self._fault_pub.publish(NodeFault(run=self.run.tag, node=self.get_name(), step=steps, reason=reason))
 
