@@ -162,24 +162,71 @@ def wait_for_step(step: int, timeout: float = 60.0, describe=lambda: '') -> None
     wait_for_status(lambda m: m.step >= step, timeout, describe, f'status of step {step}')
 
 
-class ProcessGraph:
-    """The real nodes, one process each through ``scripts/run-node``; a status probe tells the step."""
+class StatusProbe:
+    """A participant that follows the plant's /experiment/status for the whole of a run.
 
-    def __init__(self, params: Path) -> None:
+    Made before the graph starts and closed after it ends: a participant that joins or leaves the domain mid-run
+    makes every process of the graph match or unmatch its endpoints at once, which stalled a process-per-node
+    graph on 2 cores for tens of milliseconds - long enough, under a raised watchdog, for the stand-ins to drift
+    and the command-rate interlock to trip (the flaky fault test of issue 27).
+    """
+
+    def __init__(self) -> None:
+        from shake_table_graph.qos import latched_qos
+        from shake_table_graph.topics import STATUS_TOPIC
+        from shake_table_msgs.msg import ExperimentStatus
+        self.step = -1
+        self.runtime = Runtime(handle_signals=False).__enter__()
+        self.node = rclpy.create_node('fault_probe', context=self.runtime.context)
+
+        def seen(msg) -> None:
+            self.step = max(self.step, int(msg.step))
+        self.node.create_subscription(ExperimentStatus, STATUS_TOPIC, seen, latched_qos())
+        self.runtime.executor.add_node(self.node)
+
+    def wait_for_step(self, step: int, timeout: float, describe=lambda: '') -> None:
+        """Block until a status of ``step`` or more has come."""
+        deadline = time.monotonic() + timeout
+        while self.step < step:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'no status of step {step} in {timeout:g} s: {describe()}')
+            self.runtime.spin_once(0.05)
+
+    def close(self) -> None:
+        """Leave the domain."""
+        if self.node is not None:
+            self.runtime.close([self.node])
+            self.runtime.__exit__(None, None, None)
+            self.node = None
+
+
+class ProcessGraph:
+    """The real nodes through ``scripts/run-node``, one process each, or in the processes of ``groups`` (name ->
+    nodes, composed by ``shake_table_graph.compose`` as the grouped launch does); a status probe that lives as
+    long as the graph tells the step."""
+
+    def __init__(self, params: Path, groups: dict[str, tuple[str, ...]] | None = None) -> None:
         self.params = params
         self.logs = {}
         self.procs: dict[str, subprocess.Popen] = {}
-        for spec in (s for s in NODES if not s.optional):
-            name = spec.name
-            log = open(params.parent / f'{name}.log', 'w')
-            self.logs[name] = log
-            self.procs[name] = subprocess.Popen(
-                [str(ROOT / 'scripts' / 'run-node'), spec.package, spec.executable, '--ros-args',
-                 '--params-file', str(params)], stdout=log, stderr=subprocess.STDOUT)
+        self.probe = StatusProbe()
+        specs = {s.name: s for s in NODES if not s.optional}
+        groups = groups or {name: (name,) for name in specs}
+        self.process_of = {node: group for group, nodes in groups.items() for node in nodes}
+        for group, nodes in groups.items():
+            if len(nodes) == 1:
+                spec = specs[nodes[0]]
+                command = [str(ROOT / 'scripts' / 'run-node'), spec.package, spec.executable]
+            else:
+                command = [sys.executable, '-m', 'shake_table_graph.compose', *nodes]
+            log = open(params.parent / f'{group}.log', 'w')
+            self.logs[group] = log
+            self.procs[group] = subprocess.Popen([*command, '--ros-args', '--params-file', str(params)],
+                                                 stdout=log, stderr=subprocess.STDOUT)
 
     def wait_for_step(self, step: int, timeout: float = 60.0) -> None:
         """Block until the plant's status reports ``step`` or more."""
-        wait_for_step(step, timeout, self.log_tail)
+        self.probe.wait_for_step(step, timeout, self.log_tail)
 
     def signal(self, name: str, sig: int = signal.SIGKILL) -> float:
         """Send ``sig`` to one node; return the wall time at which it was sent."""
@@ -201,11 +248,12 @@ class ProcessGraph:
                     proc.wait()
             for log in self.logs.values():
                 log.close()
+            self.probe.close()
         return codes
 
     def log_tail(self, name: str = 'table_plant', lines: int = 15) -> str:
-        """The last lines a node printed."""
-        path = self.params.parent / f'{name}.log'
+        """The last lines a node (the process that holds it) printed."""
+        path = self.params.parent / f'{self.process_of.get(name, name)}.log'
         return '\n'.join(path.read_text().splitlines()[-lines:]) if path.exists() else ''
 
 

@@ -82,3 +82,22 @@ def test_report_of_two_runs(tmp_path, capfd):
     md = (tmp_path / 'rep' / 'report.md').read_text()
     assert '| ibc |' in md and '| nsbc |' in md
     capfd.readouterr()
+
+
+@pytest.mark.unit
+def test_the_report_shows_a_structure_files_storeys(tmp_path):
+    """A run of a structure file has storeys.png in its analysis: the report embeds it (it left it out)."""
+    import base64
+    from shake_table_bringup.report import write_report
+    png = base64.b64decode('iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mNk+M9QDwADhgGAWjR9awAAAABJRU5ErkJggg==')
+    run = tmp_path / 'shear3'
+    (run / 'analysis').mkdir(parents=True)
+    (run / 'summary.json').write_text(json.dumps({'status': 'finished', 'steps': 1000, 'settings': {
+        'mode': 'nde', 'structure': 'shear_building', 'controller': 'nsbc', 'amplitude': 0.8}}))
+    (run / 'analysis' / 'analysis.json').write_text(json.dumps({'S_t': 99.0, 'S_f': 99.5, 'tracking': {
+        'delay_estimate_ms': 0.0, 'normalized_rms_error_pct': 1.0}}))
+    (run / 'analysis' / 'storeys.png').write_bytes(png)
+    html_path, _md = write_report([run], tmp_path / 'rep')
+    text = html_path.read_text()
+    assert '<h2>storeys</h2>' in text and text.count('data:image/png;base64,') == 1
+    assert '<h2>timing</h2>' not in text, 'no section for a figure no run has'

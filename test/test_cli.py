@@ -291,3 +291,34 @@ def test_simulate_of_a_record_imports_no_scipy(tmp_path):
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ['0', 'finished', '[]', 'True'], proc.stdout + proc.stderr
+
+
+@pytest.mark.unit
+def test_a_live_port_in_use_is_named_before_anything_runs(tmp_path, capsys):
+    import socket
+    with socket.socket() as busy:
+        busy.bind(('127.0.0.1', 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        assert main(['run', '--live', str(port), '--out', str(tmp_path / 'r')]) == 2
+    err = capsys.readouterr().err
+    assert f'--live {port}: the port is in use on 127.0.0.1' in err and 'choose another --live PORT' in err
+    assert not (tmp_path / 'r').exists()
+
+
+@pytest.mark.unit
+def test_the_progress_line_writes_each_value_once_to_a_log():
+    import io
+    from shake_table_bringup.formatting import ProgressLine
+    log = io.StringIO()
+    line = ProgressLine(log)
+    for text in ('step 1', 'step 1', 'step 2', 'step 2', 'step 2', 'step 3'):
+        line(text)
+    assert log.getvalue().splitlines() == ['step 1', 'step 2', 'step 3']
+
+
+@pytest.mark.unit
+def test_simulate_duration_runs_the_first_seconds(capsys):
+    assert main(['simulate', '--duration', '3', '--json']) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s['steps'] == 3000 and s['duration_s'] == 3.0

@@ -223,12 +223,16 @@ def test_answering_node_lost_mid_run_aborts_through_the_watchdog(tmp_path, victi
 
 @pytest.mark.wallclock
 def test_a_killed_recorder_is_noticed_within_a_second_and_loses_at_most_the_last_flush_interval(tmp_path):
-    graph = ProcessGraph(write_params(CASE, 'wall', 6000, tmp_path, {'table_plant': {'watchdog_steps': 500}}))
+    """The loop's nodes in one process as ``shake-table run`` has them (the default watchdog), the recorder and
+    the scorer each in its own, so that the recorder alone can be killed."""
+    graph = ProcessGraph(write_params(CASE, 'wall', 6000, tmp_path),
+                         groups={'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'),
+                                 'recorder': ('recorder',), 'scorer': ('scorer',)})
     graph.wait_for_step(2000)
     killed_at = graph.signal('recorder', signal.SIGKILL)
     codes = graph.wait()
     assert codes['recorder'] == -signal.SIGKILL
-    assert codes['table_plant'] == EXIT_WATCHDOG, (codes, graph.log_tail())
+    assert codes['loop'] == EXIT_WATCHDOG, (codes, graph.log_tail())
     # The plant's log: "[ERROR] [<epoch s>] [table_plant]: INTERLOCK at step N: recorder silent for ..."
     trip = next(line for line in graph.log_tail(lines=40).splitlines() if 'INTERLOCK' in line)
     assert 'recorder silent for' in trip, trip

@@ -30,7 +30,7 @@ pytestmark = pytest.mark.unit
 class DaskCluster:
     """A ``dask scheduler`` and ``dask worker`` processes on this machine (as on a cluster), stopped at the end."""
 
-    def __init__(self, tmp: Path, workers: int) -> None:
+    def __init__(self, tmp: Path, workers: int, worker_env: dict | None = None) -> None:
         self.tmp = tmp
         self.file = tmp / 'scheduler.json'
         dask = [sys.executable, '-m', 'dask']
@@ -46,7 +46,7 @@ class DaskCluster:
         # --no-nanny: a killed worker stays dead (a nanny would restart it), as a machine that is lost
         self.workers = [subprocess.Popen([*dask, 'worker', self.address, '--nthreads', '1', '--no-nanny',
                                           '--no-dashboard', '--resources', 'ros_graph=1', '--name', f'w{i}'],
-                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=worker_env)
                         for i in range(workers)]
         from distributed import Client
         with Client(self.address, timeout=30) as client:
@@ -341,3 +341,22 @@ def test_a_case_file_says_each_fact_once(tmp_path):
     # a file of the earlier format (its nested values the defaults) is read by its top-level values
     path.write_text(json.dumps({'format': 'shake-table-case/1', 'case': doc}))
     assert read_case(path).controller_settings.kind == 'ibc' and read_case(path) == case
+
+
+def test_workers_started_without_the_projects_environment_are_named_once(tmp_path, capsys):
+    """A worker started without scripts/env.sh cannot import the project: the campaign says so once, before any
+    case, and how to start it (each case failed with ModuleNotFoundError before)."""
+    import os
+    env = {k: v for k, v in os.environ.items() if k not in ('PYTHONPATH', 'AMENT_PREFIX_PATH')}
+    cluster = DaskCluster(tmp_path, workers=1, worker_env=env)
+    try:
+        spec = tmp_path / 'm.yaml'
+        spec.write_text('window: [0, 2]\ncases:\n  - {amplitude: 0.5, controller: ibc}\n')
+        assert main(['campaign', '--matrix', str(spec), '--scheduler', cluster.address,
+                     '--out', str(tmp_path / 'c')]) == 2
+    finally:
+        cluster.stop()
+    err = capsys.readouterr().err
+    assert '1 of 1 Dask worker(s) cannot import the project' in err and 'ModuleNotFoundError' in err, err
+    assert 'source scripts/env.sh && dask worker ADDRESS' in err
+    assert not (tmp_path / 'c' / 'cases').exists()

@@ -121,6 +121,11 @@ def _safety_options(p: argparse.ArgumentParser, watchdog: bool) -> None:
                              'instability interlock)')
 
 
+def _duration_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--duration', type=float, metavar='S',
+                   help='run only the first S seconds of the reference, S > 0 (default: all of it)')
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the shake-table command."""
     parser = argparse.ArgumentParser(
@@ -137,6 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
                               '(limit, stroke)')
     _case_options(p)
     _mode_option(p, 'mounted')
+    _duration_option(p)
     p.add_argument('--json', action='store_true', help='print exactly one JSON object on stdout')
     _safety_options(p, watchdog=False)
     p.set_defaults(handler='cmd_simulate')
@@ -156,14 +162,16 @@ def build_parser() -> argparse.ArgumentParser:
                         'recorder + scorer in another; processes: one process per node (on 2 cores its stalls '
                         'trip the 10 ms answer watchdog within a minute; give --watchdog-steps 200); composed: all '
                         'nodes in one process')
-    p.add_argument('--duration', type=float, metavar='S',
-                   help='run only the first S seconds of the reference, S > 0 (default: all of it)')
+    _duration_option(p)
     p.add_argument('--out', metavar='DIR',
-                   help='output directory, which must not hold a run (default: a new runs/<date>-<time>, and '
-                        'runs/latest pointing at it)')
+                   help='output directory, which must not hold a run or a campaign (default: a new '
+                        'runs/<run id>, <date>-<time>-<suffix>, and runs/latest pointing at it)')
     p.add_argument('--live', type=int, nargs='?', const=8765, metavar='PORT',
                    help='serve the run live to Foxglove or Lichtblick ("open connection", ws://HOST:PORT; '
                         'docs/live.md) from the metrics process, never the loop\'s (default port 8765)')
+    p.add_argument('--live-decimation', type=int, default=1, metavar='N',
+                   help='with --live: serve every N-th step of the per-step topics, N >= 1, for a slow link '
+                        '(default 1: every step; the running scores use every step whatever N)')
     _safety_options(p, watchdog=True)
     _table_options(p)
     p.set_defaults(handler='cmd_run')

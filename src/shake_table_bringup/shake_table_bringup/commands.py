@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import sys
 from typing import TYPE_CHECKING
 
@@ -101,14 +102,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from shake_table_bringup.preflight import preflight
     from shake_table_bringup.simulation import simulate
     case = case_from(args, args.mode)
-    checked = preflight(case)           # run's checks: a case that run would refuse is refused here too
+    checked = preflight(case, args.duration)   # run's checks: a case that run would refuse is refused here too
     for warning in checked.warnings:
         print(f'warning: {warning}', file=sys.stderr)
     line = ProgressLine(lines=False)            # a terminal only: simulate takes a second or two
 
     def progress(step: int, total: int) -> None:
         line(f'  simulating {step / 1000:6.1f} s of {total / 1000:.1f} s ({100.0 * step / total:3.0f} %)')
-    result = simulate(case, None if args.json else progress, prepared=checked.prepared)
+    reference, controller = checked.prepared
+    # --duration: the first steps of the reference, as run plays them (the controller keeps the whole reference)
+    result = simulate(case, None if args.json else progress, prepared=(reference[:checked.steps], controller))
     line.close()
     summary = result.summary()
     if args.json:
@@ -289,6 +292,34 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_live_port(port: int) -> None:
+    """CaseError (nothing is run) when ``--live PORT`` is out of range or another program listens on it."""
+    import socket
+    if not 1 <= port <= 65535:
+        raise CaseError(f'--live PORT must be in [1, 65535], got {port}')
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)   # as the live view's server binds
+        try:
+            sock.bind(('127.0.0.1', port))
+        except OSError as err:
+            raise CaseError(f'--live {port}: the port is in use on 127.0.0.1 ({err.strerror}): another program '
+                            f'(or a live view still up) listens there; choose another --live PORT') from None
+
+
+def _foxglove_layout() -> str:
+    """The Foxglove layout of the live view, as a path from the current directory where it is below it."""
+    from pathlib import Path
+    layout = Path(__file__).resolve().parents[1] / 'config' / 'foxglove' / 'nde.json'
+    source = Path(os.environ.get('SHAKE_TABLE_ROOT', '')) / 'src' / 'shake_table_bringup' / 'config' / 'foxglove' \
+        / 'nde.json'
+    if source.is_file():
+        layout = source.resolve()     # the source tree's, not the colcon install's copy
+    try:
+        return str(layout.relative_to(Path.cwd()))
+    except ValueError:
+        return str(layout)
+
+
 def cmd_sysid(args: argparse.Namespace) -> int:
     """Identify the table through the graph (paper Section 4.1.1)."""
     from pathlib import Path
@@ -318,6 +349,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     from shake_table_bringup.launch import run_graph
     from shake_table_graph.topics import new_run_id
     case = case_from(args, args.mode)
+    if args.live is not None:
+        _check_live_port(args.live)
+    if args.live_decimation != 1 and args.live is None:
+        raise CaseError('--live-decimation is for a run with --live')
+    if args.live_decimation < 1:
+        raise CaseError(f'--live-decimation N must be a whole number >= 1, got {args.live_decimation}')
     run_id = new_run_id()
     out = check_new_run_dir(args.out) if args.out else next_run_dir(run_id)
     line = ProgressLine()
@@ -325,14 +362,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     def progress(step: int, total: int) -> None:
         line(f'  step {step:7d} of {total} ({100.0 * step / total:3.0f} %)')
     if args.live is not None:
-        if not 1 <= args.live <= 65535:
-            raise CaseError(f'--live PORT must be in [1, 65535], got {args.live}')
         print(f'live      ws://127.0.0.1:{args.live} (Foxglove or Lichtblick: open connection; layout '
-              f'config/foxglove/nde.json, docs/live.md)')
+              f'{_foxglove_layout()}, docs/live.md)')
     try:
         outcome = run_graph(case, out, clock=args.clock, launch=args.launch, duration=args.duration,
                             progress=progress, table_backend=args.table_backend, target=args.target,
-                            live=args.live, run_id=run_id)
+                            live=args.live, run_id=run_id, live_decimation=args.live_decimation)
     except BaseException:
         if not args.out:                # the new run directory made for this run, left empty: nothing behind
             with contextlib.suppress(OSError):

@@ -118,6 +118,7 @@ def open_client(jobs: int, scheduler: str | None = None, scheduler_file: str | N
             raise CaseError(f'cannot reach {where} within {CONNECT_TIMEOUT_S:g} s: {err} (is "dask scheduler" '
                             'running, and the address or file right?)') from err
         try:
+            check_workers(client)
             yield client
         finally:
             client.close()
@@ -134,6 +135,29 @@ def open_client(jobs: int, scheduler: str | None = None, scheduler_file: str | N
             client.close()
     finally:
         cluster.close()
+
+
+def check_workers(client: Client) -> None:
+    """CaseError naming the workers of a running cluster that cannot import the project, and how to start them:
+    without it every case fails on them with the same ModuleNotFoundError (a worker started without
+    ``scripts/env.sh``)."""
+    import cloudpickle
+
+    from shake_table_bringup import worker_check
+    # by value: the check must reach a worker that cannot import this package
+    cloudpickle.register_pickle_by_value(worker_check)
+    try:
+        answers = client.run(worker_check.project_importable)
+    except Exception:  # noqa: BLE001 - a worker that cannot even run this fails its cases with its own reason
+        return
+    finally:
+        cloudpickle.unregister_pickle_by_value(worker_check)
+    bad = {worker: why for worker, why in answers.items() if why}
+    if bad:
+        worker, why = next(iter(bad.items()))
+        raise CaseError(f'{len(bad)} of {len(answers)} Dask worker(s) cannot import the project ({worker}: {why}); '
+                        'start each worker in the project\'s environment: source scripts/env.sh && dask worker '
+                        'ADDRESS --resources ros_graph=1 (docs/studies.md)')
 
 
 def graph_capable_workers(client: Client) -> int:

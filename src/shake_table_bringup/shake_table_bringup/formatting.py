@@ -77,16 +77,21 @@ def format_summary(s: dict) -> str:
 
 class ProgressLine:
     """The progress of a long command on one line of ``stream`` (stderr): rewritten in place on a terminal; where
-    the stream is a file or a pipe, one line per update when ``lines`` is True, else nothing."""
+    the stream is a file or a pipe, one line per update that changes the text when ``lines`` is True (a log holds
+    each value once), else nothing."""
 
     def __init__(self, stream: TextIO | None = None, lines: bool = True) -> None:
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty()
         self.lines = lines
         self._width = 0
+        self._last = None
 
     def __call__(self, text: str) -> None:
-        """Show ``text`` as the current progress."""
+        """Show ``text`` as the current progress (the same text again changes nothing)."""
+        if text == self._last:
+            return
+        self._last = text
         if self.tty:
             print('\r' + text.ljust(self._width), end='', file=self.stream, flush=True)
             self._width = len(text)

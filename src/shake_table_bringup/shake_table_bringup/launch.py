@@ -80,7 +80,8 @@ def _check_target(target: str) -> None:
 def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str = 'processes',
               duration: float | None = None, progress: Callable[[int, int], None] | None = None,
               peer_timeout: float = 30.0, realtime: bool = True, table_backend: str = 'simulated',
-              target: str = '127.0.0.1:9870', live: int | None = None, run_id: str | None = None) -> RunOutcome:
+              target: str = '127.0.0.1:9870', live: int | None = None, run_id: str | None = None,
+              live_decimation: int = 1) -> RunOutcome:
     """Run ``case`` as a ROS 2 graph and summarise it from its bag.
 
     Parameters
@@ -107,6 +108,8 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         Serve the run live to Foxglove on this WebSocket port (the live node, in the metrics process).
     run_id : str, optional
         The run's identity (default: a new one, :func:`~shake_table_graph.topics.new_run_id`).
+    live_decimation : int
+        The live view serves every this many steps of the per-step topics (for a slow link).
     """
     from shake_table_graph.topics import new_run_id
     if clock not in CLOCKS:
@@ -141,7 +144,8 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         out.mkdir(parents=True, exist_ok=True)
         mark_directory(out, 'run', run_id)
         kept_model = keep_structure_model(case.structure_file, out) if case.structure_file else None
-        params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id, live)
+        params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id, live,
+                                  live_decimation)
         params['table_plant']['end_file'] = str(out / END_FILE)
         params_file = out / 'params.yaml'
         write_params(params, params_file)

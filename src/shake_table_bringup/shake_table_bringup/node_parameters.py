@@ -31,7 +31,7 @@ def safety_parameters(case: Case) -> dict:
 
 def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_timeout: float = 30.0,
                      table_backend: str = 'simulated', target: str = '127.0.0.1:9870', run_id: str = '',
-                     live: int | None = None) -> dict:
+                     live: int | None = None, live_decimation: int = 1) -> dict:
     """Parameters of every node for ``case`` (the same physics as the offline simulation).
 
     With ``table_backend='udp'`` the plant drives the target at ``target`` instead of its model; the table's
@@ -40,7 +40,8 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
     """
     noise = case.noise
     t = case.table
-    # ``live``: the WebSocket port of the live node (metrics.live_node), None = no live view
+    # ``live``: the WebSocket port of the live node (metrics.live_node), None = no live view; it serves every
+    # ``live_decimation``-th step of the per-step topics
     plant = {'mode': case.mode, 'clock': clock, 'steps': steps, **parameter_values(t), 'stroke': case.stroke,
              'substeps': case.substeps,
              'noise_displacement_std': noise.displacement_std if noise else 0.0,
@@ -76,7 +77,7 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
                           'storey_every': case.storey_every})
         params['numerical_structure'] = structure
     if live is not None:
-        params['live'] = {'port': int(live)}
+        params['live'] = {'port': int(live), 'decimation': int(live_decimation)}
     if run_id:
         for values in params.values():
             values['run_id'] = run_id

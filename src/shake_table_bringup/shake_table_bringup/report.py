@@ -12,7 +12,7 @@ from shake_table_bringup.errors import CaseError
 from shake_table_paper.results import TABLE1, TABLE2
 
 FIGURES = ('acceleration.png', 'spectrum.png', 'hysteresis.png', 'command.png', 'nonlinear_signal.png',
-           'timing.png')
+           'timing.png', 'storeys.png')
 
 
 #: The paper's cases: JMA Kobe NS, 0-40 s, scored over all of it.
@@ -126,6 +126,8 @@ def write_report(run_dirs: list[Path], out: Path) -> tuple[Path, Path]:
         parts.append('<tr>' + ''.join(f'<td>{html.escape(c)}</td>' for c in _row(r)) + '</tr>')
     parts.append('</table>')
     for fig in FIGURES:
+        if not any((r['dir'] / 'analysis' / fig).is_file() for r in runs):
+            continue                    # storeys.png: only runs of a structure file have it
         parts.append(f'<h2>{html.escape(fig[:-4].replace("_", " "))}</h2><div class="grid">')
         for r in runs:
             path = r['dir'] / 'analysis' / fig

@@ -1,0 +1,15 @@
+"""What a Dask worker must be able to do for a campaign: checked once, before any case (engine.check_workers).
+
+This module is sent to the workers by value (cloudpickle), so it imports nothing of the project at its top.
+"""
+
+from __future__ import annotations
+
+
+def project_importable() -> str:
+    """On a worker: '' when the project's packages import there, else why not."""
+    try:
+        import shake_table_bringup.campaign  # noqa: F401 - what every case needs
+    except ImportError as err:
+        return f'{type(err).__name__}: {err}'
+    return ''
