@@ -18,7 +18,9 @@ PYTHON_PACKAGES = [p for p in PACKAGES if (SRC / p / 'setup.py').is_file()]
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags-pip', 'mcap': 'python3-mcap-pip',
                'openseespy': 'python3-openseespy-pip', 'foxglove': 'python3-foxglove-sdk-pip',
-               'websocket': 'python3-websocket', 'distributed': 'python3-distributed-pip'}
+               'websocket': 'python3-websocket', 'distributed': 'python3-distributed-pip',
+               # distributed's own serializer, a dependency it always brings (engine.check_workers)
+               'cloudpickle': 'python3-distributed-pip'}
 #: The ROS packages the code imports as Python modules under their own name.
 ROS_MODULES = {'rclpy', 'rcl_interfaces', 'diagnostic_msgs', 'std_msgs', 'builtin_interfaces',
                'ament_index_python'}
