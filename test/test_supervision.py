@@ -128,3 +128,30 @@ def test_a_second_experiment_is_refused_while_one_runs_and_the_first_is_untouche
     a = first.summary
     assert a['status'] == 'finished' and a['run_id'] == running.run_id and a['lost_messages'] == 0
     _bag_complete(tmp_path / 'a' / 'bag', 10000)
+
+
+@pytest.mark.graph
+def test_two_runs_started_in_the_same_second_keep_their_own_directories(tmp_path):
+    """Two `run`s without --out at once (each on a ROS domain of its own): each has its directory, its summary
+    and its bag; neither overwrites the other (the second died, 'bag exists already', after overwriting the
+    first's summary.json, params.yaml and logs)."""
+    import json
+    import os
+    import subprocess
+    from conftest import ROOT
+    procs = []
+    for domain in (71, 72):
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+        procs.append(subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'run', '--clock', 'lockstep',
+                                       '--duration', '1'], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                                      stderr=subprocess.STDOUT, text=True))
+    outputs = [p.communicate(timeout=120)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outputs
+    runs = sorted(d for d in (tmp_path / 'runs').iterdir() if not d.is_symlink())
+    assert len(runs) == 2, [d.name for d in runs]
+    ids = {json.loads((d / 'summary.json').read_text())['run_id'] for d in runs}
+    assert ids == {d.name for d in runs}, 'each directory is named by its own run id'
+    for d in runs:
+        assert json.loads((d / 'summary.json').read_text())['status'] == 'finished'
+        assert (d / 'bag' / 'metadata.yaml').is_file()
+    assert (tmp_path / 'runs' / 'latest').resolve() in {d.resolve() for d in runs}

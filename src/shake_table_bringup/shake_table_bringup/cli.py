@@ -151,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description='Start the ROS 2 graph (table_plant, numerical_structure, nsbc_controller, '
                                    'scorer, recorder), run the case, write OUT/bag and OUT/summary.json. With no '
                                    'options: built-in motion, nonlinear structure, NSBC, NDE, wall clock, and a new '
-                                   'directory runs/<date>-<time> (runs/latest points at the newest).',
+                                   'directory runs/<run id> (runs/latest points at the newest).',
                        epilog=EXIT_STATUSES)
     _case_options(p)
     _mode_option(p, 'nde')
