@@ -143,3 +143,21 @@ def test_velocity_fusion_recovers_sine_velocity(freq):
 def test_velocity_fusion_rejects_bad_switching_frequency():
     with pytest.raises(ValueError, match='switching frequency'):
         VelocityFusion(DT, 600.0)
+
+
+@pytest.mark.unit
+def test_the_cores_dot_adds_in_order_on_every_interpreter():
+    """The compiled loop adds one product after another from 0.0; the cores' dot must too, whatever ``sum()``
+    does (Python 3.12 made it compensated): 1e16 + 1 - 1e16 is 0.0 in order, 1.0 compensated."""
+    import random
+    from numerical_structure.integrator import dot, ordered_dot
+    assert ordered_dot([1e16, 1.0, -1e16], [1.0, 1.0, 1.0]) == 0.0
+    assert dot([1e16, 1.0, -1e16], [1.0, 1.0, 1.0]) == 0.0
+    r = random.Random(1)
+    for _ in range(2000):
+        n = r.randint(3, 12)
+        a, b = [r.uniform(-1, 1) for _ in range(n)], [r.uniform(-1, 1) for _ in range(n)]
+        s = 0.0
+        for x, y in zip(a, b):
+            s += x * y
+        assert dot(a, b) == ordered_dot(a, b) == s

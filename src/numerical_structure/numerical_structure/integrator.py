@@ -19,6 +19,7 @@ q_0 .. q_{N-1}]``. Only the spring is then evaluated per sub-step (3x faster tha
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from operator import mul
 
@@ -28,6 +29,26 @@ from numpy.typing import ArrayLike
 from discrete_time.hold import zoh
 from numerical_structure.errors import StructureParameterError
 from numerical_structure.springs import RestoringForce
+
+
+def ordered_dot(a: Sequence[float], b: Sequence[float]) -> float:
+    """``a . b`` added in order, one product after another from 0.0: the sum the compiled offline loop makes
+    (``_offline_loop.c``), so the two agree to the last bit on every interpreter."""
+    s = 0.0
+    for x, y in zip(a, b):
+        s += x * y
+    return s
+
+
+def _dot_311(a: Sequence[float], b: Sequence[float]) -> float:
+    return sum(map(mul, a, b))
+
+
+#: The dot product of the cores. CPython 3.11's ``sum()`` of floats adds in order - the same bits as
+#: :func:`ordered_dot`, a third faster there (351 against 460 ns for 8 terms); 3.12 made it compensated (7528 of
+#: 20000 random 3-12-term dot products differ from in-order addition), and there the loop costs the same as
+#: ``sum`` (488 against 482 ns). docs/performance.md "The same bits on every interpreter".
+dot = _dot_311 if sys.version_info < (3, 12) else ordered_dot
 
 
 def _rows(ad: np.ndarray, bd: np.ndarray) -> tuple[tuple[float, ...], ...]:
@@ -116,7 +137,7 @@ class HoldIntegrator:
 
     def drift(self, u: Sequence[float]) -> float:
         """Drift ``c_delta . x + d_delta . u`` for the current state."""
-        return sum(map(mul, self._c, self.x)) + sum(map(mul, self._d, u))
+        return dot(self._c, self.x) + dot(self._d, u)
 
     def step(self, u: Sequence[float], u_start: Sequence[float] | None = None) -> list[float]:
         """Advance one step ``dt``; return the new state (also in ``self.x``).
@@ -138,16 +159,16 @@ class HoldIntegrator:
         if spring is None:
             v = self.x + u_mid
             v.append(0.0)
-            self.x = [sum(map(mul, row, v)) for row in self._full]
+            self.x = [dot(row, v) for row in self._full]
             return self.x
         q = spring.excess()
         v = self.x + u_mid
         v.append(q)
-        x_new = [sum(map(mul, row, v)) for row in self._full]
+        x_new = [dot(row, v) for row in self._full]
         if u_start is None:
-            delta = sum(map(mul, self._delta_held, v))
+            delta = dot(self._delta_held, v)
         else:
-            delta = sum(map(mul, self._c, x_new)) + sum(map(mul, self._d, u))
+            delta = dot(self._c, x_new) + dot(self._d, u)
         if spring.stays_elastic(delta):
             spring.update(delta)
             self.x = x_new
@@ -160,10 +181,10 @@ class HoldIntegrator:
         qs = [q]
         for i, row in enumerate(self._delta_rows):
             # drift at the end of sub-step i + 1: the free response plus h * q over the sub-steps so far
-            spring.update(sum(map(mul, row, w)) + sum(map(mul, h_desc[last - i:], qs)))
+            spring.update(dot(row, w) + dot(h_desc[last - i:], qs))
             qs.append(spring.excess())
         w += qs[:-1]
-        self.x = [sum(map(mul, row, w)) for row in self._end_rows]
+        self.x = [dot(row, w) for row in self._end_rows]
         return self.x
 
 

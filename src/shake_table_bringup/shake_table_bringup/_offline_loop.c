@@ -193,7 +193,7 @@ static void integrator_free(Integrator *g) {
 }
 
 static double dot(const double *a, const double *b, Py_ssize_t n) {
-    double s = 0.0;                 /* Python's sum(map(mul, a, b)) of 3.11: one addition after another */
+    double s = 0.0;                 /* the cores' dot (numerical_structure.integrator.ordered_dot): one addition after another */
     for (Py_ssize_t i = 0; i < n; i++) s += a[i] * b[i];
     return s;
 }
