@@ -9,7 +9,7 @@ The bag is finalised (metadata.yaml written) at the end of the run and on SIGINT
 waits until every per-step topic holds every step of the run and the score has arrived, or ``drain_timeout``.
 
 A write that fails (a full disk: ``ENOSPC``) ends the recording, never the recorder: it stops writing, keeps the
-chunks already in the file and tells the plant (``/node/fault``: ``no space left on device``), which trips the
+chunks already in the file and tells the plant (``/experiment/fault``: ``no space left on device``), which trips the
 interlock and ramps the table; the bag is recovered from those chunks once space is free (``shake-table
 recover``).
 
