@@ -322,3 +322,21 @@ def test_simulate_duration_runs_the_first_seconds(capsys):
     assert main(['simulate', '--duration', '3', '--json']) == 0
     s = json.loads(capsys.readouterr().out)
     assert s['steps'] == 3000 and s['duration_s'] == 3.0
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize('answer,message', [
+    ('echo "3.10 /opt/fake/python3.10"', 'is Python 3.10; supported: 3.13 3.12 3.11'),
+    ('exit 1', 'does not run as a Python interpreter'),
+], ids=['unsupported-version', 'not-python'])
+def test_bootstrap_refuses_an_interpreter_it_does_not_support(tmp_path, answer, message):
+    """SHAKE_TABLE_PYTHON naming Python 3.10, or no Python at all: one line naming the supported versions, and the
+    workspace is left as it is (the check comes before the venv)."""
+    fake = tmp_path / 'python'
+    fake.write_text(f'#!/bin/sh\n{answer}\n')
+    fake.chmod(0o755)
+    import os
+    proc = subprocess.run([str(ROOT / 'scripts' / 'bootstrap')], capture_output=True, text=True, timeout=60,
+                          env=dict(os.environ, SHAKE_TABLE_PYTHON=str(fake)))
+    assert proc.returncode == 1, proc.stderr
+    assert message in proc.stderr and f'SHAKE_TABLE_PYTHON={fake}' in proc.stderr, proc.stderr
