@@ -32,16 +32,18 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.mark.parametrize('clock,launch', [
-    pytest.param('lockstep', 'grouped', marks=pytest.mark.graph, id='lockstep-from-the-recorder'),
-    pytest.param('lockstep', 'processes', marks=pytest.mark.graph, id='lockstep-own-subscriptions'),
-    pytest.param('wall', 'grouped', marks=pytest.mark.wallclock, id='wall-from-the-recorder')])
-def test_a_plain_websocket_client_gets_the_runs_messages_as_the_bag_holds_them(tmp_path, clock, launch):
+@pytest.mark.parametrize('clock,launch,seconds', [
+    pytest.param('lockstep', 'grouped', 4.0, marks=pytest.mark.graph, id='lockstep-from-the-recorder'),
+    pytest.param('lockstep', 'processes', 12.0, marks=pytest.mark.graph, id='lockstep-own-subscriptions'),
+    pytest.param('wall', 'grouped', 4.0, marks=pytest.mark.wallclock, id='wall-from-the-recorder')])
+def test_a_plain_websocket_client_gets_the_runs_messages_as_the_bag_holds_them(tmp_path, clock, launch, seconds):
     """Grouped, the live node takes the messages from the recorder of its process; one process per node, it
-    subscribes itself."""
+    subscribes itself once the run is running - nothing waits for it (docs/live.md) - so it serves the run from
+    then on: 12 s of reference, because a 4 s lockstep run, paced by a recorder and scorer that the busy machine no
+    longer starves (nice -5), can end before those subscriptions are matched."""
     port = free_port()
     client = LiveClient(port)
-    outcome = run_graph(Case(mode='nde', window=(0.0, 4.0), amplitude=0.5), tmp_path / 'run', clock=clock,
+    outcome = run_graph(Case(mode='nde', window=(0.0, seconds), amplitude=0.5), tmp_path / 'run', clock=clock,
                         launch=launch, live=port)
     got = client.wait_closed(15.0)
     assert outcome.summary['status'] == 'finished', outcome.summary
@@ -67,10 +69,17 @@ def test_a_plain_websocket_client_gets_the_runs_messages_as_the_bag_holds_them(t
     scores = [json.loads(raw) for _, raw in got.messages['/live/scores']]
     assert scores and all(0.0 <= s['S_t'] <= 100.0 for s in scores)
     hysteresis = [json.loads(raw) for _, raw in got.messages['/live/hysteresis']]
-    assert len(hysteresis) > 300 and {'drift', 'restoring_force', 'step'} <= set(hysteresis[0])
-    assert all(h['step'] % 10 == 0 for h in hysteresis)              # every hysteresis_every (10) steps
+    assert {'drift', 'restoring_force', 'step'} <= set(hysteresis[0])
     drift = run.topics['/structure/disturbance'].fields['drift']
+    force = run.topics['/structure/disturbance'].fields['restoring_force']
     assert all(h['drift'] == drift[h['step']] for h in hysteresis)
+    # every hysteresis_every (10) steps of those served, none missing: from the first disturbance the view took
+    # (one process per node it subscribes once the run is running, so a fast lockstep run is under way by then)
+    served = [store.deserialize_cdr(raw, SERVED['/structure/disturbance']).step
+              for _, raw in got.messages['/structure/disturbance']]
+    expected = [k for k in range(served[0], served[-1] + 1) if k % 10 == 0 and (drift[k] or force[k])]
+    assert [h['step'] for h in hysteresis] == expected
+    assert len(hysteresis) > 100, 'as many as the > 1000 per-step messages above ask for'
 
 
 @pytest.mark.unit
