@@ -314,8 +314,6 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
             row = describe_result(item, result)
             case_dir = out_dir / 'cases' / item.case_id
             case_dir.mkdir(parents=True, exist_ok=True)
-            if not (out_dir / MARKER).is_file():
-                mark_directory(out_dir, 'campaign', out_dir.name)
             (case_dir / 'case.json').write_text(json.dumps(case_to_json(item.case), indent=1))
             tmp = case_dir / 'result.json.tmp'          # written whole, then renamed: never half a result
             tmp.write_text(json.dumps(row, indent=2))
@@ -328,7 +326,7 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
             run_cases(client, todo, out_dir, finish, wall_jobs)
     ordered = [results[item.case_id] for item in items]
     out_dir.mkdir(parents=True, exist_ok=True)
-    if not (out_dir / MARKER).is_file():
+    if not (out_dir / MARKER).is_file():       # (a campaign cut short is known by its cases/ meanwhile)
         mark_directory(out_dir, 'campaign', out_dir.name)
     if writer is None:
         write_tables(ordered, out_dir, paper)

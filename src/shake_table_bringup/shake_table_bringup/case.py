@@ -81,13 +81,14 @@ class Case:
 
     @property
     def structure_model(self) -> StructureParameters:
-        """The structure as simulated (linear or Eq. 11)."""
-        return replace(self.structure_params, nonlinear=self.structure == 'nonlinear')
+        """The structure as simulated (linear or Eq. 11): ``structure_params``, whose ``nonlinear`` is
+        ``structure``'s (``__post_init__``)."""
+        return self.structure_params
 
     @property
     def controller_settings(self) -> ControllerSettings:
-        """Controller settings with the case's controller kind."""
-        return replace(self.settings, kind=self.controller)
+        """Controller settings: ``settings``, whose ``kind`` is the case's ``controller`` (``__post_init__``)."""
+        return self.settings
 
     @property
     def controller_model(self) -> PhysicalModel:

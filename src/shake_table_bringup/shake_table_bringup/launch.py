@@ -130,7 +130,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
                             'would have to be on the target')
     out = Path(out_dir)
     bag = out / 'bag'
-    ramp = max(1, round(case.safety.ramp_time / DT))
+    ramp = case.safety.ramp_steps(DT)
     definition = case.structure_definition()
     # an OpenSees model tells its floors only once built: counted as 20 for the estimate
     storeys = (definition.storeys or 20) if definition is not None and case.storey_every else 0

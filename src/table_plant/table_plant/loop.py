@@ -183,7 +183,7 @@ class ExperimentLoop:
         self.watchdogs = [Watchdog(CONTROLLER, n)] + ([Watchdog(STRUCTURE, n)] if self.nde else [])
         # Lockstep waits answer_timeout for each measurement: one timeout is already too many.
         self.table_watchdog = Watchdog(table.hardware_id, n if self._wall else 0)
-        self._ramp_steps = max(1, round(settings.safety.ramp_time / settings.dt))
+        self._ramp_steps = settings.safety.ramp_steps(settings.dt)
         self.state = RunState.WAITING
         self.reason = ''
         self.exit_code = EXIT_FINISHED

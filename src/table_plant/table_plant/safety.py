@@ -123,6 +123,10 @@ class SafetySettings:
     growth_windows: int = param(4, 'consecutive growing windows that abort', '-', 1, 1000)
     growth_floor: float = param(0.01, 'feedback peak below which growth is ignored', 'm', 0.0, 10.0)
 
+    def ramp_steps(self, dt: float) -> int:
+        """Steps of the ramp to neutral after an abort (at least one)."""
+        return max(1, round(self.ramp_time / dt))
+
     def validate(self, dt: float) -> None:
         """Raise TableParameterError naming the setting and its range."""
         for limit in self.limits.values():
