@@ -255,7 +255,6 @@ def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, p
     from shake_table_graph.runtime import Runtime
     procs = {}
     log_dir = params_file.parent / 'logs'
-    log_dir.mkdir(exist_ok=True)
     logs, log_paths = {}, {}
     if grouped:
         jobs = [(group, [sys.executable, '-m', 'shake_table_graph.compose', *[n for n in members if n in nodes]],
@@ -267,6 +266,9 @@ def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, p
                 for name in sorted(nodes, key=lambda n: n != 'live')]
     try:
         with Runtime() as runtime:
+            # made once the runtime's handler has SIGINT/SIGTERM: a signal from here on ends the run with its
+            # summary, never with a KeyboardInterrupt in between
+            log_dir.mkdir(exist_ok=True)
             for name, cmd, nice in jobs:
                 cmd = cmd + ['--ros-args', '--params-file', str(params_file)]
                 log_paths[name] = log_dir / f'{name}.log'

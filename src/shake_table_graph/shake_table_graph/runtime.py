@@ -180,10 +180,14 @@ class Runtime:
 
     def __enter__(self) -> Runtime:
         use_graph_profile()             # read by the middleware when this process's first participant is created
-        rclpy.init(args=self.args, context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        if self.handle_signals:
+        if self.handle_signals:         # first: a signal while rclpy initialises sets the flag too
             self._old_handlers = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
             self.stop.install()
+        try:
+            rclpy.init(args=self.args, context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        except BaseException:
+            self._restore_handlers()
+            raise
         self.executor = make_executor(self.context)
         return self
 
@@ -205,9 +209,13 @@ class Runtime:
             if self.context.ok():
                 rclpy.shutdown(context=self.context)
         finally:
-            if self._old_handlers is not None:
-                signal.signal(signal.SIGINT, self._old_handlers[0])
-                signal.signal(signal.SIGTERM, self._old_handlers[1])
+            self._restore_handlers()
+
+    def _restore_handlers(self) -> None:
+        if self._old_handlers is not None:
+            signal.signal(signal.SIGINT, self._old_handlers[0])
+            signal.signal(signal.SIGTERM, self._old_handlers[1])
+            self._old_handlers = None
 
 
 def run_nodes(factories: Sequence[Callable[..., Node]], args: Sequence[str] | None = None) -> int:
