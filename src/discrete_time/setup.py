@@ -10,6 +10,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
+    package_data={'discrete_time': ['kernel_io.h']},   # the kernels' shared header (kernel_build.py)
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='Shake-table NDE lab maintainers',

@@ -7,6 +7,8 @@
   <maintainer email="maintainers@shake-table-lab.org">Shake-table NDE lab maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- the compiled kernels include these packages' headers -->
+  <build_depend>discrete_time</build_depend>
   <exec_depend>discrete_time</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>shake_table_graph</exec_depend>

@@ -7,6 +7,11 @@
   <maintainer email="maintainers@shake-table-lab.org">Shake-table NDE lab maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- the compiled kernels include these packages' headers -->
+  <build_depend>discrete_time</build_depend>
+  <build_depend>numerical_structure</build_depend>
+  <build_depend>nsbc_controller</build_depend>
+  <build_depend>table_plant</build_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>metrics</exec_depend>
   <exec_depend>nsbc_controller</exec_depend>

@@ -1,6 +1,15 @@
+import sys
 from glob import glob
+from pathlib import Path
 
 from setuptools import Extension, find_packages, setup
+
+HERE = Path(__file__).resolve().parent
+try:
+    from discrete_time.kernel_build import extension_args
+except ImportError:          # discrete_time not installed yet (a build outside colcon): its source beside this one
+    sys.path.insert(0, str(HERE.parent / 'discrete_time'))
+    from discrete_time.kernel_build import extension_args
 
 package_name = 'shake_table_bringup'
 
@@ -14,10 +23,11 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/foxglove', glob('config/foxglove/*.json')),
     ],
-    # The offline simulation's step loop, compiled (plain C on the CPython API: no dependency). Without fused
-    # multiply-adds, so that its arithmetic rounds as Python's does and its numbers are the Python loop's.
+    # The offline simulation's step loop, compiled (plain C on the CPython API: no dependency): the cores'
+    # compiled steps (their *_kernel.h) in the lockstep order.
     ext_modules=[Extension('shake_table_bringup._offline_loop', ['shake_table_bringup/_offline_loop.c'],
-                           extra_compile_args=['-O2', '-ffp-contract=off', '-fno-fast-math', '-std=c99'])],
+                           **extension_args(HERE, 'discrete_time', 'numerical_structure', 'nsbc_controller',
+                                                     'table_plant'))],
     install_requires=['setuptools'],
     zip_safe=False,
     maintainer='Shake-table NDE lab maintainers',

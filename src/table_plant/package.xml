@@ -7,6 +7,9 @@
   <maintainer email="maintainers@shake-table-lab.org">Shake-table NDE lab maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- the compiled kernels include these packages' headers -->
+  <build_depend>discrete_time</build_depend>
+  <build_depend>numerical_structure</build_depend>
   <exec_depend>discrete_time</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>numerical_structure</exec_depend>

@@ -1,4 +1,14 @@
-from setuptools import find_packages, setup
+import sys
+from pathlib import Path
+
+from setuptools import Extension, find_packages, setup
+
+HERE = Path(__file__).resolve().parent
+try:
+    from discrete_time.kernel_build import extension_args
+except ImportError:          # discrete_time not installed yet (a build outside colcon): its source beside this one
+    sys.path.insert(0, str(HERE.parent / 'discrete_time'))
+    from discrete_time.kernel_build import extension_args
 
 package_name = 'table_plant'
 
@@ -10,8 +20,13 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
+    # The compiled steps of the cores, beside them (*_kernel.h; _kernels.c runs them for the per-core equality
+    # tests): plain C on the CPython API, the offline loop's parts.
+    ext_modules=[Extension('table_plant._kernels', ['table_plant/_kernels.c'],
+                           **extension_args(HERE, 'discrete_time', 'numerical_structure'))],
+    package_data={'table_plant': ['*_kernel.h', '_kernels.c']},
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='Shake-table NDE lab maintainers',
     maintainer_email='maintainers@shake-table-lab.org',
     description='Shake table plant for the NDE: equivalent closed-loop, inner-loop and mounted-structure table models (pure numpy/scipy) and the table_plant node that owns the 1 kHz clock.',

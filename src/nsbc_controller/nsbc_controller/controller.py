@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from nsbc_controller.feedback import error_feedback, nonlinear_signal_feedback
 from nsbc_controller.feedforward import prepare_feedforward
-from nsbc_controller.filters import DiscreteFilter
+from nsbc_controller.filters import DiscreteFilter, FilterKernelState
 from nsbc_controller.linear_model import DiscreteAccelerationModel
 from nsbc_controller.settings import ControllerSettings
 
@@ -35,6 +35,19 @@ class CommandParts:
     model_acceleration: float      # ybar0''[k] [m/s^2]
     nonlinear_signal: float        # sigma''[k] = y0''[k] - ybar0''[k] [m/s^2]
     next_feedforward: float = 0.0  # K_r r'' one step further, a stand-in when the next answer is late [m]
+
+
+@dataclass(frozen=True)
+class SignalBasedControllerKernelState:
+    """A :class:`SignalBasedController` (one step of transport) as its compiled step takes it
+    (``controller_kernel.h``)."""
+
+    model: FilterKernelState                # G0a(z): the model acceleration
+    k_sigma: FilterKernelState | None       # K_sigma (NSBC), None for IBC
+    k_e: FilterKernelState | None           # K_e (error feedback), None without
+    applied: tuple[float, ...]              # commands in flight, oldest (u[k - nd]) first [m]
+    feedforward: tuple[float, ...]          # K_r r'' per step [m]
+    reference: tuple[float, ...]            # r'' per step [m/s^2]
 
 
 class SignalBasedController:
@@ -87,15 +100,16 @@ class SignalBasedController:
         """Commands for steps 0 .. transport_steps - 1, applied before any state has been answered (zeros)."""
         return [0.0] * self.settings.transport_steps
 
-    def kernel_state(self) -> dict | None:
-        """The filters, the commands in flight and the prepared signals as the compiled offline loop takes them
-        (``_offline_loop.c``), or None for a transport other than one step."""
+    def kernel_state(self) -> SignalBasedControllerKernelState | None:
+        """The filters, the commands in flight and the prepared signals as the compiled step takes them
+        (``controller_kernel.h``), or None for a transport other than one step."""
         if self.settings.transport_steps != 1:
             return None
-        return {'model': self._model.kernel_state(),
-                'k_sigma': self._k_sigma.kernel_state() if self._k_sigma is not None else None,
-                'k_e': self._k_e.kernel_state() if self._k_e is not None else None,
-                'applied': tuple(self._applied), 'feedforward': self._ff, 'reference': self._ref}
+        return SignalBasedControllerKernelState(
+            model=self._model.kernel_state(),
+            k_sigma=self._k_sigma.kernel_state() if self._k_sigma is not None else None,
+            k_e=self._k_e.kernel_state() if self._k_e is not None else None,
+            applied=tuple(self._applied), feedforward=tuple(self._ff), reference=tuple(self._ref))
 
     def update(self, step: int, measured_acceleration: float) -> CommandParts:
         """Answer the state of ``step``: return the command for ``step + transport_steps``.

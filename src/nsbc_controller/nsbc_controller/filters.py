@@ -3,10 +3,20 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from nsbc_controller.errors import ModelParameterError
+
+
+@dataclass(frozen=True)
+class FilterKernelState:
+    """A :class:`DiscreteFilter` as its compiled step takes it (``filters_kernel.h``)."""
+
+    b: tuple[float, ...]      # numerator, normalised by a[0]
+    a: tuple[float, ...]      # denominator, a[0] = 1
+    z: tuple[float, ...]      # the state of the transposed direct form II, len(b) - 1
 
 
 class DiscreteFilter:
@@ -42,9 +52,9 @@ class DiscreteFilter:
         p = self.poles()
         return bool(p.size == 0 or np.max(np.abs(p)) < 1.0)
 
-    def kernel_state(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
-        """``(b, a, state)`` as the compiled offline loop takes them (``_offline_loop.c``)."""
-        return self.b, self.a, tuple(self._z)
+    def kernel_state(self) -> FilterKernelState:
+        """The filter as its compiled step takes it (``filters_kernel.h``)."""
+        return FilterKernelState(b=self.b, a=self.a, z=tuple(self._z))
 
     def reset(self) -> None:
         """Zero the state."""

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from operator import mul
 
 import numpy as np
@@ -28,12 +29,12 @@ from numpy.typing import ArrayLike
 
 from discrete_time.hold import zoh
 from numerical_structure.errors import StructureParameterError
-from numerical_structure.springs import RestoringForce
+from numerical_structure.springs import RestoringForce, SpringKernelState
 
 
 def ordered_dot(a: Sequence[float], b: Sequence[float]) -> float:
-    """``a . b`` added in order, one product after another from 0.0: the sum the compiled offline loop makes
-    (``_offline_loop.c``), so the two agree to the last bit on every interpreter."""
+    """``a . b`` added in order, one product after another from 0.0: the sum the compiled step makes
+    (``integrator_kernel.h``), so the two agree to the last bit on every interpreter."""
     s = 0.0
     for x, y in zip(a, b):
         s += x * y
@@ -49,6 +50,26 @@ def _dot_311(a: Sequence[float], b: Sequence[float]) -> float:
 #: 20000 random 3-12-term dot products differ from in-order addition), and there the loop costs the same as
 #: ``sum`` (488 against 482 ns). docs/performance.md "The same bits on every interpreter".
 dot = _dot_311 if sys.version_info < (3, 12) else ordered_dot
+
+
+@dataclass(frozen=True)
+class HoldIntegratorKernelState:
+    """A :class:`HoldIntegrator`'s rows and state as its compiled step takes them (``integrator_kernel.h``); the
+    matrices flattened by rows."""
+
+    n_states: int
+    n_inputs: int
+    substeps: int
+    full_rows: tuple[float, ...]           # n x (n + m + 1): x_new = rows . [x, u_mid, q]
+    held_drift_row: tuple[float, ...]      # n + m + 1: the drift at the end of a held step
+    c_delta: tuple[float, ...]             # n
+    d_delta: tuple[float, ...]             # m
+    substep_drift_rows: tuple[float, ...]  # substeps x (n + 2 m)
+    impulse_response: tuple[float, ...]    # substeps, descending (h_{N-1} .. h_0)
+    end_rows: tuple[float, ...]            # n x (n + 2 m + substeps)
+    x: tuple[float, ...]                   # the state
+    yielded_steps: int
+    spring: SpringKernelState | None
 
 
 def _rows(ad: np.ndarray, bd: np.ndarray) -> tuple[tuple[float, ...], ...]:
@@ -121,19 +142,20 @@ class HoldIntegrator:
         if self.spring is not None:
             self.spring.reset()
 
-    def kernel_state(self) -> tuple | None:
-        """The integrator's rows and state as the compiled offline loop takes them (``_offline_loop.c``): ``(n, m,
-        substeps, full rows, held drift row, c_delta, d_delta, sub-step drift rows, impulse response, end rows, x,
-        yielded steps, spring)``, the matrices flattened by rows; None when its spring has no compiled form."""
+    def kernel_state(self) -> HoldIntegratorKernelState | None:
+        """The integrator's rows and state as its compiled step takes them (``integrator_kernel.h``); None when its
+        spring has no compiled form."""
         spring = None
         if self.spring is not None:
             spring = self.spring.kernel_state()
             if spring is None:
                 return None
         flat = lambda rows: tuple(v for row in rows for v in row)   # noqa: E731
-        return (self.n_states, self.n_inputs, self.substeps, flat(self._full), self._delta_held, self._c, self._d,
-                flat(self._delta_rows), self._h_desc, flat(self._end_rows), tuple(self.x), self.yielded_steps,
-                spring)
+        return HoldIntegratorKernelState(
+            n_states=self.n_states, n_inputs=self.n_inputs, substeps=self.substeps, full_rows=flat(self._full),
+            held_drift_row=self._delta_held, c_delta=self._c, d_delta=self._d,
+            substep_drift_rows=flat(self._delta_rows), impulse_response=self._h_desc, end_rows=flat(self._end_rows),
+            x=tuple(self.x), yielded_steps=self.yielded_steps, spring=spring)
 
     def drift(self, u: Sequence[float]) -> float:
         """Drift ``c_delta . x + d_delta . u`` for the current state."""

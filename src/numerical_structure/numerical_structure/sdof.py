@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from numerical_structure.errors import StructureParameterError
-from numerical_structure.integrator import HoldIntegrator
+from numerical_structure.integrator import HoldIntegrator, HoldIntegratorKernelState
 from numerical_structure.springs import LinearSpring, RestoringForce, TrilinearParameters, trilinear_spring
 from numerical_structure.structure import StructureResponse
 from shake_table_graph.schema import param
@@ -73,6 +73,16 @@ class StructureParameters:
         return LinearSpring(self.k1)
 
 
+@dataclass(frozen=True)
+class SDOFKernelState:
+    """An :class:`SDOFStructure` as its compiled step takes it (``sdof_kernel.h``)."""
+
+    integrator: HoldIntegratorKernelState
+    previous_displacement: float      # the table's displacement of the step before [m]
+    previous_velocity: float          # and its velocity [m/s]
+    c1: float                         # damping [N s/m]
+
+
 class SDOFStructure:
     """SDOF structure of :class:`StructureParameters`, integrated by :class:`HoldIntegrator`.
 
@@ -122,10 +132,14 @@ class SDOFStructure:
     def close(self) -> None:
         pass
 
-    def kernel_state(self) -> tuple | None:
-        """``(integrator, (y0, v0) of the step before, c1)`` as the compiled offline loop takes them, or None."""
+    def kernel_state(self) -> SDOFKernelState | None:
+        """The structure as its compiled step takes it (``sdof_kernel.h``), or None when its spring has no compiled
+        form (Bouc-Wen)."""
         integrator = self._integrator.kernel_state()
-        return None if integrator is None else (integrator, (self._y0, self._v0), self.params.c1)
+        if integrator is None:
+            return None
+        return SDOFKernelState(integrator=integrator, previous_displacement=self._y0, previous_velocity=self._v0,
+                               c1=self.params.c1)
 
     def step(self, table_displacement: float, table_velocity: float,
              table_acceleration: float = 0.0) -> StructureResponse:

@@ -21,6 +21,20 @@ from shake_table_graph.schema import param
 from shake_table_paper.values import DELTA11, DELTA12, R11, R12, STRUCTURE_K1
 
 
+@dataclass(frozen=True)
+class SpringKernelState:
+    """A spring law and its state as its compiled step takes them (``springs_kernel.h``)."""
+
+    law: str                      # 'linear' or 'parallel' (ParallelElastoPlasticSpring)
+    k1: float                     # initial stiffness [N/m]
+    k_lin: float                  # the branch that never yields [N/m]
+    weights: tuple[float, ...]    # the elements' stiffnesses w_l [N/m]
+    limits: tuple[float, ...]     # their elastic limits [m]
+    z: tuple[float, ...]          # their displacements z_l [m]
+    delta: float                  # the drift of the last update [m]
+    q: float                      # the excess force f_k - k1 delta [N]
+
+
 class RestoringForce(Protocol):
     """Interface of a restoring-force law. ``update`` commits; the other methods do not change the state."""
 
@@ -45,9 +59,9 @@ class RestoringForce(Protocol):
         """Return to the virgin, unloaded state."""
         ...
 
-    def kernel_state(self) -> tuple | None:
-        """The law and its state as the compiled offline loop takes them (``_offline_loop.c``), or None when it
-        has no compiled form."""
+    def kernel_state(self) -> SpringKernelState | None:
+        """The law and its state as its compiled step takes them (``springs_kernel.h``), or None when it has no
+        compiled form."""
         ...
 
 
@@ -75,8 +89,9 @@ class LinearSpring:
     def reset(self) -> None:
         pass
 
-    def kernel_state(self) -> tuple:
-        return (1, self._k, self._k, (), (), (), 0.0, 0.0)
+    def kernel_state(self) -> SpringKernelState:
+        return SpringKernelState(law='linear', k1=self._k, k_lin=self._k, weights=(), limits=(), z=(), delta=0.0,
+                                 q=0.0)
 
 
 class ParallelElastoPlasticSpring:
@@ -154,8 +169,9 @@ class ParallelElastoPlasticSpring:
         self._delta = 0.0
         self._q = 0.0
 
-    def kernel_state(self) -> tuple:
-        return (2, self._k1, self._k_lin, self._weights, self._limits, tuple(self._z), self._delta, self._q)
+    def kernel_state(self) -> SpringKernelState:
+        return SpringKernelState(law='parallel', k1=self._k1, k_lin=self._k_lin, weights=self._weights,
+                                 limits=self._limits, z=tuple(self._z), delta=self._delta, q=self._q)
 
 
 @dataclass(frozen=True)

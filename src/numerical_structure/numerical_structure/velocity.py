@@ -8,9 +8,21 @@ Below ``wc`` the estimate follows the differentiated displacement, above it the 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from numerical_structure.errors import StructureParameterError
 from shake_table_paper.values import VELOCITY_SWITCHING_HZ
+
+
+@dataclass(frozen=True)
+class VelocityFusionKernelState:
+    """A :class:`VelocityFusion` as its compiled step takes it (``velocity_kernel.h``)."""
+
+    alpha: float      # exp(-wc dt)
+    gain_d: float     # (1 - alpha) / dt
+    gain_a: float     # (1 - alpha) / wc
+    v: float          # the estimate [m/s]
+    y_prev: float     # the displacement of the step before [m]
 
 
 class VelocityFusion:
@@ -51,9 +63,10 @@ class VelocityFusion:
         self._v = velocity
         self._y_prev = displacement
 
-    def kernel_state(self) -> tuple[float, float, float, float, float]:
-        """``(alpha, gain_d, gain_a, v, y_prev)`` as the compiled offline loop takes them (``_offline_loop.c``)."""
-        return self._alpha, self._gain_d, self._gain_a, self._v, self._y_prev
+    def kernel_state(self) -> VelocityFusionKernelState:
+        """The fusion as its compiled step takes it (``velocity_kernel.h``)."""
+        return VelocityFusionKernelState(alpha=self._alpha, gain_d=self._gain_d, gain_a=self._gain_a, v=self._v,
+                                         y_prev=self._y_prev)
 
     def update(self, displacement: float, acceleration: float) -> float:
         """Take the samples of one step; return the velocity estimate at the end of the step [m/s]."""

@@ -15,16 +15,18 @@ trips, counts indications and ramps to neutral exactly as the graph's plant does
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from nsbc_controller.controller import SignalBasedController
-from numerical_structure.sdof import SDOFStructure
-from numerical_structure.velocity import VelocityFusion
+from nsbc_controller.controller import SignalBasedController, SignalBasedControllerKernelState
+from numerical_structure.sdof import SDOFKernelState, SDOFStructure
+from numerical_structure.velocity import VelocityFusion, VelocityFusionKernelState
 from shake_table_bringup.case import Case
 from shake_table_bringup.simulation import SimulationResult, assemble
 from table_plant.loop import ExperimentLoop
-from table_plant.models import TablePlant
+from table_plant.models import TablePlant, TablePlantKernelState
+from table_plant.safety import MonitorKernelState
 
 try:
     from shake_table_bringup import _offline_loop
@@ -33,7 +35,23 @@ except ImportError:          # a checkout that was not built (scripts/bootstrap 
 
 #: The rows of the compiled loop's output, in order (the time histories of ``simulation``).
 ROWS = ('acc', 'disp', 'cmd', 'ff', 'fb', 'ud', 'drift', 'fk', 'sigma', 'force')
-_NO_FUSION = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """What the compiled loop takes for one run: its fresh cores' kernel states and the run's prepared inputs."""
+
+    steps: int
+    nde: bool                                          # a numerical structure feeds the table back
+    k0b: float                                         # u_d = f_d / k0b [N/m]
+    initial_command: float                             # step 0's command [m]
+    noise_displacement: list[float]                    # one value per step, or none
+    noise_acceleration: list[float]
+    plant: TablePlantKernelState
+    monitor: MonitorKernelState
+    controller: SignalBasedControllerKernelState
+    structure: SDOFKernelState | None = None           # NDE only
+    structure_fusion: VelocityFusionKernelState | None = None
 
 
 def available() -> bool:
@@ -42,7 +60,7 @@ def available() -> bool:
 
 
 def kernel_spec(case: Case, ref: np.ndarray, controller: object, plant: TablePlant, loop: ExperimentLoop,
-                structure: object | None, fusion: VelocityFusion | None) -> dict | None:
+                structure: object | None, fusion: VelocityFusion | None) -> LoopSpec | None:
     """What the compiled loop takes for this run, from its fresh cores; None when it does not cover the case.
 
     The cores are left untouched when the case is not covered; otherwise the plant's noise has been drawn for
@@ -52,30 +70,24 @@ def kernel_spec(case: Case, ref: np.ndarray, controller: object, plant: TablePla
         return None
     control = controller.kernel_state()
     monitor = loop.monitor.kernel_state()
-    if control is None or monitor is None:
+    table = plant.kernel_state()
+    if control is None or monitor is None or table is None:
         return None
-    spec: dict = {'steps': int(ref.size), 'nde': int(structure is not None), 'k0b': case.table.k0,
-                  'initial_command': float(loop.settings.initial_command), 'structure': None,
-                  'structure_c1': 0.0, 'structure_fusion': _NO_FUSION}
+    sdof = None
     if structure is not None:
-        state = structure.kernel_state() if isinstance(structure, SDOFStructure) else None
-        if state is None:
+        sdof = structure.kernel_state() if isinstance(structure, SDOFStructure) else None
+        if sdof is None:
             return None
-        integrator, start, c1 = state
-        spec.update(structure=integrator, structure_start=start, structure_c1=c1,
-                    structure_fusion=fusion.kernel_state())
-    table = plant.kernel_state(ref.size)            # last: it draws the noise of the run
-    if table is None:
-        return None
-    spec.update(control)
-    spec.update(monitor)
-    spec.update(table)
-    return spec
+    noise_d, noise_a = plant.kernel_noise(ref.size)            # last: it draws the noise of the run
+    return LoopSpec(steps=int(ref.size), nde=structure is not None, k0b=case.table.k0,
+                    initial_command=float(loop.settings.initial_command), noise_displacement=noise_d,
+                    noise_acceleration=noise_a, plant=table, monitor=monitor, controller=control, structure=sdof,
+                    structure_fusion=fusion.kernel_state() if structure is not None else None)
 
 
-def run_kernel(case: Case, ref: np.ndarray, spec: dict) -> SimulationResult | None:
+def run_kernel(case: Case, ref: np.ndarray, spec: LoopSpec) -> SimulationResult | None:
     """Run ``spec`` in the compiled loop; None when it stopped before a step it does not cover (an interlock)."""
-    n = spec['steps']
+    n = spec.steps
     out = np.zeros((len(ROWS), n))
     t0 = time.perf_counter()
     done, plant_yielded, structure_yielded = _offline_loop.run(spec, out)
@@ -83,7 +95,7 @@ def run_kernel(case: Case, ref: np.ndarray, spec: dict) -> SimulationResult | No
     if done < n:
         return None
     series = dict(zip(ROWS, out))
-    nde = bool(spec['nde'])
+    nde = spec.nde
     width_rows = (series['drift'].reshape(-1, 1), series['force'].reshape(-1, 1)) if nde else (
         np.zeros((0, 1)), np.zeros((0, 1)))
     return assemble(case, ref, series, n, wall, status='finished', reason='reference exhausted', exit_code=0,

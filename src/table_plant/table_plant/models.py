@@ -30,7 +30,7 @@ import numpy as np
 
 from discrete_time.hold import tf2ss
 from numerical_structure.errors import StructureRuntimeError
-from numerical_structure.integrator import HoldIntegrator
+from numerical_structure.integrator import HoldIntegrator, HoldIntegratorKernelState
 from numerical_structure.sdof import StructureParameters
 from numerical_structure.structure import Structure, StructureResponse
 from shake_table_graph.schema import param
@@ -234,6 +234,21 @@ def _state_space(table: TableParameters, structure: StructureParameters | None):
     return big, bb, e, c_delta
 
 
+@dataclass(frozen=True)
+class TablePlantKernelState:
+    """A :class:`TablePlant` (bare, or carrying the paper's SDOF in its state space) as its compiled step takes it
+    (``models_kernel.h``)."""
+
+    integrator: HoldIntegratorKernelState
+    carries_sdof: bool                   # x = [y0, v0, y1, v1, ...]: the drift and restoring force are reported
+    delay_line: tuple[float, ...]        # the commands in the table's delay, oldest first [m]
+    friction: float                      # Coulomb force [N]
+    friction_velocity: float             # its tanh regularisation velocity [m/s]
+    stroke: float                        # [m]
+    dt: float                            # [s]
+    step_index: int                      # steps taken
+
+
 class TablePlant:
     """The table (optionally carrying a structure) advanced one control period per :meth:`step`.
 
@@ -298,16 +313,21 @@ class TablePlant:
         if self.carried is not None:
             self.carried.close()
 
-    def kernel_state(self, steps: int) -> dict | None:
-        """The plant as the compiled offline loop takes it for a run of ``steps`` (``_offline_loop.c``), its noise
-        drawn for every step; None when it has no compiled form (a carried structure, a spring without one)."""
+    def kernel_state(self) -> TablePlantKernelState | None:
+        """The plant as its compiled step takes it (``models_kernel.h``); None when it has no compiled form (a
+        carried structure, a spring without one)."""
         integrator = self._integrator.kernel_state() if self.carried is None else None
         if integrator is None:
             return None
-        noise = self._noise.take(steps) if self._noise.enabled else ([], [])
-        return {'plant': integrator, 'plant_structure': int(self.structure is not None), 'delay_line': tuple(self._line),
-                'friction': self._friction[0], 'friction_velocity': self._friction[1], 'stroke': self.stroke,
-                'dt': self.dt, 'noise_displacement': noise[0], 'noise_acceleration': noise[1]}
+        return TablePlantKernelState(integrator=integrator, carries_sdof=self.structure is not None,
+                                     delay_line=tuple(self._line), friction=self._friction[0],
+                                     friction_velocity=self._friction[1], stroke=self.stroke, dt=self.dt,
+                                     step_index=self.step_index)
+
+    def kernel_noise(self, steps: int) -> tuple[list[float], list[float]]:
+        """The measurement noise of the next ``steps`` steps (displacement, acceleration), drawn now as
+        :meth:`step` would draw it - the plant must not be stepped after; two empty lists without noise."""
+        return self._noise.take(steps) if self._noise.enabled else ([], [])
 
     def step(self, command: float, disturbance: float = 0.0) -> TableOutput:
         """Advance one period with ``command`` u and NDE ``disturbance`` u_d [m] entering the (delayed) loop.

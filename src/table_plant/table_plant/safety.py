@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from numerical_structure.velocity import VelocityFusion
+from numerical_structure.velocity import VelocityFusion, VelocityFusionKernelState
 from shake_table_graph.schema import param
 from table_plant.errors import TableParameterError
 
@@ -195,6 +195,25 @@ class GrowthDetector:
         return peak if self.streak >= self.windows and peak > self.floor else None
 
 
+@dataclass(frozen=True)
+class MonitorKernelState:
+    """A :class:`SafetyMonitor`'s fast path as its compiled form takes it (``safety_kernel.h``): the bound of each
+    signal of INPUT_SIGNALS and OUTPUT_SIGNALS (inf: no limit) and the state."""
+
+    dt: float
+    command_bound: float                 # m
+    command_rate_bound: float            # m/s
+    disturbance_bound: float             # m
+    feedback_bound: float                # m
+    nonlinear_signal_bound: float        # m/s^2
+    displacement_bound: float            # m
+    velocity_bound: float                # m/s
+    acceleration_bound: float            # m/s^2
+    last_command: float                  # the command applied last [m]
+    velocity: float                      # the Eq. 6 estimate of the last step [m/s]
+    fusion: VelocityFusionKernelState
+
+
 class SafetyMonitor:
     """Checks every step against the limits (module docstring); returns the first abort as a :class:`Trip`.
 
@@ -261,13 +280,15 @@ class SafetyMonitor:
             self._last_command = command
         return trip
 
-    def kernel_state(self) -> dict | None:
-        """The fast path's bounds and state as the compiled offline loop takes them (``_offline_loop.c``), or None
-        with a growth detector (not compiled)."""
+    def kernel_state(self) -> MonitorKernelState | None:
+        """The fast path's bounds and state as its compiled form takes them (``safety_kernel.h``), or None with a
+        growth detector (not compiled)."""
         if self._growth is not None:
             return None
-        return {'in_bounds': self._in_bounds, 'out_bounds': self._out_bounds, 'last_command': self._last_command,
-                'monitor_fusion': self._fusion.kernel_state()}
+        bounds = {f'{name}_bound': bound for name, bound in zip(INPUT_SIGNALS + OUTPUT_SIGNALS,
+                                                                 self._in_bounds + self._out_bounds)}
+        return MonitorKernelState(dt=self.dt, last_command=self._last_command, velocity=self.velocity,
+                                  fusion=self._fusion.kernel_state(), **bounds)
 
     def check_outputs(self, step: int, displacement: float, acceleration: float) -> Trip | None:
         """Check the measured result of ``step`` (the velocity is estimated from both, Eq. 6)."""
