@@ -28,8 +28,8 @@ import numpy as np  # noqa: E402
 from fault_nodes import (DelayedStructure, JumpController, NaNStructure, ProcessGraph, Run,  # noqa: E402
                          run_composed, wait_for_status, write_params)
 from metrics.analysis import read_run  # noqa: E402
-from shake_table_bringup.case import Case  # noqa: E402
-from shake_table_bringup.run_summary import summarize_run  # noqa: E402
+from shake_table_experiment.case import Case  # noqa: E402
+from shake_table_launch.run_summary import summarize_run  # noqa: E402
 
 CASE = Case(mode='nde', window=(0.0, 6.0), amplitude=0.5)
 

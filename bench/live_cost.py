@@ -21,8 +21,8 @@ from pathlib import Path
 
 from metrics.live_client import LiveClient
 from platform_probe import speed
-from shake_table_bringup.case import Case
-from shake_table_bringup.launch import run_graph
+from shake_table_experiment.case import Case
+from shake_table_launch.launch import run_graph
 
 WAYS = ('without --live', '--live, a client reading', '--live, a client stalled 10 s')
 

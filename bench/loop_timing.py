@@ -24,8 +24,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from platform_probe import speed
-from shake_table_bringup.case import Case
-from shake_table_bringup.launch import run_graph
+from shake_table_experiment.case import Case
+from shake_table_launch.launch import run_graph
 from table_plant.safety import SafetySettings
 
 CONFIGS = [('processes', 'events'), ('composed', 'events'), ('processes', 'single'), ('composed', 'single')]

@@ -30,9 +30,9 @@ import time
 from pathlib import Path
 
 from platform_probe import speed
-from shake_table_bringup.campaign import kobe_ns_path
-from shake_table_bringup.case import Case
-from shake_table_bringup.simulation import simulate
+from shake_table_studies.campaign import kobe_ns_path
+from shake_table_experiment.case import Case
+from shake_table_experiment.simulation import simulate
 
 KOBE = kobe_ns_path()
 
@@ -44,7 +44,7 @@ def lockstep_factor(duration: float = 10.0) -> dict:
     import numpy as np
 
     from metrics.analysis import read_run
-    from shake_table_bringup.launch import run_graph
+    from shake_table_launch.launch import run_graph
     with tempfile.TemporaryDirectory() as tmp:
         out = run_graph(Case(mode='nde'), Path(tmp) / 'run', clock='lockstep', launch='composed',
                         duration=duration)

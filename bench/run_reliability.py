@@ -27,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from shake_table_bringup.campaign import kobe_ns_path
+from shake_table_studies.campaign import kobe_ns_path
 
 ROOT = Path(__file__).resolve().parents[1]
 KOBE = kobe_ns_path(ROOT)

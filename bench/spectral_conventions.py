@@ -6,9 +6,9 @@ Prints the table of docs/reproduction.md, "S_f of nonlinear IBC: which spectral 
 """
 import numpy as np
 from scipy.ndimage import uniform_filter1d
-from shake_table_bringup.campaign import kobe_ns_path
-from shake_table_bringup.case import Case
-from shake_table_bringup.simulation import simulate
+from shake_table_studies.campaign import kobe_ns_path
+from shake_table_experiment.case import Case
+from shake_table_experiment.simulation import simulate
 from metrics.scores import similarity
 rec = str(kobe_ns_path())
 dt=0.001

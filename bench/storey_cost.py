@@ -19,9 +19,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from platform_probe import speed
-from shake_table_bringup.campaign import kobe_ns_path
-from shake_table_bringup.case import Case, with_structure_model
-from shake_table_bringup.launch import run_graph
+from shake_table_studies.campaign import kobe_ns_path
+from shake_table_experiment.case import Case, with_structure_model
+from shake_table_launch.launch import run_graph
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = {'every step': 1, 'every 10th step (default)': 10, 'never': 0}

@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from platform_probe import speed
-from shake_table_bringup.campaign import kobe_ns_path
-from shake_table_bringup.case import Case
-from shake_table_bringup.simulation import simulate
+from shake_table_studies.campaign import kobe_ns_path
+from shake_table_experiment.case import Case
+from shake_table_experiment.simulation import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / 'examples' / 'structures'

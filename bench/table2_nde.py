@@ -13,10 +13,10 @@ import argparse
 import json
 from pathlib import Path
 
-from shake_table_bringup.case import Case
-from shake_table_bringup.launch import run_graph
+from shake_table_experiment.case import Case
+from shake_table_launch.launch import run_graph
 
-from shake_table_bringup.campaign import kobe_ns_path
+from shake_table_studies.campaign import kobe_ns_path
 from shake_table_paper.results import TABLE2 as PAPER_TABLE2
 
 KOBE = kobe_ns_path()

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from shake_table_bringup.campaign import kobe_ns_path
+from shake_table_studies.campaign import kobe_ns_path
 
 ROOT = Path(__file__).resolve().parents[1]
 KOBE_NS = kobe_ns_path(ROOT)

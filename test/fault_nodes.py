@@ -21,9 +21,9 @@ import yaml
 
 from nsbc_controller.node import NSBCControllerNode
 from numerical_structure.node import NumericalStructureNode
-from shake_table_bringup.case import Case
-from shake_table_bringup.node_parameters import graph_parameters
-from shake_table_bringup.run_summary import summarize_run
+from shake_table_experiment.case import Case
+from shake_table_launch.node_parameters import graph_parameters
+from shake_table_launch.run_summary import summarize_run
 from shake_table_graph import intra
 from shake_table_graph.registry import NODES, RUN_NODES, create
 from shake_table_graph.runtime import Runtime

@@ -132,7 +132,7 @@ def test_a_run_aborted_in_its_first_steps_is_summarised_without_scores(tmp_path)
 def test_a_finished_run_with_lost_messages_is_incomplete_and_never_scored_on_a_prefix(tmp_path):
     """Issue 14, case 3: 68 states lost early in the run. Before, the scores came from the 20 steps before the first
     gap, reported 'finished'."""
-    from shake_table_bringup.run_summary import run_exit_code
+    from shake_table_launch.run_summary import run_exit_code
     lost = set(range(20, 88))
     ref, acc = write_bag(tmp_path / 'bag', 3000, 3000, finished=True, drop=lost)
     s = summarize(read_run(tmp_path / 'bag'), DT)
@@ -150,7 +150,7 @@ def test_a_finished_run_with_lost_messages_is_incomplete_and_never_scored_on_a_p
 def test_the_plants_own_record_of_the_end_stands_in_for_a_status_the_recorder_never_heard(tmp_path):
     """A run whose nodes ended before DDS discovery delivered the plant's last status to the recorder (seen on a busy
     machine), or whose recorder died: summary.json takes the end from the plant's end_file."""
-    from shake_table_bringup.run_summary import END_FILE, summarize_run
+    from shake_table_launch.run_summary import END_FILE, summarize_run
     write_bag(tmp_path / 'bag', 1500, 5000, finished=False)
     assert summarize_run(tmp_path / 'bag', {'loop': 6})['status'] == 'aborted'          # without the file
     assert "the run ended in state 'running'" in summarize_run(tmp_path / 'bag', {'loop': 6})['reason']

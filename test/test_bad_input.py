@@ -126,9 +126,9 @@ def test_node_started_with_bad_parameters_exits_2_naming_the_parameter(node, ass
 @pytest.mark.unit
 def test_only_the_part_of_the_reference_that_will_run_is_checked(kobe_ns):
     """JMA Kobe NS at 500 %: the prepared command passes the stroke at 8.4 s, which a 5 s run never reaches."""
-    from shake_table_bringup.case import Case
-    from shake_table_bringup.errors import PreflightError
-    from shake_table_bringup.preflight import preflight
+    from shake_table_experiment.case import Case
+    from shake_table_experiment.errors import PreflightError
+    from shake_table_experiment.preflight import preflight
     case = Case(mode='nde', record=str(kobe_ns), amplitude=5.0)
     assert preflight(case, duration=5.0).steps == 5000
     with pytest.raises(PreflightError, match=r'peaks at 1065.9 mm at t = 8.433 s'):

@@ -6,11 +6,11 @@ import json
 
 import pytest
 
-from shake_table_bringup.campaign import file_matrix, paper_matrix, run_campaign
-from shake_table_bringup.case import Case
+from shake_table_studies.campaign import file_matrix, paper_matrix, run_campaign
+from shake_table_experiment.case import Case
 from shake_table_bringup.cli import main
-from shake_table_bringup.errors import CaseError
-from shake_table_bringup.simulation import simulate
+from shake_table_experiment.errors import CaseError
+from shake_table_experiment.simulation import simulate
 from shake_table_paper.results import TABLE1
 
 
@@ -88,7 +88,7 @@ def test_report_of_two_runs(tmp_path, capfd):
 def test_the_report_shows_a_structure_files_storeys(tmp_path):
     """A run of a structure file has storeys.png in its analysis: the report embeds it (it left it out)."""
     import base64
-    from shake_table_bringup.report import write_report
+    from shake_table_studies.report import write_report
     png = base64.b64decode('iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mNk+M9QDwADhgGAWjR9awAAAABJRU5ErkJggg==')
     run = tmp_path / 'shear3'
     (run / 'analysis').mkdir(parents=True)

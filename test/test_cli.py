@@ -65,8 +65,8 @@ def test_help_explains_commands():
 def test_nde_mode_matches_mounted_on_the_equivalent_table(controller):
     """Eq. 5 with u_d = f_d / k0b is Eq. 3 for the equivalent table: the offline NDE (structure fed back
     through the delayed loop, velocity from Eq. 6 fusion) lands close to the mounted simulation."""
-    from shake_table_bringup.case import Case
-    from shake_table_bringup.simulation import simulate
+    from shake_table_experiment.case import Case
+    from shake_table_experiment.simulation import simulate
     scores = {mode: simulate(Case(controller=controller, mode=mode, window=(0.0, 20.0))).scores
               for mode in ('mounted', 'nde')}
     assert abs(scores['nde'].s_t - scores['mounted'].s_t) < 1.0
@@ -143,7 +143,7 @@ def test_the_first_line_says_which_mode_ran_and_the_json_says_what_ran(capsys):
 
 @pytest.mark.unit
 def test_a_score_that_is_not_defined_says_why():
-    from shake_table_bringup.formatting import format_scores
+    from shake_table_experiment.formatting import format_scores
     assert format_scores({'S_f': 99.5, 'S_t': 98.25, 'steps': 10}) == 'S_f = 99.50 %   S_t = 98.25 %'
     assert format_scores({'S_f': None, 'S_t': 97.0, 'steps': 100}) == (
         'S_f not defined (steps are missing, and a spectrum needs every one)   S_t = 97.00 %')
@@ -196,7 +196,7 @@ def test_a_truncated_bag_is_recovered_and_analyze_says_how(tmp_path, capsys):
 
 @pytest.mark.unit
 def test_the_report_compares_with_the_paper_only_for_its_40_s_case():
-    from shake_table_bringup.report import _paper_value
+    from shake_table_studies.report import _paper_value
     settings = {'record': 'x/RSN1106_KOBE_KJM000.AT2', 'window': [0.0, 40.0], 'mode': 'nde', 'amplitude': 0.5,
                 'structure': 'nonlinear', 'controller': 'nsbc'}
     assert _paper_value({'settings': settings, 'steps': 40000}) == ((97.83, 94.53), 'Table 2')
@@ -230,7 +230,7 @@ def test_the_coherence_axis_of_frf_png_is_readable_when_the_coherence_is_one(tmp
     import numpy as np
 
     from nsbc_controller.identification import FittedModel, FrequencyResponse
-    from shake_table_bringup.sysid import _plot
+    from shake_table_studies.sysid import _plot
     f = np.linspace(0.1, 50.0, 500)
     model = FittedModel(np.array([1567.0]), np.array([1.0, 98.96, 1567.0]), 0.0035, 0.001)
     frf = FrequencyResponse(f, model.response(f), np.full(f.size, 1.0 - 1e-12))
@@ -243,7 +243,7 @@ def test_the_coherence_axis_of_frf_png_is_readable_when_the_coherence_is_one(tmp
 
 @pytest.mark.unit
 def test_table_png_has_a_title_and_its_legend_stays_off_the_bars(tmp_path, monkeypatch):
-    from shake_table_bringup.campaign import write_tables
+    from shake_table_studies.campaign import write_tables
     rows = [{'amplitude': a, 'label': 'nonlinear', 'controller': 'nsbc', 'mode': 'mounted', 'runner': 'simulate',
              'S_f': 99.8, 'S_t': 99.5, 'status': 'finished'} for a in (0.5, 0.8, 1.0)]
     fig = _figure_of(monkeypatch, lambda: write_tables(rows, tmp_path, None))
@@ -287,7 +287,7 @@ def test_simulate_of_a_record_imports_no_scipy(tmp_path):
             f'with contextlib.redirect_stdout(out): code = main(["simulate", "--record", {str(record)!r}, "--json"])\n'
             'summary = json.loads(out.getvalue().splitlines()[-1])\n'
             'print(code, summary["status"], sorted(m.split(".")[0] for m in sys.modules if m.split(".")[0] in '
-            '("scipy", "rclpy", "matplotlib")), "shake_table_bringup._offline_loop" in sys.modules)')
+            '("scipy", "rclpy", "matplotlib")), "shake_table_experiment._offline_loop" in sys.modules)')
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ['0', 'finished', '[]', 'True'], proc.stdout + proc.stderr
@@ -309,7 +309,7 @@ def test_a_live_port_in_use_is_named_before_anything_runs(tmp_path, capsys):
 @pytest.mark.unit
 def test_the_progress_line_writes_each_value_once_to_a_log():
     import io
-    from shake_table_bringup.formatting import ProgressLine
+    from shake_table_experiment.formatting import ProgressLine
     log = io.StringIO()
     line = ProgressLine(log)
     for text in ('step 1', 'step 1', 'step 2', 'step 2', 'step 2', 'step 3'):

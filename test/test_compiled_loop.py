@@ -1,4 +1,4 @@
-"""The compiled offline loop (``shake_table_bringup.compiled``) gives the Python loop's numbers to the last bit."""
+"""The compiled offline loop (``shake_table_experiment.compiled``) gives the Python loop's numbers to the last bit."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from numerical_structure.sdof import StructureParameters
-from shake_table_bringup import compiled
-from shake_table_bringup.case import Case
-from shake_table_bringup.simulation import simulate
+from shake_table_experiment import compiled
+from shake_table_experiment.case import Case
+from shake_table_experiment.simulation import simulate
 from table_plant.models import TableParameters
 from table_plant.noise import SensorNoise
 from table_plant.safety import SafetySettings
@@ -46,7 +46,7 @@ def _assert_same(python, fast) -> None:
 
 
 def test_the_compiled_loop_is_built() -> None:
-    assert compiled.available(), 'shake_table_bringup._offline_loop is not built: run scripts/bootstrap'
+    assert compiled.available(), 'shake_table_experiment._offline_loop is not built: run scripts/bootstrap'
 
 
 @pytest.fixture
@@ -78,7 +78,7 @@ def test_the_paper_case_yields_and_is_covered() -> None:
     case = CASES['mounted-nonlinear-nsbc']
     result = simulate(case)
     assert result.yielded_steps > 0
-    from shake_table_bringup.simulation import _parts
+    from shake_table_experiment.simulation import _parts
     ref = case.reference().acceleration
     assert compiled.kernel_spec(case, ref, *_parts(case, ref)) is not None
 
@@ -99,7 +99,7 @@ def test_a_run_leaving_the_fast_path_is_the_python_run(case: Case, kernel_runs: 
 
 
 def test_cases_it_does_not_cover_run_in_python() -> None:
-    from shake_table_bringup.simulation import _parts
+    from shake_table_experiment.simulation import _parts
     case = Case(window=SHORT, safety=replace(SafetySettings(), growth_factor=1.5))
     ref = case.reference().acceleration
     assert compiled.kernel_spec(case, ref, *_parts(case, ref)) is None

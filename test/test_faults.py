@@ -15,7 +15,7 @@ from conftest import ROOT
 from fault_nodes import (DelayedController, DelayedStructure, JumpController, NaNStructure, ProcessGraph, run_composed, wait_for_step,
                          write_params)
 from metrics.analysis import read_run
-from shake_table_bringup.case import Case
+from shake_table_experiment.case import Case
 from table_plant.loop import EXIT_LIMIT, EXIT_SIGNAL, EXIT_WATCHDOG
 
 pytest.importorskip('rclpy')
@@ -147,7 +147,7 @@ def test_another_experiments_messages_on_the_domain_are_ignored(tmp_path):
 
     from shake_table_graph.qos import step_qos
     from shake_table_graph.topics import COMMAND_TOPIC, STATE_TOPIC
-    from shake_table_bringup.simulation import simulate
+    from shake_table_experiment.simulation import simulate
     from shake_table_msgs.msg import ControllerCommand, TableState
 
     def intruder(context):
@@ -238,7 +238,7 @@ def test_a_killed_recorder_is_noticed_within_a_second_and_loses_at_most_the_last
     assert 'recorder silent for' in trip, trip
     noticed = float(trip.split('] [', 2)[1]) - killed_at
     assert noticed < 1.1, f'the recorder was noticed {noticed:.2f} s after its death'
-    from shake_table_bringup.run_summary import summarize_run
+    from shake_table_launch.run_summary import summarize_run
     s = summarize_run(tmp_path / 'bag', codes)
     assert s['status'] == 'aborted' and 'recorder killed by SIGKILL' in s['reason'], s
     assert 'the run: recorder silent for' in s['reason'], 'the plant\'s own record of the end (plant_end.json)'

@@ -12,10 +12,10 @@ import yaml
 
 from conftest import ROOT
 from metrics.analysis import read_run, summarize
-from shake_table_bringup.case import Case
-from shake_table_bringup.launch import run_graph
-from shake_table_bringup.node_parameters import graph_parameters
-from shake_table_bringup.simulation import simulate
+from shake_table_experiment.case import Case
+from shake_table_launch.launch import run_graph
+from shake_table_launch.node_parameters import graph_parameters
+from shake_table_experiment.simulation import simulate
 
 pytest.importorskip('rclpy')
 

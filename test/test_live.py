@@ -11,8 +11,8 @@ import pytest
 from metrics.analysis import read_run
 from metrics.bag import project_typestore
 from metrics.live_client import LiveClient
-from shake_table_bringup.case import Case
-from shake_table_bringup.launch import run_graph
+from shake_table_experiment.case import Case
+from shake_table_launch.launch import run_graph
 
 pytest.importorskip('rclpy')
 

@@ -11,11 +11,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.mark.graph
 def test_docs_parameters_md_is_generated_from_the_nodes_declarations():
-    from shake_table_bringup.parameters_doc import render
+    from shake_table_launch.parameters_doc import render
     page = render()
     current = (ROOT / 'docs' / 'parameters.md').read_text()
     assert current == page, ('docs/parameters.md is out of date: regenerate it with '
-                             'python -m shake_table_bringup.parameters_doc > docs/parameters.md')
+                             'python -m shake_table_launch.parameters_doc > docs/parameters.md')
 
 
 @pytest.mark.unit

@@ -1,5 +1,5 @@
 """Output directories: a run's own (unique, held while it is written), never shared with another run or a
-campaign (shake_table_bringup.outputs)."""
+campaign (shake_table_experiment.outputs)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import sys
 import pytest
 
 from shake_table_bringup.cli import main
-from shake_table_bringup.errors import CaseError
-from shake_table_bringup.outputs import MARKER, OutputLock, directory_kind, next_run_dir
+from shake_table_experiment.errors import CaseError
+from shake_table_experiment.outputs import MARKER, OutputLock, directory_kind, next_run_dir
 
 pytestmark = pytest.mark.unit
 
@@ -30,7 +30,7 @@ def test_a_directory_held_by_one_command_is_refused_to_another(tmp_path):
     # the holder in another process, as a second `run` would meet it
     holder = subprocess.Popen([sys.executable, '-c', (
         'import sys, time\n'
-        'from shake_table_bringup.outputs import OutputLock\n'
+        'from shake_table_experiment.outputs import OutputLock\n'
         f'with OutputLock({str(out)!r}, "run", "20261218-101500-abcdef"):\n'
         '    print("held", flush=True)\n'
         '    sys.stdin.readline()\n')], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from nsbc_controller.settings import ControllerSettings
-from shake_table_bringup.case import Case
-from shake_table_bringup.simulation import simulate
+from shake_table_experiment.case import Case
+from shake_table_experiment.simulation import simulate
 from table_plant.errors import TableParameterError
 from table_plant.safety import (DEFAULT_LIMITS, GrowthDetector, NeutralRamp, SafetyMonitor, SafetySettings,
                                 Watchdog, watchdog_reason)

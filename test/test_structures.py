@@ -303,8 +303,8 @@ def test_an_opensees_model_that_fails_mid_run_aborts_the_offline_run_with_the_ra
     path.write_text(FAILING)
     code = f'''
 import json
-from shake_table_bringup.case import Case
-from shake_table_bringup.simulation import simulate
+from shake_table_experiment.case import Case
+from shake_table_experiment.simulation import simulate
 r = simulate(Case(mode='nde', window=(0.0, 3.0), amplitude=0.5, structure_file='{path}',
                   model=Case().controller_model))
 print(json.dumps({{'status': r.status, 'reason': r.reason, 'exit': r.exit_code, 'steps': r.steps,
@@ -356,8 +356,8 @@ def test_mounted_one_storey_building_by_partitioning_is_the_exact_mounted_sdof(t
     """The partitioned coupling (the table under the base shear of the step before) against the paper's SDOF in
     the plant's state space: scores within 0.005 points, drifts within 1 % (measured: 0.52 % at the peak, the lag of
     one step in the coupling force)."""
-    from shake_table_bringup.case import Case, with_structure_model
-    from shake_table_bringup.simulation import simulate
+    from shake_table_experiment.case import Case, with_structure_model
+    from shake_table_experiment.simulation import simulate
     p = StructureParameters()
     path = tmp_path / 'one.yaml'
     path.write_text(f'kind: shear_building\nstoreys:\n  - {{mass: {p.m1}, stiffness: {p.k1}, damping: {p.c1}}}\n')
@@ -375,8 +375,8 @@ def test_mounted_opensees_paper_sdof_gives_the_table1_linear_ibc_scores(kobe_ns)
     within 0.05 points of --structure linear."""
     code = f'''
 import json
-from shake_table_bringup.case import Case, with_structure_model
-from shake_table_bringup.simulation import simulate
+from shake_table_experiment.case import Case, with_structure_model
+from shake_table_experiment.simulation import simulate
 out = []
 for a in (0.5, 0.8, 1.0):
     base = Case(record='{kobe_ns}', amplitude=a, window=(0.0, 40.0), controller='ibc', structure='linear')
@@ -397,8 +397,8 @@ def test_a_carried_structure_that_fails_aborts_the_mounted_run_with_the_ramp(tmp
     path.write_text(FAILING)
     code = f'''
 import json
-from shake_table_bringup.case import Case
-from shake_table_bringup.simulation import simulate
+from shake_table_experiment.case import Case
+from shake_table_experiment.simulation import simulate
 r = simulate(Case(mode='mounted', window=(0.0, 3.0), amplitude=0.5, structure_file='{path}',
                   model=Case().controller_model))
 print(json.dumps({{'status': r.status, 'reason': r.reason, 'exit': r.exit_code, 'ramp': int(r.ramp_displacement.size)}}))

@@ -28,9 +28,9 @@ def test_lockstep_graph_with_an_opensees_building_matches_offline(tmp_path):
 import json
 import numpy as np
 from metrics.analysis import read_run
-from shake_table_bringup.case import Case
-from shake_table_bringup.launch import run_graph
-from shake_table_bringup.simulation import simulate
+from shake_table_experiment.case import Case
+from shake_table_launch.launch import run_graph
+from shake_table_experiment.simulation import simulate
 case = Case(mode='nde', window=(0.0, 4.0), amplitude=1.0, structure_file='{EXAMPLES / 'shear3_opensees.py'}')
 offline = simulate(case)
 outcome = run_graph(case, __import__('pathlib').Path('{tmp_path}') / 'run', clock='lockstep', launch='grouped')
@@ -67,8 +67,8 @@ def test_a_structure_model_that_fails_in_the_graph_aborts_the_run_with_its_reaso
     code = f'''
 import json
 from metrics.analysis import read_run
-from shake_table_bringup.case import Case
-from shake_table_bringup.launch import run_graph
+from shake_table_experiment.case import Case
+from shake_table_launch.launch import run_graph
 case = Case(mode='nde', window=(0.0, 3.0), amplitude=0.5, structure_file='{path}', model=Case().controller_model)
 outcome = run_graph(case, __import__('pathlib').Path('{tmp_path}') / 'run', clock='lockstep', launch='grouped')
 run = read_run(outcome.out_dir / 'bag')
@@ -92,9 +92,9 @@ def test_the_plant_carries_an_opensees_building_in_the_mounted_mode(tmp_path):
 import json
 import numpy as np
 from metrics.analysis import read_run
-from shake_table_bringup.case import Case
-from shake_table_bringup.launch import run_graph
-from shake_table_bringup.simulation import simulate
+from shake_table_experiment.case import Case
+from shake_table_launch.launch import run_graph
+from shake_table_experiment.simulation import simulate
 case = Case(mode='mounted', window=(0.0, 4.0), amplitude=1.0, structure_file='{EXAMPLES / 'shear3_opensees.py'}')
 offline = simulate(case)
 outcome = run_graph(case, __import__('pathlib').Path('{tmp_path}') / 'run', clock='lockstep', launch='grouped')

@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shake_table_bringup.campaign import file_matrix, paper_matrix, run_campaign
-from shake_table_bringup.case import Case, read_case
-from shake_table_bringup.choices import DT
+from shake_table_studies.campaign import file_matrix, paper_matrix, run_campaign
+from shake_table_experiment.case import Case, read_case
+from shake_table_experiment.choices import DT
 from shake_table_bringup.cli import main
-from shake_table_bringup.errors import CaseError
-from shake_table_bringup.simulation import simulate
-from shake_table_bringup.studies import (DEFAULT_SIGMA, Study, draw_sample, read_study, statistics, study_matrix,
+from shake_table_experiment.errors import CaseError
+from shake_table_experiment.simulation import simulate
+from shake_table_studies.studies import (DEFAULT_SIGMA, Study, draw_sample, read_study, statistics, study_matrix,
                                          study_writer)
 from shake_table_paper.results import TABLE1
 
@@ -327,7 +327,7 @@ def test_window_is_refused_for_a_paper_matrix(tmp_path, capsys):
 
 def test_a_case_file_says_each_fact_once(tmp_path):
     """``controller`` and ``settings.kind``, ``structure`` and ``structure_params.nonlinear`` never disagree."""
-    from shake_table_bringup.case import case_to_json
+    from shake_table_experiment.case import case_to_json
     case = Case(controller='ibc', structure='linear')
     doc = case_to_json(case)['case']
     assert doc['settings']['kind'] == 'ibc' and doc['structure_params']['nonlinear'] is False

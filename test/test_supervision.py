@@ -1,4 +1,4 @@
-"""Every wait of ``shake-table run`` is bounded and every failure named (shake_table_bringup.supervisor): node
+"""Every wait of ``shake-table run`` is bounded and every failure named (shake_table_launch.supervisor): node
 processes that die, hang in their shutdown or stay up; signals before the run; a second experiment on the domain;
 a recorder slower than lockstep. Faults are injected into the real node processes (test/fault_injection)."""
 

@@ -102,8 +102,8 @@ def test_table3_with_the_identified_mounted_model(tmp_path, kobe_ns):
     """Actual-structure case: NSBC S_t >= 96 % at 50 and 80 %, IBC clearly degraded at 50 %."""
     import yaml
 
-    from shake_table_bringup.campaign import paper_matrix, run_campaign
-    from shake_table_bringup.sysid import with_model
+    from shake_table_studies.campaign import paper_matrix, run_campaign
+    from shake_table_studies.sysid import with_model
     from dataclasses import replace
     m = _identify_offline(0.015, 0.0)
     model = tmp_path / 'model.yaml'

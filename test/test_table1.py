@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from shake_table_bringup.case import Case
-from shake_table_bringup.simulation import simulate
+from shake_table_experiment.case import Case
+from shake_table_experiment.simulation import simulate
 
 from shake_table_paper.results import TABLE1 as PAPER_TABLE1
 

@@ -215,7 +215,7 @@ SHORT = dict(mode='nde', window=(0.0, 5.0), amplitude=0.5)
 def _case(**changes):
     """The short case (the default 10-step watchdog, which holds here since the plant's own stalls no longer
     count against its peers)."""
-    from shake_table_bringup.case import Case
+    from shake_table_experiment.case import Case
     return Case(**SHORT, **changes)
 
 
@@ -223,8 +223,8 @@ def _case(**changes):
 def test_lockstep_run_through_udp_equals_the_simulated_backend(tmp_path):
     pytest.importorskip('rclpy')
     from metrics.analysis import read_run
-    from shake_table_bringup.case import Case
-    from shake_table_bringup.launch import run_graph
+    from shake_table_experiment.case import Case
+    from shake_table_launch.launch import run_graph
     target = _TargetProcess('--idle-timeout', '10')
     try:
         udp = run_graph(Case(**SHORT), tmp_path / 'udp', clock='lockstep', launch='composed', table_backend='udp',
@@ -244,7 +244,7 @@ def test_lockstep_run_through_udp_equals_the_simulated_backend(tmp_path):
 @pytest.mark.wallclock
 def test_wall_clock_run_through_udp_scores_like_the_simulated_backend(tmp_path):
     pytest.importorskip('rclpy')
-    from shake_table_bringup.launch import run_graph
+    from shake_table_launch.launch import run_graph
     target = _TargetProcess()
     try:
         udp = run_graph(_case(), tmp_path / 'udp', clock='wall', launch='grouped', table_backend='udp',
@@ -273,7 +273,7 @@ def test_wall_clock_run_through_udp_scores_like_the_simulated_backend(tmp_path):
 def test_table_faults_through_udp_abort_cleanly(tmp_path, fault, code, reason, ramped):
     pytest.importorskip('rclpy')
     from metrics.analysis import read_run
-    from shake_table_bringup.launch import run_graph
+    from shake_table_launch.launch import run_graph
     target = _TargetProcess('--fault', fault)
     try:
         out = run_graph(_case(), tmp_path / 'run', clock='wall', launch='composed', table_backend='udp',

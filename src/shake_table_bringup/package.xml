@@ -3,27 +3,19 @@
 <package format="3">
   <name>shake_table_bringup</name>
   <version>0.1.0</version>
-  <description>Bring-up of the NDE lab: parameter files, the shake-table command (simulate, run, analyze), the offline simulation and the graph launcher.</description>
+  <description>Bring-up of the NDE lab: the shake-table command (its parser and handlers) and the parameter files.</description>
   <maintainer email="maintainers@shake-table-lab.org">Shake-table NDE lab maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- the compiled kernels include these packages' headers -->
-  <build_depend>discrete_time</build_depend>
-  <build_depend>numerical_structure</build_depend>
-  <build_depend>nsbc_controller</build_depend>
-  <build_depend>table_plant</build_depend>
-  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>metrics</exec_depend>
   <exec_depend>nsbc_controller</exec_depend>
   <exec_depend>numerical_structure</exec_depend>
-  <exec_depend>rclpy</exec_depend>
+  <exec_depend>shake_table_experiment</exec_depend>
   <exec_depend>shake_table_graph</exec_depend>
-  <exec_depend>shake_table_msgs</exec_depend>
+  <exec_depend>shake_table_launch</exec_depend>
   <exec_depend>shake_table_paper</exec_depend>
+  <exec_depend>shake_table_studies</exec_depend>
   <exec_depend>table_plant</exec_depend>
-  <exec_depend>python3-distributed-pip</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

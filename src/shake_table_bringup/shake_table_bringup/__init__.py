@@ -1,1 +1,1 @@
-"""Bring-up of the NDE lab: cases, the offline simulation, the graph launcher and the shake-table command."""
+"""Bring-up of the NDE lab: the shake-table command (its parser and handlers) and the parameter files."""

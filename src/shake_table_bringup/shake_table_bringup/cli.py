@@ -18,12 +18,12 @@ from collections.abc import Sequence
 from nsbc_controller.errors import ControllerError
 from nsbc_controller.settings import CONTROLLERS
 from numerical_structure.errors import StructureError
-from shake_table_bringup.choices import MAX_ORDER, MODE_HELP, MODES, STRUCTURES
-from shake_table_bringup.errors import BringupError
+from shake_table_experiment.choices import MAX_ORDER, MODE_HELP, MODES, STRUCTURES
+from shake_table_experiment.errors import ExperimentError
 from table_plant.errors import TablePlantError
 from table_plant.noise import PAPER_NOISE
 
-USER_ERRORS = (BringupError, ControllerError, StructureError, TablePlantError)
+USER_ERRORS = (ExperimentError, ControllerError, StructureError, TablePlantError)
 STRUCTURE_MODEL_HELP = ('your own structure instead of --structure (docs/structures.md): a .yaml of a built-in kind '
                         '(sdof: the paper\'s SDOF; shear_building: n storeys) or an OpenSeesPy .py defining '
                         'build_model(ops); the numerical structure in --mode nde, carried by the table in --mode '
@@ -243,10 +243,10 @@ def build_parser() -> argparse.ArgumentParser:
                         'cases, ~7 min); table3: the table carrying the steel structure (3 cases); robustness: '
                         'perturbed plants, IBC and NSBC on the same seeded draws; delay-mismatch: the model delay '
                         'swept against the table\'s; "records DIR": every record of DIR; a study YAML file '
-                        '("study: robustness" ...); or a campaign YAML file (shake_table_bringup/campaign.py)')
+                        '("study: robustness" ...); or a campaign YAML file (shake_table_studies/campaign.py)')
     p.add_argument('--out', required=True, metavar='DIR',
                    help='campaign directory: DIR/cases/<case>/ and the tables; an existing one is resumed')
-    study = p.add_argument_group('studies', 'override the study\'s settings (shake_table_bringup/studies.py)')
+    study = p.add_argument_group('studies', 'override the study\'s settings (shake_table_studies/studies.py)')
     study.add_argument('--samples', type=int, metavar='N', help='robustness: perturbed plants drawn (default 100)')
     study.add_argument('--seed', type=int, metavar='S',
                        help='robustness: seed of the draws; the same seed gives the same draws on any cluster '

@@ -12,20 +12,20 @@ import os
 import sys
 from typing import TYPE_CHECKING
 
-from shake_table_bringup.errors import CaseError
-from shake_table_bringup.formatting import (ProgressLine, format_run_summary, format_scores, format_summary,
+from shake_table_experiment.errors import CaseError
+from shake_table_experiment.formatting import (ProgressLine, format_run_summary, format_scores, format_summary,
                                             json_default)
-from shake_table_bringup.outputs import check_new_run_dir, check_output_dir, next_run_dir, point_latest
+from shake_table_experiment.outputs import check_new_run_dir, check_output_dir, next_run_dir, point_latest
 from table_plant.noise import PAPER_NOISE, SensorNoise
 
 if TYPE_CHECKING:
-    from shake_table_bringup.case import Case
+    from shake_table_experiment.case import Case
 
 
 def case_from(args: argparse.Namespace, mode: str | None) -> Case:
     """The case the options of ``simulate``/``run`` describe (or the case file of ``--case``); ``mode`` None is
     the command's default mode."""
-    from shake_table_bringup.case import Case, on_actual_table
+    from shake_table_experiment.case import Case, on_actual_table
     if getattr(args, 'case', None):
         return _case_file(args, mode)
     mode = mode or args.default_mode
@@ -41,10 +41,10 @@ def case_from(args: argparse.Namespace, mode: str | None) -> Case:
     if args.actual:
         case = on_actual_table(case)
     if getattr(args, 'structure_model', None):
-        from shake_table_bringup.case import with_structure_model
+        from shake_table_experiment.case import with_structure_model
         case = with_structure_model(case, args.structure_model)
     if args.model:
-        from shake_table_bringup.sysid import with_model
+        from shake_table_studies.sysid import with_model
         case = with_model(case, args.model)
     if getattr(args, 'feedback_gain', None) is not None:
         from dataclasses import replace
@@ -55,7 +55,7 @@ def case_from(args: argparse.Namespace, mode: str | None) -> Case:
 
 
 def _case_file(args: argparse.Namespace, mode: str) -> Case:
-    from shake_table_bringup.case import read_case
+    from shake_table_experiment.case import read_case
     given = sorted(option for dest, (option, default) in args.case_option_defaults.items()
                    if getattr(args, dest, default) != default)
     if given:
@@ -99,8 +99,8 @@ def with_safety(case: Case, args: argparse.Namespace) -> Case:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Offline simulation of one case."""
-    from shake_table_bringup.preflight import preflight
-    from shake_table_bringup.simulation import simulate
+    from shake_table_experiment.preflight import preflight
+    from shake_table_experiment.simulation import simulate
     case = case_from(args, args.mode)
     checked = preflight(case, args.duration)   # run's checks: a case that run would refuse is refused here too
     for warning in checked.warnings:
@@ -171,12 +171,12 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     from dataclasses import replace
     from pathlib import Path
 
-    from shake_table_bringup.campaign import file_matrix, paper_matrix, progress_printer, run_campaign
+    from shake_table_studies.campaign import file_matrix, paper_matrix, progress_printer, run_campaign
     from shake_table_paper.results import TABLES
     study = _study_of(args)
     paper, writer = None, None
     if study is not None:
-        from shake_table_bringup.studies import study_matrix, study_writer
+        from shake_table_studies.studies import study_matrix, study_writer
         items, writer = study_matrix(study), study_writer(study)
     elif len(args.matrix) != 1:
         raise CaseError(f'--matrix {" ".join(args.matrix)}: only "records" takes an argument (the directory)')
@@ -191,7 +191,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             window = (float(args.window[0]), float(args.window[1]))
             items = [replace(item, case=replace(item.case, window=window)) for item in items]
     if args.actual:
-        from shake_table_bringup.case import on_actual_table
+        from shake_table_experiment.case import on_actual_table
         items = [replace(item, case=on_actual_table(item.case)) for item in items]
     if args.runner:
         items = [replace(item, runner=args.runner) for item in items]
@@ -199,12 +199,12 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         if study is not None and study.kind == 'robustness':
             raise CaseError('--structure-model: the robustness study perturbs the paper\'s SDOF (k1, c1, yield '
                             'displacement); give the structure of the others in the study file or run them without it')
-        from shake_table_bringup.case import with_structure_model
+        from shake_table_experiment.case import with_structure_model
         items = [replace(item, case=with_structure_model(item.case, args.structure_model)) for item in items]
     if args.model:
-        from shake_table_bringup.sysid import with_model
+        from shake_table_studies.sysid import with_model
         items = [replace(item, case=with_model(item.case, args.model)) for item in items]
-    from shake_table_bringup.outputs import OutputLock, refuse_other_kind
+    from shake_table_experiment.outputs import OutputLock, refuse_other_kind
     check_output_dir(args.out)
     out = Path(args.out)
     refuse_other_kind(out, 'campaign')
@@ -242,7 +242,7 @@ def _study_of(args: argparse.Namespace):
     from dataclasses import replace
     from pathlib import Path
 
-    from shake_table_bringup.studies import STUDIES, Study, read_study
+    from shake_table_studies.studies import STUDIES, Study, read_study
     name, rest = args.matrix[0], args.matrix[1:]
     study = None
     if name in STUDIES:
@@ -284,7 +284,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     """One HTML page and a markdown summary of several runs."""
     from pathlib import Path
 
-    from shake_table_bringup.report import write_report
+    from shake_table_studies.report import write_report
     check_output_dir(args.out)
     html_path, md_path = write_report([Path(d) for d in args.runs], Path(args.out))
     print(md_path.read_text(), end='')
@@ -324,7 +324,7 @@ def cmd_sysid(args: argparse.Namespace) -> int:
     """Identify the table through the graph (paper Section 4.1.1)."""
     from pathlib import Path
 
-    from shake_table_bringup.sysid import identify
+    from shake_table_studies.sysid import identify
     check_output_dir(args.out)
     r = identify(args.plant, Path(args.out), args.amplitude_mm, tuple(args.band), args.duration, args.order,
                  args.clock, friction=args.friction, table_backend=args.table_backend, target=args.target,
@@ -346,7 +346,7 @@ def cmd_sysid(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """The NDE graph at 1 kHz (or in lockstep), recorded to DIR/bag, summarised in DIR/summary.json."""
-    from shake_table_bringup.launch import run_graph
+    from shake_table_launch.launch import run_graph
     from shake_table_graph.topics import new_run_id
     case = case_from(args, args.mode)
     if args.live is not None:

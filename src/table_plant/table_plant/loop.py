@@ -1,7 +1,7 @@
 """The experiment loop: the step protocol of one run, without middleware (docs/architecture.md, "Timing protocol").
 
 One :class:`ExperimentLoop` drives one run of the table, whether the answers come from ROS nodes
-(``table_plant.node``) or from the cores called in the same loop (``shake_table_bringup.simulation``). It decides,
+(``table_plant.node``) or from the cores called in the same loop (``shake_table_experiment.simulation``). It decides,
 for every step ``k``:
 
 * **what is applied**: the newest command and disturbance answered for step ``k`` (the answers to state

@@ -17,8 +17,8 @@ from nsbc_controller.records import GroundMotion, prepare_reference, read_record
 from nsbc_controller.settings import CONTROLLERS, ControllerSettings
 from numerical_structure.model_file import StructureDefinition, read_structure_model
 from numerical_structure.sdof import StructureParameters
-from shake_table_bringup.choices import DT, MODE_HELP, MODES, STRUCTURES
-from shake_table_bringup.errors import CaseError
+from shake_table_experiment.choices import DT, MODE_HELP, MODES, STRUCTURES
+from shake_table_experiment.errors import CaseError
 from shake_table_paper.values import VELOCITY_SWITCHING_HZ
 from table_plant.models import TableParameters
 from table_plant.noise import PAPER_NOISE, SensorNoise

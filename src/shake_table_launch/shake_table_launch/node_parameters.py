@@ -10,7 +10,7 @@ from pathlib import Path
 
 import yaml
 
-from shake_table_bringup.case import Case
+from shake_table_experiment.case import Case
 from shake_table_graph.schema import parameter_values
 
 

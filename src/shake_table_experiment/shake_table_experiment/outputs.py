@@ -21,8 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from shake_table_bringup.domain import HeldLock
-from shake_table_bringup.errors import CaseError, PreflightError
+from shake_table_experiment.domain import HeldLock
+from shake_table_experiment.errors import CaseError, PreflightError
 
 #: Where ``shake-table run`` puts a run without ``--out``, and the link to the newest one.
 RUNS_DIR, LATEST = Path('runs'), 'latest'

@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 
 from metrics.analysis import analyze_bag
-from shake_table_bringup.errors import CaseError
+from shake_table_experiment.errors import CaseError
 from shake_table_paper.results import TABLE1, TABLE2
 
 FIGURES = ('acceleration.png', 'spectrum.png', 'hysteresis.png', 'command.png', 'nonlinear_signal.png',

@@ -11,10 +11,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from numerical_structure.velocity import VelocityFusion
-from shake_table_bringup.case import Case
-from shake_table_bringup.choices import DT
-from shake_table_bringup.errors import PreflightError
-from shake_table_bringup.simulation import build_controller
+from shake_table_experiment.case import Case
+from shake_table_experiment.choices import DT
+from shake_table_experiment.errors import PreflightError
+from shake_table_experiment.simulation import build_controller
 
 
 @dataclass(frozen=True)

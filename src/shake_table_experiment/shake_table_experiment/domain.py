@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from shake_table_bringup.errors import DomainBusyError
+from shake_table_experiment.errors import DomainBusyError
 
 
 def domain_id() -> int:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from metrics.analysis import read_run, summarize
 from metrics.errors import BagError
-from shake_table_bringup.choices import DT
+from shake_table_experiment.choices import DT
 
 #: The plant's record of how the run ended, beside the bag (``table_plant`` parameter ``end_file``).
 END_FILE = 'plant_end.json'

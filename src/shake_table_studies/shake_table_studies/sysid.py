@@ -21,10 +21,10 @@ import yaml
 from metrics.analysis import read_run
 from nsbc_controller.identification import (bare_table_parameters, excitation, fit_transfer_function, frf_h1,
                                              mounted_table_parameters)
-from shake_table_bringup.case import Case
-from shake_table_bringup.choices import DT
-from shake_table_bringup.choices import MAX_ORDER
-from shake_table_bringup.errors import CaseError
+from shake_table_experiment.case import Case
+from shake_table_experiment.choices import DT
+from shake_table_experiment.choices import MAX_ORDER
+from shake_table_experiment.errors import CaseError
 from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
 from table_plant.noise import PAPER_NOISE
 
@@ -55,7 +55,7 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
     numerator 2: the table and the structure's first mode, the form of Eq. 17 and of the controller's model of a
     structure) is the controller's model of runs with that structure.
     """
-    from shake_table_bringup.launch import run_graph
+    from shake_table_launch.launch import run_graph
     if not 0.0 < amplitude_mm <= 200.0:
         raise CaseError(f'--amplitude-mm must be in (0, 200], got {amplitude_mm}')
     if order is not None and not 1 <= order <= MAX_ORDER:
@@ -71,7 +71,7 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
         if plant != 'bare':
             raise CaseError('--structure-model identifies the bare table disturbed by the structure (NDE): give '
                             '--plant bare')
-        from shake_table_bringup.case import with_structure_model
+        from shake_table_experiment.case import with_structure_model
         case = with_structure_model(replace(case, mode='nde'), structure_model)
     outcome = run_graph(case, out_dir / 'run', clock=clock, launch='grouped', table_backend=table_backend,
                         target=target)

@@ -1,15 +1,15 @@
 """Starting the NDE graph: one process per node, the 1 kHz loop grouped in one process, or all composed in one.
 
-The launcher turns a :class:`~shake_table_bringup.case.Case` into the nodes' parameters
-(:mod:`~shake_table_bringup.node_parameters`, written next to the bag), starts the nodes of
+The launcher turns a :class:`~shake_table_experiment.case.Case` into the nodes' parameters
+(:mod:`~shake_table_launch.node_parameters`, written next to the bag), starts the nodes of
 :data:`shake_table_graph.registry.NODES`, shows progress from the run's ``/experiment/status``, waits for every
-node to end - each wait bounded by :class:`~shake_table_bringup.supervisor.Supervisor` - and then writes
-``summary.json`` *from the bag* (:mod:`~shake_table_bringup.run_summary`).
+node to end - each wait bounded by :class:`~shake_table_launch.supervisor.Supervisor` - and then writes
+``summary.json`` *from the bag* (:mod:`~shake_table_launch.run_summary`).
 
-Before anything starts, :func:`~shake_table_bringup.preflight.preflight` checks the case; a failure writes
+Before anything starts, :func:`~shake_table_experiment.preflight.preflight` checks the case; a failure writes
 nothing. A recorder that died without finalising its bag (SIGKILL) is recovered from its flushed chunks. A run
 in which the table never moved (refused, or stopped before it started) leaves ``summary.json`` saying why and no
-bag. The exit statuses are listed in :mod:`~shake_table_bringup.run_summary`.
+bag. The exit statuses are listed in :mod:`~shake_table_launch.run_summary`.
 """
 
 from __future__ import annotations
@@ -25,14 +25,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from metrics.bag import estimate_bag_bytes
-from shake_table_bringup.case import Case
-from shake_table_bringup.choices import DT
-from shake_table_bringup.domain import DomainLock
-from shake_table_bringup.errors import CaseError
-from shake_table_bringup.node_parameters import graph_parameters, write_params
-from shake_table_bringup.outputs import OutputLock, check_free_space, check_new_run_dir, mark_directory
-from shake_table_bringup.preflight import preflight
-from shake_table_bringup.run_summary import END_FILE, holds_states, run_exit_code, summarize_run
+from shake_table_experiment.case import Case
+from shake_table_experiment.choices import DT
+from shake_table_experiment.domain import DomainLock
+from shake_table_experiment.errors import CaseError
+from shake_table_launch.node_parameters import graph_parameters, write_params
+from shake_table_experiment.outputs import OutputLock, check_free_space, check_new_run_dir, mark_directory
+from shake_table_experiment.preflight import preflight
+from shake_table_launch.run_summary import END_FILE, holds_states, run_exit_code, summarize_run
 from shake_table_graph.registry import NODES
 
 CLOCKS = ('wall', 'lockstep')
@@ -49,7 +49,7 @@ class RunOutcome:
 
     @property
     def exit_code(self) -> int:
-        """The run's exit status (:mod:`~shake_table_bringup.run_summary`)."""
+        """The run's exit status (:mod:`~shake_table_launch.run_summary`)."""
         return int(self.summary.get('exit_code', 0))
 
 
@@ -250,7 +250,7 @@ def _wait_for_live_view(port: int, proc: subprocess.Popen, timeout: float) -> bo
 
 def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, peer_timeout: float,
                    realtime: bool = True, grouped: bool = False, live: int | None = None):
-    from shake_table_bringup.supervisor import Supervisor
+    from shake_table_launch.supervisor import Supervisor
     from shake_table_graph.registry import GROUPS, spec
     from shake_table_graph.runtime import Runtime
     procs = {}
@@ -301,7 +301,7 @@ def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, p
 
 
 def _run_composed(nodes: list[str], params_file: Path, progress, run_id: str):
-    from shake_table_bringup.supervisor import Supervision
+    from shake_table_launch.supervisor import Supervision
     from shake_table_graph import intra
     from shake_table_graph.registry import create
     from shake_table_graph.runtime import Runtime

@@ -21,9 +21,9 @@ from numerical_structure.errors import StructureRuntimeError
 from numerical_structure.sdof import SDOFStructure
 from numerical_structure.structure import Structure
 from numerical_structure.velocity import VelocityFusion
-from shake_table_bringup.case import Case
-from shake_table_bringup.choices import DT
-from shake_table_bringup.errors import CaseError
+from shake_table_experiment.case import Case
+from shake_table_experiment.choices import DT
+from shake_table_experiment.errors import CaseError
 from table_plant.backends import SimulatedTable
 from table_plant.loop import EXIT_WATCHDOG, ExperimentLoop, LoopSettings, RunState
 from table_plant.models import TablePlant
@@ -131,7 +131,7 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None, com
     progress : callable, optional
         Called as ``progress(step, total)`` about every simulated second.
     compiled : bool
-        Take the compiled step loop (``shake_table_bringup.compiled``) for a case it covers. Its numbers are the
+        Take the compiled step loop (``shake_table_experiment.compiled``) for a case it covers. Its numbers are the
         Python loop's to the last bit; a run that would trip an interlock is run again by the Python loop, which
         trips, ramps and reports as the graph does. False: the Python loop always.
     prepared : (ndarray, controller), optional
@@ -151,16 +151,28 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None, com
     ref, controller = prepared if prepared is not None else (case.reference().acceleration, None)
     parts = _parts(case, ref, controller)
     if compiled:
-        from shake_table_bringup.compiled import kernel_spec, run_kernel
+        from shake_table_experiment.compiled import kernel_spec, run_kernel
         spec = kernel_spec(case, ref, *parts)       # None: a case the compiled loop does not cover
         if spec is not None:
-            result = run_kernel(case, ref, spec)
-            if result is not None:
+            run = run_kernel(spec)
+            if run is not None:
                 if progress is not None:
                     progress(ref.size, ref.size)
-                return result
+                return _compiled_result(case, ref, run.series, run.wall_time, run.yielded_steps)
             parts = _parts(case, ref)               # it stopped before an interlock: the run again, in Python
     return _run_python(case, ref, progress, parts)
+
+
+def _compiled_result(case: Case, ref: np.ndarray, series: dict[str, np.ndarray], wall: float,
+                     yielded: int) -> SimulationResult:
+    """The result of a run the compiled loop finished (its rows: ``compiled.ROWS``)."""
+    n = ref.size
+    if case.mode == 'nde':
+        drifts, shears = series['drift'].reshape(-1, 1), series['force'].reshape(-1, 1)
+    else:
+        drifts, shears = np.zeros((0, 1)), np.zeros((0, 1))
+    return assemble(case, ref, series, n, wall, status='finished', reason='reference exhausted', exit_code=0,
+                    ramp=np.array([]), yielded=yielded, storey_drifts=drifts, storey_shears=shears)
 
 
 def _parts(case: Case, ref: np.ndarray, controller: object | None = None):

@@ -1,6 +1,6 @@
 """Supervising the node processes of a graph run: every wait bounded, every failure named.
 
-The launcher (``shake_table_bringup.launch``) starts the nodes - one process each, or the grouped launch's two -
+The launcher (``shake_table_launch.launch``) starts the nodes - one process each, or the grouped launch's two -
 and :class:`Supervisor` follows them and the run's ``/experiment/status`` (of this run only: its ``run`` tag)
 until every process has ended:
 

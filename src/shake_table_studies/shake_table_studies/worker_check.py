@@ -9,7 +9,8 @@ from __future__ import annotations
 def project_importable() -> str:
     """On a worker: '' when the project's packages import there, else why not."""
     try:
-        import shake_table_bringup.campaign  # noqa: F401 - what every case needs
+        import shake_table_experiment.simulation  # noqa: F401 - what every case runs, on the cores
+        import shake_table_studies  # noqa: F401 - where its task (campaign.run_one) comes from
     except ImportError as err:
         return f'{type(err).__name__}: {err}'
     return ''

@@ -32,16 +32,14 @@ import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 from distributed import WorkerPlugin
 
-from shake_table_bringup.errors import CaseError
+from shake_table_experiment.errors import CaseError
 
 if TYPE_CHECKING:
     from distributed import Client
-
-    from shake_table_bringup.campaign import CampaignCase
 
 #: The worker resource a graph case (runner ``lockstep`` or ``wall``) asks for: one graph at a time per worker.
 GRAPH_RESOURCE = 'ros_graph'
@@ -52,13 +50,20 @@ POLL_S = 1.0
 DOMAIN_RANGE = (1, 232)
 
 
+class EngineCase(Protocol):
+    """What the engine reads of a case (``campaign.CampaignCase``): its id and where it runs."""
+
+    case_id: str
+    runner: str            # 'simulate', 'lockstep' or 'wall'
+
+
 class RosDomainPlugin(WorkerPlugin):
     """A worker plugin that gives its worker process a ROS domain no other worker on the machine holds.
 
     Each worker takes the first free domain from ``first`` on by an ``flock`` on a file in the temporary directory
     (released by the kernel when the worker ends, however it ends) and sets ``ROS_DOMAIN_ID``; the graph cases it
     runs start their nodes on it. The lock files are the workers' own; a graph run on the domain still takes the
-    run's domain lock (:class:`~shake_table_bringup.domain.DomainLock`), so a run started by hand on the same
+    run's domain lock (:class:`~shake_table_experiment.domain.DomainLock`), so a run started by hand on the same
     domain is refused, not mixed in.
     """
 
@@ -143,7 +148,7 @@ def check_workers(client: Client) -> None:
     ``scripts/env.sh``)."""
     import cloudpickle
 
-    from shake_table_bringup import worker_check
+    from shake_table_studies import worker_check
     # by value: the check must reach a worker that cannot import this package
     cloudpickle.register_pickle_by_value(worker_check)
     try:
@@ -172,20 +177,21 @@ def failed_result(error: BaseException | str) -> dict:
     return {'status': 'failed', 'error': text, 'S_f': None, 'S_t': None, 'steps': 0}
 
 
-def run_task(item: CampaignCase, out_dir: str) -> dict:
-    """Run one case on a worker; a case that raises comes back as a failed result, with the traceback's end."""
-    from shake_table_bringup.campaign import run_one
+def run_task(run: Callable[[EngineCase, Path], dict], item: EngineCase, out_dir: str) -> dict:
+    """``run(item, out_dir)`` on a worker; a case that raises comes back as a failed result, with the traceback's
+    end."""
     try:
-        return run_one(item, Path(out_dir))
+        return run(item, Path(out_dir))
     except Exception as err:  # noqa: BLE001 - any error of one case is that case's result, never the study's end
         result = failed_result(err)
         result['traceback'] = ''.join(traceback.format_exception(err)[-3:])
         return result
 
 
-def run_cases(client: Client, items: list[CampaignCase], out_dir: Path, on_result: Callable[[CampaignCase, dict],
-              None], wall_jobs: int = 1) -> None:
-    """Run ``items`` on the cluster of ``client``; call ``on_result(item, result)`` as each one ends.
+def run_cases(client: Client, items: list[EngineCase], out_dir: Path, on_result: Callable[[EngineCase, dict], None],
+              wall_jobs: int = 1, *, run: Callable[[EngineCase, Path], dict]) -> None:
+    """Run ``run(item, out_dir)`` for each of ``items`` on the cluster of ``client`` (``run`` importable on the
+    workers: ``campaign.run_one``); call ``on_result(item, result)`` as each one ends.
 
     Offline cases are submitted at once; graph cases ask for :data:`GRAPH_RESOURCE`; wall-clock cases are kept to
     ``wall_jobs`` in flight. A case whose workers died more often than the scheduler allows is reported failed.
@@ -204,9 +210,9 @@ def run_cases(client: Client, items: list[CampaignCase], out_dir: Path, on_resul
     walls = [i for i in items if i.runner == 'wall']
     pending: dict = {}
 
-    def submit(item: CampaignCase) -> None:
+    def submit(item: EngineCase) -> None:
         resources = {GRAPH_RESOURCE: 1} if item.runner != 'simulate' else None
-        fut = client.submit(run_task, item, str(out_dir), key=f'case-{item.case_id}-{uuid.uuid4().hex[:8]}',
+        fut = client.submit(run_task, run, item, str(out_dir), key=f'case-{item.case_id}-{uuid.uuid4().hex[:8]}',
                             pure=False, resources=resources)
         pending[fut] = item
 
@@ -253,5 +259,5 @@ def _wait_for_workers(client: Client, ready: Callable[[], bool], message: str) -
 
 
 def _first_domain() -> int:
-    from shake_table_bringup.domain import domain_id
+    from shake_table_experiment.domain import domain_id
     return domain_id() + 1

@@ -1,10 +1,11 @@
 """The offline simulation's step loop, compiled (``_offline_loop.c``): which cases it covers, and their state.
 
-``simulation.simulate`` hands a case here first. The compiled loop covers the paper's cases: the table bare (NDE)
-or carrying the paper's SDOF in its state space (mounted), either table fidelity, friction, sensor noise, the SDOF
-numerical structure with a linear or Eq. 11 (trilinear / bilinear) spring, the NSBC or IBC controller (with or
-without error feedback), and the interlocks' limits. It runs them with the Python cores' arithmetic, operation for
-operation, so its numbers are theirs to the last bit (``test_compiled_loop.py``), about 100 times faster.
+``simulation.simulate`` hands a case here first (and assembles the result of a run it finished). The compiled loop
+covers the paper's cases: the table bare (NDE) or carrying the paper's SDOF in its state space (mounted), either
+table fidelity, friction, sensor noise, the SDOF numerical structure with a linear or Eq. 11 (trilinear / bilinear)
+spring, the NSBC or IBC controller (with or without error feedback), and the interlocks' limits. It runs them with
+the Python cores' arithmetic, operation for operation, so its numbers are theirs to the last bit
+(``test_compiled_loop.py``), about 100 times faster.
 
 Not covered, and run by the Python loop: a shear building or an OpenSees model, a Bouc-Wen spring, a played-back
 command, the feedback-growth detector; and any run in the step at which it would leave the fast path (a value
@@ -22,14 +23,13 @@ import numpy as np
 from nsbc_controller.controller import SignalBasedController, SignalBasedControllerKernelState
 from numerical_structure.sdof import SDOFKernelState, SDOFStructure
 from numerical_structure.velocity import VelocityFusion, VelocityFusionKernelState
-from shake_table_bringup.case import Case
-from shake_table_bringup.simulation import SimulationResult, assemble
+from shake_table_experiment.case import Case
 from table_plant.loop import ExperimentLoop
 from table_plant.models import TablePlant, TablePlantKernelState
 from table_plant.safety import MonitorKernelState
 
 try:
-    from shake_table_bringup import _offline_loop
+    from shake_table_experiment import _offline_loop
 except ImportError:          # a checkout that was not built (scripts/bootstrap builds it): the Python loop runs
     _offline_loop = None
 
@@ -85,7 +85,16 @@ def kernel_spec(case: Case, ref: np.ndarray, controller: object, plant: TablePla
                     structure_fusion=fusion.kernel_state() if structure is not None else None)
 
 
-def run_kernel(case: Case, ref: np.ndarray, spec: LoopSpec) -> SimulationResult | None:
+@dataclass(frozen=True)
+class KernelRun:
+    """A run the compiled loop finished: its time histories (the keys of :data:`ROWS`) and counts."""
+
+    series: dict[str, np.ndarray]
+    wall_time: float                 # [s]
+    yielded_steps: int               # of the structure (NDE) or of the plant's mounted SDOF
+
+
+def run_kernel(spec: LoopSpec) -> KernelRun | None:
     """Run ``spec`` in the compiled loop; None when it stopped before a step it does not cover (an interlock)."""
     n = spec.steps
     out = np.zeros((len(ROWS), n))
@@ -94,10 +103,5 @@ def run_kernel(case: Case, ref: np.ndarray, spec: LoopSpec) -> SimulationResult 
     wall = time.perf_counter() - t0
     if done < n:
         return None
-    series = dict(zip(ROWS, out))
-    nde = spec.nde
-    width_rows = (series['drift'].reshape(-1, 1), series['force'].reshape(-1, 1)) if nde else (
-        np.zeros((0, 1)), np.zeros((0, 1)))
-    return assemble(case, ref, series, n, wall, status='finished', reason='reference exhausted', exit_code=0,
-                    ramp=np.array([]), yielded=structure_yielded if nde else plant_yielded,
-                    storey_drifts=width_rows[0], storey_shears=width_rows[1])
+    return KernelRun(series=dict(zip(ROWS, out)), wall_time=wall,
+                     yielded_steps=structure_yielded if spec.nde else plant_yielded)

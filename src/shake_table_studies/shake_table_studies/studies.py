@@ -43,10 +43,10 @@ import numpy as np
 import yaml
 
 from nsbc_controller.settings import CONTROLLERS
-from shake_table_bringup.campaign import RUNNERS, CampaignCase, kobe_record, score_text
-from shake_table_bringup.case import Case
-from shake_table_bringup.choices import DT, MODES, STRUCTURES
-from shake_table_bringup.errors import CaseError
+from shake_table_studies.campaign import RUNNERS, CampaignCase, kobe_record, score_text
+from shake_table_experiment.case import Case
+from shake_table_experiment.choices import DT, MODES, STRUCTURES
+from shake_table_experiment.errors import CaseError
 
 STUDIES = ('robustness', 'delay-mismatch', 'records')
 #: The part of JMA Kobe NS the paper runs [s], the robustness and delay-mismatch studies' default window.
@@ -288,7 +288,7 @@ def summarize(rows: list[dict], by_amplitude: bool = False) -> dict:
 
 
 def study_writer(study: Study):
-    """``writer(rows, out_dir)`` for :func:`~shake_table_bringup.campaign.run_campaign`: ``table.csv``,
+    """``writer(rows, out_dir)`` for :func:`~shake_table_studies.campaign.run_campaign`: ``table.csv``,
     ``summary.json``, ``summary.md`` and the study's figures."""
     def write(rows: list[dict], out_dir: Path) -> None:
         write_study(study, rows, out_dir)

@@ -12,11 +12,11 @@ from the Eq. 17 parameters until identification provides it), or a YAML file::
       - {amplitude: 0.8, structure: nonlinear, controller: ibc, runner: lockstep, mode: nde}
       - {amplitude: 0.8, structure_model: ../examples/structures/shear3.yaml, controller: nsbc, mode: nde}
 
-The cases run as tasks on ``dask.distributed`` (:mod:`~shake_table_bringup.engine`: a local cluster by default, or a
+The cases run as tasks on ``dask.distributed`` (:mod:`~shake_table_studies.engine`: a local cluster by default, or a
 running scheduler). Each ended case leaves ``DIR/cases/<id>/result.json`` (and ``case.json``, the case itself:
 ``shake-table simulate --case`` or ``run --case`` reruns it alone); a rerun skips the finished ones (resume) and
 runs the failed ones again. The studies (robustness, delay mismatch, records) are in
-:mod:`~shake_table_bringup.studies`.
+:mod:`~shake_table_studies.studies`.
 """
 
 from __future__ import annotations
@@ -36,10 +36,10 @@ import yaml
 
 from numerical_structure.errors import StructureError
 from numerical_structure.sdof import StructureParameters
-from shake_table_bringup.case import Case, with_structure_model
-from shake_table_bringup.errors import CaseError
-from shake_table_bringup.formatting import ProgressLine
-from shake_table_bringup.outputs import MARKER, mark_directory, refuse_other_kind
+from shake_table_experiment.case import Case, with_structure_model
+from shake_table_experiment.errors import CaseError
+from shake_table_experiment.formatting import ProgressLine
+from shake_table_experiment.outputs import MARKER, mark_directory, refuse_other_kind
 from shake_table_paper.results import TABLES
 from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
 
@@ -152,7 +152,7 @@ def run_one(item: CampaignCase, out_dir: Path) -> dict:
     the client, on a cluster); the result and the case file are written by the client (:func:`run_campaign`).
     """
     if item.runner == 'simulate':
-        from shake_table_bringup.simulation import simulate
+        from shake_table_experiment.simulation import simulate
         r = simulate(item.case)
         return {'S_f': r.scores.s_f, 'S_t': r.scores.s_t, 'status': r.status, 'reason': r.reason, 'steps': r.steps}
     return _run_graph_case(item, out_dir)
@@ -170,7 +170,7 @@ def _run_graph_case(item: CampaignCase, out_dir: Path) -> dict:
     import subprocess
     import sys
 
-    from shake_table_bringup.case import case_to_json
+    from shake_table_experiment.case import case_to_json
     case_dir = out_dir / 'cases' / item.case_id
     run_dir = case_dir / 'run'
     if run_dir.exists():            # what an earlier attempt that did not finish left behind
@@ -216,7 +216,7 @@ def case_key(item: CampaignCase) -> str:
     """
     import hashlib
 
-    from shake_table_bringup.case import case_to_json
+    from shake_table_experiment.case import case_to_json
     case = item.case
     files = {name: _file_digest(path) for name, path in (('record', case.record), ('structure_file',
                                                                                     case.structure_file),
@@ -262,7 +262,7 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
         Worker processes of the local cluster (default: one per core); ignored with a scheduler.
     scheduler, scheduler_file : str, optional
         A running ``dask scheduler`` to use instead of a local cluster
-        (:func:`~shake_table_bringup.engine.open_client`).
+        (:func:`~shake_table_studies.engine.open_client`).
     wall_jobs : int
         Wall-clock graph cases in flight at once.
     writer : callable, optional
@@ -307,8 +307,8 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
     if progress:
         progress(state)
     if todo:
-        from shake_table_bringup.case import case_to_json
-        from shake_table_bringup.engine import open_client, run_cases
+        from shake_table_experiment.case import case_to_json
+        from shake_table_studies.engine import open_client, run_cases
 
         def finish(item: CampaignCase, result: dict) -> None:
             row = describe_result(item, result)
@@ -323,7 +323,7 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
             if progress:
                 progress(state)
         with open_client(jobs or os.cpu_count() or 1, scheduler, scheduler_file) as client:
-            run_cases(client, todo, out_dir, finish, wall_jobs)
+            run_cases(client, todo, out_dir, finish, wall_jobs, run=run_one)
     ordered = [results[item.case_id] for item in items]
     out_dir.mkdir(parents=True, exist_ok=True)
     if not (out_dir / MARKER).is_file():       # (a campaign cut short is known by its cases/ meanwhile)
@@ -416,7 +416,7 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
 
 def progress_printer(stream=None) -> Callable[[CampaignProgress], None]:
     """A progress bar of a campaign: cases done / failed / total and the estimated time left
-    (:class:`~shake_table_bringup.formatting.ProgressLine`)."""
+    (:class:`~shake_table_experiment.formatting.ProgressLine`)."""
     line = ProgressLine(stream)
     said: set[str] = set()
 

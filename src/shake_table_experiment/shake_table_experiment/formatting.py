@@ -6,7 +6,7 @@ import math
 import sys
 from typing import TextIO
 
-from shake_table_bringup.choices import DT, MODE_HELP
+from shake_table_experiment.choices import DT, MODE_HELP
 
 
 def format_scores(s: dict) -> str:
