@@ -24,9 +24,14 @@ from dataclasses import replace
 from pathlib import Path
 
 from platform_probe import speed
-from shake_table_experiment.case import Case
-from shake_table_launch.launch import run_graph
 from table_plant.safety import SafetySettings
+
+try:
+    from shake_table_experiment.case import Case
+    from shake_table_launch.launch import run_graph
+except ImportError:     # a --baseline revision from before shake_table_bringup was split (issue 28)
+    from shake_table_bringup.case import Case
+    from shake_table_bringup.launch import run_graph
 
 CONFIGS = [('processes', 'events'), ('composed', 'events'), ('processes', 'single'), ('composed', 'single')]
 COLUMNS = [('speed_ns', 'speed ns', '.0f'), ('mean_rate_hz', 'rate Hz', '.2f'), ('period_p50_ms', 'p50 ms', '.3f'),
