@@ -64,3 +64,13 @@ def test_a_transport_of_two_steps_has_no_kernel() -> None:
     model = DiscreteAccelerationModel.from_physical(PhysicalModel(), DT)
     controller = SignalBasedController(np.zeros(10), model, replace(ControllerSettings(), transport_steps=2))
     assert controller.kernel_state() is None
+
+
+@pytest.mark.parametrize('field, value, message', [
+    ('z', (0.0, 0.0), 'field z has 2 values, expected 1'),
+    ('b', (), 'at least one coefficient'),
+], ids=['state-of-the-wrong-length', 'no-coefficient'])
+def test_a_filter_kernel_refuses_a_malformed_state(field: str, value: tuple, message: str) -> None:
+    state = replace(DiscreteFilter([0.1, 0.1], [1.0, -0.8]).kernel_state(), **{field: value})
+    with pytest.raises(ValueError, match=message):
+        _kernels.filter_run(state, [1.0])

@@ -125,4 +125,24 @@ static inline PyObject *kio_ring(const double *v, Py_ssize_t n, Py_ssize_t head)
     return t;
 }
 
+/* ---- the answers of a package's _kernels test functions ------------------------------------------------- */
+
+/* (outputs, state), both new references stolen (NULL passes an error on). */
+static inline PyObject *kio_result(PyObject *outputs, PyObject *state) {
+    if (outputs == NULL || state == NULL) { Py_XDECREF(outputs); Py_XDECREF(state); return NULL; }
+    PyObject *r = PyTuple_Pack(2, outputs, state);
+    Py_DECREF(outputs);
+    Py_DECREF(state);
+    return r;
+}
+
+/* (steps, outputs, state), the same with the steps a kernel took before it stopped. */
+static inline PyObject *kio_counted_result(Py_ssize_t steps, PyObject *outputs, PyObject *state) {
+    if (outputs == NULL || state == NULL) { Py_XDECREF(outputs); Py_XDECREF(state); return NULL; }
+    PyObject *r = Py_BuildValue("(nOO)", steps, outputs, state);
+    Py_DECREF(outputs);
+    Py_DECREF(state);
+    return r;
+}
+
 #endif

@@ -4,14 +4,6 @@
  * state's fields). The offline loop includes the same headers. */
 #include "nsbc_controller/controller_kernel.h"
 
-static PyObject *done(PyObject *outputs, PyObject *state) {
-    if (outputs == NULL || state == NULL) { Py_XDECREF(outputs); Py_XDECREF(state); return NULL; }
-    PyObject *r = PyTuple_Pack(2, outputs, state);
-    Py_DECREF(outputs);
-    Py_DECREF(state);
-    return r;
-}
-
 /* filter_run(state, samples) -> (outputs, final state) */
 static PyObject *filter_run(PyObject *self, PyObject *args) {
     PyObject *state, *seq;
@@ -23,7 +15,7 @@ static PyObject *filter_run(PyObject *self, PyObject *args) {
     if (!f.present) { PyErr_SetString(PyExc_ValueError, "filter_run: no filter"); return NULL; }
     if (kio_sequence(seq, "samples", &x, &n) < 0) { filter_free(&f); return NULL; }
     for (Py_ssize_t k = 0; k < n; k++) x[k] = filter_step(&f, x[k]);
-    PyObject *r = done(kio_tuple(x, n), filter_export(&f));
+    PyObject *r = kio_result(kio_tuple(x, n), filter_export(&f));
     free(x); filter_free(&f);
     return r;
 }
@@ -46,7 +38,7 @@ static PyObject *controller_run(PyObject *self, PyObject *args) {
         o[0] = a.command; o[1] = a.feedforward; o[2] = a.feedback; o[3] = a.nonlinear_signal;
         o[4] = a.model_acceleration;
     }
-    PyObject *r = done(kio_tuple(out, 5 * n), controller_export(&c));
+    PyObject *r = kio_result(kio_tuple(out, 5 * n), controller_export(&c));
     free(out); free(acc); controller_free(&c);
     return r;
 }

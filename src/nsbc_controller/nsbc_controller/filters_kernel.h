@@ -18,8 +18,13 @@ static inline int filter_read(PyObject *state, Filter *f) {
     memset(f, 0, sizeof(*f));
     if (state == Py_None) return 0;
     Py_ssize_t n;
-    if (kio_doubles(state, "b", &f->b, &n, -1) < 0 || kio_doubles(state, "a", &f->a, NULL, n) < 0
-        || kio_doubles(state, "z", &f->z, NULL, n - 1) < 0) {
+    if (kio_doubles(state, "b", &f->b, &n, -1) < 0) return -1;
+    if (n < 1) {
+        filter_free(f);
+        PyErr_SetString(PyExc_ValueError, "kernel state: a filter has at least one coefficient");
+        return -1;
+    }
+    if (kio_doubles(state, "a", &f->a, NULL, n) < 0 || kio_doubles(state, "z", &f->z, NULL, n - 1) < 0) {
         filter_free(f);
         return -1;
     }

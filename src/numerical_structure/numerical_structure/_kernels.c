@@ -6,14 +6,6 @@
 #include "numerical_structure/sdof_kernel.h"
 #include "numerical_structure/velocity_kernel.h"
 
-static PyObject *done(PyObject *outputs, PyObject *state) {
-    if (outputs == NULL || state == NULL) { Py_XDECREF(outputs); Py_XDECREF(state); return NULL; }
-    PyObject *r = PyTuple_Pack(2, outputs, state);
-    Py_DECREF(outputs);
-    Py_DECREF(state);
-    return r;
-}
-
 /* spring_run(state, deltas) -> ((stays_elastic, excess) per step, final state) */
 static PyObject *spring_run(PyObject *self, PyObject *args) {
     PyObject *state, *seq;
@@ -30,7 +22,7 @@ static PyObject *spring_run(PyObject *self, PyObject *args) {
         spring_update(&s, deltas[k]);
         out[2 * k + 1] = spring_excess(&s);
     }
-    PyObject *r = done(kio_tuple(out, 2 * n), spring_export(&s));
+    PyObject *r = kio_result(kio_tuple(out, 2 * n), spring_export(&s));
     free(out); free(deltas); spring_free(&s);
     return r;
 }
@@ -58,7 +50,7 @@ static PyObject *integrator_run(PyObject *self, PyObject *args) {
         const double *x = integrator_step(&g, u + k * g.m, us == NULL ? NULL : us + k * g.m);
         memcpy(out + k * g.n, x, sizeof(double) * (size_t)g.n);
     }
-    r = done(kio_tuple(out, steps * g.n), integrator_export(&g));
+    r = kio_result(kio_tuple(out, steps * g.n), integrator_export(&g));
 end:
     free(u); free(us); free(out); integrator_free(&g);
     return r;
@@ -77,7 +69,7 @@ static PyObject *fusion_run(PyObject *self, PyObject *args) {
         goto end;
     if (ny != na) { PyErr_SetString(PyExc_ValueError, "fusion_run: as many accelerations as displacements"); goto end; }
     for (Py_ssize_t k = 0; k < ny; k++) y[k] = fusion_update(&f, y[k], a[k]);
-    r = done(kio_tuple(y, ny), fusion_export(&f));
+    r = kio_result(kio_tuple(y, ny), fusion_export(&f));
 end:
     free(y); free(a);
     return r;
@@ -102,7 +94,7 @@ static PyObject *sdof_run(PyObject *self, PyObject *args) {
         out[3 * k + 1] = resp.drift;
         out[3 * k + 2] = resp.restoring_force;
     }
-    r = done(kio_tuple(out, 3 * ny), sdof_export(&s));
+    r = kio_result(kio_tuple(out, 3 * ny), sdof_export(&s));
 end:
     free(y); free(v); free(out); sdof_free(&s);
     return r;

@@ -5,14 +5,6 @@
 #include "table_plant/models_kernel.h"
 #include "table_plant/safety_kernel.h"
 
-static PyObject *done(Py_ssize_t steps, PyObject *outputs, PyObject *state) {
-    if (outputs == NULL || state == NULL) { Py_XDECREF(outputs); Py_XDECREF(state); return NULL; }
-    PyObject *r = Py_BuildValue("(nOO)", steps, outputs, state);
-    Py_DECREF(outputs);
-    Py_DECREF(state);
-    return r;
-}
-
 /* plant_run(state, commands, disturbances, noise_displacement, noise_acceleration) -> (steps done, (measured
  * displacement, measured acceleration, drift, restoring force) per step done, flat, final state); it stops after
  * a step that ends beyond the stroke (not counted as done) */
@@ -39,7 +31,7 @@ static PyObject *plant_run(PyObject *self, PyObject *args) {
         out[4 * k] = o.displacement; out[4 * k + 1] = o.acceleration; out[4 * k + 2] = o.drift;
         out[4 * k + 3] = o.restoring_force;
     }
-    r = done(k, kio_tuple(out, 4 * k), plant_export(&p));
+    r = kio_counted_result(k, kio_tuple(out, 4 * k), plant_export(&p));
 end:
     for (int i = 0; i < 4; i++) free(in[i]);
     free(out); plant_free(&p);
@@ -70,7 +62,7 @@ static PyObject *monitor_run(PyObject *self, PyObject *args) {
         if (!monitor_outputs_inside(&m, o[2 * k], o[2 * k + 1])) break;
         vel[k] = m.velocity;
     }
-    r = done(k, kio_tuple(vel, k), monitor_export(&m));
+    r = kio_counted_result(k, kio_tuple(vel, k), monitor_export(&m));
 end:
     free(in); free(o); free(vel);
     return r;
