@@ -9,6 +9,7 @@
 
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>metrics</exec_depend>
+  <exec_depend>nsbc_controller</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>shake_table_experiment</exec_depend>
   <exec_depend>shake_table_graph</exec_depend>

@@ -17,11 +17,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from nsbc_controller.errors import ModelParameterError
 from nsbc_controller.feedback import error_feedback, nonlinear_signal_feedback
 from nsbc_controller.feedforward import prepare_feedforward
 from nsbc_controller.filters import DiscreteFilter, FilterKernelState
 from nsbc_controller.linear_model import DiscreteAccelerationModel
-from nsbc_controller.settings import ControllerSettings
+from nsbc_controller.settings import CONTROLLERS, ControllerSettings
 
 
 @dataclass
@@ -66,6 +67,9 @@ class SignalBasedController:
     def __init__(self, reference: ArrayLike, model: DiscreteAccelerationModel,
                  settings: ControllerSettings = ControllerSettings()) -> None:
         settings.validate(model.dt)
+        if settings.kind not in CONTROLLERS:
+            raise ModelParameterError(f'the signal-based controller is ibc or nsbc, got {settings.kind!r} (other '
+                                      'controllers come through nsbc_controller.registry)')
         self.settings = settings
         self.model = model
         self.reference = np.asarray(reference, dtype=float)
@@ -111,10 +115,13 @@ class SignalBasedController:
             k_e=self._k_e.kernel_state() if self._k_e is not None else None,
             applied=tuple(self._applied), feedforward=tuple(self._ff), reference=tuple(self._ref))
 
-    def update(self, step: int, measured_acceleration: float) -> CommandParts:
+    def update(self, step: int, measured_acceleration: float, displacement: float = 0.0, command: float = 0.0,
+               disturbance: float = 0.0) -> CommandParts:
         """Answer the state of ``step``: return the command for ``step + transport_steps``.
 
-        Must be called for every step in order (0, 1, 2, ...).
+        Must be called for every step in order (0, 1, 2, ...). The step interface of every controller (the
+        contract's too, :class:`~nsbc_controller.contract.ContractController`): NSBC needs only the measured
+        acceleration of the state.
         """
         applied = self._applied
         model_acc = self._model.step(applied.popleft())       # ybar0''[k], input u[k - nd]
@@ -155,8 +162,9 @@ class PlaybackController:
         """The command of step 0 (applied before any state is answered)."""
         return [self._u[0] if self._u else 0.0]
 
-    def update(self, step: int, measured_acceleration: float) -> CommandParts:
-        """Answer the state of ``step`` with the command of ``step + 1``."""
+    def update(self, step: int, measured_acceleration: float, displacement: float = 0.0, command: float = 0.0,
+               disturbance: float = 0.0) -> CommandParts:
+        """Answer the state of ``step`` with the command of ``step + 1`` (the step interface)."""
         u = self._u
         n = len(u)
         cmd = u[step + 1] if step + 1 < n else 0.0

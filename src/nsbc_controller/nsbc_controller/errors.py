@@ -16,3 +16,13 @@ class RecordError(ControllerError, ValueError):
 
     The message names the file, and the line where there is one.
     """
+
+
+class ControllerLoadError(ControllerError, ValueError):
+    """A controller cannot be found or made: an unknown name, a file that is missing, raises on import, lacks
+    ``make_controller``, or whose ``make_controller`` raises or returns no controller. The message names it."""
+
+
+class ControllerRuntimeError(ControllerError, RuntimeError):
+    """A controller failed during the run: it raised, or answered a value that is not a finite number. The
+    message names the controller and the step."""

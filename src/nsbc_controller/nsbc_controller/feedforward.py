@@ -75,6 +75,38 @@ def prepare_feedforward(reference: ArrayLike, model: DiscreteAccelerationModel, 
     return u - start_correction(u, model.dt, highpass_hz)
 
 
+def integrated_reference(reference: ArrayLike, dt: float, highpass_hz: float = DEFAULT_HIGHPASS_HZ,
+                         padding: float = DEFAULT_PADDING_S) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The reference velocity and displacement of a reference acceleration, integrated as the feed-forward is.
+
+    ``V(f) = W(f) R(f) / (j 2 pi f)`` and ``D(f) = -W(f) R(f) / (2 pi f)^2`` with the feed-forward's zero-phase
+    high-pass weight ``W`` (:func:`highpass_weight`: no DC, no drift) on the same zero-padded transform, each
+    brought to rest at step 0 by :func:`start_correction`, so a controller's reference motion is the one the
+    feed-forward realises (paper Eq. 15, without the model).
+
+    Returns
+    -------
+    velocity, displacement : ndarray
+        One value per step [m/s], [m].
+    """
+    r = np.asarray(reference, dtype=float)
+    if r.ndim != 1 or r.size == 0:
+        raise ModelParameterError('reference must be a non-empty 1-D array')
+    n_fft = 1 << int(np.ceil(np.log2(r.size + int(round(padding / dt)))))
+    spectrum = np.fft.rfft(r, n_fft)
+    freqs = np.fft.rfftfreq(n_fft, dt)
+    w = highpass_weight(freqs, highpass_hz)
+    jw = 2j * np.pi * freqs
+    nz = freqs > 0.0
+    out = []
+    for power in (1, 2):
+        x = np.zeros_like(spectrum)
+        x[nz] = spectrum[nz] * w[nz] / jw[nz] ** power
+        u = np.fft.irfft(x, n_fft)[:r.size].copy()
+        out.append(u - start_correction(u, dt, highpass_hz))
+    return out[0], out[1]
+
+
 def start_correction(u: NDArray[np.float64], dt: float, corner_hz: float) -> NDArray[np.float64]:
     """Slow transient that brings a zero-phase command to rest at the start of the run.
 

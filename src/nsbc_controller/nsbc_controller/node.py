@@ -1,30 +1,36 @@
 """The nsbc_controller node: answers each table state with the command for the next step (Eq. 14).
 
-Before the run it loads the reference record and prepares the IBC feed-forward from the whole reference; during
-the run it answers ``TableState(step=k)`` with ``ControllerCommand(step=k)``, the command the plant applies at
-step k + 1. The model delay is the table's ``model_delay`` (tau_bar); the graph's one-step transport delay is
-accounted for by that indexing (see ``nsbc_controller.controller``).
+Before the run it loads the reference record and prepares the IBC feed-forward from the whole reference (or makes
+the controller of its ``controller`` parameter, a controller of the contract: ``nsbc_controller.registry``);
+during the run it answers ``TableState(step=k)`` with ``ControllerCommand(step=k)``, the command the plant applies
+at step k + 1. The model delay is the table's ``model_delay`` (tau_bar); the graph's one-step transport delay is
+accounted for by that indexing (see ``nsbc_controller.controller``). A controller that fails mid-run (raises, or
+answers what is not a finite number) is reported on ``/experiment/fault``: the plant trips the interlock.
 """
 
 from __future__ import annotations
 
+import json
 import sys
 
 import numpy as np
 from rclpy.node import Node
 
+from nsbc_controller import registry
+from nsbc_controller.contract import CONTEXT_MODES, ControllerModel, make_context
 from nsbc_controller.controller import PlaybackController, SignalBasedController
+from nsbc_controller.errors import ControllerRuntimeError
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.records import UNITS, prepare_reference, read_record, synthetic_motion
 from nsbc_controller.settings import ControllerSettings
 from shake_table_graph.answering import answer_table_states
 from shake_table_graph.intra import StepPublisher
 from shake_table_graph.parameters import declare, declare_fields
-from shake_table_graph.qos import step_qos
+from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
-from shake_table_graph.topics import COMMAND_TOPIC
+from shake_table_graph.topics import COMMAND_TOPIC, FAULT_TOPIC
 from shake_table_graph.wire import CONTROLLER_COMMAND
-from shake_table_msgs.msg import ControllerCommand
+from shake_table_msgs.msg import ControllerCommand, NodeFault
 
 
 def reference_from_parameters(record: str, units: str, amplitude: float, window: list[float], dt: float):
@@ -62,42 +68,72 @@ class NSBCControllerNode(Node):
             lin = DiscreteAccelerationModel.from_physical(model, dt)
         playback = declare(self, 'playback', '', '.npy file of commands played open loop instead of the control '
                            'law (identification); "" = off')
+        mode = declare(self, 'mode', 'nde', 'the run\'s mode, as a controller of the contract sees it',
+                       choices=CONTEXT_MODES)
+        params = declare(self, 'controller_params', '{}', 'the params of a controller of the contract, a JSON '
+                         'object (--controller-param NAME=VALUE)')
         if playback:
             self.controller = PlaybackController(np.load(playback))
             name = f'playback {playback}'
         else:
             reference = reference_from_parameters(record, units, amplitude, list(window), dt)
-            self.controller = SignalBasedController(reference.acceleration, lin, settings)
+            if registry.is_builtin(kind):
+                self.controller = SignalBasedController(reference.acceleration, lin, settings)
+            else:
+                context = make_context(reference.acceleration, dt, ControllerModel(
+                    tuple(float(v) for v in lin.num_s), tuple(float(v) for v in lin.den_s), settings.model_delay),
+                    mode, json.loads(params), settings.highpass_hz)
+                self.controller = registry.make(kind, context)
             name = reference.name
-        peak = float(np.max(np.abs(self.controller.feedforward))) if self.controller.steps else 0.0
+        ff = np.asarray(self.controller.feedforward)
+        peak = float(np.max(np.abs(ff))) if ff.size else 0.0
         if peak > command_limit:
             raise ValueError(f'pre-flight: the prepared command of {name} peaks at {peak * 1e3:.1f} mm, beyond '
                              f'command_limit {command_limit * 1e3:.1f} mm: lower the amplitude')
         self._next = 0
         self._last_acc = 0.0
+        self._failed = False
         self._write = CONTROLLER_COMMAND.writer('controller').write     # CDR bytes in place (shake_table_graph.wire)
         self.pub = StepPublisher(self, ControllerCommand, COMMAND_TOPIC, step_qos())   # intra-process too
+        self.fault_pub = self.create_publisher(NodeFault, FAULT_TOPIC, latched_qos())
         self.run = answer_table_states(self, self.pub, self._on_state, 3, 'table_plant, scorer, recorder')
-        self.get_logger().info(f'nsbc_controller ready: {kind.upper()}, {name}, '
-                               f'{self.controller.steps} steps prepared, peak feed-forward '
-                               f'{abs(self.controller.feedforward).max() * 1e3:.1f} mm')
+        what = kind.upper() if registry.is_builtin(kind) else f'controller {kind}'
+        self.get_logger().info(f'nsbc_controller ready: {what}, {name}, {self.controller.steps} steps prepared'
+                               + (f', peak feed-forward {peak * 1e3:.1f} mm' if ff.size else ''))
 
     def _on_state(self, msg) -> None:
         """Answer one table state (a :data:`~shake_table_graph.wire.TABLE_STATE` view: step, acceleration, ...)."""
         k = msg.step
-        if k < self._next:
-            return
+        if k < self._next or self._failed:
+            return                                    # a duplicate (answered already), or the controller failed
         ctrl = self.controller
-        while self._next < k:                         # missing states: keep the filters in step
-            ctrl.update(self._next, self._last_acc)
-            self._next += 1
-        parts = ctrl.update(k, msg.acceleration)
+        try:
+            while self._next < k:                     # missing states: keep the filters in step
+                ctrl.update(self._next, self._last_acc)
+                self._next += 1
+            parts = ctrl.update(k, msg.acceleration, msg.displacement, msg.command, msg.disturbance)
+        except ControllerRuntimeError as err:
+            self._fault(k, str(err))
+            return
         self._next = k + 1
         self._last_acc = msg.acceleration
         # stamped now, the answer time: with the state's stamp it gives the hop latency
         self.pub.publish(self._write(self.run.tag, k, parts.command, parts.reference_acceleration, parts.feedforward,
                                      parts.feedback, parts.model_acceleration, parts.nonlinear_signal,
                                      parts.next_feedforward, msg.acceleration))
+
+
+    def _fault(self, step: int, reason: str) -> None:
+        """Stop answering and tell the plant, which trips the interlock with this reason."""
+        self._failed = True
+        self.get_logger().error(reason)
+        self.fault_pub.publish(NodeFault(run=self.run.tag, node=self.get_name(), step=step, reason=reason))
+
+    def destroy_node(self) -> None:
+        close = getattr(self.controller, 'close', None)
+        if close is not None:
+            close()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

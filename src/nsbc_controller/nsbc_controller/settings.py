@@ -9,7 +9,8 @@ from nsbc_controller.errors import ModelParameterError
 from shake_table_graph.schema import described, param
 from shake_table_paper.values import FEEDBACK_BAND_HZ, TABLE_DELAY
 
-#: ``ibc``: the inverse-model feed-forward alone; ``nsbc``: plus the nonlinear-signal feedback (paper Eq. 7-10).
+#: The built-in control laws: ``ibc``, the inverse-model feed-forward alone; ``nsbc``, plus the nonlinear-signal
+#: feedback (paper Eq. 7-10). Any other controller comes through ``nsbc_controller.registry``.
 CONTROLLERS = ('ibc', 'nsbc')
 #: Corner of the feed-forward's baseline high-pass [Hz] (``nsbc_controller.feedforward``).
 DEFAULT_HIGHPASS_HZ = 0.05
@@ -19,7 +20,8 @@ DEFAULT_HIGHPASS_HZ = 0.05
 class ControllerSettings:
     """Design choices of the controller (defaults: the paper's)."""
 
-    kind: str = param('nsbc', 'control law', choices=CONTROLLERS, name='controller')
+    kind: str = param('nsbc', 'control law: ibc or nsbc (built in), the name of an installed controller, or a '
+                      '.py file defining make_controller(context) (docs/controllers.md)', name='controller')
     model_delay: float = param(TABLE_DELAY, 'model delay tau_bar of the table', 's', 0.0, 1.0)
     transport_steps: int = 1                                      # steps from a state to its command
     feedback_band_hz: tuple[float, float] = FEEDBACK_BAND_HZ    # F_sigma's corners (two ROS parameters)
@@ -30,8 +32,8 @@ class ControllerSettings:
 
     def validate(self, dt: float) -> None:
         """Raise ModelParameterError for a setting outside its range."""
-        if self.kind not in CONTROLLERS:
-            raise ModelParameterError(f'controller must be one of {CONTROLLERS}, got {self.kind!r}')
+        if not isinstance(self.kind, str) or not self.kind:
+            raise ModelParameterError(f'controller must be a name or a .py file, got {self.kind!r}')
         if self.model_delay < 0.0 or abs(round(self.model_delay / dt) * dt - self.model_delay) > 1e-9:
             raise ModelParameterError(f'model delay must be a whole number >= 0 of {dt} s steps, '
                                       f'got {self.model_delay}')

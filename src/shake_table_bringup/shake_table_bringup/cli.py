@@ -64,8 +64,16 @@ def _case_options(p: argparse.ArgumentParser) -> None:
     p.add_argument('--structure', choices=STRUCTURES, default='nonlinear',
                    help='the paper\'s SDOF on the table: linear, or the Eq. 11 trilinear spring (default nonlinear)')
     _structure_model_option(p)
-    p.add_argument('--controller', choices=CONTROLLERS, default='nsbc',
-                   help='ibc (feed-forward only) or nsbc (plus nonlinear-signal feedback) (default nsbc)')
+    p.add_argument('--controller', default='nsbc', metavar='NAME|FILE.py',
+                   help=f'the table controller: {" or ".join(CONTROLLERS)} (built in: the feed-forward alone, or '
+                        'with the nonlinear-signal feedback), the name of a controller an installed package '
+                        'registers (entry-point group shake_table.controllers), or a .py file defining '
+                        'make_controller(context) (docs/controllers.md) (default nsbc)')
+    p.add_argument('--controller-param', action='append', default=[], metavar='NAME=VALUE',
+                   help='a parameter of a controller of the contract (its context.params), the value read as a '
+                        'YAML scalar; repeatable, after those of --controller-params')
+    p.add_argument('--controller-params', action='append', default=[], metavar='FILE.yaml',
+                   help='a YAML mapping of parameters of a controller of the contract; repeatable')
     p.add_argument('--actual', action='store_true', help=ACTUAL_HELP + ' (use it with --mode mounted)')
     p.add_argument('--model', metavar='MODEL.yaml',
                    help='controller linear model identified by shake-table sysid (default: Eq. 13 from the '

@@ -35,9 +35,13 @@ def case_from(args: argparse.Namespace, mode: str | None) -> Case:
         noise = SensorNoise(PAPER_NOISE.displacement_std, PAPER_NOISE.acceleration_std, args.noise_seed)
     else:
         noise = PAPER_NOISE
+    params = {}
+    if args.controller_param or args.controller_params:
+        from nsbc_controller.registry import parse_params
+        params = parse_params(args.controller_param, args.controller_params)
     case = Case(record=args.record, units=args.units, amplitude=args.amplitude,
                 window=tuple(args.window) if args.window else None, structure=args.structure,
-                controller=args.controller, mode=mode, noise=noise)
+                controller=args.controller, mode=mode, noise=noise, controller_params=params)
     if args.actual:
         case = on_actual_table(case)
     if getattr(args, 'structure_model', None):

@@ -12,9 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
+from nsbc_controller import registry
+from nsbc_controller.contract import ControllerContext, ControllerModel, make_context
+from nsbc_controller.errors import ControllerLoadError
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel, first_mode_model
 from nsbc_controller.records import GroundMotion, prepare_reference, read_record, synthetic_motion
-from nsbc_controller.settings import CONTROLLERS, ControllerSettings
+from nsbc_controller.settings import ControllerSettings
 from numerical_structure.model_file import StructureDefinition, read_structure_model
 from numerical_structure.sdof import StructureParameters
 from shake_table_experiment.choices import DT, MODE_HELP, MODES, STRUCTURES
@@ -39,7 +42,7 @@ class Case:
     amplitude: float = 1.0
     window: tuple[float, float] | None = None
     structure: str = 'nonlinear'
-    controller: str = 'nsbc'
+    controller: str = 'nsbc'               # ibc | nsbc | an installed controller's name | a .py file (registry)
     mode: str = 'mounted'
     noise: SensorNoise | None = PAPER_NOISE
     table: TableParameters = field(default_factory=TableParameters)
@@ -54,12 +57,16 @@ class Case:
     safety: SafetySettings = field(default_factory=SafetySettings)   # the plant's interlocks (graph runs)
     structure_file: str | None = None      # a shear_building YAML or an OpenSeesPy .py (with_structure_model)
     storey_every: int = 10                 # a structure file's StoreyResponse every this many steps (0 = none)
+    #: the ``params`` of a controller of the contract (``--controller-param``), as sorted (name, value) pairs
+    controller_params: tuple[tuple[str, object], ...] = ()
 
     def __post_init__(self) -> None:
         # One value per fact: the controller kind and the structure's linearity are ``controller`` and
         # ``structure``; the nested settings carry the same values, never others.
         if isinstance(self.settings, ControllerSettings) and self.settings.kind != self.controller:
             object.__setattr__(self, 'settings', replace(self.settings, kind=self.controller))
+        if isinstance(self.controller_params, dict):
+            object.__setattr__(self, 'controller_params', tuple(sorted(self.controller_params.items())))
         nonlinear = self.structure == 'nonlinear'
         if isinstance(self.structure_params, StructureParameters) and self.structure_params.nonlinear != nonlinear:
             object.__setattr__(self, 'structure_params', replace(self.structure_params, nonlinear=nonlinear))
@@ -68,8 +75,13 @@ class Case:
         """Raise CaseError naming the option and its allowed values."""
         if self.structure not in STRUCTURES:
             raise CaseError(f'structure must be one of {STRUCTURES}, got {self.structure!r}')
-        if self.controller not in CONTROLLERS:
-            raise CaseError(f'controller must be one of {CONTROLLERS}, got {self.controller!r}')
+        try:
+            registry.check(self.controller)
+        except ControllerLoadError as err:
+            raise CaseError(str(err)) from err
+        if self.controller_params and registry.is_builtin(self.controller):
+            raise CaseError(f'--controller-param is for a controller of the contract; {self.controller} takes its '
+                            'settings as options (--error-gain, ...)')
         if self.mode not in MODES:
             raise CaseError(f'mode must be one of {MODES}, got {self.mode!r}')
         if not 0.0 < self.amplitude <= 10.0:
@@ -113,6 +125,14 @@ class Case:
         if self.model_tf is not None:
             return DiscreteAccelerationModel(self.model_tf[0], self.model_tf[1], DT)
         return DiscreteAccelerationModel.from_physical(self.controller_model, DT)
+
+    def controller_context(self, reference: np.ndarray) -> ControllerContext:
+        """What a controller of the contract is made with for ``reference`` (docs/controllers.md)."""
+        lin = self.linear_model()             # G0d(s) as the built-ins use it (normalised: den[0] = 1)
+        model = ControllerModel(numerator=tuple(float(v) for v in lin.num_s),
+                                denominator=tuple(float(v) for v in lin.den_s), delay_s=self.settings.model_delay)
+        return make_context(reference, DT, model, self.mode, dict(self.controller_params),
+                            self.settings.highpass_hz)
 
     def ground_motion(self) -> GroundMotion:
         """The reference record as read (before resampling/scaling/windowing)."""

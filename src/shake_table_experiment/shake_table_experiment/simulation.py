@@ -16,7 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from metrics.scores import Scores, score
+from nsbc_controller import registry
+from nsbc_controller.contract import ContractController
 from nsbc_controller.controller import PlaybackController, SignalBasedController
+from nsbc_controller.errors import ControllerRuntimeError
 from numerical_structure.errors import StructureRuntimeError
 from numerical_structure.sdof import SDOFStructure
 from numerical_structure.structure import Structure
@@ -112,11 +115,15 @@ def build_structure(case: Case) -> tuple[Structure, VelocityFusion]:
     return structure, VelocityFusion(DT, case.velocity_switching_hz)
 
 
-def build_controller(case: Case, reference: np.ndarray) -> SignalBasedController | PlaybackController:
-    """The case's controller with its feed-forward prepared for ``reference`` (or the played-back command)."""
+def build_controller(case: Case, reference: np.ndarray) -> SignalBasedController | PlaybackController | \
+        ContractController:
+    """The case's controller for ``reference``: a built-in with its feed-forward prepared, a controller of the
+    contract made by its ``make_controller`` (``nsbc_controller.registry``), or the played-back command."""
     if case.playback is not None:
         return PlaybackController(np.load(case.playback))
-    return SignalBasedController(reference, case.linear_model(), case.controller_settings)
+    if registry.is_builtin(case.controller):
+        return SignalBasedController(reference, case.linear_model(), case.controller_settings)
+    return registry.make(case.controller, case.controller_context(reference))
 
 
 
@@ -243,7 +250,11 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
                 keep_storeys((plant.carried_response.drifts, plant.carried_response.storey_shears))
         if loop.state is not running:   # finished, or tripped on what the table did: nothing more is answered
             continue
-        parts = update(k, y.acceleration)
+        try:
+            parts = update(k, y.acceleration, y.displacement, rec.command, rec.disturbance)
+        except ControllerRuntimeError as err:     # as the graph's plant on the controller node's fault report
+            loop.trip(f'nsbc_controller failed at step {k}: {err}', EXIT_WATCHDOG, 0.0)
+            continue
         ff, fb = parts.feedforward, parts.feedback
         sigma_out[k] = parts.nonlinear_signal
         command_answer(k, parts.command, ff, parts.next_feedforward, fb, parts.nonlinear_signal)
@@ -252,6 +263,8 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
         if progress is not None and k % 1000 == 0:
             progress(k, n)
     wall = time.perf_counter() - t0
+    if isinstance(controller, ContractController):
+        controller.close()
     if nde:
         structure.close()
     elif plant.carried is not None:

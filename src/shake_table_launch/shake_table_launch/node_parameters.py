@@ -6,9 +6,12 @@ every node; the names and ranges are those the nodes declare (docs/parameters.md
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import yaml
+
+from nsbc_controller.registry import is_builtin, is_file
 
 from shake_table_experiment.case import Case
 from shake_table_graph.schema import parameter_values
@@ -67,6 +70,11 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
         controller.update(parameter_values(case.controller_model))
     if case.playback is not None:
         controller['playback'] = str(case.playback)
+    if not is_builtin(case.controller):
+        if is_file(case.controller):         # the node may start in another directory
+            controller['controller'] = str(Path(case.controller).resolve())
+        controller['mode'] = case.mode
+        controller['controller_params'] = json.dumps(dict(case.controller_params))
     params = {'table_plant': plant, 'nsbc_controller': controller,
               'scorer': {'controller': case.controller},
               'recorder': {'bag_path': str(bag_path), 'mode': 'nde' if case.mode == 'nde' else 'mounted'}}

@@ -1,0 +1,241 @@
+"""Your own table controller (nsbc_controller.contract, .registry): the contract, the three ways in, the built-ins
+re-expressed through it (the same bits), and controllers that misbehave."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nsbc_controller import registry
+from nsbc_controller.contract import ContractController, ControllerModel, make_context, parse_answer
+from nsbc_controller.errors import ControllerLoadError, ControllerRuntimeError
+from nsbc_controller.feedforward import integrated_reference
+from shake_table_experiment.case import Case
+from shake_table_experiment.errors import CaseError
+from shake_table_experiment.simulation import simulate
+
+pytestmark = pytest.mark.unit
+
+EXAMPLES = Path(__file__).resolve().parents[1] / 'examples' / 'controllers'
+SHORT = (0.0, 12.0)
+SERIES = ('acceleration', 'displacement', 'command', 'feedforward', 'feedback', 'disturbance', 'nonlinear_signal',
+          'drift', 'restoring_force')
+
+
+@pytest.mark.parametrize('mode', ['mounted', 'nde'])
+@pytest.mark.parametrize('builtin', ['nsbc', 'ibc'])
+def test_the_plugin_form_of_a_builtin_gives_its_numbers_to_the_last_bit(builtin: str, mode: str) -> None:
+    case = Case(window=SHORT, mode=mode, controller=builtin)
+    plugin = simulate(Case(window=SHORT, mode=mode, controller=str(EXAMPLES / f'{builtin}_plugin.py')))
+    native = simulate(case)                      # the compiled loop
+    assert plugin.status == native.status == 'finished'
+    for name in SERIES:
+        np.testing.assert_array_equal(getattr(plugin, name), getattr(native, name), err_msg=name)
+    assert (plugin.scores.s_t, plugin.scores.s_f) == (native.scores.s_t, native.scores.s_f)
+
+
+def test_plugin_parameters_reach_the_context(tmp_path: Path) -> None:
+    with_gain = simulate(Case(window=SHORT, mode='nde', controller=str(EXAMPLES / 'nsbc_plugin.py'),
+                              controller_params={'error_gain': 0.3}))
+    from dataclasses import replace
+    native = Case(window=SHORT, mode='nde')
+    native = simulate(replace(native, settings=replace(native.settings, error_gain=0.3)))
+    np.testing.assert_array_equal(with_gain.command, native.command)
+
+
+def _write(tmp_path: Path, name: str, body: str) -> str:
+    path = tmp_path / name
+    path.write_text(body)
+    return str(path)
+
+
+HOLD = '''
+def make_controller(context):
+    class Hold:
+        def update(self, step, state):
+            return {value}
+    return Hold()
+'''
+
+
+def test_a_controller_answering_a_float_drives_the_table_and_the_context_is_the_runs(tmp_path: Path) -> None:
+    seen = {}
+    path = _write(tmp_path, 'feedforward_only.py', '''
+import numpy as np
+SEEN = {}
+def make_controller(context):
+    SEEN.update(dt=context.dt, steps=context.steps, mode=context.mode, params=dict(context.params),
+                delay=context.model.delay_s, den=context.model.denominator,
+                writable=context.reference_acceleration.flags.writeable)
+    d = context.reference_displacement
+    class Follow:
+        def update(self, step, state):
+            assert state.step == step
+            return float(d[step + 1]) if step + 1 < d.size else 0.0
+    return Follow()
+''')
+    result = simulate(Case(window=(0.0, 4.0), mode='nde', controller=path, controller_params={'gain': 2}))
+    assert result.status == 'finished'
+    module = next(m for name, m in __import__('sys').modules.items() if name.startswith('shake_table_controller_'
+                                                                                       'feedforward_only'))
+    seen = module.SEEN
+    assert seen['dt'] == 0.001 and seen['steps'] == 4000 and seen['mode'] == 'nde'
+    assert seen['params'] == {'gain': 2} and seen['delay'] == 0.004 and seen['den'][0] == 1.0
+    assert seen['writable'] is False
+    # the reference displacement as command: the table follows (S_t well above what no command gives)
+    assert result.scores.s_t > 50.0
+    np.testing.assert_array_equal(result.feedforward, result.command)   # a float answer counts as feed-forward
+
+
+def test_integrated_reference_is_the_velocity_and_displacement_of_a_sine() -> None:
+    dt, f = 0.001, 1.5
+    t = np.arange(20_000) * dt
+    w = 2 * np.pi * f
+    window = np.sin(np.pi * t / t[-1]) ** 2                  # starts and ends at rest
+    acc = -w ** 2 * np.sin(w * t) * window
+    vel, disp = integrated_reference(acc, dt)
+    # against a trapezoidal double integration of the same acceleration (the high-pass at 0.05 Hz leaves 1.5 Hz)
+    v_ref = np.concatenate([[0.0], np.cumsum(0.5 * (acc[1:] + acc[:-1]) * dt)])
+    d_ref = np.concatenate([[0.0], np.cumsum(0.5 * (v_ref[1:] + v_ref[:-1]) * dt)])
+    mid = slice(5000, 15000)
+    np.testing.assert_allclose(vel[mid], v_ref[mid] - v_ref[mid].mean() + vel[mid].mean(), atol=0.02 * w)
+    np.testing.assert_allclose(disp[mid], d_ref[mid] - np.polyval(np.polyfit(t[mid], d_ref[mid], 1), t[mid])
+                               + np.polyval(np.polyfit(t[mid], disp[mid], 1), t[mid]), atol=0.02)
+    assert abs(vel[0]) < 1e-12 and abs(disp[0]) < 1e-12          # at rest at step 0
+
+
+@pytest.mark.parametrize('answer, expected', [
+    (0.25, (0.25, 0.25, 0.0, {})),
+    ({'command': 0.3, 'feedback': 0.1}, (0.3, 0.3 - 0.1, 0.1, {})),
+    ({'command': 0.3, 'feedforward': 0.25, 'feedback': 0.05, 'gain': 2.0}, (0.3, 0.25, 0.05, {'gain': 2.0})),
+    (np.float64(0.1), (0.1, 0.1, 0.0, {})),
+], ids=['float', 'command-and-feedback', 'parts-and-a-diagnostic', 'numpy-float'])
+def test_an_answer_is_read_into_its_parts(answer, expected) -> None:
+    command, feedforward, feedback, diagnostics = parse_answer(answer, 'x')
+    assert (command, feedforward, feedback) == pytest.approx(expected[:3])
+    assert diagnostics == expected[3]
+
+
+@pytest.mark.parametrize('answer, message', [
+    (float('nan'), 'the answer is nan, not a finite number'),
+    ({'feedback': 0.1}, 'the answer has no "command"'),
+    ('0.1', 'the answer is str'),
+    ({'command': 0.1, 'gain': float('inf')}, '"gain" is inf'),
+    (None, 'the answer is NoneType'),
+], ids=['nan', 'no-command', 'a-string', 'an-infinite-diagnostic', 'none'])
+def test_a_malformed_answer_names_the_controller_and_the_step(answer, message) -> None:
+    with pytest.raises(ControllerRuntimeError, match=message):
+        parse_answer(answer, 'mine.py at step 7')
+
+
+@pytest.mark.parametrize('body, message', [
+    ('raise RuntimeError("no licence")', 'raised on import: RuntimeError: no licence'),
+    ('x = 1', 'defines no make_controller'),
+    ('def make_controller(context):\n    raise ValueError("bad gain")', 'make_controller raised ValueError: bad gain'),
+    ('def make_controller(context):\n    return None', 'make_controller returned None'),
+    ('def make_controller(context):\n    return 3', 'returned int, which has no update'),
+], ids=['raises-on-import', 'no-make-controller', 'make-controller-raises', 'returns-none', 'no-update'])
+def test_a_controller_that_cannot_be_made_is_a_clear_error_naming_the_file(tmp_path: Path, body: str,
+                                                                           message: str) -> None:
+    path = _write(tmp_path, 'broken.py', body + '\n')
+    with pytest.raises(ControllerLoadError, match=message) as err:
+        simulate(Case(window=(0.0, 1.0), mode='nde', controller=path))
+    assert path in str(err.value)
+
+
+@pytest.mark.parametrize('value, reason', [
+    ('float("nan") if step == 1500 else 0.0', 'at step 1500: the answer is nan'),
+    ('(1 / 0) if step == 1500 else 0.0', 'raised at step 1500: ZeroDivisionError'),
+], ids=['nan-mid-run', 'raises-mid-run'])
+def test_a_controller_that_fails_mid_run_trips_the_interlock_with_its_reason(tmp_path: Path, value: str,
+                                                                             reason: str) -> None:
+    path = _write(tmp_path, 'fails.py', HOLD.format(value=value))
+    result = simulate(Case(window=(0.0, 3.0), mode='nde', controller=path))
+    assert result.status == 'aborted' and result.exit_code == 5
+    assert 'nsbc_controller failed at step 1500' in result.reason and reason in result.reason, result.reason
+    assert path in result.reason
+    assert result.steps == 1501 and result.ramp_displacement.size > 0      # the ramp to neutral follows
+
+
+def test_every_command_of_a_plugin_passes_the_interlocks(tmp_path: Path) -> None:
+    path = _write(tmp_path, 'wild.py', HOLD.format(value='0.5 if step > 100 else 0.0'))
+    result = simulate(Case(window=(0.0, 2.0), mode='nde', controller=path))
+    assert result.status == 'aborted' and 'command' in result.reason, result.reason
+
+
+@pytest.mark.parametrize('controller, message', [
+    ('missing.py', 'controller file missing.py not found'),
+    ('pid', "controller 'pid' is not known: the names are ibc, nsbc"),
+], ids=['missing-file', 'unknown-name'])
+def test_an_unknown_controller_is_refused_before_anything_runs(controller: str, message: str) -> None:
+    with pytest.raises(CaseError, match=message):
+        Case(controller=controller).validate()
+
+
+def test_a_builtin_refuses_plugin_parameters() -> None:
+    with pytest.raises(CaseError, match='--controller-param is for a controller of the contract'):
+        Case(controller='nsbc', controller_params={'gain': 1.0}).validate()
+
+
+def test_an_installed_package_registers_a_controller_by_entry_point(tmp_path: Path,
+                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """What pip does for a package with [project.entry-points."shake_table.controllers"]: a dist-info beside
+    the module, found by importlib.metadata on sys.path."""
+    (tmp_path / 'lab_ctrl.py').write_text(HOLD.format(value='0.0'))
+    info = tmp_path / 'lab_ctrl-1.0.dist-info'
+    info.mkdir()
+    (info / 'METADATA').write_text('Metadata-Version: 2.1\nName: lab-ctrl\nVersion: 1.0\n')
+    (info / 'entry_points.txt').write_text('[shake_table.controllers]\nlab_hold = lab_ctrl:make_controller\n')
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert registry.installed()['lab_hold'] == 'lab_ctrl:make_controller'
+    assert 'lab_hold' in registry.names()
+    result = simulate(Case(window=(0.0, 1.0), mode='nde', controller='lab_hold'))
+    assert result.status == 'finished' and not np.any(result.command)
+
+
+@pytest.mark.parametrize('pairs, files, expected', [
+    (['gain=0.5', 'on=true', 'name=tvc', 'n=3'], [], {'gain': 0.5, 'on': True, 'name': 'tvc', 'n': 3}),
+    (['gain=2'], ['gain: 1.0\nwindow: 200\n'], {'gain': 2, 'window': 200}),
+], ids=['scalars', 'a-file-then-a-pair'])
+def test_controller_parameters_are_yaml_scalars(tmp_path: Path, pairs, files, expected) -> None:
+    paths = []
+    for i, text in enumerate(files):
+        paths.append(str(tmp_path / f'p{i}.yaml'))
+        Path(paths[-1]).write_text(text)
+    assert registry.parse_params(pairs, paths) == expected
+
+
+@pytest.mark.parametrize('pair, message', [('gain', 'expected NAME=VALUE'), ('g=[1, 2]', 'must be a scalar')],
+                         ids=['no-value', 'a-list'])
+def test_a_malformed_controller_parameter_is_refused(pair: str, message: str) -> None:
+    with pytest.raises(ControllerLoadError, match=message):
+        registry.parse_params([pair])
+
+
+def test_the_contract_adapter_reports_the_optional_methods() -> None:
+    calls = []
+
+    class Full:
+        def initial_command(self):
+            return 0.001
+
+        def update(self, step, state):
+            return {'command': 0.002, 'nonlinear_signal': 0.5}
+
+        def reset(self):
+            calls.append('reset')
+
+        def close(self):
+            calls.append('close')
+    context = make_context(np.ones(10), 0.001, ControllerModel((1.0,), (1.0, 2.0, 3.0), 0.004), 'nde')
+    adapter = ContractController(Full(), context, 'full')
+    assert adapter.initial_commands() == [0.001]
+    parts = adapter.update(3, 0.1, 0.0, 0.0, 0.0)
+    assert (parts.command, parts.nonlinear_signal, parts.reference_acceleration) == (0.002, 0.5, 1.0)
+    adapter.reset()
+    adapter.close()
+    assert calls == ['reset', 'close'] and adapter.diagnostic_names == ('nonlinear_signal',)
+    assert math.isclose(parts.feedforward, 0.002)
