@@ -5,12 +5,12 @@
 For each core with a compiled step (the SDOF structure on its hold integrator and Eq. 11 spring, the Eq. 6 fusion,
 the NSBC controller, the table with the paper's SDOF mounted, the interlocks' fast path): the time of one step in
 Python and in its kernel (the package's ``_kernels`` module over 40 000 steps, the state read once), medians of
-``--repeat`` runs side by side, each on a fresh core (and the offline loop composing them, on the Kobe case, medians
-of at least 30 runs); the kernel's time includes reading the state and handing it
-back (for the controller: its prepared feed-forward and reference, 40 000 values each). Then the build: the time to compile each kernel module with the project's flags
-(``discrete_time.kernel_build.extension_args``, setuptools' ``build_ext`` into a temporary directory, one compiler
-process per module as colcon runs it), and the compiler it used. Prints a table; numbers scale with the machine's
-speed (``platform_probe.speed``, measured before and after).
+``--repeat`` runs side by side, each on a fresh core (and the offline loop composing them, on the Kobe case,
+medians of at least 30 runs); the kernel's time includes reading the state and handing it back (for the controller:
+its prepared feed-forward and reference, 40 000 values each). Then the build: the time to compile each kernel
+module with the project's flags (``discrete_time.kernel_build.extension_args``, setuptools' ``build_ext`` into a
+temporary directory, one compiler process per module as colcon runs it), and the compiler it used. Prints a table;
+numbers scale with the machine's speed (``platform_probe.speed``, measured before and after).
 """
 
 from __future__ import annotations
@@ -153,8 +153,9 @@ def main() -> None:
     loop_s, loop_steps = whole_loop(max(args.repeat, 30))
     builds = build_times()
     after = speed()['loop_ns_per_iteration']
-    print(f'machine: {platform.machine()}, Python {platform.python_version()}, compiler {sysconfig.get_config_var("CC")}, '
-          f'speed probe {before:.1f} ns before, {after:.1f} after; {STEPS} steps, medians of {args.repeat}')
+    print(f'machine: {platform.machine()}, Python {platform.python_version()}, compiler '
+          f'{sysconfig.get_config_var("CC")}, speed probe {before:.1f} ns before, {after:.1f} after; {STEPS} steps, '
+          f'medians of {args.repeat}')
     print(f'{"core":55s} {"Python [ns/step]":>17s} {"kernel [ns/step]":>17s} {"ratio":>7s}')
     for name, py, kc in rows:
         print(f'{name:55s} {py:17.0f} {kc:17.0f} {py / kc:6.0f}x')

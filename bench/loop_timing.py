@@ -2,11 +2,14 @@
 
     scripts/bench bench/loop_timing.py [--duration S] [--json FILE]
     scripts/bench bench/loop_timing.py --baseline REV [--rounds N] [--duration S]
+    scripts/bench bench/loop_timing.py --controllers nsbc examples/controllers/nsbc_plugin.py [--rounds N]
 
 Configurations: one process per node vs composed in one process, each with rclpy's EventsExecutor (used by
 the nodes) and with SingleThreadedExecutor (the baseline). With ``--baseline REV``: the default launch (grouped)
 of this checkout and of REV (built in a temporary directory, bench/baseline.py), measured in turn, ``--rounds``
-runs each, medians and their ratio; the loop process's CPU per step is ``cpu_s['loop']`` / steps. Case: the
+runs each, medians and their ratio; the loop process's CPU per step is ``cpu_s['loop']`` / steps. With
+``--controllers A B ...``: the default launch of this checkout with each controller (a name or a file, the first
+the reference of the ratio), in turn, ``--rounds`` runs each. Case: the
 default run (built-in motion, nonlinear structure, NSBC, NDE, wall clock). Every figure comes from the run's bag (``summary.json``). Before each
 configuration the machine's Python speed is measured (``platform_probe.speed``, ns per loop iteration): on the
 shared development machine it has varied 2-5x within an hour, and every figure of the graph moves with it.
@@ -42,10 +45,12 @@ COLUMNS = [('speed_ns', 'speed ns', '.0f'), ('mean_rate_hz', 'rate Hz', '.2f'), 
            ('hop_controller_p99_ms', 'ctl p99', '.3f'), ('lost_messages', 'lost', 'd')]
 
 
-def measure(launch: str, duration: float, out: Path) -> dict:
+def measure(launch: str, duration: float, out: Path, controller: str = 'nsbc') -> dict:
     """One wall-clock run of the default case in ``launch``: the summary's timing, CPU and steps."""
     # The timing is measured, not guarded: a watchdog of 100 s lets every configuration run its course.
     case = Case(mode='nde', safety=replace(SafetySettings(), watchdog_steps=100_000))
+    if controller != 'nsbc':
+        case = replace(case, controller=controller)
     speed_ns = speed(repeat=3)['loop_ns_per_iteration']
     s = run_graph(case, out, clock='wall', launch=launch, duration=duration).summary
     return ({k: s.get(k) for k, _, _ in COLUMNS} | {'speed_ns': speed_ns, 'cpu_s': s.get('cpu_s'),
@@ -95,6 +100,37 @@ def compare(revs: list[str], rounds: int, duration: float, json_path: str | None
                                               indent=2))
 
 
+def compare_controllers(controllers: list[str], rounds: int, duration: float, json_path: str | None) -> None:
+    """The default launch with each of ``controllers``, in turn, ``rounds`` runs each; the ratio is each one's
+    figure over the first's."""
+    from baseline import median
+    runs: dict[str, list[dict]] = {c: [] for c in controllers}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(rounds):
+            for j, controller in enumerate(controllers):
+                r = measure('grouped', duration, Path(tmp) / f'{i}-{j}', controller)
+                runs[controller].append(r)
+                print(f'round {i + 1}/{rounds} {Path(controller).name}: {r["status"]}, loop CPU '
+                      f'{1e6 * r["cpu_s"]["loop"] / r["steps"]:.0f} us/step, late {r["late_steps"]}, '
+                      f'lost {r["lost_messages"]}, p99 {r["period_p99_ms"]:.3f} ms', file=sys.stderr, flush=True)
+    print(f'machine: {os.cpu_count()} cores, {platform.machine()}, Python {platform.python_version()}; default '
+          f'launch (grouped), default case (built-in motion, NDE, wall clock), {duration:g} s, medians of {rounds} '
+          f'runs each, measured in turn')
+    names = [Path(c).name for c in controllers]
+    print(f'{"":22s}' + ''.join(f'{n:>22s}' for n in names) + ''.join(f'{"ratio " + str(k + 2):>9s}'
+                                                                       for k in range(len(names) - 1)))
+    table = {}
+    for name, get, fmt in BASELINE_ROWS:
+        values = [median([get(r) for r in runs[c]]) for c in controllers]
+        ratios = [v / values[0] if values[0] else float('nan') for v in values[1:]]
+        table[name] = {c: v for c, v in zip(controllers, values)}
+        print(f'{name:22s}' + ''.join(f'{format(v, fmt):>22s}' for v in values) + ''.join(f'{q:9.2f}'
+                                                                                         for q in ratios))
+    if json_path:
+        Path(json_path).write_text(json.dumps({'controllers': controllers, 'rounds': rounds, 'table': table,
+                                               'runs': runs}, indent=2))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=20.0, help='seconds per configuration')
@@ -102,6 +138,8 @@ def main() -> None:
     parser.add_argument('--baseline', metavar='REV', nargs='+',
                         help='compare the default launch with these revisions (the ratio: over the first)')
     parser.add_argument('--rounds', type=int, default=3, help='--baseline: runs of each side (default 3)')
+    parser.add_argument('--controllers', metavar='NAME|FILE', nargs='+',
+                        help='compare the default launch with these controllers (the ratio: over the first)')
     parser.add_argument('--one', metavar='LAUNCH', help=argparse.SUPPRESS)    # one run, for --baseline
     args = parser.parse_args()
     if args.one:
@@ -110,6 +148,9 @@ def main() -> None:
         return
     if args.baseline:
         compare(args.baseline, args.rounds, args.duration, args.json)
+        return
+    if args.controllers:
+        compare_controllers(args.controllers, args.rounds, args.duration, args.json)
         return
     results = {}
     with tempfile.TemporaryDirectory() as tmp:

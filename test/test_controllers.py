@@ -239,3 +239,21 @@ def test_the_contract_adapter_reports_the_optional_methods() -> None:
     adapter.close()
     assert calls == ['reset', 'close'] and adapter.diagnostic_names == ('nonlinear_signal',)
     assert math.isclose(parts.feedforward, 0.002)
+
+
+def test_a_campaign_takes_controller_files_relative_to_it_and_runs_them_again_when_they_change(tmp_path: Path) -> None:
+    from shake_table_studies.campaign import file_matrix, run_campaign
+    (tmp_path / 'ctl').mkdir()
+    plugin = tmp_path / 'ctl' / 'mine.py'
+    plugin.write_text((EXAMPLES / 'nsbc_plugin.py').read_text())
+    spec = tmp_path / 'campaign.yaml'
+    spec.write_text('window: [0, 3]\nmode: nde\ncases:\n  - {controller: nsbc}\n'
+                    '  - {controller: ctl/mine.py, controller_params: {error_gain: 0.0}}\n')
+    items = file_matrix(spec)
+    assert [i.case_id for i in items] == ['100pct-nonlinear-nsbc-nde-simulate', '100pct-nonlinear-mine-nde-simulate']
+    assert items[1].case.controller == str(plugin.resolve())
+    first = run_campaign(items, tmp_path / 'c', jobs=1)
+    assert first[0]['S_t'] == first[1]['S_t'] and first[0]['S_f'] == first[1]['S_f']
+    plugin.write_text(plugin.read_text().replace("KIND = 'nsbc'", "KIND = 'ibc'"))   # the file changed
+    second = run_campaign(file_matrix(spec), tmp_path / 'c', jobs=1)
+    assert second[0]['S_t'] == first[0]['S_t'] and second[1]['S_t'] < first[1]['S_t']   # run again, as IBC

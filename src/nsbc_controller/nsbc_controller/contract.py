@@ -22,7 +22,7 @@ acceleration, displacement, command, disturbance) -> CommandParts``), checking e
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -101,6 +101,7 @@ class TableStateView:
 
 
 def _number(value: object, what: str, where: str) -> float:
+    """``value`` as a finite float; ControllerRuntimeError naming ``what`` (a field, or the answer) otherwise."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise ControllerRuntimeError(f'{where}: {what} is {type(value).__name__} {value!r}, not a number')
     v = float(value)
@@ -109,16 +110,34 @@ def _number(value: object, what: str, where: str) -> float:
     return v
 
 
-def parse_answer(answer: object, where: str) -> tuple[float, float, float, dict[str, float]]:
+def parse_answer(answer: object, where: str | Callable[[], str]) -> tuple[float, float, float, dict[str, float]]:
     """``(command, feedforward, feedback, diagnostics)`` of one answer (a float or a mapping with ``command``; the
     feed-forward part defaults to what is not feedback); ControllerRuntimeError naming ``where`` (the controller
-    and the step) for anything else."""
-    if not isinstance(answer, Mapping):
+    and the step, or a callable that tells them: made only for the message) for anything else."""
+    if type(answer) is float and answer - answer == 0.0:   # a finite float: the command alone
+        return answer, answer, 0.0, {}
+    try:
+        return _parse(answer, where if isinstance(where, str) else '')
+    except ControllerRuntimeError:
+        if isinstance(where, str):
+            raise
+        return _parse(answer, where())                      # again, to say where
+
+
+def _parse(answer: object, where: str) -> tuple[float, float, float, dict[str, float]]:
+    if type(answer) is not dict and not isinstance(answer, Mapping):
         command = _number(answer, 'the answer', where)
         return command, command, 0.0, {}
     if 'command' not in answer:
         raise ControllerRuntimeError(f'{where}: the answer has no "command" (it has {sorted(answer)})')
-    values = {str(k): _number(v, f'"{k}"', where) for k, v in answer.items()}
+    values = dict(answer)
+    try:            # at 1 kHz: all finite floats (their sum is a finite float) pass as they are
+        total = sum(values.values())
+        fast = type(total) is float and total - total == 0.0 and bool not in map(type, values.values())
+    except (TypeError, ValueError):
+        fast = False
+    if not fast:
+        values = {k if type(k) is str else str(k): _number(v, f'"{k}"', where) for k, v in answer.items()}
     command = values.pop('command')
     feedback = values.pop('feedback', 0.0)
     # without a feed-forward part, what is not feedback is: a late answer is then stood in for by this command
@@ -189,12 +208,12 @@ class ContractController:
             answer = self._update(step, state)
         except Exception as err:
             raise ControllerRuntimeError(f'{self.name} raised at step {step}: {type(err).__name__}: {err}') from err
-        cmd, ff, fb, diagnostics = parse_answer(answer, f'{self.name} at step {step}')
+        cmd, ff, fb, diagnostics = parse_answer(answer, lambda: f'{self.name} at step {step}')
         if self.diagnostic_names is None:
             self.diagnostic_names = tuple(diagnostics)
         ref = self._ref
-        return CommandParts(command=cmd, feedforward=ff, feedback=fb,
-                            reference_acceleration=ref[step] if step < len(ref) else 0.0,
-                            model_acceleration=diagnostics.get('model_acceleration', 0.0),
-                            nonlinear_signal=diagnostics.get('nonlinear_signal', 0.0),
-                            next_feedforward=diagnostics.get('next_feedforward', ff))
+        if diagnostics:
+            get = diagnostics.get
+            return CommandParts(cmd, ff, fb, ref[step] if step < len(ref) else 0.0, get('model_acceleration', 0.0),
+                                get('nonlinear_signal', 0.0), get('next_feedforward', ff))
+        return CommandParts(cmd, ff, fb, ref[step] if step < len(ref) else 0.0, 0.0, 0.0, ff)

@@ -43,6 +43,11 @@ def is_file(spec: str) -> bool:
     return spec.endswith('.py')
 
 
+def label(spec: str) -> str:
+    """A controller's short name, for case ids, tables and titles: a file's stem, else the name."""
+    return Path(spec).stem if is_file(spec) else spec
+
+
 def installed() -> dict[str, str]:
     """The controllers installed packages register (:data:`ENTRY_POINT_GROUP`): name -> ``module:attribute``."""
     return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from nsbc_controller.registry import is_builtin, is_file, label
 from numerical_structure.errors import StructureError
 from numerical_structure.sdof import StructureParameters
 from shake_table_experiment.case import Case, with_structure_model
@@ -44,8 +45,8 @@ from shake_table_paper.results import TABLES
 from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
 
 RUNNERS = ('simulate', 'lockstep', 'wall')
-CASE_KEYS = {'amplitude', 'structure', 'controller', 'mode', 'runner', 'window', 'record', 'units', 'noise',
-             'structure_model'}
+CASE_KEYS = {'amplitude', 'structure', 'controller', 'controller_params', 'mode', 'runner', 'window', 'record',
+             'units', 'noise', 'structure_model'}
 
 
 @dataclass(frozen=True)
@@ -63,7 +64,7 @@ class CampaignCase:
         """Directory name of the case."""
         if self.name:
             return self.name
-        return (f'{int(round(self.case.amplitude * 100))}pct-{self.label}-{self.case.controller}-'
+        return (f'{int(round(self.case.amplitude * 100))}pct-{self.label}-{label(self.case.controller)}-'
                 f'{self.case.mode}-{self.runner}')
 
     @property
@@ -104,6 +105,11 @@ def paper_matrix(name: str, record: str | None = None) -> list[CampaignCase]:
     raise CaseError(f'unknown matrix {name!r}: use table1, table2, table3 or a YAML file')
 
 
+def controller_text(spec: str) -> str:
+    """A controller as a table names it: IBC, NSBC, or a plug-in's name or file stem."""
+    return spec.upper() if is_builtin(spec) else label(spec)
+
+
 def file_matrix(path: Path) -> list[CampaignCase]:
     """Cases of a campaign YAML file (see the module docstring)."""
     try:
@@ -127,6 +133,11 @@ def file_matrix(path: Path) -> list[CampaignCase]:
         window = spec.pop('window', None)
         noise = spec.pop('noise', True)
         model_file = spec.pop('structure_model', None)
+        controller = spec.get('controller')
+        if isinstance(controller, str) and is_file(controller) and not Path(controller).is_absolute():
+            spec['controller'] = str((path.parent / controller).resolve())   # relative to the campaign file
+        if not isinstance(spec.get('controller_params', {}), dict):
+            raise CaseError(f'{path}: case {i}: controller_params must be a mapping of names to values')
         if 'amplitude' in spec:
             spec['amplitude'] = float(spec['amplitude'])
         case = Case(window=tuple(float(v) for v in window) if window else None, **spec)
@@ -209,7 +220,8 @@ def describe_result(item: CampaignCase, result: dict) -> dict:
 
 def case_key(item: CampaignCase) -> str:
     """The content of a case: a SHA-256 of the case as its ``case.json`` writes it, the runner, the study's
-    parameters and the content of every file it reads (the record, a structure file, a played command).
+    parameters and the content of every file it reads (the record, a structure file, a played command, a
+    controller file).
 
     A campaign rerun into the same directory keeps a case only when its key is the same: a case with the same id
     but another seed's draws, another record or an edited record file is run again.
@@ -218,9 +230,9 @@ def case_key(item: CampaignCase) -> str:
 
     from shake_table_experiment.case import case_to_json
     case = item.case
-    files = {name: _file_digest(path) for name, path in (('record', case.record), ('structure_file',
-                                                                                    case.structure_file),
-                                                         ('playback', case.playback)) if path}
+    read = (('record', case.record), ('structure_file', case.structure_file), ('playback', case.playback),
+            ('controller', case.controller if is_file(case.controller) else None))
+    files = {name: _file_digest(path) for name, path in read if path}
     doc = {'case': case_to_json(case), 'runner': item.runner, 'params': [list(p) for p in item.params],
            'files': files}
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
@@ -380,8 +392,8 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
     table = [('amplitude', 'structure', 'controller', 'mode', 'runner', 'S_f', 'S_t', 'paper_S_f', 'paper_S_t')]
     for r in rows:
         p = ref(r)
-        lines.append(f"| {100 * r['amplitude']:g} % | {r['label']} | {r['controller'].upper()} | {r['mode']} | "
-                     f"{r['runner']} | {score_text(r['S_f'])} / {score_text(r['S_t'])}"
+        lines.append(f"| {100 * r['amplitude']:g} % | {r['label']} | {controller_text(r['controller'])} | "
+                     f"{r['mode']} | {r['runner']} | {score_text(r['S_f'])} / {score_text(r['S_t'])}"
                      f"{'' if r['status'] == 'finished' else ' (' + r['status'] + ')'} | "
                      f"{f'{p[0]:.2f} / {p[1]:.2f}' if p else '-'} |")
         table.append((r['amplitude'], r['label'], r['controller'], r['mode'], r['runner'], score_text(r['S_f'], '.4f'),
@@ -393,7 +405,7 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, 2, figsize=(12, 0.5 * len(rows) + 2.5), sharey=True)
-    labels = [f"{100 * r['amplitude']:g} % {r['label']} {r['controller'].upper()}" for r in rows]
+    labels = [f"{100 * r['amplitude']:g} % {r['label']} {controller_text(r['controller'])}" for r in rows]
     y = np.arange(len(rows))
     for ax, key, idx in ((axes[0], 'S_f', 0), (axes[1], 'S_t', 1)):
         ax.barh(y - 0.2, [np.nan if r[key] is None else r[key] for r in rows], height=0.4, color='tab:blue',

@@ -42,7 +42,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from nsbc_controller.settings import CONTROLLERS
+from nsbc_controller.errors import ControllerLoadError
+from nsbc_controller.registry import check, is_file, label, names
 from shake_table_studies.campaign import RUNNERS, CampaignCase, kobe_record, score_text
 from shake_table_experiment.case import Case
 from shake_table_experiment.choices import DT, MODES, STRUCTURES
@@ -102,8 +103,9 @@ class Study:
             (self.structure in STRUCTURES, f'structure must be one of {STRUCTURES}, got {self.structure!r}'),
             (self.mode in MODES, f'mode must be one of {MODES}, got {self.mode!r}'),
             (self.runner in RUNNERS, f'runner must be one of {RUNNERS}, got {self.runner!r}'),
-            (bool(self.controllers) and set(self.controllers) <= set(CONTROLLERS),
-             f'controllers must be a non-empty list of {CONTROLLERS}, got {list(self.controllers)}'),
+            (bool(self.controllers) and all(_known_controller(c) for c in self.controllers),
+             f'controllers must be a non-empty list of {", ".join(names())} or .py files defining '
+             f'make_controller (that exist), got {list(self.controllers)}'),
             (set(self.sigma) <= set(DEFAULT_SIGMA),
              f'sigma: unknown parameter(s) {sorted(set(self.sigma) - set(DEFAULT_SIGMA))}; allowed: '
              f'{sorted(DEFAULT_SIGMA)}'),
@@ -120,6 +122,14 @@ class Study:
         for ok, message in checks:
             if not ok:
                 raise CaseError(f'{where}: {message}')
+
+
+def _known_controller(spec: object) -> bool:
+    try:
+        check(spec)
+    except ControllerLoadError:
+        return False
+    return True
 
 
 def read_study(path: Path) -> Study:
@@ -149,6 +159,9 @@ def read_study(path: Path) -> Study:
     for key in ('record', 'records'):      # relative to the study file
         if spec.get(key) and not Path(spec[key]).is_absolute():
             spec[key] = str(path.parent / spec[key])
+    if 'controllers' in spec:              # a controller file relative to the study file
+        spec['controllers'] = tuple(str((path.parent / c).resolve()) if isinstance(c, str) and is_file(c)
+                                    and not Path(c).is_absolute() else c for c in spec['controllers'])
     try:
         study = Study(kind=kind, **spec)
     except TypeError as err:
@@ -206,7 +219,7 @@ def _robustness(study: Study, nominal: Case) -> list[CampaignCase]:
                                                                   delta12=p['delta12'])))
         for controller in study.controllers:
             out.append(CampaignCase(replace(case, controller=controller), study.runner, f'sample {i}',
-                                    name=f'robustness-s{i:05d}-{controller}',
+                                    name=f'robustness-s{i:05d}-{label(controller)}',
                                     params=(('sample', i), *p.items())))
     return out
 
@@ -220,7 +233,7 @@ def _delay_mismatch(study: Study, nominal: Case) -> list[CampaignCase]:
             for controller in study.controllers:
                 out.append(CampaignCase(replace(case, controller=controller), study.runner,
                                         f'tau {tau_ms} ms, tau_bar {bar_ms} ms',
-                                        name=f'delay-tau{tau_ms:03d}ms-bar{bar_ms:03d}ms-{controller}',
+                                        name=f'delay-tau{tau_ms:03d}ms-bar{bar_ms:03d}ms-{label(controller)}',
                                         params=(('table_delay_ms', tau_ms), ('model_delay_ms', bar_ms),
                                                 ('mismatch_ms', bar_ms - tau_ms))))
     return out
@@ -247,7 +260,7 @@ def _records(study: Study) -> list[CampaignCase]:
                 case = replace(case, noise=None)
             for controller in study.controllers:
                 out.append(CampaignCase(replace(case, controller=controller), study.runner, path.stem,
-                                        name=f'{_slug(path.stem)}-{int(round(amplitude * 100))}pct-{controller}',
+                                        name=f'{_slug(path.stem)}-{int(round(amplitude * 100))}pct-{label(controller)}',
                                         params=(('record', path.name),)))
     return out
 
