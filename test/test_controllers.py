@@ -257,3 +257,8 @@ def test_a_campaign_takes_controller_files_relative_to_it_and_runs_them_again_wh
     plugin.write_text(plugin.read_text().replace("KIND = 'nsbc'", "KIND = 'ibc'"))   # the file changed
     second = run_campaign(file_matrix(spec), tmp_path / 'c', jobs=1)
     assert second[0]['S_t'] == first[0]['S_t'] and second[1]['S_t'] < first[1]['S_t']   # run again, as IBC
+
+
+def test_an_external_controller_runs_in_the_graph_only() -> None:
+    with pytest.raises(CaseError, match='--controller external is a node of your own answering in the graph'):
+        simulate(Case(window=(0.0, 1.0), mode='nde', controller='external'))

@@ -3,6 +3,9 @@ gives the offline simulation, and one that fails mid-run is the interlock's, wit
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -52,3 +55,49 @@ def make_controller(context):
     run = read_run(outcome.out_dir / 'bag')
     assert run.topics['/controller/command'].steps.size == 1500          # every answer up to the fault
     assert run.topics['/table/state'].steps.size >= 1501
+
+
+def _external_node(run_dir: Path, *args: str) -> subprocess.Popen:
+    """The example external controller, waiting (bounded) for the run's context to appear in ``run_dir``."""
+    return subprocess.Popen([sys.executable, str(EXAMPLES / 'external_node.py'), '--run', str(run_dir), '--wait',
+                             '60', '--timeout', '120', *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+
+
+@pytest.mark.graph
+def test_an_external_controller_node_answers_a_run_as_its_plugin_form_does(tmp_path: Path) -> None:
+    """--controller external starts no controller; the example node (plain rclpy, the project's messages only)
+    reads the run's context, answers every state, and gives the scores of its plug-in form offline."""
+    run_dir = tmp_path / 'run'
+    node = _external_node(run_dir)
+    try:
+        case = Case(mode='nde', window=SHORT, controller='external')
+        outcome = run_graph(case, run_dir, clock='lockstep', launch='grouped')
+        out, _ = node.communicate(timeout=60)
+    finally:
+        node.kill()
+    plugin = simulate(Case(mode='nde', window=SHORT, controller=str(EXAMPLES / 'displacement_tracking.py')))
+    s = outcome.summary
+    assert s['status'] == 'finished' and s['lost_messages'] == 0, (s, out)
+    assert abs(s['S_t'] - plugin.scores.s_t) < 1e-9 and abs(s['S_f'] - plugin.scores.s_f) < 1e-9
+    assert 'answered 6000 states' in out, out
+    context = json.loads((run_dir / 'controller_context.json').read_text())
+    assert context['run_id'] == s['run_id'] and context['steps'] == 6000
+    assert (run_dir / 'reference.csv').read_text().count('\n') == 6001
+
+
+@pytest.mark.graph
+def test_two_command_publishers_are_refused_before_the_table_moves(tmp_path: Path) -> None:
+    run_dir = tmp_path / 'run'
+    nodes = [_external_node(run_dir, '--name', name, '--readers', '1') for name in ('mine', 'forgotten')]
+    try:
+        outcome = run_graph(Case(mode='nde', window=(0.0, 2.0), controller='external'), run_dir, clock='lockstep',
+                            launch='grouped')
+    finally:
+        for node in nodes:
+            node.kill()
+            node.wait(timeout=30)
+    s = outcome.summary
+    assert s['exit_code'] == 4, s
+    assert '2 nodes publish /controller/command (/forgotten, /mine)' in s['reason'], s['reason']
+    assert not s.get('steps'), s

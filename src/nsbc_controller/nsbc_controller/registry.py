@@ -10,7 +10,9 @@
       [project.entry-points."shake_table.controllers"]
       my_controller = "my_package.controller:make_controller"
 
-- a ``.py`` file that defines ``make_controller(context)``.
+- a ``.py`` file that defines ``make_controller(context)``;
+- ``external``: no controller node is started; a node of the user's, in any language, answers on the command
+  topic (the protocol: docs/controllers.md "An external controller node").
 
 Importable without numpy (the command line's ``--help`` lists the names).
 """
@@ -31,11 +33,18 @@ from nsbc_controller.settings import CONTROLLERS
 ENTRY_POINT_GROUP = 'shake_table.controllers'
 #: What a controller file must define.
 FACTORY = 'make_controller'
+#: ``--controller external``: the run waits for a node of the user's to answer.
+EXTERNAL = 'external'
 
 
 def is_builtin(spec: str) -> bool:
     """Whether ``spec`` names a built-in controller (``ibc``, ``nsbc``)."""
     return spec in CONTROLLERS
+
+
+def is_external(spec: str) -> bool:
+    """Whether ``spec`` asks for an external controller node (``--controller external``)."""
+    return spec == EXTERNAL
 
 
 def is_file(spec: str) -> bool:
@@ -55,14 +64,14 @@ def installed() -> dict[str, str]:
 
 def names() -> list[str]:
     """Every controller name ``--controller`` takes: the built-ins and the installed ones."""
-    return list(CONTROLLERS) + sorted(set(installed()) - set(CONTROLLERS))
+    return list(CONTROLLERS) + sorted(set(installed()) - set(CONTROLLERS) - {EXTERNAL}) + [EXTERNAL]
 
 
 def check(spec: str) -> None:
     """ControllerLoadError unless ``spec`` is a built-in, an installed name or an existing ``.py`` file."""
     if not isinstance(spec, str) or not spec:
         raise ControllerLoadError(f'controller must be a name ({", ".join(names())}) or a .py file, got {spec!r}')
-    if is_builtin(spec):
+    if is_builtin(spec) or is_external(spec):
         return
     if is_file(spec):
         if not Path(spec).is_file():
@@ -99,8 +108,9 @@ def _load_file(path: Path) -> Callable:
 
 def factory(spec: str) -> Callable:
     """The ``make_controller`` of a controller file or an installed name (not of a built-in)."""
-    if is_builtin(spec):
-        raise ControllerLoadError(f'{spec} is a built-in controller: it is built by the experiment, not a plug-in')
+    if is_builtin(spec) or is_external(spec):
+        raise ControllerLoadError(f'{spec} is not a plug-in: the experiment builds it (or, external, a node of '
+                                  'the user\'s answers)')
     if is_file(spec):
         return _load_file(Path(spec))
     for ep in entry_points(group=ENTRY_POINT_GROUP):

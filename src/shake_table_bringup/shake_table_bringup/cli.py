@@ -67,8 +67,9 @@ def _case_options(p: argparse.ArgumentParser) -> None:
     p.add_argument('--controller', default='nsbc', metavar='NAME|FILE.py',
                    help=f'the table controller: {" or ".join(CONTROLLERS)} (built in: the feed-forward alone, or '
                         'with the nonlinear-signal feedback), the name of a controller an installed package '
-                        'registers (entry-point group shake_table.controllers), or a .py file defining '
-                        'make_controller(context) (docs/controllers.md) (default nsbc)')
+                        'registers (entry-point group shake_table.controllers), a .py file defining '
+                        'make_controller(context), or external (run: no controller node is started; a node of '
+                        'yours answers, docs/controllers.md) (default nsbc)')
     p.add_argument('--controller-param', action='append', default=[], metavar='NAME=VALUE',
                    help='a parameter of a controller of the contract (its context.params), the value read as a '
                         'YAML scalar; repeatable, after those of --controller-params')

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from nsbc_controller.registry import is_external
 from numerical_structure.velocity import VelocityFusion
 from shake_table_experiment.case import Case
 from shake_table_experiment.choices import DT
@@ -26,7 +27,8 @@ class Preflight:
     peak_command_time: float    # when it occurs [s]
     command_bound: float        # the bound it was checked against [m]
     warnings: tuple[str, ...] = ()   # what the user should know before the table moves
-    #: the prepared reference and the controller built for it, not stepped: ``simulate`` takes them as they are
+    #: the prepared reference and the controller built for it (None: external), not stepped: ``simulate`` takes
+    #: them as they are
     prepared: tuple[np.ndarray, object] | None = field(default=None, repr=False, compare=False)
 
 
@@ -72,8 +74,9 @@ def preflight(case: Case, duration: float | None = None) -> Preflight:
     motion = case.reference()
     reference = motion.acceleration
     steps = int(reference.size) if duration is None else min(int(reference.size), int(round(duration / DT)))
-    controller = build_controller(case, reference)      # validates the settings, builds K_sigma and the ff
-    ff = np.asarray(controller.feedforward)[:steps]
+    # validates the settings, builds K_sigma and the ff; an external controller is a node started by its user
+    controller = None if is_external(case.controller) else build_controller(case, reference)
+    ff = np.asarray(controller.feedforward)[:steps] if controller is not None else np.zeros(0)
     i = int(np.argmax(np.abs(ff))) if ff.size else 0
     peak = float(abs(ff[i])) if ff.size else 0.0
     bound = min(limits['command'].bound, case.stroke)

@@ -123,6 +123,9 @@ def build_controller(case: Case, reference: np.ndarray) -> SignalBasedController
         return PlaybackController(np.load(case.playback))
     if registry.is_builtin(case.controller):
         return SignalBasedController(reference, case.linear_model(), case.controller_settings)
+    if registry.is_external(case.controller):
+        raise CaseError('--controller external is a node of your own answering in the graph: it runs with '
+                        'shake-table run (offline, give the controller as a .py file defining make_controller)')
     return registry.make(case.controller, case.controller_context(reference))
 
 

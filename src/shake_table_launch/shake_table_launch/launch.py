@@ -25,15 +25,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from metrics.bag import estimate_bag_bytes
+from nsbc_controller.registry import is_external
 from shake_table_experiment.case import Case
 from shake_table_experiment.choices import DT
 from shake_table_experiment.domain import DomainLock
 from shake_table_experiment.errors import CaseError
-from shake_table_launch.node_parameters import graph_parameters, write_params
 from shake_table_experiment.outputs import OutputLock, check_free_space, check_new_run_dir, mark_directory
 from shake_table_experiment.preflight import preflight
-from shake_table_launch.run_summary import END_FILE, holds_states, run_exit_code, summarize_run
 from shake_table_graph.registry import NODES
+from shake_table_graph.topics import COMMAND_TOPIC
+from shake_table_launch.node_parameters import graph_parameters, write_params
+from shake_table_launch.run_summary import END_FILE, holds_states, run_exit_code, summarize_run
 
 CLOCKS = ('wall', 'lockstep')
 LAUNCHES = ('processes', 'composed', 'grouped')
@@ -137,6 +139,9 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     check_free_space(out, estimate_bag_bytes(steps + ramp, case.mode, storeys, case.storey_every),
                      f"the run's bag ({steps} steps and the ramp's {ramp})")
     run_id = run_id or new_run_id()
+    external = is_external(case.controller)
+    if external:        # the user's node needs the time to be started by hand
+        peer_timeout = max(peer_timeout, EXTERNAL_WAIT_S)
     # Another command writing into this directory, or another run on this domain: refused here, before anything
     # is written; what the directory holds is checked once it is held.
     with OutputLock(out, 'run', run_id), DomainLock(run_id, out):
@@ -150,6 +155,13 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         params_file = out / 'params.yaml'
         write_params(params, params_file)
         nodes = [spec.name for spec in NODES if spec.name in params]
+        if external:
+            nodes.remove('nsbc_controller')
+            write_controller_context(case, checked.prepared[0], out, run_id, clock)
+            print(f'external  waiting up to {peer_timeout:g} s for your controller node to answer on '
+                  f'{COMMAND_TOPIC} (run {run_id}): start it now, e.g. python examples/controllers/external_node.py '
+                  f'--run {out} (its context: {out}/controller_context.json, {out}/reference.csv; '
+                  'docs/controllers.md)', file=sys.stderr, flush=True)
         if launch in ('processes', 'grouped'):
             supervision = _run_processes(nodes, params_file, progress, run_id, peer_timeout, realtime,
                                          grouped=launch == 'grouped', live=live)
@@ -172,6 +184,35 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         summary['bag_removed'] = 'no step ran'
     write_summary(out, summary)
     return RunOutcome(summary=summary, exit_codes=codes, out_dir=out)
+
+
+#: How long a run with ``--controller external`` waits for the user's node to match [s].
+EXTERNAL_WAIT_S = 120.0
+#: The format tag of ``controller_context.json``.
+CONTEXT_FORMAT = 'shake-table-controller-context/1'
+
+
+def write_controller_context(case: Case, reference, out: Path, run_id: str, clock: str) -> None:
+    """What an external controller node is made with (the contract's context, docs/controllers.md), as files of
+    the run directory: ``controller_context.json`` (the run, its tag, the period, the model, the mode, the params,
+    the topics) and ``reference.csv`` (step, acceleration, velocity, displacement, exact decimal floats). The JSON
+    is written last, whole (renamed into place): a node that sees it can read both."""
+    from shake_table_graph.topics import STATE_TOPIC, STATUS_TOPIC, run_tag
+    context = case.controller_context(reference)
+    rows = zip(range(context.steps), context.reference_acceleration.tolist(), context.reference_velocity.tolist(),
+               context.reference_displacement.tolist())
+    with open(out / 'reference.csv', 'w') as f:
+        f.write('step,acceleration_m_s2,velocity_m_s,displacement_m\n')
+        f.writelines(f'{k},{a!r},{v!r},{d!r}\n' for k, a, v, d in rows)
+    doc = {'format': CONTEXT_FORMAT, 'run_id': run_id, 'run_tag': run_tag(run_id), 'clock': clock,
+           'dt': context.dt, 'steps': context.steps, 'mode': context.mode,
+           'model': {'numerator': list(context.model.numerator), 'denominator': list(context.model.denominator),
+                     'delay_s': context.model.delay_s},
+           'params': dict(context.params), 'reference': 'reference.csv',
+           'topics': {'state': STATE_TOPIC, 'command': COMMAND_TOPIC, 'status': STATUS_TOPIC}}
+    tmp = out / 'controller_context.json.tmp'
+    tmp.write_text(json.dumps(doc, indent=1))
+    tmp.replace(out / 'controller_context.json')
 
 
 def write_summary(out: Path, summary: dict) -> None:

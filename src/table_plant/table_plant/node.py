@@ -279,6 +279,14 @@ class TablePlantNode(Node):
                            time.perf_counter())
             self._emit()
             return
+        commanders = self.cmd_sub.get_publisher_count()
+        if commanders > 1:        # two controllers would drive one table: never mixed, refused before it moves
+            names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                           for i in self.get_publishers_info_by_topic(COMMAND_TOPIC))
+            self.loop.trip(f'{commanders} nodes publish {COMMAND_TOPIC} ({", ".join(names)}): a run takes one '
+                           'controller; stop the others', EXIT_PEERS, time.perf_counter())
+            self._emit()
+            return
         missing = self._missing_peers()
         if missing:
             self._settle_until = None
