@@ -101,3 +101,21 @@ def test_two_command_publishers_are_refused_before_the_table_moves(tmp_path: Pat
     assert s['exit_code'] == 4, s
     assert '2 nodes publish /controller/command (/forgotten, /mine)' in s['reason'], s['reason']
     assert not s.get('steps'), s
+
+
+@pytest.mark.wallclock
+def test_an_external_controller_node_holds_a_wall_clock_run(tmp_path: Path) -> None:
+    """On the 1 kHz wall clock the example node answers from a process of its own (rclpy's default executor,
+    normal priority): the run finishes with every message in the bag; late answers are counted, not fatal."""
+    run_dir = tmp_path / 'run'
+    node = _external_node(run_dir)
+    try:
+        outcome = run_graph(Case(mode='nde', window=(0.0, 4.0), controller='external'), run_dir, clock='wall',
+                            launch='grouped')
+        out, _ = node.communicate(timeout=60)
+    finally:
+        node.kill()
+    s = outcome.summary
+    assert s['status'] == 'finished' and s['lost_messages'] == 0, (s, out)
+    assert 'answered 4000 states' in out, out
+    assert s['late_steps'] < 400, s['late_steps']      # a tenth: the answers come within the period
