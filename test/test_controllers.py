@@ -262,3 +262,50 @@ def test_a_campaign_takes_controller_files_relative_to_it_and_runs_them_again_wh
 def test_an_external_controller_runs_in_the_graph_only() -> None:
     with pytest.raises(CaseError, match='--controller external is a node of your own answering in the graph'):
         simulate(Case(window=(0.0, 1.0), mode='nde', controller='external'))
+
+
+def _example(name: str):
+    from nsbc_controller.registry import factory
+    factory(str(EXAMPLES / name))           # loaded as the run loads it
+    return next(m for key, m in __import__('sys').modules.items()
+                if key.startswith(f'shake_table_controller_{Path(name).stem}_'))
+
+
+def test_the_tvc_feed_forward_is_the_bare_tables_exact_inverse() -> None:
+    """For Eq. 1, 1 / G0d = 1 + (c0 / k0) s + (m0 / k0) s^2 exactly; with the delay, e^{s tau} adds tau, tau^2 / 2."""
+    tvc, ats = _example('tvc.py'), _example('ats.py')
+    m0, c0, k0, tau = 120.0, 4000.0, 3.0e5, 0.004
+    q = tvc.low_frequency_inverse([k0], [m0, c0, k0])
+    np.testing.assert_allclose(q, (1.0, c0 / k0, m0 / k0), rtol=1e-12)
+    a = ats.delayed_inverse([k0], [m0, c0, k0], tau)
+    np.testing.assert_allclose(a, (1.0, c0 / k0 + tau, m0 / k0 + tau * c0 / k0 + tau ** 2 / 2), rtol=1e-12)
+
+
+@pytest.mark.parametrize('name', ['tvc.py', 'ats.py'])
+def test_the_example_controllers_from_the_literature_beat_ibc_on_kobe_in_the_nde(name: str, kobe_ns) -> None:
+    """On JMA Kobe NS (80 %, the case they were tuned on: docs/controllers.md) they beat IBC and stay below NSBC;
+    on the built-in synthetic motion, richer above 10 Hz, their second-order inverse does not (docs)."""
+    case = dict(mode='nde', record=str(kobe_ns), window=(0.0, 40.0), amplitude=0.8)
+    ibc, nsbc = simulate(Case(**case, controller='ibc')), simulate(Case(**case, controller='nsbc'))
+    result = simulate(Case(**case, controller=str(EXAMPLES / name)))
+    assert result.status == 'finished'
+    assert ibc.scores.s_t + 10.0 < result.scores.s_t < nsbc.scores.s_t, (ibc.scores, result.scores, nsbc.scores)
+
+
+def test_the_ats_adapts_within_its_bounds_and_without_a_step_in_the_command() -> None:
+    ats = _example('ats.py')
+    case = Case(mode='nde', window=(0.0, 12.0), amplitude=0.8)
+    ref = case.reference().acceleration
+    context = case.controller_context(ref)
+    controller = ats.make_controller(context)
+    result = simulate(Case(mode='nde', window=(0.0, 12.0), amplitude=0.8, controller=str(EXAMPLES / 'ats.py')))
+    # offline again, by hand, to look at the coefficients: the states of the run above
+    for k in range(result.steps - 1):
+        from nsbc_controller.contract import TableStateView
+        controller.update(k, TableStateView(k, result.displacement[k], result.acceleration[k], result.command[k],
+                                            result.disturbance[k]))
+    assert controller.fits > 10
+    for value, (lo, hi) in zip(controller.a, controller.bounds):
+        assert lo <= value <= hi
+    assert controller.a != list(controller.initial)
+    assert float(np.max(np.abs(np.diff(result.command)))) / 0.001 < 2.5      # below the command-rate limit
