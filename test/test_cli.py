@@ -53,6 +53,20 @@ def test_script_simulate_with_kobe(kobe_ns):
 
 
 @pytest.mark.unit
+def test_script_simulate_with_a_controller_file(kobe_ns):
+    """The README's own-controller command, through scripts/shake-table, on 20 s of Kobe at 50 %."""
+    proc = subprocess.run([str(ROOT / 'scripts' / 'shake-table'), 'simulate', '--mode', 'nde', '--controller',
+                           'examples/controllers/tvc.py', '--controller-param', 'kp=1.0', '--record', str(kobe_ns),
+                           '--amplitude', '0.5', '--window', '0', '20', '--json'], capture_output=True, text=True,
+                          timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data['status'] == 'finished' and data['S_t'] > 90.0, data
+    assert data['settings']['controller'] == 'examples/controllers/tvc.py'
+    assert data['settings']['controller_params'] == [['kp', 1.0]]
+
+
+@pytest.mark.unit
 def test_help_explains_commands():
     proc = subprocess.run([sys.executable, '-m', 'shake_table_bringup.cli', 'simulate', '--help'],
                           capture_output=True, text=True, timeout=60)

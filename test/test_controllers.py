@@ -3,6 +3,7 @@ re-expressed through it (the same bits), and controllers that misbehave."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -309,3 +310,60 @@ def test_the_ats_adapts_within_its_bounds_and_without_a_step_in_the_command() ->
         assert lo <= value <= hi
     assert controller.a != list(controller.initial)
     assert float(np.max(np.abs(np.diff(result.command)))) / 0.001 < 2.5      # below the command-rate limit
+
+
+def test_the_benchmark_runs_every_controller_on_the_same_cases(kobe_ns) -> None:
+    from shake_table_studies.benchmark import benchmark_matrix, controllers_of, group_of
+    controllers = controllers_of([str(EXAMPLES / 'tvc.py'), 'nsbc'])
+    assert controllers == ['ibc', 'nsbc', str(EXAMPLES / 'tvc.py')]
+    items = benchmark_matrix(controllers, samples=3, seed=5, record=str(kobe_ns))
+    ids = [i.case_id for i in items]
+    assert len(set(ids)) == len(ids)
+    per = {g: [i for i in items if group_of(i.case_id) == g] for g in ('table2', 'robustness', 'delay', 'shear3')}
+    assert {g: len(v) for g, v in per.items()} == {'table2': 18, 'robustness': 9, 'delay': 15, 'shear3': 3}
+    assert all(i.case.mode == 'nde' for i in items)
+    # the same robustness draws for every controller
+    draws = {}
+    for i in per['robustness']:
+        draws.setdefault(i.case_id.split('-')[1], set()).add(i.params)
+    assert all(len(v) == 1 for v in draws.values())
+
+
+@pytest.mark.parametrize('controllers, message', [
+    (['external'], 'runs in the graph only'),
+    (['pid'], "controller 'pid' is not known"),
+], ids=['external', 'unknown'])
+def test_the_benchmark_refuses_what_it_cannot_run(controllers, message) -> None:
+    from shake_table_studies.benchmark import controllers_of
+    with pytest.raises(CaseError, match=message):
+        controllers_of(controllers)
+
+
+def test_the_scorecard_counts_trips_and_failures_and_summarises_the_finished() -> None:
+    from shake_table_studies.benchmark import scorecard
+    rows = [{'id': 'table2-50pct-linear-x', 'controller': 'x.py', 'status': 'finished', 'S_t': 90.0, 'S_f': 95.0,
+             'J3_peak_error_pct': 10.0},
+            {'id': 'table2-80pct-linear-x', 'controller': 'x.py', 'status': 'finished', 'S_t': 80.0, 'S_f': 85.0,
+             'J3_peak_error_pct': 30.0},
+            {'id': 'table2-100pct-linear-x', 'controller': 'x.py', 'status': 'aborted', 'S_t': 10.0, 'S_f': 20.0},
+            {'id': 'shear3-80pct-x', 'controller': 'x.py', 'status': 'failed', 'S_t': None, 'S_f': None}]
+    card = scorecard(rows)['x.py']
+    assert (card['table2']['cases'], card['table2']['finished'], card['table2']['tripped']) == (3, 2, 1)
+    assert card['table2']['S_t mean'] == 85.0 and card['table2']['S_t min'] == 80.0
+    assert card['table2']['J3_peak_error_pct max'] == 30.0
+    assert card['shear3']['failed'] == 1 and card['shear3']['S_t mean'] is None
+
+
+def test_the_benchmark_command_writes_its_scorecard(tmp_path: Path, kobe_ns, capsys) -> None:
+    from shake_table_bringup.cli import main
+    out = tmp_path / 'bench'
+    code = main(['benchmark', '--controller', str(EXAMPLES / 'tvc.py'), '--groups', 'delay', '--record',
+                 str(kobe_ns), '--jobs', '2', '--out', str(out)])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert '| tvc | 5 | 5 | 0 | 0 |' in text and '| NSBC | 5 | 5 | 0 | 0 |' in text, text
+    card = json.loads((out / 'scorecard.json').read_text())
+    assert set(card['scorecard']) == {'ibc', 'nsbc', str(EXAMPLES / 'tvc.py')}
+    assert (out / 'scorecard.png').stat().st_size > 10_000
+    row = card['cases'][0]
+    assert {'J1_delay_ms', 'J2_rms_error_pct', 'J3_peak_error_pct', 'peak_command_mm'} <= set(row)

@@ -266,16 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help='the part of each record that runs [s], for a study or every case of a campaign file '
                             '(default: the study\'s - 0-40 s of Kobe; the whole of each record for records - or '
                             'each case\'s own); the paper matrices run their 0-40 s and refuse it')
-    engine = p.add_argument_group('engine', 'where the cases run (dask.distributed)')
-    engine.add_argument('--jobs', type=int, metavar='N',
-                        help='worker processes of the local cluster (default: one per core)')
-    engine.add_argument('--scheduler', metavar='ADDRESS',
-                        help='run on the cluster of a running "dask scheduler" (tcp://host:8786) instead; graph '
-                             'cases need workers started with --resources ros_graph=1')
-    engine.add_argument('--scheduler-file', metavar='FILE', help='the same, by the scheduler\'s --scheduler-file')
-    engine.add_argument('--wall-jobs', type=int, default=1, metavar='N',
-                        help='wall-clock graph cases in flight at once (default 1: a wall-clock graph needs the '
-                             'cores of its machine to hold the 1 kHz tick)')
+    _engine_options(p)
     p.add_argument('--runner', choices=('simulate', 'lockstep', 'wall'),
                    help='override how every case runs: simulate (offline), lockstep (the graph, deterministic), '
                         'wall (the graph at 1 kHz) (default: each case\'s own, as the matrix says)')
@@ -287,6 +278,31 @@ def build_parser() -> argparse.ArgumentParser:
     _structure_model_option(p)
     p.set_defaults(handler='cmd_campaign')
 
+    p = sub.add_parser('benchmark', help='examine table controllers side by side: IBC, NSBC and yours',
+                       description='The standard examination of table controllers, offline on the campaign engine '
+                                   '(Dask, resumable): IBC and NSBC beside every --controller, on the paper\'s '
+                                   'Table 2 grid in NDE form (JMA Kobe NS 50/80/100 %%, linear and nonlinear), '
+                                   'the robustness draws (--samples, seeded: the same draws for every controller), '
+                                   'a model-delay sweep and the yielding 3-storey building (shear3.yaml). Writes '
+                                   'OUT/scorecard.md, scorecard.json, scorecard.png and OUT/cases/<id>/ '
+                                   '(docs/controllers.md).',
+                       epilog='exit status: 0 every case finished; 2 an option or file error; 3 a case did not '
+                              'finish (an interlock trip, a failed controller: see scorecard.md)')
+    p.add_argument('--controller', action='append', default=[], metavar='NAME|FILE.py',
+                   help='a controller to examine beside IBC and NSBC (repeatable): an installed name or a .py file '
+                        'defining make_controller(context)')
+    p.add_argument('--samples', type=int, default=50, metavar='N',
+                   help='robustness draws per controller (default 50)')
+    p.add_argument('--seed', type=int, default=1, metavar='S', help='seed of the robustness draws (default 1)')
+    p.add_argument('--groups', nargs='+', metavar='GROUP', default=['table2', 'robustness', 'delay', 'shear3'],
+                   help='the groups to run: table2 robustness delay shear3 (default all)')
+    p.add_argument('--record', metavar='FILE', help='JMA Kobe NS record (default: '
+                                                    '../shared/data/records/kobe_jma_1995/RSN1106_KOBE_KJM000.AT2)')
+    p.add_argument('--out', required=True, metavar='DIR',
+                   help='benchmark directory: DIR/cases/<case>/ and the scorecard; an existing one is resumed')
+    _engine_options(p)
+    p.set_defaults(handler='cmd_benchmark')
+
     p = sub.add_parser('report', help='compare runs side by side, and campaigns (HTML and markdown)',
                        description='One self-contained HTML page (figures embedded) and a markdown summary of '
                                    'the runs, with the paper\'s values where a run is one of the paper\'s cases; '
@@ -295,6 +311,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--out', required=True, metavar='DIR', help='output directory: report.html and report.md')
     p.set_defaults(handler='cmd_report')
     return parser
+
+
+def _engine_options(p: argparse.ArgumentParser) -> None:
+    """Where the cases of a campaign or a benchmark run (dask.distributed)."""
+    engine = p.add_argument_group('engine', 'where the cases run (dask.distributed)')
+    engine.add_argument('--jobs', type=int, metavar='N',
+                        help='worker processes of the local cluster (default: one per core)')
+    engine.add_argument('--scheduler', metavar='ADDRESS',
+                        help='run on the cluster of a running "dask scheduler" (tcp://host:8786) instead; graph '
+                             'cases need workers started with --resources ros_graph=1')
+    engine.add_argument('--scheduler-file', metavar='FILE', help='the same, by the scheduler\'s --scheduler-file')
+    engine.add_argument('--wall-jobs', type=int, default=1, metavar='N',
+                        help='wall-clock graph cases in flight at once (default 1: a wall-clock graph needs the '
+                             'cores of its machine to hold the 1 kHz tick)')
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -170,6 +170,39 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    """IBC, NSBC and the named controllers on the benchmark's cases, offline on the campaign engine; the
+    scorecard."""
+    import time
+    from pathlib import Path
+
+    from shake_table_experiment.outputs import OutputLock, refuse_other_kind
+    from shake_table_studies.benchmark import benchmark_matrix, controllers_of, write_scorecard
+    from shake_table_studies.campaign import controller_text, progress_printer, run_campaign
+    if args.samples < 1:
+        raise CaseError(f'--samples must be a whole number >= 1, got {args.samples}')
+    controllers = controllers_of(args.controller)
+    items = benchmark_matrix(controllers, args.samples, args.seed, args.record, tuple(args.groups))
+    check_output_dir(args.out)
+    out = Path(args.out)
+    refuse_other_kind(out, 'campaign')
+    t0 = time.monotonic()
+    with OutputLock(out, 'campaign', 'benchmark'):
+        print(f'benchmark {", ".join(controller_text(c) for c in controllers)}: {len(items)} cases '
+              f'({", ".join(args.groups)}) on '
+              + (f'the cluster of {args.scheduler or args.scheduler_file}' if args.scheduler or args.scheduler_file
+                 else f'a local cluster of {args.jobs or _cores()} worker process(es)') + f', into {out}/',
+              flush=True)
+        rows = run_campaign(items, out, jobs=args.jobs, progress=progress_printer(), scheduler=args.scheduler,
+                            scheduler_file=args.scheduler_file, wall_jobs=args.wall_jobs, writer=write_scorecard)
+    print((out / 'scorecard.md').read_text(), end='')
+    print(f'written   {out}/scorecard.md, scorecard.json, scorecard.png ({time.monotonic() - t0:.0f} s)')
+    failed = [r for r in rows if r['status'] != 'finished']
+    for r in failed[:5]:
+        print(f"not finished: {r['id']}: {r['status']}: {r.get('error') or r.get('reason') or ''}", file=sys.stderr)
+    return 3 if failed else 0
+
+
 def cmd_campaign(args: argparse.Namespace) -> int:
     """A matrix of cases or a study on the campaign engine, resumable, tabulated."""
     from dataclasses import replace

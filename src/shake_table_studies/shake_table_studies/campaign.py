@@ -165,8 +165,22 @@ def run_one(item: CampaignCase, out_dir: Path) -> dict:
     if item.runner == 'simulate':
         from shake_table_experiment.simulation import simulate
         r = simulate(item.case)
-        return {'S_f': r.scores.s_f, 'S_t': r.scores.s_t, 'status': r.status, 'reason': r.reason, 'steps': r.steps}
+        return {'S_f': r.scores.s_f, 'S_t': r.scores.s_t, 'status': r.status, 'reason': r.reason, 'steps': r.steps,
+                'exit_code': r.exit_code, **tracking(r)}
     return _run_graph_case(item, out_dir)
+
+
+def tracking(result) -> dict:
+    """What a benchmark scores beside S_t and S_f (``shake_table_studies.benchmark``): the RTHS benchmark's J1-J3
+    on the table acceleration (``metrics.tracking``), the peak command and command rate."""
+    from metrics.tracking import tracking_criteria
+    from shake_table_experiment.choices import DT
+    if result.steps < 2 or not np.any(result.reference):
+        return {}
+    j = tracking_criteria(result.reference, result.acceleration, DT)
+    return {'J1_delay_ms': j.delay_ms, 'J2_rms_error_pct': j.rms_error_pct, 'J3_peak_error_pct': j.peak_error_pct,
+            'peak_command_mm': 1e3 * float(np.max(np.abs(result.command))),
+            'peak_command_rate_m_s': float(np.max(np.abs(np.diff(result.command)))) / DT}
 
 
 #: A graph case's run may take this long beyond five times its duration before it is killed (its own supervisor
