@@ -272,14 +272,16 @@ def _example(name: str):
                 if key.startswith(f'shake_table_controller_{Path(name).stem}_'))
 
 
-def test_the_tvc_feed_forward_is_the_bare_tables_exact_inverse() -> None:
-    """For Eq. 1, 1 / G0d = 1 + (c0 / k0) s + (m0 / k0) s^2 exactly; with the delay, e^{s tau} adds tau, tau^2 / 2."""
-    tvc, ats = _example('tvc.py'), _example('ats.py')
+def test_the_models_inverse_series_is_the_bare_tables_exact_inverse() -> None:
+    """For Eq. 1, 1 / G0d = 1 + (c0 / k0) s + (m0 / k0) s^2 exactly; with the delay, e^{s tau} adds tau, tau^2 / 2;
+    the fourth term of the bare table's inverse is 0."""
     m0, c0, k0, tau = 120.0, 4000.0, 3.0e5, 0.004
-    q = tvc.low_frequency_inverse([k0], [m0, c0, k0])
-    np.testing.assert_allclose(q, (1.0, c0 / k0, m0 / k0), rtol=1e-12)
-    a = ats.delayed_inverse([k0], [m0, c0, k0], tau)
-    np.testing.assert_allclose(a, (1.0, c0 / k0 + tau, m0 / k0 + tau * c0 / k0 + tau ** 2 / 2), rtol=1e-12)
+    model = ControllerModel((k0,), (m0, c0, k0), tau)
+    np.testing.assert_allclose(model.inverse_series(4), (1.0, c0 / k0, m0 / k0, 0.0), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(model.inverse_series(3, delayed=True),
+                               (1.0, c0 / k0 + tau, m0 / k0 + tau * c0 / k0 + tau ** 2 / 2), rtol=1e-12)
+    with pytest.raises(ControllerLoadError, match='zero at s = 0'):
+        ControllerModel((1.0, 0.0), (1.0, 2.0, 3.0), 0.0).inverse_series()
 
 
 @pytest.mark.parametrize('name', ['tvc.py', 'ats.py'])

@@ -36,19 +36,6 @@ import math
 import numpy as np
 
 
-def delayed_inverse(numerator, denominator, delay: float) -> tuple[float, float, float]:
-    """``(a0, a1, a2)`` of ``e^{s delay} D(s) / N(s) = a0 + a1 s + a2 s^2 + ...`` (coefficients highest power
-    first)."""
-    n = list(reversed([float(v) for v in numerator])) + [0.0, 0.0, 0.0]
-    d = list(reversed([float(v) for v in denominator])) + [0.0, 0.0, 0.0]
-    if n[0] == 0.0:
-        raise ValueError('the model has a zero at s = 0: no static gain to invert')
-    q0 = d[0] / n[0]
-    q1 = (d[1] - q0 * n[1]) / n[0]
-    q2 = (d[2] - q0 * n[2] - q1 * n[1]) / n[0]
-    return q0, q1 + q0 * delay, q2 + q1 * delay + q0 * delay ** 2 / 2.0
-
-
 class AdaptiveTimeSeries:
     """The compensator: the reference as lists, the table's recent answer in a window, the coefficients."""
 
@@ -65,7 +52,7 @@ class AdaptiveTimeSeries:
         if self.window < 10 or self.every < 1:
             raise ValueError(f'window must be >= 10 and every >= 1 steps, got {self.window} and {self.every}')
         self.dt = context.dt
-        self.initial = delayed_inverse(context.model.numerator, context.model.denominator, context.model.delay_s)
+        self.initial = context.model.inverse_series(3, delayed=True)
         a0, a1, a2 = self.initial
         self.bounds = ((0.5 * a0, 2.0 * a0), (0.0, 4.0 * max(a1, 0.0)), (0.0, 4.0 * max(a2, 0.0)))
         self.a = list(self.initial)           # the coefficients in use

@@ -26,18 +26,6 @@ displacement-controlled table of this project does not measure.
 from __future__ import annotations
 
 
-def low_frequency_inverse(numerator, denominator) -> tuple[float, float, float]:
-    """``(q0, q1, q2)`` of ``D(s) / N(s) = q0 + q1 s + q2 s^2 + ...`` (coefficients highest power first)."""
-    n = list(reversed([float(v) for v in numerator])) + [0.0, 0.0, 0.0]
-    d = list(reversed([float(v) for v in denominator])) + [0.0, 0.0, 0.0]
-    if n[0] == 0.0:
-        raise ValueError('the model has a zero at s = 0: no static gain to invert')
-    q0 = d[0] / n[0]
-    q1 = (d[1] - q0 * n[1]) / n[0]
-    q2 = (d[2] - q0 * n[2] - q1 * n[1]) / n[0]
-    return q0, q1, q2
-
-
 class ThreeVariableController:
     """The law above on plain lists (the context's arrays as lists: a step costs a few list reads)."""
 
@@ -49,7 +37,7 @@ class ThreeVariableController:
         ka_scale = float(p.pop('ka_scale', 1.0))
         if p:
             raise ValueError(f'unknown parameter(s) {sorted(p)}; this controller takes kp, ka, kv_scale, ka_scale')
-        q0, q1, q2 = low_frequency_inverse(context.model.numerator, context.model.denominator)
+        q0, q1, q2 = context.model.inverse_series(3)
         self.q0, self.q1, self.q2 = q0, q1 * kv_scale, q2 * ka_scale
         self.advance = int(round(context.model.delay_s / context.dt))
         self.d = context.reference_displacement.tolist()

@@ -49,6 +49,27 @@ class ControllerModel:
     denominator: tuple[float, ...]
     delay_s: float
 
+    def inverse_series(self, terms: int = 3, delayed: bool = False) -> tuple[float, ...]:
+        """The model's inverse at low frequency: the first ``terms`` coefficients ``q_i`` of ``1 / G0d(s) = D(s) /
+        N(s) = q0 + q1 s + q2 s^2 + ...`` (with ``delayed``, of ``e^{s delay_s} D(s) / N(s)``), ascending powers.
+
+        For the bare table of Eq. 1, ``G0d = k0 / (m0 s^2 + c0 s + k0)``, it is ``(1, c0 / k0, m0 / k0)`` exactly:
+        the gains of a three-variable feed-forward (examples/controllers/tvc.py, ats.py).
+        """
+        n = [float(v) for v in reversed(self.numerator)] + [0.0] * terms
+        d = [float(v) for v in reversed(self.denominator)] + [0.0] * terms
+        if n[0] == 0.0:
+            raise ControllerLoadError('the model has a zero at s = 0: it has no static gain to invert')
+        q: list[float] = []
+        for i in range(terms):             # the series division D / N, term by term
+            q.append((d[i] - sum(q[j] * n[i - j] for j in range(i))) / n[0])
+        if not delayed:
+            return tuple(q)
+        e = [1.0]                          # e^{s tau} = sum (tau s)^i / i!
+        for i in range(1, terms):
+            e.append(e[-1] * self.delay_s / i)
+        return tuple(sum(e[j] * q[i - j] for j in range(i + 1)) for i in range(terms))
+
 
 @dataclass(frozen=True)
 class ControllerContext:
