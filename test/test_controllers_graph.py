@@ -119,3 +119,26 @@ def test_an_external_controller_node_holds_a_wall_clock_run(tmp_path: Path) -> N
     assert s['status'] == 'finished' and s['lost_messages'] == 0, (s, out)
     assert 'answered 4000 states' in out, out
     assert s['late_steps'] < 400, s['late_steps']      # a tenth: the answers come within the period
+
+
+@pytest.mark.wallclock
+def test_a_plugin_too_slow_for_the_tick_is_the_watchdogs(tmp_path: Path) -> None:
+    """A controller that takes 5 ms a step cannot answer within the 1 ms period: its late answers are stood in
+    for until the watchdog trips (10 in a row); the table ramps to neutral and the bag keeps the run."""
+    path = tmp_path / 'slow.py'
+    path.write_text('''
+import time
+def make_controller(context):
+    class Slow:
+        def update(self, step, state):
+            time.sleep(0.005)
+            return 0.0
+    return Slow()
+''')
+    outcome = run_graph(Case(mode='nde', window=(0.0, 3.0), amplitude=0.5, controller=str(path)), tmp_path / 'run',
+                        clock='wall', launch='grouped')
+    s = outcome.summary
+    assert s['status'] == 'aborted' and s['exit_code'] == 5, s
+    assert 'nsbc_controller' in s['reason'] and 'consecutive' in s['reason'], s['reason']
+    run = read_run(outcome.out_dir / 'bag')
+    assert run.topics['/table/state'].steps.size > 0
