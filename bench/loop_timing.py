@@ -120,7 +120,13 @@ def compare_controllers(controllers: list[str], rounds: int, duration: float, js
     print(f'{"":22s}' + ''.join(f'{n:>22s}' for n in names) + ''.join(f'{"ratio " + str(k + 2):>9s}'
                                                                        for k in range(len(names) - 1)))
     table = {}
-    for name, get, fmt in BASELINE_ROWS:
+    # a plug-in controller runs in a process of its own in the grouped launch (registry.PLUGIN_GROUPS)
+    rows = BASELINE_ROWS[:1] + [('controller CPU us/step', lambda r: 1e6 * r['cpu_s'].get('controller', 0.0) /
+                                 r['steps'], '.0f'),
+                                ('loop + controller', lambda r: 1e6 * (r['cpu_s']['loop'] +
+                                                                       r['cpu_s'].get('controller', 0.0)) / r['steps'],
+                                 '.0f')] + BASELINE_ROWS[1:]
+    for name, get, fmt in rows:
         values = [median([get(r) for r in runs[c]]) for c in controllers]
         ratios = [v / values[0] if values[0] else float('nan') for v in values[1:]]
         table[name] = {c: v for c, v in zip(controllers, values)}

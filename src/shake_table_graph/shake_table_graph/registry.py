@@ -50,6 +50,11 @@ RUN_NODES = tuple(spec.name for spec in NODES if not spec.optional)
 #: a group takes the priority of its first node). ``live`` runs only with ``shake-table run --live``.
 GROUPS = {'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'),
           'metrics': ('recorder', 'scorer', 'live')}
+#: ``--launch grouped`` with a controller of the user's (a plug-in): it runs in a process of its own, so that its
+#: code never runs in the plant's thread - a slow or stuck controller is then late answers, stood in for and
+#: ended by the watchdog with the ramp, as for any peer, instead of a plant that cannot tick.
+PLUGIN_GROUPS = {'loop': ('table_plant', 'numerical_structure'), 'controller': ('nsbc_controller',),
+                 'metrics': ('recorder', 'scorer', 'live')}
 
 
 def spec(name: str) -> NodeSpec:
