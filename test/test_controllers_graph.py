@@ -142,3 +142,24 @@ def make_controller(context):
     assert 'nsbc_controller' in s['reason'] and 'consecutive' in s['reason'], s['reason']
     run = read_run(outcome.out_dir / 'bag')
     assert run.topics['/table/state'].steps.size > 0
+
+
+@pytest.mark.graph
+def test_a_plugins_initial_command_is_step_0s_in_the_graph_as_offline(tmp_path: Path) -> None:
+    path = tmp_path / 'first.py'
+    path.write_text('''
+def make_controller(context):
+    class First:
+        def initial_command(self):
+            return 0.001
+        def update(self, step, state):
+            return 0.0
+    return First()
+''')
+    case = Case(mode='nde', window=(0.0, 1.0), amplitude=0.5, controller=str(path))
+    outcome = run_graph(case, tmp_path / 'run', clock='lockstep', launch='composed')
+    offline = simulate(case)
+    run = read_run(outcome.out_dir / 'bag')
+    graph_commands = run.topics['/table/state'].fields['command']
+    assert offline.command[0] == graph_commands[0] == 0.001
+    np.testing.assert_allclose(graph_commands, offline.command, rtol=0, atol=1e-12)

@@ -150,7 +150,7 @@ def _parse(answer: object, where: str) -> tuple[float, float, float, dict[str, f
         command = _number(answer, 'the answer', where)
         return command, command, 0.0, {}
     if 'command' not in answer:
-        raise ControllerRuntimeError(f'{where}: the answer has no "command" (it has {sorted(answer)})')
+        raise ControllerRuntimeError(f'{where}: the answer has no "command" (it has {sorted(map(str, answer))})')
     values = dict(answer)
     try:            # at 1 kHz: all finite floats (their sum is a finite float) pass as they are
         total = sum(values.values())

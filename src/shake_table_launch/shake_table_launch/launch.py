@@ -152,6 +152,9 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id, live,
                                   live_decimation)
         params['table_plant']['end_file'] = str(out / END_FILE)
+        controller = checked.prepared[1]          # as offline: step 0's command is the controller's own
+        if controller is not None:
+            params['table_plant']['initial_command'] = float(controller.initial_commands()[0])
         params_file = out / 'params.yaml'
         write_params(params, params_file)
         nodes = [spec.name for spec in NODES if spec.name in params]

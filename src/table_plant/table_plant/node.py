@@ -124,10 +124,12 @@ class TablePlantNode(Node):
                 structure = read_structure_model(model_file).build(self.dt, substeps)
             self.table = SimulatedTable(TablePlant(table, self.dt, structure=structure, noise=noise,
                                                    stroke=stroke, substeps=substeps))
+        initial_command = declare(self, 'initial_command', 0.0, 'the command of step 0, before any state is '
+                                  'answered: the controller\'s initial_command() [m]', -1.0, 1.0)
         self.loop = ExperimentLoop(self.table, LoopSettings(
             steps=self.steps, dt=self.dt, nde=self.nde, clock=self.clock_mode, safety=safety,
             answer_timeout=answer_timeout, progress_peers=tuple(progress_peers), progress_timeout=progress_timeout,
-            lockstep_window=window))
+            lockstep_window=window, initial_command=initial_command))
         self.done = False
         self.exit_code = 0
         self._write_state = TABLE_STATE.writer('table').write   # CDR bytes in place (shake_table_graph.wire)
