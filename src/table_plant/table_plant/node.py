@@ -61,6 +61,10 @@ def declare_safety(node: Node) -> SafetySettings:
     return SafetySettings(limits=limits, **declare_fields(node, SafetySettings))
 
 
+#: How long the plant waits for DDS to name the nodes of two command publishers before it refuses the run [s].
+NAMES_WAIT_S = 2.0
+
+
 class TablePlantNode(Node):
     """Publishes /table/state and /experiment/status; subscribes /controller/command, /structure/disturbance and
     /experiment/progress."""
@@ -142,6 +146,7 @@ class TablePlantNode(Node):
         self._foreign = 0                                    # messages of other runs ignored
         self._signals_seen = 0                               # SIGINT/SIGTERM already answered
         self._settle_until: float | None = None
+        self._two_commanders_since: float | None = None    # when a second command publisher was first seen
         self._t_start = time.monotonic()
         self._tick_times: list[float] = []
         self._late_in_window = 0
@@ -283,12 +288,19 @@ class TablePlantNode(Node):
             return
         commanders = self.cmd_sub.get_publisher_count()
         if commanders > 1:        # two controllers would drive one table: never mixed, refused before it moves
-            names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                           for i in self.get_publishers_info_by_topic(COMMAND_TOPIC))
+            infos = self.get_publishers_info_by_topic(COMMAND_TOPIC)
+            unknown = any('_NODE_NAME_UNKNOWN_' in i.node_name for i in infos)
+            if self._two_commanders_since is None:
+                self._two_commanders_since = time.monotonic()
+            if unknown and time.monotonic() - self._two_commanders_since < NAMES_WAIT_S:
+                return            # DDS tells a publisher's node a little after the publisher: wait to name them
+            names = sorted('an unnamed node' if '_NODE_NAME_UNKNOWN_' in i.node_name
+                           else f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos)
             self.loop.trip(f'{commanders} nodes publish {COMMAND_TOPIC} ({", ".join(names)}): a run takes one '
                            'controller; stop the others', EXIT_PEERS, time.perf_counter())
             self._emit()
             return
+        self._two_commanders_since = None
         missing = self._missing_peers()
         if missing:
             self._settle_until = None
