@@ -157,9 +157,23 @@ def wait_for_status(accept, timeout: float = 60.0, describe=lambda: '', what: st
     return seen[0]
 
 
-def wait_for_step(step: int, timeout: float = 60.0, describe=lambda: '') -> None:
-    """Block until the plant's /experiment/status reports ``step`` or more (it comes once per second)."""
-    wait_for_status(lambda m: m.step >= step, timeout, describe, f'status of step {step}')
+def wait_for_step(step: int, timeout: float = 60.0, describe=lambda: '', run_dir: Path | None = None) -> None:
+    """Block until the plant's /experiment/status reports ``step`` or more (it comes once per second); with
+    ``run_dir``, only the status of that directory's run (its ``params.yaml``'s run id): a plant of an earlier
+    test still on the domain has a latched status of its own."""
+    tag = None
+    if run_dir is not None:
+        from shake_table_graph.topics import run_tag
+        deadline = time.monotonic() + timeout
+        params = run_dir / 'params.yaml'
+        while not params.is_file():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'no {params} in {timeout:g} s: {describe()}')
+            time.sleep(0.05)
+        run_id = yaml.safe_load(params.read_text())['table_plant']['ros__parameters']['run_id']
+        tag = run_tag(run_id)
+    wait_for_status(lambda m: m.step >= step and (tag is None or m.run == tag), timeout, describe,
+                    f'status of step {step}')
 
 
 class StatusProbe:

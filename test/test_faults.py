@@ -310,15 +310,15 @@ def test_a_disk_that_fills_during_the_run_ends_it_through_the_interlock(tmp_path
         proc = subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'run', '--duration', '20', '--out', str(out)],
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
-            wait_for_step(3000, 90.0)
+            wait_for_step(3000, 90.0, run_dir=out)       # this run's step 3000, not another run's
             filler = disk / 'filler'
-            with open(filler, 'wb') as f:                 # what else fills the disk: to the last byte
-                try:
+            try:
+                with open(filler, 'wb') as f:             # what else fills the disk: to the last byte
                     while True:
                         f.write(b'\0' * 65536)
                         f.flush()
-                except OSError:
-                    pass
+            except OSError:
+                pass                                      # full (the open itself fails once nothing is left)
             output, _ = proc.communicate(timeout=120)
         finally:
             if proc.poll() is None:
@@ -331,7 +331,7 @@ def test_a_disk_that_fills_during_the_run_ends_it_through_the_interlock(tmp_path
         assert 2000 < flushed <= int(fault.group(1)), fault.group(0)
         assert 'summary.json cannot be written' in output and '"status": "aborted"' in output, output
         assert 'shake-table recover' in output
-        filler.unlink()
+        filler.unlink(missing_ok=True)
         recovered = subprocess.run([str(ROOT / 'scripts' / 'shake-table'), 'recover', str(out / 'bag')],
                                    capture_output=True, text=True, timeout=120)
         assert recovered.returncode == 0, recovered.stdout + recovered.stderr
