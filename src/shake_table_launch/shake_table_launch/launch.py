@@ -139,6 +139,10 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     check_free_space(out, estimate_bag_bytes(steps + ramp, case.mode, storeys, case.storey_every),
                      f"the run's bag ({steps} steps and the ramp's {ramp})")
     run_id = run_id or new_run_id()
+    # as offline, step 0's command is the controller's own (a plug-in's initial_command()); asked before anything
+    # is written, so that a controller that fails to answer it leaves no directory behind
+    controller = checked.prepared[1]
+    initial_command = float(controller.initial_commands()[0]) if controller is not None else 0.0
     external = is_external(case.controller)
     if external:        # the user's node needs the time to be started by hand
         peer_timeout = max(peer_timeout, EXTERNAL_WAIT_S)
@@ -152,9 +156,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id, live,
                                   live_decimation)
         params['table_plant']['end_file'] = str(out / END_FILE)
-        controller = checked.prepared[1]          # as offline: step 0's command is the controller's own
-        if controller is not None:
-            params['table_plant']['initial_command'] = float(controller.initial_commands()[0])
+        params['table_plant']['initial_command'] = initial_command
         params_file = out / 'params.yaml'
         write_params(params, params_file)
         nodes = [spec.name for spec in NODES if spec.name in params]
