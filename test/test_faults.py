@@ -312,6 +312,9 @@ def test_a_disk_that_fills_during_the_run_ends_it_through_the_interlock(tmp_path
         try:
             wait_for_step(3000, 90.0, run_dir=out)       # this run's step 3000, not another run's
             filler = disk / 'filler'
+            # the run's own files at step 3000: ~1.5 MB (435 B a step); more would be the run filling the disk
+            run_bytes = sum(f.stat().st_size for f in out.rglob('*') if f.is_file())
+            assert run_bytes < 6_000_000, sorted((f.stat().st_size, str(f)) for f in out.rglob('*') if f.is_file())
             try:
                 with open(filler, 'wb') as f:             # what else fills the disk: to the last byte
                     while True:

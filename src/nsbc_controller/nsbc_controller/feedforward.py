@@ -62,17 +62,24 @@ def prepare_feedforward(reference: ArrayLike, model: DiscreteAccelerationModel, 
         raise ModelParameterError(f'feed-forward high-pass corner must be in (0, 1) Hz, got {highpass_hz}')
     if advance_steps < 0:
         raise ModelParameterError(f'advance must be >= 0 steps, got {advance_steps}')
-    n_pad = r.size + advance_steps + int(round(padding / model.dt))
-    n_fft = 1 << int(np.ceil(np.log2(n_pad)))
+    return _zero_phase_inverse(r, model.dt, model.response, highpass_hz, padding, advance_steps)
+
+
+def _zero_phase_inverse(r: NDArray[np.float64], dt: float, response, highpass_hz: float, padding: float,
+                        advance: int = 0) -> NDArray[np.float64]:
+    """``r`` divided by ``response(freqs)`` in the frequency domain with the zero-phase baseline high-pass ``W``,
+    zero-padded by ``padding`` s, advanced by ``advance`` steps and brought to rest at step 0 (the treatment of
+    Eq. 15, module docstring): the feed-forward's, and the reference's integration."""
+    n_fft = 1 << int(np.ceil(np.log2(r.size + advance + int(round(padding / dt)))))
     spectrum = np.fft.rfft(r, n_fft)
-    freqs = np.fft.rfftfreq(n_fft, model.dt)
-    h = model.response(freqs)
+    freqs = np.fft.rfftfreq(n_fft, dt)
+    h = response(freqs)
     w = highpass_weight(freqs, highpass_hz)
     out = np.zeros_like(spectrum)
     nz = freqs > 0.0
     out[nz] = spectrum[nz] * w[nz] / h[nz]
-    u = np.fft.irfft(out, n_fft)[advance_steps:advance_steps + r.size].copy()
-    return u - start_correction(u, model.dt, highpass_hz)
+    u = np.fft.irfft(out, n_fft)[advance:advance + r.size].copy()
+    return u - start_correction(u, dt, highpass_hz)
 
 
 def integrated_reference(reference: ArrayLike, dt: float, highpass_hz: float = DEFAULT_HIGHPASS_HZ,
@@ -92,19 +99,9 @@ def integrated_reference(reference: ArrayLike, dt: float, highpass_hz: float = D
     r = np.asarray(reference, dtype=float)
     if r.ndim != 1 or r.size == 0:
         raise ModelParameterError('reference must be a non-empty 1-D array')
-    n_fft = 1 << int(np.ceil(np.log2(r.size + int(round(padding / dt)))))
-    spectrum = np.fft.rfft(r, n_fft)
-    freqs = np.fft.rfftfreq(n_fft, dt)
-    w = highpass_weight(freqs, highpass_hz)
-    jw = 2j * np.pi * freqs
-    nz = freqs > 0.0
-    out = []
-    for power in (1, 2):
-        x = np.zeros_like(spectrum)
-        x[nz] = spectrum[nz] * w[nz] / jw[nz] ** power
-        u = np.fft.irfft(x, n_fft)[:r.size].copy()
-        out.append(u - start_correction(u, dt, highpass_hz))
-    return out[0], out[1]
+    velocity = _zero_phase_inverse(r, dt, lambda f: 2j * np.pi * f, highpass_hz, padding)
+    displacement = _zero_phase_inverse(r, dt, lambda f: (2j * np.pi * f) ** 2, highpass_hz, padding)
+    return velocity, displacement
 
 
 def start_correction(u: NDArray[np.float64], dt: float, corner_hz: float) -> NDArray[np.float64]:
