@@ -135,8 +135,18 @@ def run_composed(case: Case, clock: str, steps: int, out: Path, faulty: dict | N
     return codes, summarize_run(out / 'bag', codes)
 
 
-def wait_for_status(accept, timeout: float = 60.0, describe=lambda: '', what: str = 'the awaited status'):
-    """Block until the plant publishes an /experiment/status for which ``accept(msg)`` is true; return it."""
+def _ended(proc) -> str:
+    """What a ``shake-table`` process that ended before the awaited status printed ('' while it runs)."""
+    if proc is None or proc.poll() is None:
+        return ''
+    output = proc.stdout.read() if proc.stdout is not None else ''
+    return f'the run ended (exit {proc.returncode}) before it: {output[-4000:]}'
+
+
+def wait_for_status(accept, timeout: float = 60.0, describe=lambda: '', what: str = 'the awaited status', proc=None):
+    """Block until the plant publishes an /experiment/status for which ``accept(msg)`` is true; return it.
+
+    With ``proc`` (the ``shake-table`` process of the run), a run that ends first fails at once with its output."""
     from shake_table_graph.qos import latched_qos
     from shake_table_graph.topics import STATUS_TOPIC
     from shake_table_msgs.msg import ExperimentStatus
@@ -149,6 +159,9 @@ def wait_for_status(accept, timeout: float = 60.0, describe=lambda: '', what: st
         deadline = time.monotonic() + timeout
         try:
             while not seen:
+                ended = _ended(proc)
+                if ended:
+                    raise RuntimeError(f'no {what}: {ended}')
                 if time.monotonic() > deadline:
                     raise TimeoutError(f'no {what} in {timeout:g} s: {describe()}')
                 runtime.spin_once(0.05)
@@ -157,7 +170,8 @@ def wait_for_status(accept, timeout: float = 60.0, describe=lambda: '', what: st
     return seen[0]
 
 
-def wait_for_step(step: int, timeout: float = 60.0, describe=lambda: '', run_dir: Path | None = None) -> None:
+def wait_for_step(step: int, timeout: float = 60.0, describe=lambda: '', run_dir: Path | None = None,
+                  proc=None) -> None:
     """Block until the plant's /experiment/status reports ``step`` or more (it comes once per second); with
     ``run_dir``, only the status of that directory's run (its ``params.yaml``'s run id): a plant of an earlier
     test still on the domain has a latched status of its own."""
@@ -167,13 +181,16 @@ def wait_for_step(step: int, timeout: float = 60.0, describe=lambda: '', run_dir
         deadline = time.monotonic() + timeout
         params = run_dir / 'params.yaml'
         while not params.is_file():
+            ended = _ended(proc)
+            if ended:
+                raise RuntimeError(f'no {params}: {ended}')
             if time.monotonic() > deadline:
                 raise TimeoutError(f'no {params} in {timeout:g} s: {describe()}')
             time.sleep(0.05)
         run_id = yaml.safe_load(params.read_text())['table_plant']['ros__parameters']['run_id']
         tag = run_tag(run_id)
     wait_for_status(lambda m: m.step >= step and (tag is None or m.run == tag), timeout, describe,
-                    f'status of step {step}')
+                    f'status of step {step}', proc)
 
 
 class StatusProbe:

@@ -265,7 +265,7 @@ def test_signal_to_the_run_ramps_to_neutral_and_finalises_the_bag(tmp_path, sig,
                              '--launch', launch, *watchdog, '--out', str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        wait_for_step(1500, 90.0)
+        wait_for_step(1500, 90.0, run_dir=out, proc=proc)
         proc.send_signal(sig)
         if twice:
             time.sleep(0.3)
@@ -310,7 +310,7 @@ def test_a_disk_that_fills_during_the_run_ends_it_through_the_interlock(tmp_path
         proc = subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'run', '--duration', '20', '--out', str(out)],
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
-            wait_for_step(3000, 90.0, run_dir=out)       # this run's step 3000, not another run's
+            wait_for_step(3000, 90.0, run_dir=out, proc=proc)     # this run's step 3000, not another run's
             filler = disk / 'filler'
             # the run's own files at step 3000: ~1.5 MB (435 B a step); more would be the run filling the disk
             run_bytes = sum(f.stat().st_size for f in out.rglob('*') if f.is_file())
