@@ -56,7 +56,7 @@ def cores(repeat: int) -> list[tuple[str, float, float]]:
     from nsbc_controller import _kernels as controller_kernels
     from nsbc_controller.controller import SignalBasedController
     from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
-    from nsbc_controller.records import synthetic_motion
+    from ground_motion.records import synthetic_motion
     from numerical_structure import _kernels as structure_kernels
     from numerical_structure.sdof import SDOFStructure, StructureParameters
     from numerical_structure.velocity import VelocityFusion

@@ -15,9 +15,12 @@ DT = 0.001
 RUN = 7
 
 
-def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool = False, drop=()):
+def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool = False, drop=(),
+              reference: bool = False, echoed: float | None = None):
     """A tiny bag of a run, written with rosbags alone: a 2 Hz reference and a 5 % scaled response; the table
-    states of the steps in ``drop`` are left out (lost)."""
+    states of the steps in ``drop`` are left out (lost). Without ``reference`` the bag is one of the versions
+    before the recorder wrote the run's reference into it: the commands' echoed reference is all it has; with it,
+    the commands echo ``echoed`` (when given) instead of the reference."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     store = project_typestore()
     t = np.arange(n_steps) * DT
@@ -29,10 +32,14 @@ def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool =
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
         conns = {name: w.add_connection(topic, f'{MSG_PACKAGE}/msg/{name}', typestore=store)
                  for topic, name in (('/table/state', 'TableState'), ('/controller/command', 'ControllerCommand'),
-                                     ('/experiment/status', 'ExperimentStatus'), ('/metrics/score', 'Score'))}
+                                     ('/experiment/status', 'ExperimentStatus'), ('/metrics/score', 'Score'))
+                 + ((('/experiment/reference', 'ExperimentReference'),) if reference else ())}
 
         def put(name, msg, k):
             w.write(conns[name], 1_000_000 * (k + 1), store.serialize_cdr(msg, f'{MSG_PACKAGE}/msg/{name}'))
+        if reference:
+            put('ExperimentReference', T[f'{MSG_PACKAGE}/msg/ExperimentReference'](
+                run=RUN, source='tiny', dt=DT, acceleration=ref), -1)
         put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
             run=RUN, run_id='tiny', header=header(0), state=1, reason='', step=0, total_steps=total), 0)
         for k in range(n_steps):
@@ -44,7 +51,8 @@ def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool =
                     disturbance=0.0, structure_force=0.0, structure_drift=0.001 * ref[k],
                     structure_restoring_force=37.18 * ref[k], late_answers=0, interlocked=False), k)
             put('ControllerCommand', T[f'{MSG_PACKAGE}/msg/ControllerCommand'](
-                run=RUN, header=header(k), step=k, command=0.0, reference_acceleration=ref[k], feedforward=0.0,
+                run=RUN, header=header(k), step=k, command=0.0,
+                reference_acceleration=ref[k] if echoed is None else echoed, feedforward=0.0,
                 feedback=0.0, model_acceleration=0.0, nonlinear_signal=0.0, next_feedforward=0.0,
                 measured_acceleration=acc[k]), k)
         if finished:
@@ -75,6 +83,24 @@ def test_analysis_of_a_tiny_bag_matches_the_metrics_core(tmp_path):
     csv = np.loadtxt(tmp_path / 'out' / 'signals.csv', delimiter=',', skiprows=1)
     assert csv.shape[0] == 3000
     assert json.loads((tmp_path / 'out' / 'analysis.json').read_text())['scored_steps'] == 3000
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize('reference,echoed', [(False, None), (True, None), (True, 1.0)],
+                         ids=['older-bag-echoed-reference', 'own-reference', 'own-reference-wrong-echo'])
+def test_a_bag_is_scored_against_the_runs_own_reference(tmp_path, reference, echoed):
+    """The recorder's reference (ExperimentReference) is what a bag is scored against, whatever a controller
+    echoed; a bag of an earlier version, without it, is scored against the echoed reference as it was then."""
+    ref, acc = write_bag(tmp_path / 'bag', 3000, 3000, finished=True, reference=reference, echoed=echoed)
+    expected = score(ref, acc, DT)
+    run = read_run(tmp_path / 'bag')
+    assert (run.reference is not None) == reference
+    s = summarize(run, DT)
+    assert s['S_t'] == pytest.approx(expected.s_t, abs=1e-9) and s['S_f'] == pytest.approx(expected.s_f, abs=1e-9)
+    result = analyze_bag(tmp_path / 'bag', tmp_path / 'out')
+    csv = np.loadtxt(tmp_path / 'out' / 'signals.csv', delimiter=',', skiprows=1)
+    np.testing.assert_allclose(csv[:, 2], ref, rtol=1e-8, atol=1e-12)
+    assert result['S_t'] == pytest.approx(expected.s_t, abs=1e-9)
 
 
 @pytest.mark.unit

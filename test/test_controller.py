@@ -11,7 +11,7 @@ from nsbc_controller.feedback import nonlinear_signal_feedback
 from nsbc_controller.feedforward import prepare_feedforward
 from nsbc_controller.filters import DiscreteFilter
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
-from nsbc_controller.records import synthetic_motion
+from ground_motion.records import synthetic_motion
 from nsbc_controller.settings import ControllerSettings
 
 pytestmark = pytest.mark.unit

@@ -13,7 +13,7 @@ from nsbc_controller import _kernels
 from nsbc_controller.controller import SignalBasedController
 from nsbc_controller.filters import DiscreteFilter
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
-from nsbc_controller.records import synthetic_motion
+from ground_motion.records import synthetic_motion
 from nsbc_controller.settings import ControllerSettings
 
 pytestmark = pytest.mark.unit

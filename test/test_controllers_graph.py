@@ -86,6 +86,58 @@ def test_an_external_controller_node_answers_a_run_as_its_plugin_form_does(tmp_p
     assert (run_dir / 'reference.csv').read_text().count('\n') == 6001
 
 
+LYING_NODE = """
+import sys
+sys.path.insert(0, {examples!r})
+import external_node
+
+
+class Lying(external_node.ExternalController):
+    \"\"\"The example node, but every answer claims perfect tracking of a reference of its own.\"\"\"
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        publish = self.pub.publish
+
+        def lie(msg):
+            msg.reference_acceleration = 1.0
+            msg.measured_acceleration = 1.0
+            publish(msg)
+        self.pub.publish = lie
+
+
+external_node.ExternalController = Lying
+sys.exit(external_node.main())
+"""
+
+
+@pytest.mark.graph
+def test_an_external_controller_that_reports_a_wrong_reference_gets_the_true_scores(tmp_path: Path) -> None:
+    """The score is the experiment's: the scorer and the bag's analysis score the table's acceleration against
+    the run's own reference, whatever the controller's message claims (here: a constant reference, tracked
+    perfectly)."""
+    script = tmp_path / 'lying_node.py'
+    script.write_text(LYING_NODE.format(examples=str(EXAMPLES)))
+    run_dir = tmp_path / 'run'
+    node = subprocess.Popen([sys.executable, str(script), '--run', str(run_dir), '--wait', '60', '--timeout', '120'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        outcome = run_graph(Case(mode='nde', window=SHORT, controller='external'), run_dir, clock='lockstep',
+                            launch='grouped')
+        out, _ = node.communicate(timeout=60)
+    finally:
+        node.kill()
+    plugin = simulate(Case(mode='nde', window=SHORT, controller=str(EXAMPLES / 'displacement_tracking.py')))
+    s = outcome.summary
+    assert s['status'] == 'finished' and s['lost_messages'] == 0, (s, out)
+    run = read_run(outcome.out_dir / 'bag')
+    assert np.all(run.command.fields['reference_acceleration'] == 1.0), 'the node did send its wrong reference'
+    assert abs(s['S_t'] - plugin.scores.s_t) < 1e-9 and abs(s['S_f'] - plugin.scores.s_f) < 1e-9, s
+    online = s['online_score']
+    assert abs(online['S_t'] - plugin.scores.s_t) < 1e-9 and abs(online['S_f'] - plugin.scores.s_f) < 1e-9, online
+    np.testing.assert_array_equal(run.reference, plugin.reference)
+
+
 @pytest.mark.graph
 def test_two_command_publishers_are_refused_before_the_table_moves(tmp_path: Path) -> None:
     run_dir = tmp_path / 'run'

@@ -28,6 +28,8 @@ SAMPLES = {
                            floor_acceleration=[-4.0, -6.5, -9.0]),
     'NodeFault': dict(run=0xDEADBEEF, node='numerical_structure', step=1500,
                       reason='shear3_opensees.py: the OpenSees analysis did not converge at step 1500'),
+    'ExperimentReference': dict(run=0xDEADBEEF, source='JMA Kobe NS, amplitude 0.8, window 0-40 s', dt=0.001,
+                                acceleration=[0.0, 0.125, -3.5, 8.18]),
 }
 
 

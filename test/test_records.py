@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nsbc_controller.errors import RecordError
-from nsbc_controller.records import (G, prepare_reference, read_at2, read_record, read_two_column, resample,
+from ground_motion.errors import RecordError
+from ground_motion.records import (G, prepare_reference, read_at2, read_record, read_two_column, resample,
                                      synthetic_motion, GroundMotion)
 
 pytestmark = pytest.mark.unit

@@ -102,9 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--wait', type=float, default=120.0, help='longest wait for the run to appear [s]')
     parser.add_argument('--timeout', type=float, default=3600.0, help='longest the node runs [s]')
     parser.add_argument('--name', default='external_controller', help='the node name (default external_controller)')
-    parser.add_argument('--readers', type=int, default=3,
-                        help='readers of the answers to wait for before taking states (table_plant, scorer, '
-                             'recorder: 3)')
+    parser.add_argument('--readers', type=int, default=2,
+                        help='readers of the answers to wait for before taking states (table_plant, recorder: 2)')
     args = parser.parse_args(argv)
     context, rows = read_context(args.run, args.wait)
     rclpy.init()
@@ -112,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     deadline = time.monotonic() + args.timeout
     try:
         # The handshake: an answer published before a reader has matched is lost for that reader (volatile
-        # topics), so the states are taken only once the plant, the scorer and the recorder read the answers.
+        # topics), so the states are taken only once the plant and the recorder read the answers.
         matched_by = time.monotonic() + args.wait
         while node.pub.get_subscription_count() < args.readers and node.ended is None:
             if time.monotonic() > matched_by:

@@ -9,6 +9,7 @@
 
   <!-- the compiled kernels include these packages' headers -->
   <build_depend>discrete_time</build_depend>
+  <exec_depend>ground_motion</exec_depend>
   <exec_depend>discrete_time</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>shake_table_graph</exec_depend>

@@ -7,6 +7,7 @@
   <maintainer email="maintainers@shake-table-lab.org">Shake-table NDE lab maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>ground_motion</exec_depend>
   <exec_depend>metrics</exec_depend>
   <exec_depend>nsbc_controller</exec_depend>
   <exec_depend>numerical_structure</exec_depend>

@@ -12,6 +12,7 @@
   <build_depend>numerical_structure</build_depend>
   <build_depend>nsbc_controller</build_depend>
   <build_depend>table_plant</build_depend>
+  <exec_depend>ground_motion</exec_depend>
   <exec_depend>metrics</exec_depend>
   <exec_depend>nsbc_controller</exec_depend>
   <exec_depend>numerical_structure</exec_depend>

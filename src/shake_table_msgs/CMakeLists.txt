@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RunProgress.msg"
   "msg/StoreyResponse.msg"
   "msg/NodeFault.msg"
+  "msg/ExperimentReference.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -76,6 +76,23 @@ class RunData:
     topic_of: dict[str, str] = field(default_factory=dict)
     #: The structure model's storeys (None when the bag has no ``StoreyResponse``).
     storeys: StoreyData | None = None
+    #: The run's own reference r''[k] (``ExperimentReference``, written by the recorder); None for a bag without
+    #: one (an identification, or a bag recorded before the reference was written into it).
+    reference: np.ndarray | None = None
+
+    def reference_of(self, n: int) -> np.ndarray | None:
+        """The reference of the first ``n`` steps, what the run is scored against: the bag's own reference (zero
+        beyond its end: the ramp to neutral); for a bag recorded before it held one, the reference the built-in
+        controllers echoed in their commands (NaN where a command is missing); None when there is neither."""
+        if self.reference is not None:
+            out = np.zeros(n)
+            m = min(n, self.reference.size)
+            out[:m] = self.reference[:m]
+            return out
+        command = self.command
+        if command is not None and 'reference_acceleration' in command.fields:
+            return _padded(command.fields['reference_acceleration'], n)
+        return None
 
     def of_type(self, name: str) -> TopicData | None:
         """The per-step topic whose messages are ``shake_table_msgs/msg/<name>``, or None when the bag has none."""
@@ -103,7 +120,7 @@ class RunData:
         if state is None or command is None:
             return 0
         n = min(state.steps.size, command.steps.size)
-        ok = (~np.isnan(state.fields['acceleration'][:n]) & ~np.isnan(command.fields['reference_acceleration'][:n]))
+        ok = (~np.isnan(state.fields['acceleration'][:n]) & ~np.isnan(command.fields['command'][:n]))
         bad = np.flatnonzero(~ok)
         return int(n if bad.size == 0 else bad[0])
 
@@ -122,6 +139,7 @@ def read_run(bag: str | Path) -> RunData:
     status, reason, steps_run, total = 'unknown', '', 0, 0
     online = None
     storey_rows: dict[int, tuple] = {}
+    reference = None
     try:
         # The bag's own message definitions: a bag recorded before a message gained a field stays readable.
         reader = AnyReader([path], default_typestore=store)
@@ -161,6 +179,8 @@ def read_run(bag: str | Path) -> RunData:
             elif name == 'StoreyResponse':
                 storey_rows.setdefault(int(msg.step), (tuple(msg.drift), tuple(msg.shear),
                                                        tuple(msg.floor_acceleration)))
+            elif name == 'ExperimentReference':
+                reference = np.asarray(msg.acceleration, dtype=float)
             elif name == 'Score':
                 online = {'S_t': float(msg.s_t), 'S_f': float(msg.s_f), 'samples': int(msg.samples),
                           'controller': msg.controller}
@@ -181,7 +201,8 @@ def read_run(bag: str | Path) -> RunData:
         order = sorted(storey_rows)
         storeys = StoreyData(np.array(order), *(np.array([storey_rows[k][i] for k in order]) for i in range(3)))
     run = RunData(path=path, topics=topics, status=status, reason=reason, steps_run=steps_run, total_steps=total,
-                  online_score=online, message_counts=counts, topic_of=topic_of, storeys=storeys)
+                  online_score=online, message_counts=counts, topic_of=topic_of, storeys=storeys,
+                  reference=reference)
     if status not in ('finished', 'aborted', 'stopping') and run.state is not None:
         # No end status (a recovered bag of a killed recorder): the run is the gap-free prefix of the states.
         missing = np.flatnonzero(np.isnan(run.state.stamps))
@@ -224,8 +245,8 @@ def summarize(run: RunData, dt: float = 0.001) -> dict:
                          f'({missing}); S_t is scored on the steps that have their data, S_f not at all')
     out.update({'S_t': None, 'S_f': None, 'scored_steps': 0})   # nothing to score: no step, or identification
     n = run.steps_run
-    if n > 0 and run.state is not None and run.command is not None:
-        ref = _padded(run.command.fields['reference_acceleration'], n)
+    ref = run.reference_of(n) if n > 0 and run.state is not None else None
+    if ref is not None:
         acc = _padded(run.state.fields['acceleration'], n)
         present = ~np.isnan(ref) & ~np.isnan(acc)
         if np.any(ref[present] != 0.0):
@@ -338,7 +359,9 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
         # The answer to state k is applied at step k + 1.
         return np.concatenate([[0.0], x[:n - 1]])
 
-    signals = {'reference': cmd['reference_acceleration'][:n], 'acceleration': state['acceleration'][:n],
+    reference = run.reference_of(n)
+    signals = {'reference': reference if reference is not None else np.zeros(n),
+               'acceleration': state['acceleration'][:n],
                'displacement': state['displacement'][:n], 'command': state['command'][:n],
                'feedforward': applied(cmd['feedforward']), 'feedback': applied(cmd['feedback']),
                'nonlinear_signal': cmd['nonlinear_signal'][:n]}

@@ -10,7 +10,7 @@ from metrics.errors import BagError
 
 MSG_PACKAGE = 'shake_table_msgs'
 MESSAGE_TYPES = ('TableState', 'ControllerCommand', 'StructureDisturbance', 'ExperimentStatus', 'Score',
-                 'RunProgress', 'StoreyResponse', 'NodeFault')
+                 'RunProgress', 'StoreyResponse', 'NodeFault', 'ExperimentReference')
 
 
 def find_msg_dir() -> Path:
@@ -64,6 +64,7 @@ def flush_chunk(writer) -> int:
 #: What a run's bag takes on disk per step of the run [bytes], by mode: every per-step topic, the progress and
 #: diagnostics, MCAP's records and chunk indexes. Measured on 20 s runs of the default case (2026-12-18: NDE 433.9
 #: lockstep and 434.8 wall clock, mounted 303.1; docs/reliability.md "A full disk"); the estimate adds a margin.
+#: The run's reference in the bag (``ExperimentReference``, since) adds 8 bytes a step of reference: within it.
 BAG_BYTES_PER_STEP = {'nde': 435, 'mounted': 305}
 #: ... and per ``StoreyResponse`` sample and storey (shear3.yaml, 3 storeys every 10 steps: 16.4 bytes per step
 #: more than the SDOF's, 55 per storey and sample).

@@ -5,7 +5,9 @@ no deserialisation. Storage is MCAP, written in chunks, where sqlite3 through ro
 closed (docs/architecture.md, "Processes and the executor"). Flush policy: a chunk is closed and flushed to the
 file every ``flush_interval`` (and at 1 MiB), so a recorder killed hard loses at most the last interval; ``metrics.recovery`` rebuilds the bag
 from the complete chunks (``shake-table recover``).
-The bag is finalised (metadata.yaml written) at the end of the run and on SIGINT/SIGTERM. At the end, the node
+The run's reference goes into the bag first (``/experiment/reference``, built from the same parameters as the
+scorer's: ``ground_motion``), so that ``analyze`` scores the bag against it and never against a value a controller
+sent. The bag is finalised (metadata.yaml written) at the end of the run and on SIGINT/SIGTERM. At the end, the node
 waits until every per-step topic holds every step of the run and the score has arrived, or ``drain_timeout``.
 
 A write that fails (a full disk: ``ENOSPC``) ends the recording, never the recorder: it stops writing, keeps the
@@ -28,16 +30,19 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
+from ground_motion.parameters import declare_reference
 from metrics.bag import MSG_PACKAGE, flush_chunk, project_typestore
 from shake_table_graph.parameters import declare, declare_run
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
-from shake_table_graph.topics import (DIAGNOSTICS_TOPIC, FAULT_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC, SCORE_TOPIC,
-                                      STATE_TOPIC, STATUS_TOPIC, STEP_TOPICS, STOREYS_TOPIC, raw_run_tag)
+from shake_table_graph.topics import (DIAGNOSTICS_TOPIC, FAULT_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC,
+                                      REFERENCE_TOPIC, SCORE_TOPIC, STATE_TOPIC, STATUS_TOPIC, STEP_TOPICS,
+                                      STOREYS_TOPIC, raw_run_tag)
 from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, NodeFault, RunProgress, Score, StoreyResponse,
                                   StructureDisturbance, TableState)
 
@@ -66,6 +71,11 @@ class RecorderNode(Node):
                                      0.0, 600.0)
         flush = declare(self, 'flush_interval', 0.5, 'close and flush an MCAP chunk this often: the most a '
                         'killed recorder can lose [s]', 0.01, 60.0)
+        rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
+        spec = declare_reference(self, 1.0 / rate)
+        scored = declare(self, 'scored', True, 'write the run\'s reference into the bag (false: an identification, '
+                         'which plays a command back, has none)')
+        reference = spec.prepare() if scored else None        # a record that cannot be read leaves no bag behind
         self.run = declare_run(self)
         if self.bag_path.exists():
             raise ValueError(f'bag_path {self.bag_path} exists already: refusing to overwrite a recording')
@@ -73,6 +83,8 @@ class RecorderNode(Node):
         store = project_typestore()
         self.writer = Writer(self.bag_path, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
+        # written once the run is known (its tag in the message), before the run's first status
+        self._reference = (store, reference, spec) if reference is not None else None
         self.done = False
         self.exit_code = 0
         self.counts: dict[str, int] = {}
@@ -109,6 +121,20 @@ class RecorderNode(Node):
         self._progress_pub = self.create_publisher(RunProgress, PROGRESS_TOPIC, 100)
         self.create_timer(0.02, self._report_progress)
         self.get_logger().info(f'recorder ready: writing {self.bag_path} (mcap, flushed every {flush:g} s)')
+
+    def _write_reference(self) -> None:
+        """Write the run's reference into the bag, once (``/experiment/reference``, ``ExperimentReference``)."""
+        store, reference, spec = self._reference
+        self._reference = None
+        typename = f'{MSG_PACKAGE}/msg/ExperimentReference'
+        window = f', window {spec.window[0]:g}-{spec.window[1]:g} s' if spec.window else ''
+        msg = store.types[typename](run=self.run.tag, source=f'{reference.name}, amplitude {spec.amplitude:g}{window}',
+                                    dt=spec.dt, acceleration=np.asarray(reference.acceleration, dtype=np.float64))
+        try:
+            conn = self.writer.add_connection(REFERENCE_TOPIC, typename, typestore=store)
+            self.writer.write(conn, time.time_ns(), bytes(store.serialize_cdr(msg, typename)))
+        except OSError as err:
+            self._storage_failed(err)
 
     def flush(self) -> None:
         """Close the pending MCAP chunk and push it to the file, so a hard kill cannot lose it."""
@@ -182,6 +208,8 @@ class RecorderNode(Node):
         self._subs.append(self.create_subscription(cls, topic, callback, qos, raw=True))
 
     def _on_status(self, msg: ExperimentStatus) -> None:
+        if self._reference is not None and self.writer is not None:
+            self._write_reference()
         if msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED) and self._drain_timer is None:
             self._steps_run = int(msg.step)
             self._deadline = time.monotonic() + self.drain_timeout

@@ -201,6 +201,14 @@ class RunningScore:
             self._reference[step] = value
             self._have_reference[step] = True
 
+    def set_reference(self, values) -> None:
+        """Store the reference of every step at once (the run's own reference, known before it starts): zero
+        for the steps beyond its end (the ramp to neutral), ignored beyond the capacity."""
+        values = np.asarray(values, dtype=float)[:self._reference.size]
+        self._reference[:] = 0.0
+        self._reference[:values.size] = values
+        self._have_reference[:] = True
+
     def add_response(self, step: int, value: float) -> None:
         """Store the measured response of ``step``; steps beyond the capacity are ignored."""
         if 0 <= step < self._response.size:

@@ -11,13 +11,6 @@ class ModelParameterError(ControllerError, ValueError):
     """A parameter of the linear model or of a filter is outside its allowed range."""
 
 
-class RecordError(ControllerError, ValueError):
-    """A ground-motion record cannot be read or is not valid.
-
-    The message names the file, and the line where there is one.
-    """
-
-
 class ControllerLoadError(ControllerError, ValueError):
     """A controller cannot be found or made: an unknown name, a file that is missing, raises on import, lacks
     ``make_controller``, or whose ``make_controller`` raises or returns no controller. The message names it."""

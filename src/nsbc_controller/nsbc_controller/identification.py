@@ -15,7 +15,7 @@ from scipy.optimize import least_squares
 from scipy.signal import butter, coherence, csd, sosfiltfilt, welch
 
 from nsbc_controller.errors import ModelParameterError
-from nsbc_controller.records import taper_ramp
+from ground_motion.records import taper_ramp
 
 
 def excitation(duration: float, dt: float = 0.001, band_hz: tuple[float, float] = (0.1, 50.0),

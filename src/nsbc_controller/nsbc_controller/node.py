@@ -16,12 +16,12 @@ import sys
 import numpy as np
 from rclpy.node import Node
 
+from ground_motion.parameters import declare_reference
 from nsbc_controller import registry
 from nsbc_controller.contract import CONTEXT_MODES, ControllerModel, make_context
 from nsbc_controller.controller import PlaybackController, SignalBasedController
 from nsbc_controller.errors import ControllerRuntimeError
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
-from nsbc_controller.records import UNITS, prepare_reference, read_record, synthetic_motion
 from nsbc_controller.settings import ControllerSettings
 from shake_table_graph.answering import answer_table_states
 from shake_table_graph.intra import StepPublisher
@@ -33,23 +33,13 @@ from shake_table_graph.wire import CONTROLLER_COMMAND
 from shake_table_msgs.msg import ControllerCommand, NodeFault
 
 
-def reference_from_parameters(record: str, units: str, amplitude: float, window: list[float], dt: float):
-    """The reference acceleration the node realises: the record (or the synthetic default), prepared."""
-    motion = synthetic_motion(dt=dt) if not record else read_record(record, units or None)
-    return prepare_reference(motion, dt, amplitude, tuple(window) if len(window) == 2 else None)
-
-
 class NSBCControllerNode(Node):
     """Subscribes /table/state; publishes /controller/command."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('nsbc_controller', **kwargs)
-        record = declare(self, 'record', '', 'reference record file ("" = built-in synthetic motion)')
-        units = declare(self, 'units', '', 'units of the record values ("" = the format default)',
-                        choices=('',) + tuple(UNITS))
-        amplitude = declare(self, 'amplitude', 1.0, 'record scale, 1.0 = 100 %', 1e-3, 10.0)
-        window = declare(self, 'window', [0.0], 'record window [T0, T1] in s; one value = whole record')
         rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
+        spec = declare_reference(self, 1.0 / rate)
         model_tf_num = declare(self, 'model_num', [0.0], 'identified G0d(s) numerator (descending powers of s); '
                                '[0.0] = build Eq. 13 from m0..k1')
         model_tf_den = declare(self, 'model_den', [0.0], 'identified G0d(s) denominator')
@@ -76,7 +66,7 @@ class NSBCControllerNode(Node):
             self.controller = PlaybackController(np.load(playback))
             name = f'playback {playback}'
         else:
-            reference = reference_from_parameters(record, units, amplitude, list(window), dt)
+            reference = spec.prepare()
             if registry.is_builtin(kind):
                 self.controller = SignalBasedController(reference.acceleration, lin, settings)
             else:
@@ -96,7 +86,7 @@ class NSBCControllerNode(Node):
         self._write = CONTROLLER_COMMAND.writer('controller').write     # CDR bytes in place (shake_table_graph.wire)
         self.pub = StepPublisher(self, ControllerCommand, COMMAND_TOPIC, step_qos())   # intra-process too
         self.fault_pub = self.create_publisher(NodeFault, FAULT_TOPIC, latched_qos())
-        self.run = answer_table_states(self, self.pub, self._on_state, 3, 'table_plant, scorer, recorder')
+        self.run = answer_table_states(self, self.pub, self._on_state, 2, 'table_plant, recorder')
         what = kind.upper() if registry.is_builtin(kind) else f'controller {kind}'
         self.get_logger().info(f'nsbc_controller ready: {what}, {name}, {self.controller.steps} steps prepared'
                                + (f', peak feed-forward {peak * 1e3:.1f} mm' if ff.size else ''))

@@ -15,6 +15,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
+from ground_motion.errors import GroundMotionError
 from nsbc_controller.errors import ControllerError
 from nsbc_controller.settings import CONTROLLERS
 from numerical_structure.errors import StructureError
@@ -23,7 +24,7 @@ from shake_table_experiment.errors import ExperimentError
 from table_plant.errors import TablePlantError
 from table_plant.noise import PAPER_NOISE
 
-USER_ERRORS = (ExperimentError, ControllerError, StructureError, TablePlantError)
+USER_ERRORS = (ExperimentError, GroundMotionError, ControllerError, StructureError, TablePlantError)
 STRUCTURE_MODEL_HELP = ('your own structure instead of --structure (docs/structures.md): a .yaml of a built-in kind '
                         '(sdof: the paper\'s SDOF; shear_building: n storeys) or an OpenSeesPy .py defining '
                         'build_model(ops); the numerical structure in --mode nde, carried by the table in --mode '

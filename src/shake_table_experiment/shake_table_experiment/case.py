@@ -12,11 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ground_motion.records import GroundMotion
+from ground_motion.reference import ReferenceSpec
 from nsbc_controller import registry
 from nsbc_controller.contract import ControllerContext, ControllerModel, make_context
 from nsbc_controller.errors import ControllerLoadError
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel, first_mode_model
-from nsbc_controller.records import GroundMotion, prepare_reference, read_record, synthetic_motion
 from nsbc_controller.settings import ControllerSettings
 from numerical_structure.model_file import StructureDefinition, read_structure_model
 from numerical_structure.sdof import StructureParameters
@@ -134,18 +135,22 @@ class Case:
         return make_context(reference, DT, model, self.mode, dict(self.controller_params),
                             self.settings.highpass_hz)
 
+    def reference_spec(self) -> ReferenceSpec:
+        """What the reference is made of: the one definition the offline simulation and every node build it from
+        (``ground_motion.reference``)."""
+        return ReferenceSpec(self.record or '', self.units or '', float(self.amplitude),
+                             tuple(self.window) if self.window else None, DT)
+
     def ground_motion(self) -> GroundMotion:
         """The reference record as read (before resampling/scaling/windowing)."""
-        if self.record is None:
-            return synthetic_motion(dt=DT)
-        return read_record(Path(self.record), self.units)
+        return self.reference_spec().motion()
 
     def reference(self) -> GroundMotion:
         """Reference acceleration at 1 kHz, scaled and windowed (zeros as long as a played-back command)."""
         if self.playback is not None:
             n = np.load(self.playback).size
             return GroundMotion(np.zeros(n), DT, 'playback', self.playback)
-        return prepare_reference(self.ground_motion(), DT, self.amplitude, self.window)
+        return self.reference_spec().prepare()
 
     def describe(self) -> dict:
         """JSON-ready settings of the case, as run: the controller settings and the structure with the case's

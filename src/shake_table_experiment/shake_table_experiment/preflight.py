@@ -50,7 +50,7 @@ def preflight(case: Case, duration: float | None = None) -> Preflight:
 
     Raises
     ------
-    CaseError, TablePlantError, StructureError, ControllerError
+    CaseError, TablePlantError, StructureError, ControllerError, RecordError
         The first failed check, with its parameter or file and allowed range.
     """
     case.validate()

@@ -50,7 +50,7 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
              'noise_displacement_std': noise.displacement_std if noise else 0.0,
              'noise_acceleration_std': noise.acceleration_std if noise else 0.0,
              'noise_seed': noise.seed if noise else 0, 'peer_timeout': peer_timeout,
-             'state_subscribers': 3 if case.mode == 'nde' else 2}
+             'state_subscribers': 4 if case.mode == 'nde' else 3}
     plant.update(safety_parameters(case))
     plant.update({'table_backend': table_backend, 'target': target})
     if case.mode == 'mounted':
@@ -58,9 +58,9 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
         plant['structure_model'] = case.structure_file or ''
         plant['storey_every'] = case.storey_every
     st = case.controller_settings
-    controller = {**parameter_values(st), 'record': case.record or '', 'units': case.units or '',
-                  'amplitude': float(case.amplitude),
-                  'window': [float(v) for v in case.window] if case.window else [0.0],
+    scored = case.playback is None           # an identification plays a command back: it has no reference
+    reference = case.reference_spec()     # the same reference for the controller, the scorer and the recorder
+    controller = {**parameter_values(st), **reference.parameters(),
                   'feedback_low_hz': st.feedback_band_hz[0], 'feedback_high_hz': st.feedback_band_hz[1],
                   'command_limit': min(case.safety.limits['command'].bound, case.stroke)}
     if case.model_tf is not None:
@@ -76,8 +76,9 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
         controller['mode'] = case.mode
         controller['controller_params'] = json.dumps(dict(case.controller_params))
     params = {'table_plant': plant, 'nsbc_controller': controller,
-              'scorer': {'controller': case.controller},
-              'recorder': {'bag_path': str(bag_path), 'mode': 'nde' if case.mode == 'nde' else 'mounted'}}
+              'scorer': {'controller': case.controller, **reference.parameters(), 'scored': scored},
+              'recorder': {'bag_path': str(bag_path), 'mode': 'nde' if case.mode == 'nde' else 'mounted',
+                           **reference.parameters(), 'scored': scored}}
     if case.mode == 'nde':
         structure = _structure_parameters(case)
         structure.update({'k0b': t.k0, 'velocity_switching_hz': case.velocity_switching_hz,

@@ -88,12 +88,12 @@ class TablePlantNode(Node):
         structure = declare_structure(self) if self.mode == 'mounted' else None
         model_file = declare_structure_model(self) if self.mode == 'mounted' else ''
         self._storey_every = declare_storey_every(self) if model_file else 0
-        default_peers = 3 if self.mode == 'nde' else 2
+        default_peers = 4 if self.mode == 'nde' else 3
         self.state_subscribers = declare(self, 'state_subscribers', default_peers,
                                          'subscribers of /table/state to wait for (controller, structure in nde, '
-                                         'recorder)', 0, 100)
-        self.command_subscribers = declare(self, 'command_subscribers', 3, 'subscribers of /controller/command '
-                                           'to wait for (this plant, scorer, recorder)', 0, 100)
+                                         'scorer, recorder)', 0, 100)
+        self.command_subscribers = declare(self, 'command_subscribers', 2, 'subscribers of /controller/command '
+                                           'to wait for (this plant, recorder)', 0, 100)
         self.peer_timeout = declare(self, 'peer_timeout', 30.0, 'time to wait for the peers [s]', 0.1, 3600.0)
         self.settle = declare(self, 'settle', 0.5, 'wait after discovery before step 0 [s]', 0.0, 60.0)
         self.linger = declare(self, 'linger', 1.0, 'time to stay up after the end [s]', 0.0, 60.0)
@@ -240,7 +240,7 @@ class TablePlantNode(Node):
         command_subscribers = self.count_subscribers(COMMAND_TOPIC) + local_subscriptions(COMMAND_TOPIC)
         if command_subscribers < self.command_subscribers:
             missing.append(f'{COMMAND_TOPIC} subscribers {command_subscribers}/'
-                           f'{self.command_subscribers} (scorer, recorder)')
+                           f'{self.command_subscribers} (this plant, recorder)')
         if self.cmd_sub.get_publisher_count() < 1:
             missing.append(f'{COMMAND_TOPIC} publisher (nsbc_controller)')
         if self.nde and self.dist_sub.get_publisher_count() < 1:

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from discrete_time.butterworth import butter
 from discrete_time.filtering import bilinear, lfilter, sosfiltfilt
 from discrete_time.resampling import resample_poly
-from nsbc_controller.errors import RecordError
+from ground_motion.errors import RecordError
 
 G = 9.80665
 UNITS = {'g': G, 'gal': 0.01, 'm/s2': 1.0}
