@@ -13,16 +13,45 @@ from metrics.scores import score
 
 DT = 0.001
 RUN = 7
+#: ControllerCommand as bags of the versions before the controller's diagnostics hold it (the run's reference and
+#: NSBC's signals in every command): such a bag keeps this definition, and must still analyse.
+LEGACY_CONTROLLER_COMMAND = """
+uint32 run
+std_msgs/Header header
+uint64 step
+float64 command
+float64 reference_acceleration
+float64 feedforward
+float64 feedback
+float64 model_acceleration
+float64 nonlinear_signal
+float64 next_feedforward
+float64 measured_acceleration
+"""
+
+
+def legacy_typestore():
+    """The project's typestore with ControllerCommand as it was before the diagnostics."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    from metrics.bag import MESSAGE_TYPES, find_msg_dir
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types: dict = {}
+    for name in MESSAGE_TYPES:
+        text = LEGACY_CONTROLLER_COMMAND if name == 'ControllerCommand' else (find_msg_dir() / f'{name}.msg').read_text()
+        types.update(get_types_from_msg(text, f'{MSG_PACKAGE}/msg/{name}'))
+    store.register(types)
+    return store
 
 
 def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool = False, drop=(),
-              reference: bool = False, echoed: float | None = None):
+              legacy: bool = False, echoed: float | None = None):
     """A tiny bag of a run, written with rosbags alone: a 2 Hz reference and a 5 % scaled response; the table
-    states of the steps in ``drop`` are left out (lost). Without ``reference`` the bag is one of the versions
-    before the recorder wrote the run's reference into it: the commands' echoed reference is all it has; with it,
-    the commands echo ``echoed`` (when given) instead of the reference."""
+    states of the steps in ``drop`` are left out (lost). The bag holds the run's reference (ExperimentReference) and
+    the NSBC diagnostics' names (ControllerSignals); a ``legacy`` bag is one of the versions before either: its
+    commands echo the reference (``echoed`` instead, when given) and carry NSBC's signals as fields."""
     from rosbags.rosbag2 import StoragePlugin, Writer
-    store = project_typestore()
+    store = legacy_typestore() if legacy else project_typestore()
     t = np.arange(n_steps) * DT
     ref = np.sin(2 * np.pi * 2.0 * t) * np.minimum(1.0, t)
     acc = 0.95 * ref
@@ -33,13 +62,16 @@ def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool =
         conns = {name: w.add_connection(topic, f'{MSG_PACKAGE}/msg/{name}', typestore=store)
                  for topic, name in (('/table/state', 'TableState'), ('/controller/command', 'ControllerCommand'),
                                      ('/experiment/status', 'ExperimentStatus'), ('/metrics/score', 'Score'))
-                 + ((('/experiment/reference', 'ExperimentReference'),) if reference else ())}
+                 + ((('/experiment/reference', 'ExperimentReference'),
+                     ('/controller/signals', 'ControllerSignals')) if not legacy else ())}
 
         def put(name, msg, k):
             w.write(conns[name], 1_000_000 * (k + 1), store.serialize_cdr(msg, f'{MSG_PACKAGE}/msg/{name}'))
-        if reference:
+        if not legacy:
             put('ExperimentReference', T[f'{MSG_PACKAGE}/msg/ExperimentReference'](
                 run=RUN, source='tiny', dt=DT, acceleration=ref), -1)
+            put('ControllerSignals', T[f'{MSG_PACKAGE}/msg/ControllerSignals'](
+                run=RUN, controller='nsbc', names=['model_acceleration', 'nonlinear_signal']), -1)
         put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
             run=RUN, run_id='tiny', header=header(0), state=1, reason='', step=0, total_steps=total), 0)
         for k in range(n_steps):
@@ -50,11 +82,16 @@ def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool =
                     run=RUN, header=header(k), step=k, displacement=0.0, acceleration=acc[k], command=0.0,
                     disturbance=0.0, structure_force=0.0, structure_drift=0.001 * ref[k],
                     structure_restoring_force=37.18 * ref[k], late_answers=0, interlocked=False), k)
-            put('ControllerCommand', T[f'{MSG_PACKAGE}/msg/ControllerCommand'](
-                run=RUN, header=header(k), step=k, command=0.0,
-                reference_acceleration=ref[k] if echoed is None else echoed, feedforward=0.0,
-                feedback=0.0, model_acceleration=0.0, nonlinear_signal=0.0, next_feedforward=0.0,
-                measured_acceleration=acc[k]), k)
+            if legacy:
+                put('ControllerCommand', T[f'{MSG_PACKAGE}/msg/ControllerCommand'](
+                    run=RUN, header=header(k), step=k, command=0.0,
+                    reference_acceleration=ref[k] if echoed is None else echoed, feedforward=0.0,
+                    feedback=0.0, model_acceleration=acc[k] - 0.01, nonlinear_signal=0.01, next_feedforward=0.0,
+                    measured_acceleration=acc[k]), k)
+            else:
+                put('ControllerCommand', T[f'{MSG_PACKAGE}/msg/ControllerCommand'](
+                    run=RUN, header=header(k), step=k, command=0.0, feedforward=0.0, feedback=0.0,
+                    next_feedforward=0.0, diagnostics=np.array([acc[k] - 0.01, 0.01])), k)
         if finished:
             put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
                 run=RUN, run_id='tiny', header=header(n_steps), state=2, reason='reference exhausted', step=n_steps,
@@ -86,21 +123,26 @@ def test_analysis_of_a_tiny_bag_matches_the_metrics_core(tmp_path):
 
 
 @pytest.mark.unit
-@pytest.mark.parametrize('reference,echoed', [(False, None), (True, None), (True, 1.0)],
-                         ids=['older-bag-echoed-reference', 'own-reference', 'own-reference-wrong-echo'])
-def test_a_bag_is_scored_against_the_runs_own_reference(tmp_path, reference, echoed):
-    """The recorder's reference (ExperimentReference) is what a bag is scored against, whatever a controller
-    echoed; a bag of an earlier version, without it, is scored against the echoed reference as it was then."""
-    ref, acc = write_bag(tmp_path / 'bag', 3000, 3000, finished=True, reference=reference, echoed=echoed)
+@pytest.mark.parametrize('legacy', [False, True], ids=['this-version', 'older-bag-echoed-reference'])
+def test_a_bag_is_scored_against_the_runs_own_reference(tmp_path, legacy):
+    """The recorder's reference (ExperimentReference) is what a bag is scored against; a bag of an earlier
+    version, without it, is scored against the reference its commands echoed, and its NSBC signals (fields of
+    the commands then) are read as the diagnostics they are now."""
+    ref, acc = write_bag(tmp_path / 'bag', 3000, 3000, finished=True, legacy=legacy)
     expected = score(ref, acc, DT)
     run = read_run(tmp_path / 'bag')
-    assert (run.reference is not None) == reference
+    assert (run.reference is not None) == (not legacy) and run.legacy_commands == legacy
+    assert {'model_acceleration', 'nonlinear_signal'} <= set(run.diagnostic_names)
+    np.testing.assert_allclose(run.command.fields['nonlinear_signal'], 0.01)
+    np.testing.assert_allclose(run.command.fields['model_acceleration'], acc - 0.01)
     s = summarize(run, DT)
     assert s['S_t'] == pytest.approx(expected.s_t, abs=1e-9) and s['S_f'] == pytest.approx(expected.s_f, abs=1e-9)
     result = analyze_bag(tmp_path / 'bag', tmp_path / 'out')
     csv = np.loadtxt(tmp_path / 'out' / 'signals.csv', delimiter=',', skiprows=1)
     np.testing.assert_allclose(csv[:, 2], ref, rtol=1e-8, atol=1e-12)
     assert result['S_t'] == pytest.approx(expected.s_t, abs=1e-9)
+    assert 'nonlinear_signal.png' in result['figures'] and 'diagnostics.png' in result['figures']
+    assert (tmp_path / 'out' / 'diagnostics.png').stat().st_size > 10_000
 
 
 @pytest.mark.unit

@@ -216,6 +216,25 @@ def test_a_malformed_controller_parameter_is_refused(pair: str, message: str) ->
         registry.parse_params([pair])
 
 
+def test_the_diagnostics_are_named_by_the_first_answer() -> None:
+    """A controller's own signals keep the order of its first answer; a name missing later is NaN, a new one is
+    not kept; ``next_feedforward`` is the stand-in, not a diagnostic."""
+    answers = iter([{'command': 0.1, 'gain': 2.0, 'error': -0.5, 'next_feedforward': 0.2},
+                    {'command': 0.1, 'error': 0.25, 'extra': 9.0},
+                    0.3])
+
+    class Changing:
+        def update(self, step, state):
+            return next(answers)
+    context = make_context(np.ones(10), 0.001, ControllerModel((1.0,), (1.0, 2.0, 3.0), 0.004), 'nde')
+    adapter = ContractController(Changing(), context, 'changing')
+    first, second, third = (adapter.update(k, 0.0) for k in range(3))
+    assert adapter.diagnostic_names == ('gain', 'error')
+    assert first.diagnostics == (2.0, -0.5) and first.next_feedforward == 0.2
+    assert second.diagnostics[1] == 0.25 and np.isnan(second.diagnostics[0])
+    assert len(third.diagnostics) == 2 and np.all(np.isnan(third.diagnostics))
+
+
 def test_the_contract_adapter_reports_the_optional_methods() -> None:
     calls = []
 
@@ -235,7 +254,8 @@ def test_the_contract_adapter_reports_the_optional_methods() -> None:
     adapter = ContractController(Full(), context, 'full')
     assert adapter.initial_commands() == [0.001]
     parts = adapter.update(3, 0.1, 0.0, 0.0, 0.0)
-    assert (parts.command, parts.nonlinear_signal, parts.reference_acceleration) == (0.002, 0.5, 1.0)
+    assert (parts.command, parts.nonlinear_signal, parts.diagnostics) == (0.002, 0.5, (0.5,))
+    assert adapter.diagnostic_names == ('nonlinear_signal',)
     adapter.reset()
     adapter.close()
     assert calls == ['reset', 'close'] and adapter.diagnostic_names == ('nonlinear_signal',)
@@ -331,6 +351,18 @@ def test_the_benchmark_runs_every_controller_on_the_same_cases(kobe_ns) -> None:
     assert all(len(v) == 1 for v in draws.values())
 
 
+@pytest.mark.parametrize('runner', ['lockstep', 'wall'])
+def test_the_benchmark_runs_its_cases_in_the_graph_when_asked(kobe_ns, runner) -> None:
+    from shake_table_studies.benchmark import benchmark_matrix
+    offline = benchmark_matrix(['ibc', 'nsbc'], samples=2, record=str(kobe_ns))
+    graph = benchmark_matrix(['ibc', 'nsbc'], samples=2, record=str(kobe_ns), runner=runner)
+    assert [i.case_id for i in graph] == [i.case_id for i in offline]
+    assert {i.runner for i in offline} == {'simulate'} and {i.runner for i in graph} == {runner}
+    assert [i.case for i in graph] == [i.case for i in offline]
+    with pytest.raises(CaseError, match='runner must be one of'):
+        benchmark_matrix(['ibc'], record=str(kobe_ns), runner='fast')
+
+
 @pytest.mark.parametrize('controllers, message', [
     (['external'], 'runs in the graph only'),
     (['pid'], "controller 'pid' is not known"),
@@ -369,3 +401,8 @@ def test_the_benchmark_command_writes_its_scorecard(tmp_path: Path, kobe_ns, cap
     assert (out / 'scorecard.png').stat().st_size > 10_000
     row = card['cases'][0]
     assert {'J1_delay_ms', 'J2_rms_error_pct', 'J3_peak_error_pct', 'peak_command_mm'} <= set(row)
+    assert main(['report', str(out), '--out', str(tmp_path / 'report')]) == 0       # the scorecard in the report
+    md = (tmp_path / 'report' / 'report.md').read_text()
+    assert '## benchmark bench' in md and '### delay' in md and '| tvc | 5 | 5 | 0 | 0 |' in md, md
+    page = (tmp_path / 'report' / 'report.html').read_text()
+    assert '<h3>delay</h3>' in page and '<td>tvc</td>' in page and 'scorecard' in page

@@ -90,18 +90,25 @@ LYING_NODE = """
 import sys
 sys.path.insert(0, {examples!r})
 import external_node
+from shake_table_msgs.msg import ControllerSignals
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class Lying(external_node.ExternalController):
-    \"\"\"The example node, but every answer claims perfect tracking of a reference of its own.\"\"\"
+    \"\"\"The example node, but every answer claims, as diagnostics, perfect tracking of a reference of its own.\"\"\"
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
+        signals = self.create_publisher(ControllerSignals, '/controller/signals', LATCHED)
+        signals.publish(ControllerSignals(run=self.tag, controller='lying',
+                                          names=['reference_acceleration', 'measured_acceleration']))
         publish = self.pub.publish
 
         def lie(msg):
-            msg.reference_acceleration = 1.0
-            msg.measured_acceleration = 1.0
+            msg.diagnostics = [1.0, 1.0]
             publish(msg)
         self.pub.publish = lie
 
@@ -131,6 +138,7 @@ def test_an_external_controller_that_reports_a_wrong_reference_gets_the_true_sco
     s = outcome.summary
     assert s['status'] == 'finished' and s['lost_messages'] == 0, (s, out)
     run = read_run(outcome.out_dir / 'bag')
+    assert run.diagnostic_names == ('reference_acceleration', 'measured_acceleration')
     assert np.all(run.command.fields['reference_acceleration'] == 1.0), 'the node did send its wrong reference'
     assert abs(s['S_t'] - plugin.scores.s_t) < 1e-9 and abs(s['S_f'] - plugin.scores.s_f) < 1e-9, s
     online = s['online_score']

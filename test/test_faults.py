@@ -156,7 +156,7 @@ def test_another_experiments_messages_on_the_domain_are_ignored(tmp_path):
 
         def answer(state):
             pub.publish(ControllerCommand(run=state.run ^ 1, step=state.step, command=0.2, feedforward=0.2,
-                                          next_feedforward=0.2, reference_acceleration=50.0))
+                                          next_feedforward=0.2, diagnostics=[50.0, 50.0]))
         node.create_subscription(TableState, STATE_TOPIC, answer, step_qos())
         return node
     case = Case(mode='nde', window=(0.0, 3.0), amplitude=0.5)

@@ -89,7 +89,8 @@ def test_the_foxglove_layout_plots_fields_that_the_live_view_serves():
     from metrics import live
     layout = json.loads((ROOT / 'src' / 'shake_table_bringup' / 'config' / 'foxglove' / 'nde.json').read_text())
     store = project_typestore()
-    derived = {live.SCORES_TOPIC: live._SCORES_SCHEMA, live.HYSTERESIS_TOPIC: live._HYSTERESIS_SCHEMA}
+    derived = {live.SCORES_TOPIC: live._SCORES_SCHEMA, live.HYSTERESIS_TOPIC: live._HYSTERESIS_SCHEMA,
+               live.TRACKING_TOPIC: live._TRACKING_SCHEMA}
     paths = []
     for panel, cfg in layout['configById'].items():
         paths += [p['value'] for p in cfg.get('paths', [])]
@@ -100,6 +101,7 @@ def test_the_foxglove_layout_plots_fields_that_the_live_view_serves():
     assert len(paths) >= 10
     for path in paths:
         topic, _, field = path.partition('.')
+        field = field.split('[')[0]                    # an element of an array field: diagnostics[1]
         if topic in derived:
             assert field in derived[topic]['properties'], path
         else:

@@ -16,9 +16,8 @@ SAMPLES = {
     'TableState': dict(run=0xDEADBEEF, step=7, displacement=0.012, acceleration=-3.5, command=0.011, disturbance=0.001,
                        structure_force=0.0, structure_drift=0.0, structure_restoring_force=0.0, late_answers=0,
                        interlocked=False),
-    'ControllerCommand': dict(run=0xDEADBEEF, step=7, command=0.02, reference_acceleration=1.5, feedforward=0.019,
-                              feedback=0.001, model_acceleration=1.4, nonlinear_signal=0.1,
-                              next_feedforward=0.021, measured_acceleration=1.5),
+    'ControllerCommand': dict(run=0xDEADBEEF, step=7, command=0.02, feedforward=0.019, feedback=0.001,
+                              next_feedforward=0.021, diagnostics=[1.4, 0.1]),
     'StructureDisturbance': dict(run=0xDEADBEEF, step=7, disturbance=0.001, force=313.0, drift=0.03, restoring_force=1115.4,
                                  table_velocity=0.2),
     'ExperimentStatus': dict(run=0xDEADBEEF, run_id='20261216-165301-4f2a9c', state=2, reason='reference exhausted', step=40000, total_steps=40000),
@@ -28,6 +27,7 @@ SAMPLES = {
                            floor_acceleration=[-4.0, -6.5, -9.0]),
     'NodeFault': dict(run=0xDEADBEEF, node='numerical_structure', step=1500,
                       reason='shear3_opensees.py: the OpenSees analysis did not converge at step 1500'),
+    'ControllerSignals': dict(run=0xDEADBEEF, controller='nsbc', names=['model_acceleration', 'nonlinear_signal']),
     'ExperimentReference': dict(run=0xDEADBEEF, source='JMA Kobe NS, amplitude 0.8, window 0-40 s', dt=0.001,
                                 acceleration=[0.0, 0.125, -3.5, 8.18]),
 }
@@ -44,8 +44,10 @@ def build(name: str):
 def test_required_field_names_exist():
     # Tools outside the project read bags by these names.
     assert {'step', 'displacement', 'acceleration'} <= set(msgs.TableState.get_fields_and_field_types())
-    assert {'step', 'command', 'reference_acceleration'} <= set(
+    assert {'step', 'command', 'feedforward', 'feedback', 'diagnostics'} <= set(
         msgs.ControllerCommand.get_fields_and_field_types())
+    assert {'names'} <= set(msgs.ControllerSignals.get_fields_and_field_types())
+    assert {'dt', 'acceleration'} <= set(msgs.ExperimentReference.get_fields_and_field_types())
     assert {'step', 'disturbance', 'force', 'drift', 'restoring_force'} <= set(
         msgs.StructureDisturbance.get_fields_and_field_types())
     for name in ('TableState', 'ControllerCommand', 'StructureDisturbance'):
@@ -94,7 +96,8 @@ def test_bag_round_trip_of_every_message(tmp_path):
             conn = writer.add_connection(f'/test/{name}', typename, typestore=store)
             cls = store.types[typename]
             # rosbags takes a float64[] as a numpy array
-            fields = {k: np.array(v) if isinstance(v, list) else v for k, v in SAMPLES[name].items()}
+            fields = {k: np.array(v) if isinstance(v, list) and not isinstance(v[0], str) else v
+                      for k, v in SAMPLES[name].items()}
             header_cls = store.types['std_msgs/msg/Header']
             stamp_cls = store.types['builtin_interfaces/msg/Time']
             if 'header' in cls.__dataclass_fields__:

@@ -33,10 +33,16 @@ def _message(name: str, frame_id: str):
     return msg
 
 
-def _padding(frame_id: str) -> range:
-    """Where rclpy leaves the alignment bytes after the frame_id uninitialised (they carry no value)."""
+def _padding(frame_id: str, name: str = '') -> set[int]:
+    """Where rclpy leaves alignment bytes uninitialised (they carry no value): after the frame_id, and in a
+    ControllerCommand between the count of its diagnostics and their values."""
     end = 4 + 16 + len(frame_id) + 1
-    return range(end, 4 + ((16 + len(frame_id) + 1 + 7) & ~7))
+    step = 4 + ((16 + len(frame_id) + 1 + 7) & ~7)
+    pad = set(range(end, step))
+    if name == 'ControllerCommand':
+        count = step + 8 + 8 * 3                 # after step and the three float64 fields before the diagnostics
+        pad |= set(range(count + 4, count + 4 + (-(count + 4 - 4) % 8)))
+    return pad
 
 
 @pytest.mark.parametrize('frame_id', FRAMES, ids=lambda f: f'frame{len(f)}')
@@ -58,16 +64,32 @@ def test_write_gives_the_bytes_rclpy_writes(name, frame_id):
                                               stamp_ns=1_765_000_000_123_456_789)
     theirs = serialize_message(msg)
     assert len(ours) == len(theirs)
-    pad = _padding(frame_id)
+    pad = _padding(frame_id, name)
     assert [i for i in range(len(ours)) if ours[i] != theirs[i] and i not in pad] == []
     assert deserialize_message(ours, getattr(msgs, name)) == msg
     assert step_of(ours) == msg.step
 
 
+@pytest.mark.parametrize('frame_id', FRAMES, ids=lambda f: f'frame{len(f)}')
+@pytest.mark.parametrize('diagnostics', [(), (0.25,), (1.5, -2.0, 1e-300)], ids=['none', 'one', 'three'])
+def test_the_commands_diagnostics_are_read_and_written_as_rclpy_does(frame_id, diagnostics):
+    msg = _message('ControllerCommand', frame_id)
+    msg.diagnostics = list(diagnostics)
+    theirs = serialize_message(msg)
+    assert CONTROLLER_COMMAND.read(theirs).diagnostics == diagnostics
+    fields = CONTROLLER_COMMAND.fields[1:]
+    ours = CONTROLLER_COMMAND.writer(frame_id).write(msg.run, msg.step, *[getattr(msg, f) for f in fields],
+                                                     stamp_ns=1_765_000_000_123_456_789, sequence=diagnostics)
+    assert len(ours) == len(theirs)
+    pad = _padding(frame_id, 'ControllerCommand')
+    assert [i for i in range(len(ours)) if ours[i] != theirs[i] and i not in pad] == []
+    assert deserialize_message(ours, msgs.ControllerCommand) == msg
+
+
 def test_a_written_message_is_stamped_now():
     import time
     before = time.time_ns()
-    view = CONTROLLER_COMMAND.read(CONTROLLER_COMMAND.writer('controller').write(1, 2, *range(8)))
+    view = CONTROLLER_COMMAND.read(CONTROLLER_COMMAND.writer('controller').write(1, 2, *range(4)))
     assert before <= view.stamp_ns <= time.time_ns()
 
 

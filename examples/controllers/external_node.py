@@ -82,11 +82,9 @@ class ExternalController(Node):
         out.header.stamp = self.get_clock().now().to_msg()
         out.step = k
         out.command = ff + fb
-        out.reference_acceleration = self.acceleration[k] if k < len(self.acceleration) else 0.0
         out.feedforward = ff
         out.feedback = fb
         out.next_feedforward = self.law.feedforward(k + 2)     # the plant's stand-in if the next answer is late
-        out.measured_acceleration = msg.acceleration
         self.pub.publish(out)
         self.answered += 1
 

@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/StoreyResponse.msg"
   "msg/NodeFault.msg"
   "msg/ExperimentReference.msg"
+  "msg/ControllerSignals.msg"
   DEPENDENCIES std_msgs
 )
 

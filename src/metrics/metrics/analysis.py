@@ -29,10 +29,12 @@ SIGNAL_UNITS = {'reference': 'm_s2', 'acceleration': 'm_s2', 'displacement': 'm'
 _FIELDS = {
     'TableState': ('displacement', 'acceleration', 'command', 'disturbance', 'structure_force', 'structure_drift',
                   'structure_restoring_force', 'late_answers', 'interlocked'),
-    'ControllerCommand': ('command', 'reference_acceleration', 'feedforward', 'feedback', 'model_acceleration',
-                    'nonlinear_signal', 'measured_acceleration'),
+    'ControllerCommand': ('command', 'feedforward', 'feedback', 'next_feedforward'),
     'StructureDisturbance': ('disturbance', 'force', 'drift', 'restoring_force', 'table_velocity'),
 }
+#: The fields of a ``ControllerCommand`` of the versions before the controller's diagnostics (a bag keeps the
+#: definition it was recorded with): the echoed reference and NSBC's two signals, read as diagnostics.
+_LEGACY_COMMAND = ('reference_acceleration', 'model_acceleration', 'nonlinear_signal', 'measured_acceleration')
 
 
 @dataclass
@@ -79,6 +81,11 @@ class RunData:
     #: The run's own reference r''[k] (``ExperimentReference``, written by the recorder); None for a bag without
     #: one (an identification, or a bag recorded before the reference was written into it).
     reference: np.ndarray | None = None
+    #: The controller's diagnostics, in order (``ControllerSignals``; a bag of an earlier version: NSBC's two and
+    #: the echoes its commands carried): each is a field of :attr:`command` by its name.
+    diagnostic_names: tuple[str, ...] = ()
+    #: The commands are of a version before the diagnostics (they carry the echoed reference).
+    legacy_commands: bool = False
 
     def reference_of(self, n: int) -> np.ndarray | None:
         """The reference of the first ``n`` steps, what the run is scored against: the bag's own reference (zero
@@ -90,7 +97,7 @@ class RunData:
             out[:m] = self.reference[:m]
             return out
         command = self.command
-        if command is not None and 'reference_acceleration' in command.fields:
+        if command is not None and self.legacy_commands:
             return _padded(command.fields['reference_acceleration'], n)
         return None
 
@@ -140,6 +147,9 @@ def read_run(bag: str | Path) -> RunData:
     online = None
     storey_rows: dict[int, tuple] = {}
     reference = None
+    signal_names: tuple[str, ...] | None = None
+    diagnostics: dict[str, dict[int, tuple]] = {}   # topic -> step -> the command's diagnostics
+    legacy = False
     try:
         # The bag's own message definitions: a bag recorded before a message gained a field stays readable.
         reader = AnyReader([path], default_typestore=store)
@@ -170,6 +180,13 @@ def read_run(bag: str | Path) -> RunData:
                     continue
                 stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
                 rows[int(msg.step)] = (stamp,) + tuple(float(getattr(msg, f, 0.0)) for f in _FIELDS[name])
+                if name == 'ControllerCommand':
+                    if hasattr(msg, 'diagnostics'):
+                        values = tuple(float(v) for v in msg.diagnostics)
+                    else:
+                        legacy = True
+                        values = tuple(float(getattr(msg, f, 0.0)) for f in _LEGACY_COMMAND)
+                    diagnostics.setdefault(conn.topic, {})[int(msg.step)] = values
             elif name == 'ExperimentStatus':
                 if msg.state >= 2 or status == 'unknown':
                     status = STATUS_NAMES.get(int(msg.state), str(msg.state))
@@ -181,6 +198,8 @@ def read_run(bag: str | Path) -> RunData:
                                                        tuple(msg.floor_acceleration)))
             elif name == 'ExperimentReference':
                 reference = np.asarray(msg.acceleration, dtype=float)
+            elif name == 'ControllerSignals' and signal_names is None:
+                signal_names = tuple(msg.names)
             elif name == 'Score':
                 online = {'S_t': float(msg.s_t), 'S_f': float(msg.s_f), 'samples': int(msg.samples),
                           'controller': msg.controller}
@@ -196,13 +215,25 @@ def read_run(bag: str | Path) -> RunData:
         topics[topic] = TopicData(steps=np.arange(n), stamps=table[:, 0],
                                   fields={f: table[:, i + 1] for i, f in enumerate(fields)},
                                   duplicates=dup.get(topic, 0))
+    names = _LEGACY_COMMAND if legacy else (signal_names or ())
+    for topic, rows in diagnostics.items():        # each diagnostic a field of the commands (NaN where missing)
+        data = topics[topic]
+        for i, diag in enumerate(names):
+            if diag in data.fields:
+                continue                            # a diagnostic named like a field of the message: not kept
+            values = np.full(data.steps.size, np.nan)
+            for step, row in rows.items():
+                if i < len(row):
+                    values[step] = row[i]
+            data.fields[diag] = values
     storeys = None
     if storey_rows:
         order = sorted(storey_rows)
         storeys = StoreyData(np.array(order), *(np.array([storey_rows[k][i] for k in order]) for i in range(3)))
     run = RunData(path=path, topics=topics, status=status, reason=reason, steps_run=steps_run, total_steps=total,
                   online_score=online, message_counts=counts, topic_of=topic_of, storeys=storeys,
-                  reference=reference)
+                  reference=reference, legacy_commands=legacy,
+                  diagnostic_names=tuple(n for n in names if n not in _FIELDS['ControllerCommand']))
     if status not in ('finished', 'aborted', 'stopping') and run.state is not None:
         # No end status (a recovered bag of a killed recorder): the run is the gap-free prefix of the states.
         missing = np.flatnonzero(np.isnan(run.state.stamps))
@@ -339,7 +370,7 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
     A run that did not finish (aborted, or a bag cut short) is analysed up to its last complete step, with a
     warning in the result.
     """
-    from metrics.plots import write_figures, write_storey_figures
+    from metrics.plots import write_diagnostics_figure, write_figures, write_storey_figures
     bag = Path(bag)
     out = Path(out_dir)
     run = read_run(bag)                # a bag that cannot be read leaves no output behind
@@ -363,8 +394,9 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
     signals = {'reference': reference if reference is not None else np.zeros(n),
                'acceleration': state['acceleration'][:n],
                'displacement': state['displacement'][:n], 'command': state['command'][:n],
-               'feedforward': applied(cmd['feedforward']), 'feedback': applied(cmd['feedback']),
-               'nonlinear_signal': cmd['nonlinear_signal'][:n]}
+               'feedforward': applied(cmd['feedforward']), 'feedback': applied(cmd['feedback'])}
+    if 'nonlinear_signal' in cmd:             # NSBC's (a diagnostic), drawn as the paper does
+        signals['nonlinear_signal'] = cmd['nonlinear_signal'][:n]
     if run.disturbance is not None:
         dist = run.disturbance.fields
         signals['drift'] = np.nan_to_num(dist['drift'][:n])
@@ -387,6 +419,9 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
             'S_f': online['S_f'] - s['S_f'] if s.get('S_f') is not None and online.get('S_f') is not None else None}
     title = _title(bag.parent, s)
     result['figures'] = [p.name for p in write_figures(signals, dt, title, out, timing)]
+    diagnostics = {name: _padded(cmd[name], n) for name in run.diagnostic_names if name in cmd}
+    result['diagnostics'] = list(diagnostics)
+    result['figures'] += [p.name for p in write_diagnostics_figure(diagnostics, dt, title, out)]
     if run.storeys is not None and run.storeys.steps.size:
         st = run.storeys
         keep = st.steps < n
@@ -396,8 +431,10 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
                              'peak_shear_N': np.max(np.abs(st.shear[keep]), axis=0).tolist()}
         result['figures'] += [p.name for p in write_storey_figures(st.steps[keep], st.drift[keep],
                                                                    st.shear[keep], title, out)]
-    header = ['step', 'time_s'] + [f'{name}_{SIGNAL_UNITS[name]}' for name in signals]
-    table = np.column_stack([np.arange(n), np.arange(n) * dt] + [signals[k] for k in signals])
+    header = (['step', 'time_s'] + [f'{name}_{SIGNAL_UNITS[name]}' for name in signals]
+              + [f'diagnostic_{name}' for name in diagnostics if name not in signals])
+    table = np.column_stack([np.arange(n), np.arange(n) * dt] + [signals[k] for k in signals]
+                            + [values for name, values in diagnostics.items() if name not in signals])
     np.savetxt(out / 'signals.csv', table, delimiter=',', header=','.join(header), comments='', fmt='%.9g')
     (out / 'analysis.json').write_text(json.dumps(result, indent=2, default=str))
     return result

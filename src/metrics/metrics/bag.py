@@ -10,7 +10,7 @@ from metrics.errors import BagError
 
 MSG_PACKAGE = 'shake_table_msgs'
 MESSAGE_TYPES = ('TableState', 'ControllerCommand', 'StructureDisturbance', 'ExperimentStatus', 'Score',
-                 'RunProgress', 'StoreyResponse', 'NodeFault', 'ExperimentReference')
+                 'RunProgress', 'StoreyResponse', 'NodeFault', 'ExperimentReference', 'ControllerSignals')
 
 
 def find_msg_dir() -> Path:

@@ -2,9 +2,11 @@
 
 Every recorded topic is served as a ``cdr`` channel with its ``ros2msg`` schema - the message definitions the bag
 carries, from the project's ``.msg`` files (:func:`metrics.bag.project_typestore`) - and the raw CDR of each
-message is passed through, so Foxglove (or Lichtblick) decodes it as it decodes the bag. Two derived JSON
-channels are worth watching live: ``/live/scores`` (S_t and S_f, Eq. 12, over the last ``window_s`` seconds) and
-``/live/hysteresis`` (the structure's drift and restoring force, the first storey's for a structure model).
+message is passed through, so Foxglove (or Lichtblick) decodes it as it decodes the bag. Three derived JSON
+channels are worth watching live: ``/live/scores`` (S_t and S_f, Eq. 12, over the last ``window_s`` seconds),
+``/live/tracking`` (the run's reference beside the table's acceleration: the reference is the experiment's, in no
+message of the graph) and ``/live/hysteresis`` (the structure's drift and restoring force, the first storey's for a
+structure model).
 
 The server is foxglove-sdk's (Rust, its own I/O threads): :meth:`LiveView.forward` only queues a message, and a
 client that reads slowly loses the oldest queued messages (``backlog`` per client), it never slows the caller.
@@ -24,6 +26,7 @@ from metrics.scores import score
 DEFAULT_PORT = 8765
 SCORES_TOPIC = '/live/scores'
 HYSTERESIS_TOPIC = '/live/hysteresis'
+TRACKING_TOPIC = '/live/tracking'
 
 _SCORES_SCHEMA = {'type': 'object', 'title': 'shake_table_live/Scores', 'properties': {
     'step': {'type': 'integer', 'description': 'last step of the window'},
@@ -34,6 +37,10 @@ _HYSTERESIS_SCHEMA = {'type': 'object', 'title': 'shake_table_live/Hysteresis', 
     'step': {'type': 'integer'},
     'drift': {'type': 'number', 'description': 'first-storey drift [m]'},
     'restoring_force': {'type': 'number', 'description': 'first-storey restoring force [N]'}}}
+_TRACKING_SCHEMA = {'type': 'object', 'title': 'shake_table_live/Tracking', 'properties': {
+    'step': {'type': 'integer'},
+    'reference': {'type': 'number', 'description': 'the run\'s reference acceleration [m/s^2]'},
+    'acceleration': {'type': 'number', 'description': 'the table\'s measured acceleration [m/s^2]'}}}
 
 
 def ros2msg_schema(typename: str, store=None) -> bytes:
@@ -83,6 +90,7 @@ class LiveView:
             for topic, typename in topics.items()}
         self.scores_channel = foxglove.Channel(SCORES_TOPIC, schema=_SCORES_SCHEMA)
         self.hysteresis_channel = foxglove.Channel(HYSTERESIS_TOPIC, schema=_HYSTERESIS_SCHEMA)
+        self.tracking_channel = foxglove.Channel(TRACKING_TOPIC, schema=_TRACKING_SCHEMA)
         self.dt = dt
         n = max(2, int(round(window_s / dt)))
         self.window_s = n * dt
@@ -95,7 +103,7 @@ class LiveView:
         self.channels[topic].log(raw, log_time=log_time_ns)
 
     def add_tracking(self, step: int, reference: float, response: float) -> None:
-        """One step of reference and table acceleration (the controller's command carries both)."""
+        """One step of the run's reference and the table's acceleration (of its state)."""
         self._reference.append(reference)
         self._response.append(response)
         self._last_step = step
@@ -117,9 +125,14 @@ class LiveView:
         self.hysteresis_channel.log({'step': step, 'drift': drift, 'restoring_force': restoring_force},
                                     log_time=log_time_ns)
 
+    def publish_tracking(self, step: int, reference: float, acceleration: float, log_time_ns: int) -> None:
+        """One point of the reference beside the table's acceleration (on ``/live/tracking``)."""
+        self.tracking_channel.log({'step': step, 'reference': reference, 'acceleration': acceleration},
+                                  log_time=log_time_ns)
+
     def close(self) -> None:
         """Stop the server (its clients are disconnected)."""
-        for ch in (*self.channels.values(), self.scores_channel, self.hysteresis_channel):
+        for ch in (*self.channels.values(), self.scores_channel, self.hysteresis_channel, self.tracking_channel):
             ch.close()
         self.server.stop()
 

@@ -22,20 +22,22 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
+from ground_motion.parameters import declare_reference
 from metrics.errors import MetricsError
 from metrics.live import DEFAULT_PORT, LiveView, message_type
 from shake_table_graph.parameters import declare, declare_run
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
-from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, SCORE_TOPIC, STATE_TOPIC,
-                                      STATUS_TOPIC, STOREYS_TOPIC, raw_run_tag)
+from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, SCORE_TOPIC,
+                                      SIGNALS_TOPIC, STATE_TOPIC, STATUS_TOPIC, STOREYS_TOPIC, raw_run_tag)
 from shake_table_graph.wire import CONTROLLER_COMMAND, STRUCTURE_DISTURBANCE, TABLE_STATE
-from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, Score, StoreyResponse, StructureDisturbance,
-                                  TableState)
+from shake_table_msgs.msg import (ControllerCommand, ControllerSignals, ExperimentStatus, Score, StoreyResponse,
+                                  StructureDisturbance, TableState)
 
 #: The per-step topics (decimated) and the others (every message), with their classes.
 STEP = {STATE_TOPIC: TableState, COMMAND_TOPIC: ControllerCommand, DISTURBANCE_TOPIC: StructureDisturbance}
-OTHER = {STATUS_TOPIC: ExperimentStatus, SCORE_TOPIC: Score, STOREYS_TOPIC: StoreyResponse}
+OTHER = {STATUS_TOPIC: ExperimentStatus, SCORE_TOPIC: Score, STOREYS_TOPIC: StoreyResponse,
+         SIGNALS_TOPIC: ControllerSignals}
 
 
 class LiveNode(Node):
@@ -47,13 +49,15 @@ class LiveNode(Node):
         host = declare(self, 'host', '127.0.0.1', 'address the server listens on (0.0.0.0: every interface)')
         self.decimation = declare(self, 'decimation', 1, 'serve every this many steps of the per-step topics (a '
                                   'slow link); the status, score, diagnostics and storeys always', 1, 1000)
-        self.hysteresis_every = declare(self, 'hysteresis_every', 10, 'a point of /live/hysteresis every this '
-                                        'many steps', 1, 1000)
+        self.hysteresis_every = declare(self, 'hysteresis_every', 10, 'a point of /live/hysteresis and of '
+                                        '/live/tracking every this many steps', 1, 1000)
         window = declare(self, 'window_s', 5.0, 'window of the running S_t / S_f [s]', 1.0, 600.0)
         self.scores_every = declare(self, 'scores_every_s', 0.5, 'how often the running S_t / S_f are published '
                                     '[s]', 0.05, 60.0)
         self.linger = declare(self, 'linger_s', 2.0, 'keep serving this long after the run ended [s]', 0.0, 600.0)
         rate = declare(self, 'rate_hz', 1000.0, 'control rate [Hz]', 10.0, 10000.0)
+        # the running scores are the table's acceleration against the run's reference (the scorer's)
+        self.reference = declare_reference(self, 1.0 / rate).prepare().acceleration.tolist()
         self.run = declare_run(self)
         self.follow_any = not self.run.run_id
         self.done = False
@@ -96,7 +100,7 @@ class LiveNode(Node):
         self._subscribed = True
         for topic, cls in {**STEP, **OTHER}.items():
             if topic != STATUS_TOPIC:
-                qos = latched_qos() if topic == SCORE_TOPIC else step_qos()
+                qos = latched_qos() if topic in (SCORE_TOPIC, SIGNALS_TOPIC) else step_qos()
                 self.create_subscription(cls, topic, self._subscriber(topic), qos, raw=True)
         self.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._subscriber(DIAGNOSTICS_TOPIC), 100,
                                  raw=True)
@@ -130,17 +134,25 @@ class LiveNode(Node):
             read = CONTROLLER_COMMAND.read
 
             def derive(m, now: int) -> None:
-                view.add_tracking(m.step, m.reference_acceleration, m.measured_acceleration)
+                pass
         else:
             if cls is StructureDisturbance:
                 read, pair = STRUCTURE_DISTURBANCE.read, ('drift', 'restoring_force')
             else:
                 read, pair = TABLE_STATE.read, ('structure_drift', 'structure_restoring_force')
             drift, force = (attrgetter(name) for name in pair)
+            reference = self.reference if cls is TableState else None
+            size = len(self.reference)
 
             def derive(m, now: int) -> None:
-                if m.step % every == 0 and (drift(m) or force(m)):     # NDE: the state carries none
-                    view.publish_hysteresis(m.step, drift(m), force(m), now)
+                k = m.step
+                if reference is not None:
+                    r = reference[k] if k < size else 0.0
+                    view.add_tracking(k, r, m.acceleration)
+                    if k % every == 0:
+                        view.publish_tracking(k, r, m.acceleration, now)
+                if k % every == 0 and (drift(m) or force(m)):     # NDE: the state carries none
+                    view.publish_hysteresis(k, drift(m), force(m), now)
 
         def handle(raw: bytes, now: int) -> None:
             m = read(raw)

@@ -138,6 +138,33 @@ def write_figures(signals: dict[str, np.ndarray], dt: float, title: str, out_dir
     return paths
 
 
+def write_diagnostics_figure(diagnostics: dict[str, np.ndarray], dt: float, title: str, out_dir: Path) -> list[Path]:
+    """The controller's own diagnostics (``ControllerSignals``), one panel each, against time: ``diagnostics.png``
+    (nothing when the controller reports none).
+
+    Parameters
+    ----------
+    diagnostics : dict
+        Name -> per-step values, as the controller reported them (units are the controller's).
+    dt : float
+        Step [s].
+    title : str
+        Case and scores.
+    out_dir : Path
+        Where ``diagnostics.png`` goes.
+    """
+    if not diagnostics:
+        return []
+    n = len(diagnostics)
+    fig, axes = plt.subplots(n, 1, figsize=(10, 2.2 * n + 0.8), sharex=True, squeeze=False)
+    for ax, (name, values) in zip(axes[:, 0], diagnostics.items()):
+        ax.plot(np.arange(values.size) * dt, values, lw=0.7, color='tab:brown', label=name)
+        _label(ax, '', name, legend='upper right')
+    axes[-1, 0].set_xlabel('time [s]')
+    fig.suptitle(f'controller diagnostics - {title}', fontsize=10)
+    return [_save(fig, out_dir / 'diagnostics.png')]
+
+
 def write_storey_figures(steps: np.ndarray, drift: np.ndarray, shear: np.ndarray, title: str,
                          out_dir: Path, heights: np.ndarray | None = None) -> list[Path]:
     """Each storey's hysteresis (drift against storey shear) and the peak inter-storey drift profile.

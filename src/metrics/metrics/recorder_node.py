@@ -41,10 +41,10 @@ from shake_table_graph.parameters import declare, declare_run
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
 from shake_table_graph.topics import (DIAGNOSTICS_TOPIC, FAULT_TOPIC, PROGRESS_EVERY, PROGRESS_TOPIC,
-                                      REFERENCE_TOPIC, SCORE_TOPIC, STATE_TOPIC, STATUS_TOPIC, STEP_TOPICS,
-                                      STOREYS_TOPIC, raw_run_tag)
-from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, NodeFault, RunProgress, Score, StoreyResponse,
-                                  StructureDisturbance, TableState)
+                                      REFERENCE_TOPIC, SCORE_TOPIC, SIGNALS_TOPIC, STATE_TOPIC, STATUS_TOPIC,
+                                      STEP_TOPICS, STOREYS_TOPIC, raw_run_tag)
+from shake_table_msgs.msg import (ControllerCommand, ControllerSignals, ExperimentStatus, NodeFault, RunProgress,
+                                  Score, StoreyResponse, StructureDisturbance, TableState)
 
 _CLASSES = {'TableState': TableState, 'ControllerCommand': ControllerCommand,
             'StructureDisturbance': StructureDisturbance}
@@ -114,6 +114,7 @@ class RecorderNode(Node):
         # a structure model's storeys, decimated (structure node or mounted plant); not counted as a per-step topic
         self._record(STOREYS_TOPIC, StoreyResponse, f'{MSG_PACKAGE}/msg/StoreyResponse', step_qos(), store)
         self._record(FAULT_TOPIC, NodeFault, f'{MSG_PACKAGE}/msg/NodeFault', latched_qos(), store)
+        self._record(SIGNALS_TOPIC, ControllerSignals, f'{MSG_PACKAGE}/msg/ControllerSignals', latched_qos(), store)
         # Status last: its subscription being matched tells the plant the recorder is fully up.
         self._record(STATUS_TOPIC, ExperimentStatus, f'{MSG_PACKAGE}/msg/ExperimentStatus', latched_qos(), store)
         self.create_timer(flush, self.flush)

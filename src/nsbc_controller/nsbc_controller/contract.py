@@ -13,8 +13,9 @@ point, or a built-in) and then answers every table state with the command of the
 
 The answer is a float (the command) or a mapping with ``command`` and any of ``feedforward`` and ``feedback`` [m]
 (a command without them counts as feed-forward: a late answer is stood in for by the last command, held) and
-further named floats: the controller's own diagnostics (``nonlinear_signal`` and ``model_acceleration`` are
-NSBC's, which the interlocks and the bag know). :class:`ContractController` turns any such controller into the
+further named floats: the controller's own diagnostics, recorded in the bag and drawn by ``analyze``, named by
+its first answer (``nonlinear_signal`` is NSBC's, which the plant's interlock guards; ``next_feedforward`` is the
+stand-in for a late next answer, not a diagnostic). :class:`ContractController` turns any such controller into the
 step interface the experiment loop, the offline simulation and the controller node drive (``update(step,
 acceleration, displacement, command, disturbance) -> CommandParts``), checking every answer. docs/controllers.md.
 """
@@ -173,7 +174,7 @@ class ContractController:
     controller : object
         What ``make_controller`` returned: it has ``update(step, state)``.
     context : ControllerContext
-        The run's context (its reference is what ``CommandParts.reference_acceleration`` reports).
+        The run's context.
     name : str
         The controller's name or file, for the messages.
     """
@@ -186,8 +187,7 @@ class ContractController:
         self.context = context
         self.name = name
         self._update = controller.update
-        self._ref = context.reference_acceleration.tolist()
-        #: the names of the diagnostics the controller reported (its first answer's), in order
+        #: the names of the diagnostics the controller reported (its first answer's), in order; None before it
         self.diagnostic_names: tuple[str, ...] | None = None
         #: no prepared command to check before the run: the interlocks guard every command it answers
         self.feedforward = np.zeros(0)
@@ -230,11 +230,12 @@ class ContractController:
         except Exception as err:
             raise ControllerRuntimeError(f'{self.name} raised at step {step}: {type(err).__name__}: {err}') from err
         cmd, ff, fb, diagnostics = parse_answer(answer, lambda: f'{self.name} at step {step}')
-        if self.diagnostic_names is None:
-            self.diagnostic_names = tuple(diagnostics)
-        ref = self._ref
+        names = self.diagnostic_names
+        if names is None:
+            names = self.diagnostic_names = tuple(k for k in diagnostics if k != 'next_feedforward')
         if diagnostics:
             get = diagnostics.get
-            return CommandParts(cmd, ff, fb, ref[step] if step < len(ref) else 0.0, get('model_acceleration', 0.0),
-                                get('nonlinear_signal', 0.0), get('next_feedforward', ff))
-        return CommandParts(cmd, ff, fb, ref[step] if step < len(ref) else 0.0, 0.0, 0.0, ff)
+            # a name of the first answer missing later is NaN in the record; a name first seen later is not kept
+            return CommandParts(cmd, ff, fb, get('model_acceleration', 0.0), get('nonlinear_signal', 0.0),
+                                get('next_feedforward', ff), tuple(get(n, math.nan) for n in names))
+        return CommandParts(cmd, ff, fb, 0.0, 0.0, ff, (math.nan,) * len(names))

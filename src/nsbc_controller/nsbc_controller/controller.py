@@ -27,15 +27,20 @@ from nsbc_controller.settings import CONTROLLERS, ControllerSettings
 
 @dataclass
 class CommandParts:
-    """One answer of the controller."""
+    """One answer of the controller.
+
+    ``diagnostics`` are the controller's own signals of the step, in the order of its ``diagnostic_names``
+    (``ControllerCommand.diagnostics`` on the wire); NSBC's two are also kept by name, for the interlock on the
+    nonlinear signal and the offline simulation's time histories.
+    """
 
     command: float                 # u for step k + transport_steps [m]
     feedforward: float             # K_r r'' part [m]
     feedback: float                # K_sigma sigma'' (+ K_e e'') part [m]
-    reference_acceleration: float  # r''[k] [m/s^2]
-    model_acceleration: float      # ybar0''[k] [m/s^2]
-    nonlinear_signal: float        # sigma''[k] = y0''[k] - ybar0''[k] [m/s^2]
+    model_acceleration: float = 0.0   # ybar0''[k] [m/s^2] (NSBC's; 0 for a controller that reports none)
+    nonlinear_signal: float = 0.0     # sigma''[k] = y0''[k] - ybar0''[k] [m/s^2] (NSBC's; idem)
     next_feedforward: float = 0.0  # K_r r'' one step further, a stand-in when the next answer is late [m]
+    diagnostics: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -63,6 +68,9 @@ class SignalBasedController:
     settings : ControllerSettings
         Kind, delays, bands.
     """
+
+    #: the signals of :attr:`CommandParts.diagnostics`, in order (the run's ``ControllerSignals``)
+    diagnostic_names = ('model_acceleration', 'nonlinear_signal')
 
     def __init__(self, reference: ArrayLike, model: DiscreteAccelerationModel,
                  settings: ControllerSettings = ControllerSettings()) -> None:
@@ -136,8 +144,8 @@ class SignalBasedController:
         ff_next = ff_list[target + 1] if target + 1 < len(ff_list) else 0.0
         command = ff + feedback
         applied.append(command)
-        return CommandParts(command=command, feedforward=ff, feedback=feedback, reference_acceleration=ref,
-                            model_acceleration=model_acc, nonlinear_signal=sigma, next_feedforward=ff_next)
+        return CommandParts(command=command, feedforward=ff, feedback=feedback, model_acceleration=model_acc,
+                            nonlinear_signal=sigma, next_feedforward=ff_next, diagnostics=(model_acc, sigma))
 
 
 class PlaybackController:
@@ -148,6 +156,8 @@ class PlaybackController:
     commands : array_like
         Command applied at each step [m]; step 0 is applied before any answer (the plant starts from 0).
     """
+
+    diagnostic_names = ()
 
     def __init__(self, commands: ArrayLike) -> None:
         self._u = np.asarray(commands, dtype=float).tolist()
@@ -169,5 +179,4 @@ class PlaybackController:
         n = len(u)
         cmd = u[step + 1] if step + 1 < n else 0.0
         nxt = u[step + 2] if step + 2 < n else 0.0
-        return CommandParts(command=cmd, feedforward=cmd, feedback=0.0, reference_acceleration=0.0,
-                            model_acceleration=0.0, nonlinear_signal=0.0, next_feedforward=nxt)
+        return CommandParts(command=cmd, feedforward=cmd, feedback=0.0, next_feedforward=nxt)

@@ -28,9 +28,9 @@ from shake_table_graph.intra import StepPublisher
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
-from shake_table_graph.topics import COMMAND_TOPIC, FAULT_TOPIC
+from shake_table_graph.topics import COMMAND_TOPIC, FAULT_TOPIC, SIGNALS_TOPIC
 from shake_table_graph.wire import CONTROLLER_COMMAND
-from shake_table_msgs.msg import ControllerCommand, NodeFault
+from shake_table_msgs.msg import ControllerCommand, ControllerSignals, NodeFault
 
 
 class NSBCControllerNode(Node):
@@ -86,6 +86,9 @@ class NSBCControllerNode(Node):
         self._write = CONTROLLER_COMMAND.writer('controller').write     # CDR bytes in place (shake_table_graph.wire)
         self.pub = StepPublisher(self, ControllerCommand, COMMAND_TOPIC, step_qos())   # intra-process too
         self.fault_pub = self.create_publisher(NodeFault, FAULT_TOPIC, latched_qos())
+        self.signals_pub = self.create_publisher(ControllerSignals, SIGNALS_TOPIC, latched_qos())
+        self._signals_sent = False
+        self._kind = kind if not playback else 'playback'
         self.run = answer_table_states(self, self.pub, self._on_state, 2, 'table_plant, recorder')
         what = kind.upper() if registry.is_builtin(kind) else f'controller {kind}'
         self.get_logger().info(f'nsbc_controller ready: {what}, {name}, {self.controller.steps} steps prepared'
@@ -107,10 +110,19 @@ class NSBCControllerNode(Node):
             return
         self._next = k + 1
         self._last_acc = msg.acceleration
+        if not self._signals_sent:            # the names of the diagnostics, before the first answer carrying them
+            self._send_signals()
         # stamped now, the answer time: with the state's stamp it gives the hop latency
-        self.pub.publish(self._write(self.run.tag, k, parts.command, parts.reference_acceleration, parts.feedforward,
-                                     parts.feedback, parts.model_acceleration, parts.nonlinear_signal,
-                                     parts.next_feedforward, msg.acceleration))
+        self.pub.publish(self._write(self.run.tag, k, parts.command, parts.feedforward, parts.feedback,
+                                     parts.next_feedforward, sequence=parts.diagnostics))
+
+    def _send_signals(self) -> None:
+        """Publish the names of the controller's diagnostics (``ControllerSignals``, latched), once they are known."""
+        names = getattr(self.controller, 'diagnostic_names', ())
+        if names is None:
+            return                            # a controller of the contract before its first answer
+        self._signals_sent = True
+        self.signals_pub.publish(ControllerSignals(run=self.run.tag, controller=self._kind, names=list(names)))
 
 
     def _fault(self, step: int, reason: str) -> None:

@@ -280,7 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler='cmd_campaign')
 
     p = sub.add_parser('benchmark', help='examine table controllers side by side: IBC, NSBC and yours',
-                       description='The standard examination of table controllers, offline on the campaign engine '
+                       description='The standard examination of table controllers, on the campaign engine '
                                    '(Dask, resumable): IBC and NSBC beside every --controller, on the paper\'s '
                                    'Table 2 grid in NDE form (JMA Kobe NS 50/80/100 %%, linear and nonlinear), '
                                    'the robustness draws (--samples, seeded: the same draws for every controller), '
@@ -299,6 +299,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help='the groups to run: table2 robustness delay shear3 (default all)')
     p.add_argument('--record', metavar='FILE', help='JMA Kobe NS record (default: '
                                                     '../shared/data/records/kobe_jma_1995/RSN1106_KOBE_KJM000.AT2)')
+    p.add_argument('--runner', choices=('simulate', 'lockstep', 'wall'), default='simulate',
+                   help='how every case runs: simulate (offline, default), lockstep (the 1 kHz graph, '
+                        'deterministic: a graph run per case) or wall (the '
+                        'graph at 1 kHz, the record\'s own length per case; --wall-jobs at a time)')
     p.add_argument('--out', required=True, metavar='DIR',
                    help='benchmark directory: DIR/cases/<case>/ and the scorecard; an existing one is resumed')
     _engine_options(p)

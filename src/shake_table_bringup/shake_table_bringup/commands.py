@@ -171,8 +171,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def cmd_benchmark(args: argparse.Namespace) -> int:
-    """IBC, NSBC and the named controllers on the benchmark's cases, offline on the campaign engine; the
-    scorecard."""
+    """IBC, NSBC and the named controllers on the benchmark's cases, on the campaign engine (offline, or in the
+    graph with ``--runner``); the scorecard."""
     import time
     from pathlib import Path
 
@@ -182,14 +182,14 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     if args.samples < 1:
         raise CaseError(f'--samples must be a whole number >= 1, got {args.samples}')
     controllers = controllers_of(args.controller)
-    items = benchmark_matrix(controllers, args.samples, args.seed, args.record, tuple(args.groups))
+    items = benchmark_matrix(controllers, args.samples, args.seed, args.record, tuple(args.groups), args.runner)
     check_output_dir(args.out)
     out = Path(args.out)
     refuse_other_kind(out, 'campaign')
     t0 = time.monotonic()
     with OutputLock(out, 'campaign', 'benchmark'):
         print(f'benchmark {", ".join(controller_text(c) for c in controllers)}: {len(items)} cases '
-              f'({", ".join(args.groups)}) on '
+              f'({", ".join(args.groups)}, {args.runner}) on '
               + (f'the cluster of {args.scheduler or args.scheduler_file}' if args.scheduler or args.scheduler_file
                  else f'a local cluster of {args.jobs or _cores()} worker process(es)') + f', into {out}/',
               flush=True)

@@ -19,6 +19,8 @@ DIAGNOSTICS_TOPIC = '/diagnostics'
 PROGRESS_TOPIC = '/experiment/progress'
 STOREYS_TOPIC = '/structure/storeys'
 FAULT_TOPIC = '/experiment/fault'
+#: The names of the controller's diagnostics (``ControllerSignals``, latched, once per run).
+SIGNALS_TOPIC = '/controller/signals'
 #: The run's reference in its bag (``ExperimentReference``, written once by the recorder; no node publishes it).
 REFERENCE_TOPIC = '/experiment/reference'
 #: The recorder and the scorer report their progress every 20 ms and every PROGRESS_EVERY steps they take.

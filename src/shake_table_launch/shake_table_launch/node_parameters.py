@@ -86,7 +86,7 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
                           'storey_every': case.storey_every})
         params['numerical_structure'] = structure
     if live is not None:
-        params['live'] = {'port': int(live), 'decimation': int(live_decimation)}
+        params['live'] = {'port': int(live), 'decimation': int(live_decimation), **reference.parameters()}
     if run_id:
         for values in params.values():
             values['run_id'] = run_id

@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,7 @@ import numpy as np
 from nsbc_controller.registry import check, label
 from shake_table_experiment.case import Case, with_structure_model
 from shake_table_experiment.errors import CaseError
-from shake_table_studies.campaign import CampaignCase, controller_text, kobe_record
+from shake_table_studies.campaign import RUNNERS, CampaignCase, controller_text, kobe_record
 from shake_table_studies.studies import Study, study_matrix
 
 GROUPS = ('table2', 'robustness', 'delay', 'shear3')
@@ -65,8 +66,11 @@ def controllers_of(named: list[str]) -> list[str]:
 
 
 def benchmark_matrix(controllers: list[str], samples: int = 50, seed: int = 1, record: str | None = None,
-                     groups: tuple[str, ...] = GROUPS) -> list[CampaignCase]:
-    """The benchmark's cases for ``controllers`` (:func:`controllers_of`), group by group."""
+                     groups: tuple[str, ...] = GROUPS, runner: str = 'simulate') -> list[CampaignCase]:
+    """The benchmark's cases for ``controllers`` (:func:`controllers_of`), group by group, each run by
+    ``runner`` (``simulate`` offline; ``lockstep`` or ``wall``: in the 1 kHz graph, one run per case)."""
+    if runner not in RUNNERS:
+        raise CaseError(f'runner must be one of {", ".join(RUNNERS)}, got {runner!r}')
     rec = kobe_record(record)
     unknown = set(groups) - set(GROUPS)
     if unknown:
@@ -91,7 +95,7 @@ def benchmark_matrix(controllers: list[str], samples: int = 50, seed: int = 1, r
             case = with_structure_model(Case(record=rec, amplitude=0.8, controller=c, mode='nde',
                                              window=(0.0, 40.0)), shear3)
             items.append(CampaignCase(case, 'simulate', 'shear3', name=f'shear3-80pct-{label(c)}'))
-    return items
+    return [replace(item, runner=runner) for item in items] if runner != 'simulate' else items
 
 
 def group_of(case_id: str) -> str:

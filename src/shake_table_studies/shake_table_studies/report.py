@@ -65,21 +65,40 @@ HEAD = ['run', 'case', 'duration [s]', 'S_f / S_t [%]', 'paper S_f / S_t (the 40
 
 
 def is_campaign_dir(path: Path) -> bool:
-    """Whether ``path`` is the ``--out`` of ``shake-table campaign`` (its table.csv and cases/)."""
-    return (path / 'table.csv').is_file() and (path / 'cases').is_dir()
+    """Whether ``path`` is the ``--out`` of ``shake-table campaign`` (its table.csv and cases/) or of ``shake-table
+    benchmark`` (its scorecard.md)."""
+    return ((path / 'table.csv').is_file() and (path / 'cases').is_dir()) or (path / 'scorecard.md').is_file()
 
 
 def _campaign_section(path: Path) -> tuple[str, list[str]]:
-    """A campaign's markdown (its summary.md, or table.md) and its figures as HTML parts."""
-    md_file = path / 'summary.md' if (path / 'summary.md').is_file() else path / 'table.md'
+    """A campaign's markdown (a benchmark's scorecard.md, a study's summary.md, or table.md) and its figures as
+    HTML parts."""
+    kind = 'benchmark' if (path / 'scorecard.md').is_file() else 'campaign'
+    md_file = next((path / name for name in ('scorecard.md', 'summary.md', 'table.md') if (path / name).is_file()),
+                   path / 'table.md')
     md = md_file.read_text() if md_file.is_file() else ''
-    parts = [f'<h2>campaign {html.escape(path.name)}</h2>', _markdown_table_html(md)]
+    parts = [f'<h2>{kind} {html.escape(path.name)}</h2>', _markdown_tables_html(md)]
     for fig in sorted(path.glob('*.png')):
         data = base64.b64encode(fig.read_bytes()).decode()
         parts.append(f'<h3>{html.escape(fig.stem.replace("_", " "))}</h3><img style="max-width:1200px" '
                      f'src="data:image/png;base64,{data}">')
-    return f'## campaign {path.name}\n\n' + '\n'.join(l for l in md.splitlines() if not l.startswith('# ')).strip() \
+    return f'## {kind} {path.name}\n\n' + '\n'.join(l for l in md.splitlines() if not l.startswith('# ')).strip() \
         + '\n', parts
+
+
+def _markdown_tables_html(md: str) -> str:
+    """Each ``###`` heading of ``md`` and the table under it (a scorecard: one table per group) as HTML."""
+    html_parts, block = [], []
+    for line in md.splitlines() + ['### ']:
+        if line.startswith('### '):
+            if block:
+                html_parts.append(_markdown_table_html('\n'.join(block)))
+                block = []
+            if line[4:].strip():
+                html_parts.append(f'<h3>{html.escape(line[4:].strip())}</h3>')
+        else:
+            block.append(line)
+    return '\n'.join(part for part in html_parts if part)
 
 
 def _markdown_table_html(md: str) -> str:

@@ -34,10 +34,10 @@ from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked, run_node, spin_for
 from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, FAULT_TOPIC, PROGRESS_TOPIC,
-                                      STATE_TOPIC, STATUS_TOPIC, STOREYS_TOPIC, new_run_id, run_tag)
+                                      SIGNALS_TOPIC, STATE_TOPIC, STATUS_TOPIC, STOREYS_TOPIC, new_run_id, run_tag)
 from shake_table_graph.wire import CONTROLLER_COMMAND, STRUCTURE_DISTURBANCE, TABLE_STATE
-from shake_table_msgs.msg import (ControllerCommand, ExperimentStatus, NodeFault, RunProgress, StoreyResponse,
-                                  StructureDisturbance, TableState)
+from shake_table_msgs.msg import (ControllerCommand, ControllerSignals, ExperimentStatus, NodeFault, RunProgress,
+                                  StoreyResponse, StructureDisturbance, TableState)
 from table_plant.backends import BACKENDS, SimulatedTable, UDPTable
 from table_plant.loop import (EXIT_PEERS, EXIT_SIGNAL, EXIT_WATCHDOG, ExperimentLoop, LoopSettings, RunState,
                               StepRecord)
@@ -163,6 +163,9 @@ class TablePlantNode(Node):
         self.create_subscription(RunProgress, PROGRESS_TOPIC, self._on_progress, 100)
         self.create_subscription(ExperimentStatus, STATUS_TOPIC, self._on_status, latched_qos())
         self.create_subscription(NodeFault, FAULT_TOPIC, self._on_fault, latched_qos())
+        #: where the controller's nonlinear signal is among its diagnostics (ControllerSignals), None = not reported
+        self._sigma_at: int | None = None
+        self.create_subscription(ControllerSignals, SIGNALS_TOPIC, self._on_signals, latched_qos())
         self._publish_status(RunState.WAITING, 'waiting for peers', 0)
         self._wait_timer = self.create_timer(0.05, self._wait_for_peers)
         self._run_timers: list = []
@@ -354,8 +357,15 @@ class TablePlantNode(Node):
         if msg.run != self.tag:
             self._foreign_message()
             return
-        self.loop.command_answer(msg.step, msg.command, msg.feedforward, msg.next_feedforward, msg.feedback,
-                                 msg.nonlinear_signal)
+        at = self._sigma_at
+        sigma = msg.diagnostics[at] if at is not None and at < len(msg.diagnostics) else 0.0
+        self.loop.command_answer(msg.step, msg.command, msg.feedforward, msg.next_feedforward, msg.feedback, sigma)
+
+    def _on_signals(self, msg: ControllerSignals) -> None:
+        """The names of the controller's diagnostics: the interlock on the nonlinear signal reads it by name."""
+        if msg.run == self.tag:
+            names = list(msg.names)
+            self._sigma_at = names.index('nonlinear_signal') if 'nonlinear_signal' in names else None
 
     def _on_disturbance(self, raw: bytes) -> None:
         msg = self._read_disturbance(raw)
