@@ -57,6 +57,24 @@ def make_controller(context):
     assert run.topics['/table/state'].steps.size >= 1501
 
 
+@pytest.mark.graph
+@pytest.mark.parametrize('controller', ['nsbc', str(EXAMPLES / 'nsbc_plugin.py')], ids=['builtin', 'plugin'])
+def test_the_nonlinear_signal_interlock_reads_the_controllers_diagnostic(tmp_path: Path, controller: str) -> None:
+    """NSBC's sigma'' reaches the plant as the diagnostic named ``nonlinear_signal`` (ControllerSignals): a limit
+    below its peak (0.55 m/s^2 at 4.4 s here) trips in the graph at the step it trips offline (4151), for the
+    built-in and its plug-in form."""
+    from dataclasses import replace as with_
+    case = Case(mode='nde', window=SHORT, amplitude=0.5, controller=controller)
+    case = with_(case, safety=case.safety.with_limit('nonlinear_signal', 0.28))
+    offline = simulate(case)
+    assert offline.status == 'aborted' and 'nonlinear_signal limit' in offline.reason, offline.reason
+    outcome = run_graph(case, tmp_path / 'run', clock='lockstep', launch='grouped')
+    s = outcome.summary
+    assert s['status'] == 'aborted' and offline.reason in s['reason'], (s['reason'], offline.reason)
+    run = read_run(outcome.out_dir / 'bag')
+    assert set(run.diagnostic_names) == {'model_acceleration', 'nonlinear_signal'}
+
+
 def _external_node(run_dir: Path, *args: str) -> subprocess.Popen:
     """The example external controller, waiting (bounded) for the run's context to appear in ``run_dir``."""
     return subprocess.Popen([sys.executable, str(EXAMPLES / 'external_node.py'), '--run', str(run_dir), '--wait',

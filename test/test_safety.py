@@ -189,3 +189,12 @@ def test_a_wrong_sign_feedback_trips_the_interlock_before_the_stroke(kobe_ns):
     assert free.status == 'aborted' and 'stroke' in free.reason        # unprotected, it reaches the stroke
     assert trip_step < free.steps - 2000                                # the interlock trips seconds before
     np.testing.assert_array_equal(free.acceleration[:trip_step - 1], guarded.acceleration[:trip_step - 1])
+
+
+def test_an_offline_run_tripped_in_its_first_steps_ends_unscored_not_with_an_error():
+    """Too short for S_f (no FFT bin in the band): the result says aborted, with its reason, and NaN scores - as
+    the graph's summary gives no score for it - rather than the scoring's exception."""
+    case = Case(mode='nde', window=(0.0, 2.0), amplitude=0.5)
+    result = simulate(replace(case, safety=case.safety.with_limit('nonlinear_signal', 0.001)))
+    assert result.status == 'aborted' and 'nonlinear_signal limit' in result.reason, result.reason
+    assert math.isnan(result.scores.s_t) and math.isnan(result.scores.s_f)

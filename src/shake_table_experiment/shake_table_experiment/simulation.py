@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from metrics.errors import SignalMismatchError
 from metrics.scores import Scores, score
 from nsbc_controller import registry
 from nsbc_controller.contract import ContractController
@@ -287,7 +288,10 @@ def assemble(case: Case, ref: np.ndarray, out: dict[str, np.ndarray], m: int, wa
              storey_shears: np.ndarray) -> SimulationResult:
     """The result of a run of ``m`` steps from its time histories (``out``: the keys of the step loop), scored."""
     scored = m > 0 and bool(np.any(ref[:m] != 0.0))          # an identification run has no reference
-    scores = score(ref[:m], out['acc'], DT) if scored else Scores(float('nan'), float('nan'), m)
+    try:
+        scores = score(ref[:m], out['acc'], DT) if scored else Scores(float('nan'), float('nan'), m)
+    except SignalMismatchError:         # aborted within its first steps: too short to score (as the graph's summary)
+        scores = Scores(float('nan'), float('nan'), m)
     return SimulationResult(case=case, reference=ref[:m], acceleration=out['acc'], displacement=out['disp'],
                             command=out['cmd'], feedforward=out['ff'], feedback=out['fb'],
                             disturbance=out['ud'], drift=out['drift'], restoring_force=out['fk'],
