@@ -170,6 +170,39 @@ def test_another_experiments_messages_on_the_domain_are_ignored(tmp_path):
 
 
 @pytest.mark.graph
+def test_a_second_command_publisher_that_appears_mid_run_trips_the_interlock(tmp_path):
+    """The probe of issue 30: a node that reads the run's tag from its states and, from step 1500 on, answers
+    them with 20 mm commands carrying that tag. Its publisher appearing while the run is under way trips the
+    interlock (ramp, exit 5), the reason naming the topic and the node; the bag keeps the run to the trip."""
+    import rclpy
+
+    from shake_table_graph.qos import step_qos
+    from shake_table_graph.topics import COMMAND_TOPIC, STATE_TOPIC
+    from shake_table_msgs.msg import ControllerCommand, TableState
+
+    def intruder(context):
+        node = rclpy.create_node('forgotten_controller', context=context)
+        pubs = []
+
+        def answer(state):
+            if state.step >= 1500 and not pubs:
+                pubs.append(node.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos()))
+            if pubs:
+                pubs[0].publish(ControllerCommand(run=state.run, step=state.step, command=0.02, feedforward=0.02,
+                                                  next_feedforward=0.02))
+        node.create_subscription(TableState, STATE_TOPIC, answer, step_qos())
+        return node
+    case = Case(mode='nde', window=(0.0, 6.0), amplitude=0.5)
+    codes, s = run_composed(case, 'lockstep', 6000, tmp_path, extra=[intruder])
+    assert s['status'] == 'aborted' and codes['table_plant'] == 5, (codes, s)
+    assert 'a second publisher of /controller/command appeared at step' in s['reason'], s['reason']
+    assert '/forgotten_controller' in s['reason'] and '/nsbc_controller' in s['reason'], s['reason']
+    tripped = int(s['reason'].split('appeared at step ')[1].split(' ')[0])
+    assert 1500 <= tripped < 6000, tripped
+    _assert_ramped_bag(tmp_path / 'bag', int(s['steps']), complete=('/table/state',))
+
+
+@pytest.mark.graph
 def test_a_plant_refuses_to_start_while_another_experiment_runs_on_its_domain(tmp_path):
     """Nodes started by hand have no launcher lock: the plant refuses when it hears another run's table running."""
     import rclpy

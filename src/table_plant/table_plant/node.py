@@ -144,6 +144,7 @@ class TablePlantNode(Node):
         self._created = time.time()
         self._others: dict[int, ExperimentStatus] = {}      # the latest status of every other run seen
         self._foreign = 0                                    # messages of other runs ignored
+        self._answer_topics: list[tuple[str, int]] = []     # (topic, its publishers when the run started)
         self._signals_seen = 0                               # SIGINT/SIGTERM already answered
         self._settle_until: float | None = None
         self._two_commanders_since: float | None = None    # when a second command publisher was first seen
@@ -291,14 +292,11 @@ class TablePlantNode(Node):
             return
         commanders = self.cmd_sub.get_publisher_count()
         if commanders > 1:        # two controllers would drive one table: never mixed, refused before it moves
-            infos = self.get_publishers_info_by_topic(COMMAND_TOPIC)
-            unknown = any('_NODE_NAME_UNKNOWN_' in i.node_name for i in infos)
+            names = self._publisher_names(COMMAND_TOPIC)
             if self._two_commanders_since is None:
                 self._two_commanders_since = time.monotonic()
-            if unknown and time.monotonic() - self._two_commanders_since < NAMES_WAIT_S:
+            if 'an unnamed node' in names and time.monotonic() - self._two_commanders_since < NAMES_WAIT_S:
                 return            # DDS tells a publisher's node a little after the publisher: wait to name them
-            names = sorted('an unnamed node' if '_NODE_NAME_UNKNOWN_' in i.node_name
-                           else f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos)
             self.loop.trip(f'{commanders} nodes publish {COMMAND_TOPIC} ({", ".join(names)}): a run takes one '
                            'controller; stop the others', EXIT_PEERS, time.perf_counter())
             self._emit()
@@ -322,6 +320,10 @@ class TablePlantNode(Node):
         self._emit()
 
     def _start_run_timers(self) -> None:
+        # the publishers of the answers when the run starts (the refusal before it saw to one controller): one
+        # more while it runs trips the interlock (_check_peers)
+        self._answer_topics = [(topic, self.count_publishers(topic))
+                               for topic in ((COMMAND_TOPIC, DISTURBANCE_TOPIC) if self.nde else (COMMAND_TOPIC,))]
         self._run_timers = [self.create_timer(0.05, self._check_peers),
                             self.create_timer(0.02, self._check_loop),
                             self.create_timer(1.0, self._progress_report)]
@@ -331,8 +333,16 @@ class TablePlantNode(Node):
             timer.cancel()
         self._run_timers = []
 
+    def _publisher_names(self, topic: str) -> list[str]:
+        """The nodes that publish ``topic``, as DDS tells them ('an unnamed node' where it does not yet)."""
+        return sorted('an unnamed node' if '_NODE_NAME_UNKNOWN_' in i.node_name
+                      else f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                      for i in self.get_publishers_info_by_topic(topic))
+
     def _check_peers(self) -> None:
-        """A peer that leaves during the run (its process died or was stopped) aborts it."""
+        """A peer that leaves during the run (its process died or was stopped) aborts it; so does a second
+        publisher of the commands or the disturbances that appears while it runs (a controller of another session
+        with this run's tag would drive the table beside this one's)."""
         if self.loop.state is not RunState.RUNNING:
             return
         missing = self._missing_peers()
@@ -340,6 +350,14 @@ class TablePlantNode(Node):
             self.loop.trip(f'peer lost at step {self.loop.k}: ' + '; '.join(missing), EXIT_WATCHDOG,
                            time.perf_counter())
             self._emit()
+            return
+        for topic, expected in self._answer_topics:
+            if self.count_publishers(topic) > expected:
+                names = self._publisher_names(topic)
+                self.loop.trip(f'a second publisher of {topic} appeared at step {self.loop.k} ({", ".join(names)}): '
+                               'a run takes one; the interlock ramps the table', EXIT_WATCHDOG, time.perf_counter())
+                self._emit()
+                return
 
     def _check_loop(self) -> None:
         self.loop.check(time.perf_counter())
