@@ -164,6 +164,7 @@ def test_another_experiments_messages_on_the_domain_are_ignored(tmp_path):
     assert s['status'] == 'finished' and all(c == 0 for c in codes.values()), (codes, s)
     run = read_run(tmp_path / 'bag')
     assert run.message_counts['/controller/command'] == 3000, 'a foreign command got into the bag'
+    assert s['foreign_messages'] == 3000, 'the plant ignored (and counted) every foreign command'
     np.testing.assert_allclose(run.topics['/table/state'].fields['acceleration'], simulate(case).acceleration,
                                rtol=0, atol=1e-9)
     assert s['online_score']['S_t'] == pytest.approx(s['S_t'], abs=1e-6)

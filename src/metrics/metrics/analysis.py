@@ -86,6 +86,9 @@ class RunData:
     diagnostic_names: tuple[str, ...] = ()
     #: The commands are of a version before the diagnostics (they carry the echoed reference).
     legacy_commands: bool = False
+    #: Messages of other runs (another run tag) the recorder ignored, as it wrote last into the bag; None when the
+    #: bag has no such count (a recovered bag, or one of an earlier version).
+    foreign_messages: int | None = None
 
     def reference_of(self, n: int) -> np.ndarray | None:
         """The reference of the first ``n`` steps, what the run is scored against: the bag's own reference (zero
@@ -150,6 +153,8 @@ def read_run(bag: str | Path) -> RunData:
     signal_names: tuple[str, ...] | None = None
     diagnostics: dict[str, dict[int, tuple]] = {}   # topic -> step -> the command's diagnostics
     legacy = False
+    run_id = ''
+    foreign: dict[str, int] = {}                  # run id -> the plant's last count of foreign messages
     try:
         # The bag's own message definitions: a bag recorded before a message gained a field stays readable.
         reader = AnyReader([path], default_typestore=store)
@@ -173,6 +178,13 @@ def read_run(bag: str | Path) -> RunData:
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             name = kind.get(conn.topic, '')
             msg = reader.deserialize(data, conn.msgtype)
+            if conn.msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
+                for st in msg.status:
+                    values = {kv.key: kv.value for kv in st.values}
+                    # the recorder's count, written last: every topic's messages of other runs it ignored
+                    if st.name == 'recorder: foreign messages' and 'foreign_messages' in values:
+                        foreign[values.get('run_id', '')] = int(values['foreign_messages'])
+                continue
             if name in _FIELDS:
                 rows = raw[conn.topic]
                 if msg.step in rows:
@@ -188,6 +200,7 @@ def read_run(bag: str | Path) -> RunData:
                         values = tuple(float(getattr(msg, f, 0.0)) for f in _LEGACY_COMMAND)
                     diagnostics.setdefault(conn.topic, {})[int(msg.step)] = values
             elif name == 'ExperimentStatus':
+                run_id = msg.run_id
                 if msg.state >= 2 or status == 'unknown':
                     status = STATUS_NAMES.get(int(msg.state), str(msg.state))
                     reason = msg.reason
@@ -232,7 +245,7 @@ def read_run(bag: str | Path) -> RunData:
         storeys = StoreyData(np.array(order), *(np.array([storey_rows[k][i] for k in order]) for i in range(3)))
     run = RunData(path=path, topics=topics, status=status, reason=reason, steps_run=steps_run, total_steps=total,
                   online_score=online, message_counts=counts, topic_of=topic_of, storeys=storeys,
-                  reference=reference, legacy_commands=legacy,
+                  reference=reference, legacy_commands=legacy, foreign_messages=foreign.get(run_id),
                   diagnostic_names=tuple(n for n in names if n not in _FIELDS['ControllerCommand']))
     if status not in ('finished', 'aborted', 'stopping') and run.state is not None:
         # No end status (a recovered bag of a killed recorder): the run is the gap-free prefix of the states.
@@ -289,6 +302,7 @@ def summarize(run: RunData, dt: float = 0.001) -> dict:
                 out.update({'S_t': s.s_t, 'S_f': s.s_f, 'scored_steps': s.samples})
     out['online_score'] = run.online_score
     out['duplicate_messages'] = int(sum(d.duplicates for d in run.topics.values()))
+    out['foreign_messages'] = run.foreign_messages
     state = run.state
     if state is not None and run.steps_run > 1:
         late = state.fields['late_answers'][:run.steps_run]

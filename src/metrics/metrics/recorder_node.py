@@ -83,6 +83,7 @@ class RecorderNode(Node):
         store = project_typestore()
         self.writer = Writer(self.bag_path, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
+        self._store = store
         # written once the run is known (its tag in the message), before the run's first status
         self._reference = (store, reference, spec) if reference is not None else None
         self.done = False
@@ -109,8 +110,8 @@ class RecorderNode(Node):
             self._record(topic, _CLASSES[name], f'{MSG_PACKAGE}/msg/{name}', step_qos(), store)
         self._record(SCORE_TOPIC, Score, f'{MSG_PACKAGE}/msg/Score', latched_qos(), store)
         from diagnostic_msgs.msg import DiagnosticArray
-        self._record(DIAGNOSTICS_TOPIC, DiagnosticArray, 'diagnostic_msgs/msg/DiagnosticArray', 100, store,
-                     tagged=False)
+        self._diagnostics_connection = self._record(DIAGNOSTICS_TOPIC, DiagnosticArray,
+                                                    'diagnostic_msgs/msg/DiagnosticArray', 100, store, tagged=False)
         # a structure model's storeys, decimated (structure node or mounted plant); not counted as a per-step topic
         self._record(STOREYS_TOPIC, StoreyResponse, f'{MSG_PACKAGE}/msg/StoreyResponse', step_qos(), store)
         self._record(FAULT_TOPIC, NodeFault, f'{MSG_PACKAGE}/msg/NodeFault', latched_qos(), store)
@@ -170,7 +171,7 @@ class RecorderNode(Node):
             msg.ignored = self.ignored
             self._progress_pub.publish(msg)
 
-    def _record(self, topic: str, cls, typename: str, qos, store, tagged: bool = True) -> None:
+    def _record(self, topic: str, cls, typename: str, qos, store, tagged: bool = True):
         conn = self.writer.add_connection(topic, typename, typestore=store)
         self.counts[topic] = 0
         write = self.writer.write
@@ -207,6 +208,7 @@ class RecorderNode(Node):
             elif is_state and counts[topic] % PROGRESS_EVERY == 0:
                 self._report_progress()      # while it catches up a backlog, its timer waits behind the messages
         self._subs.append(self.create_subscription(cls, topic, callback, qos, raw=True))
+        return conn
 
     def _on_status(self, msg: ExperimentStatus) -> None:
         if self._reference is not None and self.writer is not None:
@@ -225,11 +227,28 @@ class RecorderNode(Node):
                 self.get_logger().warning(f'bag incomplete after {self.drain_timeout:g} s: {self.counts}')
             self.done = True
 
+    def _write_foreign_count(self, writer) -> None:
+        """The messages of other runs this recorder ignored, into the bag last (``/diagnostics``, a status
+        ``recorder: foreign messages`` with the run id): the summary says how many (metrics.analysis)."""
+        store = self._store
+        T = store.types
+        typename = 'diagnostic_msgs/msg/DiagnosticArray'
+        now = time.time_ns()
+        stamp = T['builtin_interfaces/msg/Time'](sec=now // 1_000_000_000, nanosec=now % 1_000_000_000)
+        kv = T['diagnostic_msgs/msg/KeyValue']
+        status = T['diagnostic_msgs/msg/DiagnosticStatus'](
+            level=0 if not self.ignored else 1, name='recorder: foreign messages',
+            message=f'{self.ignored} messages of other runs ignored', hardware_id='',
+            values=[kv(key='run_id', value=self.run.run_id or ''), kv(key='foreign_messages', value=str(self.ignored))])
+        msg = T[typename](header=T['std_msgs/msg/Header'](stamp=stamp, frame_id=''), status=[status])
+        writer.write(self._diagnostics_connection, now, bytes(store.serialize_cdr(msg, typename)))
+
     def close(self) -> None:
         """Finalise the bag (idempotent)."""
         if self.writer is not None:
             writer, self.writer = self.writer, None
             try:
+                self._write_foreign_count(writer)
                 writer.close()
             except OSError as err:       # the disk filled at the very end: the flushed chunks are kept
                 self._storage_failed(err)

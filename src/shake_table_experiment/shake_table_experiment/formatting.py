@@ -45,6 +45,11 @@ def format_run_summary(s: dict, out: str) -> str:
         f"lost messages {s.get('lost_messages')}",
         f"status    {s.get('status')}{(': ' + s['reason']) if s.get('reason') else ''}; exit codes "
         f"{s.get('exit_codes')}",
+    ]
+    if s.get('foreign_messages'):
+        lines.append(f"ignored   {s['foreign_messages']} messages of another run on this ROS domain (another run "
+                     "tag): another experiment, or a node left running from an earlier one")
+    lines += [
         f"written   {out}/summary.json" + (f" (no bag: {s['bag_removed']})" if s.get('bag_removed')
                                              else f", {out}/bag"),
     ]

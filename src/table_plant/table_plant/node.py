@@ -510,6 +510,8 @@ class TablePlantNode(Node):
         ticks = self._tick_times
         periods = sorted(b - a for a, b in zip(ticks, ticks[1:]))
         status = DiagnosticStatus(name='table_plant: loop timing', hardware_id=self.table.hardware_id)
+        status.values = [KeyValue(key='run_id', value=self.run_id), KeyValue(key='foreign_messages',
+                                                                             value=str(self._foreign))]
         if periods:
             p50 = periods[len(periods) // 2] * 1e3
             p99 = periods[min(len(periods) - 1, int(0.99 * len(periods)))] * 1e3
