@@ -91,7 +91,8 @@ def test_15mm_and_5mm_differ_when_the_table_has_friction():
 def test_sysid_command_identifies_the_mounted_table_from_the_bag(tmp_path):
     pytest.importorskip('rclpy')
     from shake_table_bringup.cli import main
-    assert main(['sysid', '--plant', 'mounted', '--out', str(tmp_path / 'sid')]) == 0
+    # 60 s of excitation as for the bare table (the default 180 s took 60 s of the suite): within 1.1 % of Eq. 17
+    assert main(['sysid', '--plant', 'mounted', '--duration', '60', '--out', str(tmp_path / 'sid')]) == 0
     r = json.loads((tmp_path / 'sid' / 'sysid.json').read_text())
     np.testing.assert_allclose(r['numerator'], EQ17[0], rtol=0.05)
     np.testing.assert_allclose(r['denominator'], EQ17[1], rtol=0.05)
