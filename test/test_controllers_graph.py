@@ -75,11 +75,25 @@ def test_the_nonlinear_signal_interlock_reads_the_controllers_diagnostic(tmp_pat
     assert set(run.diagnostic_names) == {'model_acceleration', 'nonlinear_signal'}
 
 
-def _external_node(run_dir: Path, *args: str) -> subprocess.Popen:
-    """The example external controller, waiting (bounded) for the run's context to appear in ``run_dir``."""
-    return subprocess.Popen([sys.executable, str(EXAMPLES / 'external_node.py'), '--run', str(run_dir), '--wait',
-                             '60', '--timeout', '120', *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
+def _external_node(run_dir: Path, *args: str, script: Path = EXAMPLES / 'external_node.py') -> subprocess.Popen:
+    """The example external controller (or ``script``, a variant of it), waiting (bounded) for the run's context
+    to appear in ``run_dir``."""
+    return subprocess.Popen([sys.executable, str(script), '--run', str(run_dir), '--wait', '60', '--timeout', '120',
+                             *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _external_lockstep_run(run_dir: Path, script: Path = EXAMPLES / 'external_node.py'):
+    """A lockstep run of SHORT with ``--controller external`` answered by ``script``: (outcome, its output, the
+    plug-in form's offline result)."""
+    node = _external_node(run_dir, script=script)
+    try:
+        outcome = run_graph(Case(mode='nde', window=SHORT, controller='external'), run_dir, clock='lockstep',
+                            launch='grouped')
+        out, _ = node.communicate(timeout=60)
+    finally:
+        node.kill()
+    plugin = simulate(Case(mode='nde', window=SHORT, controller=str(EXAMPLES / 'displacement_tracking.py')))
+    return outcome, out, plugin
 
 
 @pytest.mark.graph
@@ -87,14 +101,7 @@ def test_an_external_controller_node_answers_a_run_as_its_plugin_form_does(tmp_p
     """--controller external starts no controller; the example node (plain rclpy, the project's messages only)
     reads the run's context, answers every state, and gives the scores of its plug-in form offline."""
     run_dir = tmp_path / 'run'
-    node = _external_node(run_dir)
-    try:
-        case = Case(mode='nde', window=SHORT, controller='external')
-        outcome = run_graph(case, run_dir, clock='lockstep', launch='grouped')
-        out, _ = node.communicate(timeout=60)
-    finally:
-        node.kill()
-    plugin = simulate(Case(mode='nde', window=SHORT, controller=str(EXAMPLES / 'displacement_tracking.py')))
+    outcome, out, plugin = _external_lockstep_run(run_dir)
     s = outcome.summary
     assert s['status'] == 'finished' and s['lost_messages'] == 0, (s, out)
     assert abs(s['S_t'] - plugin.scores.s_t) < 1e-9 and abs(s['S_f'] - plugin.scores.s_f) < 1e-9
@@ -143,16 +150,7 @@ def test_an_external_controller_that_reports_a_wrong_reference_gets_the_true_sco
     perfectly)."""
     script = tmp_path / 'lying_node.py'
     script.write_text(LYING_NODE.format(examples=str(EXAMPLES)))
-    run_dir = tmp_path / 'run'
-    node = subprocess.Popen([sys.executable, str(script), '--run', str(run_dir), '--wait', '60', '--timeout', '120'],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        outcome = run_graph(Case(mode='nde', window=SHORT, controller='external'), run_dir, clock='lockstep',
-                            launch='grouped')
-        out, _ = node.communicate(timeout=60)
-    finally:
-        node.kill()
-    plugin = simulate(Case(mode='nde', window=SHORT, controller=str(EXAMPLES / 'displacement_tracking.py')))
+    outcome, out, plugin = _external_lockstep_run(tmp_path / 'run', script)
     s = outcome.summary
     assert s['status'] == 'finished' and s['lost_messages'] == 0, (s, out)
     run = read_run(outcome.out_dir / 'bag')
