@@ -63,6 +63,8 @@ PARAMETERS = [
     ('duration-negative', ['--duration', '-1'], 'duration must be > 0 s'),
     ('limit-negative', ['--limit', 'velocity=-1'], 'limit_velocity must be a finite bound > 0 m/s'),
     ('limit-unknown', ['--limit', 'speed=1'], 'NAME one of displacement, velocity'),
+    ('limit-diagnostic-not-a-name', ['--limit', 'diagnostic.2x=1'], 'or diagnostic.NAME for a diagnostic NAME'),
+    ('limit-diagnostic-negative', ['--limit', 'diagnostic.gain=-1'], 'limit_diagnostic.gain must be a finite bound'),
     ('limit-not-a-number', ['--limit', 'velocity=fast'], 'BOUND must be a number in m/s'),
     ('limit-beyond-stroke', ['--limit', 'displacement=0.5'], 'limit_displacement 0.5 m is beyond the stroke 0.3 m'),
     ('limit-bad-action', ['--limit', 'command=0.2:hold'], 'ACTION must be one of indicate, abort'),

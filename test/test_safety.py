@@ -198,3 +198,48 @@ def test_an_offline_run_tripped_in_its_first_steps_ends_unscored_not_with_an_err
     result = simulate(replace(case, safety=case.safety.with_limit('nonlinear_signal', 0.001)))
     assert result.status == 'aborted' and 'nonlinear_signal limit' in result.reason, result.reason
     assert math.isnan(result.scores.s_t) and math.isnan(result.scores.s_f)
+
+
+def test_a_limit_on_a_controllers_diagnostic_checks_it_by_name():
+    """``diagnostic.NAME`` is bound to the place of NAME among the controller's diagnostics once it names them:
+    it aborts (or indicates) beyond its bound, and a NaN of it aborts as any non-finite value."""
+    from table_plant.safety import diagnostic_limit
+    settings = SafetySettings().with_limit('diagnostic.gain', 2.0).with_limit('diagnostic.error', 0.5, 'indicate')
+    monitor = SafetyMonitor(settings, 0.001)
+    assert not monitor.checks_diagnostics and monitor.kernel_state() is None     # not compiled
+    assert monitor.check_diagnostics(1, (9.0, 9.0)) is None                       # not named yet: nothing checked
+    monitor.set_diagnostic_names(['other', 'error', 'gain'])
+    assert monitor.check_diagnostics(2, (99.0, 0.1, 1.9)) is None                  # 'other' has no limit
+    assert monitor.check_diagnostics(3, (0.0, 0.7, 1.0)) is None                   # indicated
+    assert monitor.indications['diagnostic.error'].count == 1
+    trip = monitor.check_diagnostics(4, (0.0, 0.0, -2.5))
+    assert trip.reason == 'diagnostic.gain limit: |-2.5| > 2 at step 4'
+    assert monitor.check_diagnostics(5, (0.0, 0.0, math.nan)).reason == 'diagnostic.gain is nan (not finite) at step 5'
+    assert diagnostic_limit('gain', 2.0) == settings.limits['diagnostic.gain']
+
+
+@pytest.mark.parametrize('text, message', [('gain', 'expected NAME=BOUND'), ('2x=1', 'expected NAME=BOUND'),
+                                           ('gain=abc', 'BOUND must be a number'), ('gain=-1', 'finite bound > 0'),
+                                           ('gain=1:stop', 'action must be one of')],
+                         ids=['no-bound', 'not-an-identifier', 'not-a-number', 'negative', 'unknown-action'])
+def test_a_malformed_diagnostic_limit_is_refused(text, message):
+    from table_plant.safety import parse_diagnostic_limit
+    with pytest.raises(TableParameterError, match=message):
+        parse_diagnostic_limit(text)
+
+
+def test_a_limit_on_a_diagnostic_stops_an_offline_run_of_a_plugin(tmp_path):
+    """A controller of the contract that reports a growing ``gain``: ``--limit diagnostic.gain=...`` ends the
+    offline run at the step it passes the bound, with the interlock's reason and exit status (3)."""
+    path = tmp_path / 'growing.py'
+    path.write_text('''
+def make_controller(context):
+    class Growing:
+        def update(self, step, state):
+            return {'command': 0.0, 'gain': 0.001 * step}
+    return Growing()
+''')
+    case = Case(mode='nde', window=(0.0, 3.0), amplitude=0.5, controller=str(path))
+    result = simulate(replace(case, safety=case.safety.with_limit('diagnostic.gain', 1.5)))
+    assert result.status == 'aborted' and result.exit_code == 3
+    assert result.reason.startswith('diagnostic.gain limit: |+1.501| > 1.5 at step 1502'), result.reason

@@ -117,7 +117,8 @@ def _safety_options(p: argparse.ArgumentParser, watchdog: bool) -> None:
                                   '(docs/reliability.md); an abort exits with status 3')
     safety.add_argument('--limit', action='append', metavar='NAME=BOUND[:ACTION]',
                         help=f'set a limit and optionally its action (indicate or abort, default abort); '
-                             f'repeatable. Defaults: {defaults}')
+                             f'repeatable. Defaults: {defaults}. diagnostic.NAME=BOUND limits a diagnostic NAME '
+                             'the controller reports (in its units; docs/controllers.md)')
     safety.add_argument('--ramp-time', type=float, metavar='S',
                         help=f'ramp of the table to neutral after an abort, in [{ramp_info.low:g}, '
                              f'{ramp_info.high:g}] s (default {ramp:g} s)')

@@ -79,18 +79,21 @@ def with_safety(case: Case, args: argparse.Namespace) -> Case:
     """The case with the interlock options of ``run`` (``--limit``, ``--ramp-time``, ``--watchdog-steps``)."""
     from dataclasses import replace
 
-    from table_plant.safety import ACTIONS, DEFAULT_LIMITS
+    from table_plant.safety import ACTIONS, DEFAULT_LIMITS, DIAGNOSTIC_PREFIX, is_diagnostic
     safety = case.safety
     for item in args.limit or ():
         name, sep, rest = item.partition('=')
         bound_text, _, action = rest.partition(':')
-        if not sep or name not in DEFAULT_LIMITS:
+        diagnostic = is_diagnostic(name) and name[len(DIAGNOSTIC_PREFIX):].isidentifier()
+        if not sep or (name not in DEFAULT_LIMITS and not diagnostic):
             raise CaseError(f'--limit {item!r}: expected NAME=BOUND[:ACTION] with NAME one of '
-                            f'{", ".join(DEFAULT_LIMITS)}')
+                            f'{", ".join(DEFAULT_LIMITS)}, or {DIAGNOSTIC_PREFIX}NAME for a diagnostic NAME of the '
+                            'controller')
         try:
             bound = float(bound_text)
         except ValueError:
-            raise CaseError(f'--limit {item!r}: BOUND must be a number in {DEFAULT_LIMITS[name].unit}') from None
+            unit = 'the controller\'s units' if diagnostic else DEFAULT_LIMITS[name].unit
+            raise CaseError(f'--limit {item!r}: BOUND must be a number in {unit}') from None
         if action and action not in ACTIONS:
             raise CaseError(f'--limit {item!r}: ACTION must be one of {", ".join(ACTIONS)}')
         safety = safety.with_limit(name, bound, action or None)

@@ -220,6 +220,9 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
     tick = loop.tick
     command_answer = loop.command_answer
     update = controller.update
+    # the limits on the controller's diagnostics, once it names them (a built-in before the run, a controller of
+    # the contract at its first answer: as the graph's plant hears them, ControllerSignals)
+    names_pending = True
     loop.start(0.0)
     t0 = time.perf_counter()
     while loop.state is running or loop.state is stopping:
@@ -261,7 +264,10 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
             continue
         ff, fb = parts.feedforward, parts.feedback
         sigma_out[k] = parts.nonlinear_signal
-        command_answer(k, parts.command, ff, parts.next_feedforward, fb, parts.nonlinear_signal)
+        if names_pending and getattr(controller, 'diagnostic_names', None) is not None:
+            loop.monitor.set_diagnostic_names(controller.diagnostic_names)
+            names_pending = False
+        command_answer(k, parts.command, ff, parts.next_feedforward, fb, parts.nonlinear_signal, parts.diagnostics)
         if nde:
             loop.disturbance_answer(k, resp.force / k0b)
         if progress is not None and k % 1000 == 0:

@@ -15,6 +15,7 @@ from nsbc_controller.registry import is_builtin, is_file
 
 from shake_table_experiment.case import Case
 from shake_table_graph.schema import parameter_values
+from table_plant.safety import diagnostic_limit_text, is_diagnostic
 
 
 def _structure_parameters(case: Case) -> dict:
@@ -26,9 +27,14 @@ def safety_parameters(case: Case) -> dict:
     """The plant's interlock parameters for ``case`` (``table_plant.node.declare_safety``)."""
     sf = case.safety
     out: dict = parameter_values(sf)
+    diagnostic = []
     for name, limit in sf.limits.items():
+        if is_diagnostic(name):
+            diagnostic.append(diagnostic_limit_text(limit))
+            continue
         out[f'limit_{name}'] = float(limit.bound)
         out[f'limit_{name}_action'] = limit.action
+    out['diagnostic_limits'] = diagnostic or ['']
     return out
 
 

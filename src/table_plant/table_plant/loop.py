@@ -199,6 +199,7 @@ class ExperimentLoop:
         # The newest answers: the step each is for, and its values.
         self._cmd_target, self._cmd = 0, settings.initial_command
         self._cmd_feedback = self._cmd_sigma = 0.0
+        self._cmd_diagnostics: tuple[float, ...] = ()
         self._standin_base = self._standin_slope = 0.0
         self._dist_target, self._dist = 0, 0.0
         # The clock.
@@ -210,7 +211,8 @@ class ExperimentLoop:
 
     # -- what arrives -----------------------------------------------------------------------------------
     def command_answer(self, step: int, command: float, feedforward: float = 0.0, next_feedforward: float = 0.0,
-                       feedback: float = 0.0, nonlinear_signal: float = 0.0) -> None:
+                       feedback: float = 0.0, nonlinear_signal: float = 0.0,
+                       diagnostics: tuple[float, ...] = ()) -> None:
         """The controller's answer to state ``step``: the command for step ``step + 1`` and its parts.
 
         An answer older than the newest one taken (a burst after a stall, a duplicate) is ignored.
@@ -219,6 +221,7 @@ class ExperimentLoop:
         if target > self._cmd_target:
             self._cmd_target, self._cmd = target, command
             self._cmd_feedback, self._cmd_sigma = feedback, nonlinear_signal
+            self._cmd_diagnostics = diagnostics
             # Stand-ins should the next answers be late: the known next feed-forward with the last feedback,
             # continued along the feed-forward's slope for further late steps.
             self._standin_base = next_feedforward + feedback
@@ -380,6 +383,8 @@ class ExperimentLoop:
                     return None
         # Interlock before the step: what is about to be applied never reaches the table if it trips.
         trip = self.monitor.check_inputs(k, command, disturbance, self._cmd_feedback, self._cmd_sigma)
+        if trip is None and self.monitor.checks_diagnostics:    # a limit on the controller's own diagnostics
+            trip = self.monitor.check_diagnostics(k, self._cmd_diagnostics)
         if trip is not None:
             self.trip(trip.reason, EXIT_LIMIT, now)
             return None

@@ -43,7 +43,7 @@ from table_plant.loop import (EXIT_PEERS, EXIT_SIGNAL, EXIT_WATCHDOG, Experiment
                               StepRecord)
 from table_plant.models import TableParameters, TablePlant
 from table_plant.noise import SensorNoise
-from table_plant.safety import ACTIONS, DEFAULT_LIMITS, Limit, SafetySettings
+from table_plant.safety import ACTIONS, DEFAULT_LIMITS, Limit, SafetySettings, parse_diagnostic_limit
 from table_plant.udp_protocol import parse_address
 
 #: Statuses of another run that hold the ROS domain: its table is being driven.
@@ -51,13 +51,19 @@ _HOLDING = (RunState.RUNNING, RunState.STOPPING)
 
 
 def declare_safety(node: Node) -> SafetySettings:
-    """Declare the interlock parameters (``limit_<signal>``, ``limit_<signal>_action``, ramp, watchdog)."""
+    """Declare the interlock parameters (``limit_<signal>``, ``limit_<signal>_action``, ``diagnostic_limits``,
+    ramp, watchdog)."""
     limits = {}
     for name, limit in DEFAULT_LIMITS.items():
         bound = declare(node, f'limit_{name}', limit.bound, f'limit of |{name}| [{limit.unit}]', 1e-9, 1e9)
         action = declare(node, f'limit_{name}_action', limit.action, f'action when |{name}| exceeds its limit',
                          choices=ACTIONS)
         limits[name] = Limit(name, bound, limit.unit, action)
+    for item in declare(node, 'diagnostic_limits', [''], 'limits on the controller\'s own diagnostics, each '
+                        '"NAME=BOUND[:ACTION]" (NAME as the controller names it; "" = none)'):
+        if item:
+            limit = parse_diagnostic_limit(item)
+            limits[limit.name] = limit
     return SafetySettings(limits=limits, **declare_fields(node, SafetySettings))
 
 
@@ -377,13 +383,16 @@ class TablePlantNode(Node):
             return
         at = self._sigma_at
         sigma = msg.diagnostics[at] if at is not None and at < len(msg.diagnostics) else 0.0
-        self.loop.command_answer(msg.step, msg.command, msg.feedforward, msg.next_feedforward, msg.feedback, sigma)
+        self.loop.command_answer(msg.step, msg.command, msg.feedforward, msg.next_feedforward, msg.feedback, sigma,
+                                 msg.diagnostics)
 
     def _on_signals(self, msg: ControllerSignals) -> None:
-        """The names of the controller's diagnostics: the interlock on the nonlinear signal reads it by name."""
+        """The names of the controller's diagnostics: the interlock on the nonlinear signal reads it by name, and
+        the limits on diagnostics (``diagnostic.NAME``) are bound to them."""
         if msg.run == self.tag:
             names = list(msg.names)
             self._sigma_at = names.index('nonlinear_signal') if 'nonlinear_signal' in names else None
+            self.loop.monitor.set_diagnostic_names(names)
 
     def _on_disturbance(self, raw: bytes) -> None:
         msg = self._read_disturbance(raw)

@@ -67,6 +67,46 @@ class Limit:
 INPUT_SIGNALS = ('command', 'command_rate', 'disturbance', 'feedback', 'nonlinear_signal')
 #: Checked after the step, on what the table did.
 OUTPUT_SIGNALS = ('displacement', 'velocity', 'acceleration')
+#: A limit on a controller's own diagnostic is named ``diagnostic.NAME`` (NAME as the controller names it in its
+#: answers: ``ControllerSignals``); checked before the step, on the answer about to be applied.
+DIAGNOSTIC_PREFIX = 'diagnostic.'
+
+
+def diagnostic_limit(name: str, bound: float, action: str = 'abort') -> Limit:
+    """The limit ``diagnostic.NAME`` on a controller's diagnostic ``name`` (its units are the controller's)."""
+    return Limit(DIAGNOSTIC_PREFIX + name, bound, '', action)
+
+
+def parse_diagnostic_limit(text: str) -> Limit:
+    """``'NAME=BOUND[:ACTION]'`` (the plant's ``diagnostic_limits``) as the limit ``diagnostic.NAME``.
+
+    Raises
+    ------
+    TableParameterError
+        Not of that form, NAME not an identifier, BOUND not a number > 0, or ACTION not one of ACTIONS.
+    """
+    name, sep, rest = text.partition('=')
+    bound_text, _, action = rest.partition(':')
+    if not sep or not name.isidentifier():
+        raise TableParameterError(f'diagnostic limit {text!r}: expected NAME=BOUND[:ACTION], NAME a diagnostic of '
+                                  'the controller')
+    try:
+        bound = float(bound_text)
+    except ValueError:
+        raise TableParameterError(f'diagnostic limit {text!r}: BOUND must be a number') from None
+    limit = diagnostic_limit(name, bound, action or 'abort')
+    limit.validate()
+    return limit
+
+
+def diagnostic_limit_text(limit: Limit) -> str:
+    """The plant's ``diagnostic_limits`` item of ``limit`` (the inverse of :func:`parse_diagnostic_limit`)."""
+    return f'{limit.name[len(DIAGNOSTIC_PREFIX):]}={limit.bound!r}:{limit.action}'
+
+
+def is_diagnostic(limit_name: str) -> bool:
+    """Whether ``limit_name`` is that of a limit on a controller's diagnostic (``diagnostic.NAME``)."""
+    return limit_name.startswith(DIAGNOSTIC_PREFIX)
 
 DEFAULT_LIMITS: dict[str, Limit] = {limit.name: limit for limit in (
     Limit('displacement', 0.28, 'm'),
@@ -95,8 +135,9 @@ class Trip:
         """One line for the status and the log: limit, value, bound and step."""
         if not math.isfinite(self.value):
             return f'{self.limit} is {self.value} (not finite) at step {self.step}'
-        return (f'{self.limit} limit: |{self.value:+.4g}| {self.unit} > {self.bound:g} {self.unit} at step '
-                f'{self.step}')
+        unit = f' {self.unit}' if self.unit else ''      # a diagnostic's units are its controller's
+        return f'{self.limit} limit: |{self.value:+.4g}|{unit} > {self.bound:g}{unit} at step {self.step}'
+
 
 
 @dataclass
@@ -131,9 +172,11 @@ class SafetySettings:
         """Raise TableParameterError naming the setting and its range."""
         for limit in self.limits.values():
             limit.validate()
-        unknown = set(self.limits) - set(DEFAULT_LIMITS)
+        unknown = {n for n in self.limits if n not in DEFAULT_LIMITS
+                   and not (is_diagnostic(n) and n[len(DIAGNOSTIC_PREFIX):].isidentifier())}
         if unknown:
-            raise TableParameterError(f'unknown limits {sorted(unknown)}; known: {sorted(DEFAULT_LIMITS)}')
+            raise TableParameterError(f'unknown limits {sorted(unknown)}; known: {sorted(DEFAULT_LIMITS)}, and '
+                                      f'{DIAGNOSTIC_PREFIX}NAME on a diagnostic NAME of the controller')
         if not self.ramp_time >= dt:
             raise TableParameterError(f'abort_ramp_time must be >= one step ({dt} s), got {self.ramp_time}')
         if self.watchdog_steps < 1:
@@ -144,7 +187,11 @@ class SafetySettings:
             raise TableParameterError(f'growth_window must be >= one step ({dt} s), got {self.growth_window}')
 
     def with_limit(self, name: str, bound: float | None = None, action: str | None = None) -> SafetySettings:
-        """A copy with one limit changed."""
+        """A copy with one limit changed (or, for ``diagnostic.NAME``, added: ``bound`` is then required)."""
+        if is_diagnostic(name) and name not in self.limits:
+            if bound is None:
+                raise TableParameterError(f'limit {name}: a limit on a diagnostic needs its bound')
+            return replace(self, limits={**self.limits, name: Limit(name, bound, '', action or 'abort')})
         old = self.limits[name]
         limits = dict(self.limits)
         limits[name] = replace(old, bound=old.bound if bound is None else bound,
@@ -241,6 +288,9 @@ class SafetyMonitor:
                         for i, n in enumerate(INPUT_SIGNALS) if n in lim]
         self._outputs = [(i, n, lim[n].bound, lim[n].unit, lim[n].action)
                          for i, n in enumerate(OUTPUT_SIGNALS) if n in lim]
+        #: the limits on the controller's diagnostics by diagnostic name; bound to places once it names them
+        self._diagnostic_limits = {n[len(DIAGNOSTIC_PREFIX):]: lim[n] for n in lim if is_diagnostic(n)}
+        self._diagnostic_checks: list = []
         self._growth = (GrowthDetector(max(1, round(settings.growth_window / dt)), settings.growth_factor,
                                        settings.growth_windows, settings.growth_floor)
                         if settings.growth_factor else None)
@@ -280,10 +330,28 @@ class SafetyMonitor:
             self._last_command = command
         return trip
 
+    def set_diagnostic_names(self, names) -> None:
+        """The controller's diagnostics, in the order of its answers' values: the limits on them are checked from
+        now on (a limit naming a diagnostic the controller does not report checks nothing)."""
+        names = list(names)
+        self._diagnostic_checks = [(i, DIAGNOSTIC_PREFIX + n, self._diagnostic_limits[n].bound, '',
+                                    self._diagnostic_limits[n].action)
+                                   for i, n in enumerate(names) if n in self._diagnostic_limits]
+
+    @property
+    def checks_diagnostics(self) -> bool:
+        """Whether any limit is on a diagnostic the controller reports (then :meth:`check_diagnostics` is due)."""
+        return bool(self._diagnostic_checks)
+
+    def check_diagnostics(self, step: int, values: tuple[float, ...]) -> Trip | None:
+        """Check the diagnostics of the answer about to be applied at ``step`` (after :meth:`check_inputs`)."""
+        checks = [c for c in self._diagnostic_checks if c[0] < len(values)]
+        return self._check(checks, values, step)
+
     def kernel_state(self) -> MonitorKernelState | None:
         """The fast path's bounds and state as its compiled form takes them (``safety_kernel.h``), or None with a
-        growth detector (not compiled)."""
-        if self._growth is not None:
+        growth detector or a limit on a diagnostic (not compiled)."""
+        if self._growth is not None or self._diagnostic_limits:
             return None
         bounds = {f'{name}_bound': bound for name, bound in zip(INPUT_SIGNALS + OUTPUT_SIGNALS,
                                                                  self._in_bounds + self._out_bounds)}
