@@ -56,12 +56,18 @@ def test_a_plain_websocket_client_gets_the_runs_messages_as_the_bag_holds_them(t
     assert 'MSG: builtin_interfaces/Time' in channels['/table/state']['schema']
     store = project_typestore()
     run = read_run(outcome.out_dir / 'bag')
+    served_steps = {topic: np.array([store.deserialize_cdr(raw, SERVED[topic]).step for _, raw in got.messages[topic]])
+                    for topic in PER_STEP}
+    # where each topic's served steps jump (for the message: a gap in one topic is a subscription that fell more
+    # than its writer's 1000-deep history behind; in all three at once, the client's backlog of 4096)
+    gaps = {topic: [(int(s[i]), int(s[i + 1])) for i in np.flatnonzero(np.diff(s) != 1)][:5]
+            for topic, s in served_steps.items()}
     for topic, field in PER_STEP.items():
         payloads = got.messages[topic]
         assert len(payloads) > 1000, (topic, len(payloads))
         msgs = [store.deserialize_cdr(raw, SERVED[topic]) for _, raw in payloads]
-        steps = np.array([m.step for m in msgs])
-        assert np.all(np.diff(steps) == 1), topic                 # in order, none missing once subscribed
+        steps = served_steps[topic]
+        assert np.all(np.diff(steps) == 1), (topic, gaps)          # in order, none missing once subscribed
         values = np.array([getattr(m, field) for m in msgs])
         np.testing.assert_array_equal(values, run.topics[topic].fields[field][steps])
     status = [store.deserialize_cdr(raw, SERVED['/experiment/status']) for _, raw in got.messages['/experiment/status']]
