@@ -21,6 +21,25 @@ def kobe_ns() -> Path:
 
 
 @pytest.fixture
+def growing_gain_case(tmp_path):
+    """A 3 s NDE case of a plug-in whose diagnostic ``gain`` grows by 0.001 a step, limited to 1.5
+    (``diagnostic.gain``): the limit trips at step 1502."""
+    from dataclasses import replace
+
+    from shake_table_experiment.case import Case
+    path = tmp_path / 'growing.py'
+    path.write_text('''
+def make_controller(context):
+    class Growing:
+        def update(self, step, state):
+            return {'command': 0.0, 'gain': 0.001 * step}
+    return Growing()
+''')
+    case = Case(mode='nde', window=(0.0, 3.0), amplitude=0.5, controller=str(path))
+    return replace(case, safety=case.safety.with_limit('diagnostic.gain', 1.5))
+
+
+@pytest.fixture
 def rclpy_context():
     """An initialised rclpy context for one test, shut down afterwards."""
     pytest.importorskip('rclpy')

@@ -76,20 +76,10 @@ def test_the_nonlinear_signal_interlock_reads_the_controllers_diagnostic(tmp_pat
 
 
 @pytest.mark.graph
-def test_a_limit_on_a_plugins_diagnostic_trips_in_the_graph_as_offline(tmp_path: Path) -> None:
+def test_a_limit_on_a_plugins_diagnostic_trips_in_the_graph_as_offline(tmp_path: Path, growing_gain_case) -> None:
     """``diagnostic.gain`` reaches the plant with the names the controller node publishes (ControllerSignals): the
     lockstep run of a plug-in in its own process trips where the offline run does."""
-    from dataclasses import replace as with_
-    path = tmp_path / 'growing.py'
-    path.write_text('''
-def make_controller(context):
-    class Growing:
-        def update(self, step, state):
-            return {'command': 0.0, 'gain': 0.001 * step}
-    return Growing()
-''')
-    case = Case(mode='nde', window=(0.0, 3.0), amplitude=0.5, controller=str(path))
-    case = with_(case, safety=case.safety.with_limit('diagnostic.gain', 1.5))
+    case = growing_gain_case
     offline = simulate(case)
     outcome = run_graph(case, tmp_path / 'run', clock='lockstep', launch='grouped')
     s = outcome.summary

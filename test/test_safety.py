@@ -228,18 +228,9 @@ def test_a_malformed_diagnostic_limit_is_refused(text, message):
         parse_diagnostic_limit(text)
 
 
-def test_a_limit_on_a_diagnostic_stops_an_offline_run_of_a_plugin(tmp_path):
+def test_a_limit_on_a_diagnostic_stops_an_offline_run_of_a_plugin(growing_gain_case):
     """A controller of the contract that reports a growing ``gain``: ``--limit diagnostic.gain=...`` ends the
     offline run at the step it passes the bound, with the interlock's reason and exit status (3)."""
-    path = tmp_path / 'growing.py'
-    path.write_text('''
-def make_controller(context):
-    class Growing:
-        def update(self, step, state):
-            return {'command': 0.0, 'gain': 0.001 * step}
-    return Growing()
-''')
-    case = Case(mode='nde', window=(0.0, 3.0), amplitude=0.5, controller=str(path))
-    result = simulate(replace(case, safety=case.safety.with_limit('diagnostic.gain', 1.5)))
+    result = simulate(growing_gain_case)
     assert result.status == 'aborted' and result.exit_code == 3
     assert result.reason.startswith('diagnostic.gain limit: |+1.501| > 1.5 at step 1502'), result.reason

@@ -527,11 +527,10 @@ class TablePlantNode(Node):
             rate = (len(ticks) - 1) / (ticks[-1] - ticks[0]) if ticks[-1] > ticks[0] else 0.0
             status.level = DiagnosticStatus.OK if self._late_in_window == 0 else DiagnosticStatus.WARN
             status.message = f'{rate:.1f} Hz, {self._late_in_window} late steps in the last second'
-            status.values = [KeyValue(key=k, value=v) for k, v in (
+            status.values += [KeyValue(key=k, value=v) for k, v in (
                 ('rate_hz', f'{rate:.2f}'), ('period_p50_ms', f'{p50:.3f}'), ('period_p99_ms', f'{p99:.3f}'),
                 ('period_max_ms', f'{periods[-1] * 1e3:.3f}'), ('late_steps', str(self._late_in_window)),
-                ('late_steps_total', str(self.loop.late_steps)), ('step', str(self.loop.k)),
-                ('run_id', self.run_id), ('foreign_messages', str(self._foreign)))]
+                ('late_steps_total', str(self.loop.late_steps)), ('step', str(self.loop.k)))]
             status.values += [KeyValue(key=k, value=v) for k, v in self.table.statistics().items()]
         out = DiagnosticArray()
         out.header.stamp = self.get_clock().now().to_msg()
