@@ -56,6 +56,8 @@ class ReferenceSpec:
                              (float(window[0]), float(window[1])) if len(window) == 2 else None, dt)
 
     def parameters(self) -> dict:
-        """The nodes' parameters of this spec (the inverse of :meth:`from_parameters`, without ``dt``)."""
-        return {'record': self.record, 'units': self.units, 'amplitude': float(self.amplitude),
+        """The nodes' parameters of this spec (the inverse of :meth:`from_parameters`, without ``dt``); a record
+        file as an absolute path, for a node started in another directory (``shake-table run --external``)."""
+        record = str(Path(self.record).resolve()) if self.record and Path(self.record).is_file() else self.record
+        return {'record': record, 'units': self.units, 'amplitude': float(self.amplitude),
                 'window': [float(v) for v in self.window] if self.window else [0.0]}

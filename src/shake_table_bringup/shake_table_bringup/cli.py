@@ -183,6 +183,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--live-decimation', type=int, default=1, metavar='N',
                    help='with --live: serve every N-th step of the per-step topics, N >= 1, for a slow link '
                         '(default 1: every step; the running scores use every step whatever N)')
+    p.add_argument('--live-host', default='127.0.0.1', metavar='ADDR',
+                   help='with --live: the address the live view listens on (default 127.0.0.1: this machine '
+                        'only); an address of a network interface, or 0.0.0.0 for all, opens it to that network, '
+                        'with a warning (docs/network.md)')
+    p.add_argument('--external', metavar='NODE[,NODE]',
+                   help='nodes you start yourself, here or on another machine of the ROS domain: '
+                        'numerical_structure (structure), nsbc_controller (controller); the run prints the command '
+                        'for each (scripts/run-node ... --params-file OUT/params.yaml) and waits up to 120 s for '
+                        'them (docs/network.md)')
     _safety_options(p, watchdog=True)
     _table_options(p)
     p.set_defaults(handler='cmd_run')

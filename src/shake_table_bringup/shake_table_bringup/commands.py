@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import json
 import os
 import sys
@@ -332,17 +333,34 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_live_port(port: int) -> None:
-    """CaseError (nothing is run) when ``--live PORT`` is out of range or another program listens on it."""
+def _loopback(host: str) -> bool:
+    """Whether ``host`` is an address of this machine only (127.0.0.0/8, ::1, localhost)."""
+    import ipaddress
+    if host == 'localhost':
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _check_live_port(port: int, host: str = '127.0.0.1') -> None:
+    """CaseError (nothing is run) when ``--live PORT`` is out of range, ``--live-host`` is not an address of this
+    machine, or another program listens on the port."""
     import socket
     if not 1 <= port <= 65535:
         raise CaseError(f'--live PORT must be in [1, 65535], got {port}')
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)   # as the live view's server binds
         try:
-            sock.bind(('127.0.0.1', port))
+            sock.bind((host, port))
+        except socket.gaierror as err:
+            raise CaseError(f'--live-host {host}: not an address ({err.strerror})') from None
         except OSError as err:
-            raise CaseError(f'--live {port}: the port is in use on 127.0.0.1 ({err.strerror}): another program '
+            if err.errno == errno.EADDRNOTAVAIL:
+                raise CaseError(f'--live-host {host}: not an address of this machine ({err.strerror}); give one of '
+                                'its interfaces (ip -brief address), or 0.0.0.0 for all') from None
+            raise CaseError(f'--live {port}: the port is in use on {host} ({err.strerror}): another program '
                             f'(or a live view still up) listens there; choose another --live PORT') from None
 
 
@@ -388,9 +406,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     """The NDE graph at 1 kHz (or in lockstep), recorded to DIR/bag, summarised in DIR/summary.json."""
     from shake_table_launch.launch import run_graph
     from shake_table_graph.topics import new_run_id
+    from shake_table_graph.registry import external_nodes
     case = case_from(args, args.mode)
+    try:
+        external = external_nodes(args.external) if args.external is not None else ()
+    except ValueError as err:
+        raise CaseError(str(err)) from None
+    if args.live_host != '127.0.0.1' and args.live is None:
+        raise CaseError('--live-host is for a run with --live')
     if args.live is not None:
-        _check_live_port(args.live)
+        _check_live_port(args.live, args.live_host)
     if args.live_decimation != 1 and args.live is None:
         raise CaseError('--live-decimation is for a run with --live')
     if args.live_decimation < 1:
@@ -402,12 +427,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     def progress(step: int, total: int) -> None:
         line(f'  step {step:7d} of {total} ({100.0 * step / total:3.0f} %)')
     if args.live is not None:
-        print(f'live      ws://127.0.0.1:{args.live} (Foxglove or Lichtblick: open connection; layout '
+        print(f'live      ws://{args.live_host}:{args.live} (Foxglove or Lichtblick: open connection; layout '
               f'{_foxglove_layout()}, docs/live.md)')
+        if not _loopback(args.live_host):
+            print(f'warning: the live view listens on {args.live_host}:{args.live}, beyond this machine: anyone who '
+                  'can reach that address can connect and watch the run (it accepts no command, and it has no '
+                  'password or encryption); serve it on the lab network only (docs/network.md)', file=sys.stderr)
     try:
         outcome = run_graph(case, out, clock=args.clock, launch=args.launch, duration=args.duration,
                             progress=progress, table_backend=args.table_backend, target=args.target,
-                            live=args.live, run_id=run_id, live_decimation=args.live_decimation)
+                            live=args.live, run_id=run_id, live_decimation=args.live_decimation,
+                            external=external, live_host=args.live_host)
     except BaseException:
         if not args.out:                # the new run directory made for this run, left empty: nothing behind
             with contextlib.suppress(OSError):

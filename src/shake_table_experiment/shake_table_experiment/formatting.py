@@ -46,6 +46,9 @@ def format_run_summary(s: dict, out: str) -> str:
         f"status    {s.get('status')}{(': ' + s['reason']) if s.get('reason') else ''}; exit codes "
         f"{s.get('exit_codes')}",
     ]
+    if s.get('external_nodes'):
+        lines.append(f"external  {', '.join(s['external_nodes'])}: started by hand (their processes' exit statuses are "
+                     "their own; the plant's watchdog and peer checks covered them as any node)")
     if s.get('foreign_messages'):
         lines.append(f"ignored   {s['foreign_messages']} messages of another run on this ROS domain (another run "
                      "tag): another experiment, or a node left running from an earlier one")

@@ -57,6 +57,41 @@ PLUGIN_GROUPS = {'loop': ('table_plant', 'numerical_structure'), 'controller': (
                  'metrics': ('recorder', 'scorer', 'live')}
 
 
+#: The nodes a run may leave to the user to start (``shake-table run --external``), on this machine or another:
+#: they answer the plant's state, which waits for them and stands in for, and ends the run on, a late or lost
+#: answer as for its own. The plant holds the table, the recorder writes the bag the summary is made from, the
+#: scorer and the live view follow the run from the metrics process: those run where ``shake-table run`` runs.
+EXTERNAL_CAPABLE = ('numerical_structure', 'nsbc_controller')
+#: The short names ``--external`` takes beside the registry's.
+EXTERNAL_ALIASES = {'structure': 'numerical_structure', 'controller': 'nsbc_controller'}
+
+
+def external_nodes(text: str) -> tuple[str, ...]:
+    """The registry names of ``--external NODE[,NODE]`` (``structure`` and ``controller`` for short), in the
+    registry's order.
+
+    Raises
+    ------
+    ValueError
+        A name that is not a node, or a node that cannot be external (the message lists the ones that can).
+    """
+    names = []
+    for part in text.split(','):
+        name = EXTERNAL_ALIASES.get(part.strip(), part.strip())
+        if not name:
+            continue
+        if name not in EXTERNAL_CAPABLE:
+            why = (f'{name} runs where shake-table run runs (the plant holds the table, the recorder writes the '
+                   'bag the summary is made from, the scorer and the live view are in the metrics process)'
+                   if name in BY_NAME else f'there is no node {name!r}')
+            raise ValueError(f'--external {text}: {why}; a node started by you is one of '
+                             f'{", ".join(EXTERNAL_CAPABLE)} (or {", ".join(EXTERNAL_ALIASES)})')
+        names.append(name)
+    if not names:
+        raise ValueError(f'--external {text!r} names no node; give one or more of {", ".join(EXTERNAL_CAPABLE)}')
+    return tuple(n for n in EXTERNAL_CAPABLE if n in names)
+
+
 def spec(name: str) -> NodeSpec:
     """The node called ``name``.
 

@@ -20,7 +20,7 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,7 +83,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
               duration: float | None = None, progress: Callable[[int, int], None] | None = None,
               peer_timeout: float = 30.0, realtime: bool = True, table_backend: str = 'simulated',
               target: str = '127.0.0.1:9870', live: int | None = None, run_id: str | None = None,
-              live_decimation: int = 1) -> RunOutcome:
+              live_decimation: int = 1, external: Sequence[str] = (), live_host: str = '127.0.0.1') -> RunOutcome:
     """Run ``case`` as a ROS 2 graph and summarise it from its bag.
 
     Parameters
@@ -112,6 +112,12 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         The run's identity (default: a new one, :func:`~shake_table_graph.topics.new_run_id`).
     live_decimation : int
         The live view serves every this many steps of the per-step topics (for a slow link).
+    external : sequence of str
+        Nodes not started here (:data:`~shake_table_graph.registry.EXTERNAL_CAPABLE`): their parameters are in
+        ``out/params.yaml`` as for the others, the command that starts one is printed, and the plant waits for
+        them, bounded by ``EXTERNAL_WAIT_S`` (``--controller external`` makes the controller one of them).
+    live_host : str
+        The address the live view listens on (loopback by default; another one opens it to that network).
     """
     from shake_table_graph.topics import new_run_id
     if clock not in CLOCKS:
@@ -143,8 +149,9 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     # is written, so that a controller that fails to answer it leaves no directory behind
     controller = checked.prepared[1]
     initial_command = float(controller.initial_commands()[0]) if controller is not None else 0.0
-    external = is_external(case.controller)
-    if external:        # the user's node needs the time to be started by hand
+    own_controller_node = is_external(case.controller)   # a node of the user's own, with the contract's context
+    external = _external_nodes(case, external, own_controller_node)
+    if external:        # a node started by hand needs the time to be started
         peer_timeout = max(peer_timeout, EXTERNAL_WAIT_S)
     # Another command writing into this directory, or another run on this domain: refused here, before anything
     # is written; what the directory holds is checked once it is held.
@@ -154,23 +161,28 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         mark_directory(out, 'run', run_id)
         kept_model = keep_structure_model(case.structure_file, out) if case.structure_file else None
         params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id, live,
-                                  live_decimation)
+                                  live_decimation, live_host)
         params['table_plant']['end_file'] = str(out / END_FILE)
         params['table_plant']['initial_command'] = initial_command
         params_file = out / 'params.yaml'
         write_params(params, params_file)
-        nodes = [spec.name for spec in NODES if spec.name in params]
-        if external:
-            nodes.remove('nsbc_controller')
+        nodes = [spec.name for spec in NODES if spec.name in params and spec.name not in external]
+        if own_controller_node:
             write_controller_context(case, checked.prepared[0], out, run_id, clock)
             print(f'external  waiting up to {peer_timeout:g} s for your controller node to answer on '
                   f'{COMMAND_TOPIC} (run {run_id}): start it now, e.g. python examples/controllers/external_node.py '
                   f'--run {out} (its context: {out}/controller_context.json, {out}/reference.csv; '
                   'docs/controllers.md)', file=sys.stderr, flush=True)
+        for name in external:
+            if name == 'nsbc_controller' and own_controller_node:
+                continue
+            print(f'external  waiting up to {peer_timeout:g} s for {name} (run {run_id}): start it now, here or '
+                  f'on another machine of this ROS domain (docs/network.md), with\n'
+                  f'          {start_command(name, params_file)}', file=sys.stderr, flush=True)
         if launch in ('processes', 'grouped'):
             supervision = _run_processes(nodes, params_file, progress, run_id, peer_timeout, realtime,
-                                         grouped=launch == 'grouped', live=live,
-                                         plugin=not is_builtin(case.controller) and not external)
+                                         grouped=launch == 'grouped', live=live, live_host=live_host,
+                                         plugin=not is_builtin(case.controller) and not own_controller_node)
         else:
             t0 = os.times()
             supervision = _run_composed(nodes, params_file, progress, run_id)
@@ -181,6 +193,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     summary.update({'run_id': run_id, 'clock': clock, 'launch': launch, 'exit_codes': codes,
                     'cpu_s': supervision.cpu, 'settings': case.describe()})
     summary['input_warnings'] = list(checked.warnings)
+    summary['external_nodes'] = list(external)
     if kept_model is not None:
         summary['structure_model'] = kept_model
     summary['exit_code'] = run_exit_code(summary, codes, 'loop' if launch == 'grouped' else 'table_plant')
@@ -192,8 +205,40 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     return RunOutcome(summary=summary, exit_codes=codes, out_dir=out)
 
 
-#: How long a run with ``--controller external`` waits for the user's node to match [s].
+#: How long a run with a node started by hand (``--external``, ``--controller external``) waits for it [s].
 EXTERNAL_WAIT_S = 120.0
+
+
+def _external_nodes(case: Case, asked: Sequence[str], own_controller_node: bool) -> tuple[str, ...]:
+    """The nodes of the run that are started by hand: those asked for, and the controller's with ``--controller
+    external``; a node the case has not (the mounted mode's structure) is refused."""
+    from shake_table_graph.registry import EXTERNAL_CAPABLE
+    names = set(asked) | ({'nsbc_controller'} if own_controller_node else set())
+    for name in names:
+        if name not in EXTERNAL_CAPABLE:
+            raise CaseError(f'{name} cannot be external; a node started by hand is one of '
+                            f'{", ".join(EXTERNAL_CAPABLE)}')
+    if 'numerical_structure' in names and case.mode != 'nde':
+        raise CaseError(f'--external numerical_structure: the {case.mode} mode has no structure node (the '
+                        'structure is on the table, in the plant); the numerical structure node is NDE\'s '
+                        '(--mode nde)')
+    return tuple(n for n in EXTERNAL_CAPABLE if n in names)
+
+
+def start_command(name: str, params_file: Path) -> str:
+    """The command that starts node ``name`` of a run by hand: ``scripts/run-node PACKAGE EXECUTABLE --ros-args
+    --params-file RUN/params.yaml`` (the script as a path from the current directory where it is below it; on
+    another machine, the same in its checkout, with ``params.yaml`` copied there)."""
+    import shlex
+
+    from shake_table_graph.registry import spec
+    node = spec(name)
+    root = os.environ.get('SHAKE_TABLE_ROOT')      # set by scripts/env.sh, which every script enters
+    script = Path(root, 'scripts', 'run-node') if root else Path('scripts', 'run-node')
+    with contextlib.suppress(ValueError):
+        script = script.relative_to(Path.cwd())
+    return shlex.join([str(script), node.package, node.executable, '--ros-args', '--params-file',
+                       str(params_file.resolve())])
 #: The format tag of ``controller_context.json``.
 CONTEXT_FORMAT = 'shake-table-controller-context/1'
 
@@ -284,19 +329,21 @@ def _raise_priority(pid: int, name: str, nice: int) -> bool:
 LIVE_START_S = 20.0
 
 
-def _wait_for_live_view(port: int, proc: subprocess.Popen, timeout: float) -> bool:
-    """Whether the live view serves on ``port`` within ``timeout`` s (False at once if ``proc`` ends)."""
+def _wait_for_live_view(port: int, host: str, proc: subprocess.Popen, timeout: float) -> bool:
+    """Whether the live view serves on ``host:port`` within ``timeout`` s (False at once if ``proc`` ends)."""
     from metrics.live_client import serving
+    host = '127.0.0.1' if host == '0.0.0.0' else host      # every interface: this machine's is one of them
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and proc.poll() is None:
-        if serving(port):
+        if serving(port, host):
             return True
         time.sleep(0.05)
     return False
 
 
 def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, peer_timeout: float,
-                   realtime: bool = True, grouped: bool = False, live: int | None = None, plugin: bool = False):
+                   realtime: bool = True, grouped: bool = False, live: int | None = None, plugin: bool = False,
+                   live_host: str = '127.0.0.1'):
     from shake_table_graph.registry import GROUPS, PLUGIN_GROUPS, spec
     from shake_table_launch.supervisor import Supervisor
     from shake_table_graph.runtime import Runtime
@@ -327,7 +374,7 @@ def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, p
                 if realtime:
                     _raise_priority(procs[name].pid, name, nice)
                 if name == 'live' and not grouped and live is not None \
-                        and not _wait_for_live_view(live, procs[name], LIVE_START_S):
+                        and not _wait_for_live_view(live, live_host, procs[name], LIVE_START_S):
                     print(f'shake-table run: the live view did not listen on port {live} within {LIVE_START_S:g} s '
                           f'(see {log_paths[name]}); starting the run without waiting for it', file=sys.stderr)
             supervisor = Supervisor(procs, log_paths, 'loop' if grouped else 'table_plant', run_id, peer_timeout,

@@ -40,7 +40,7 @@ def safety_parameters(case: Case) -> dict:
 
 def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_timeout: float = 30.0,
                      table_backend: str = 'simulated', target: str = '127.0.0.1:9870', run_id: str = '',
-                     live: int | None = None, live_decimation: int = 1) -> dict:
+                     live: int | None = None, live_decimation: int = 1, live_host: str = '127.0.0.1') -> dict:
     """Parameters of every node for ``case`` (the same physics as the offline simulation).
 
     With ``table_backend='udp'`` the plant drives the target at ``target`` instead of its model; the table's
@@ -61,7 +61,7 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
     plant.update({'table_backend': table_backend, 'target': target})
     if case.mode == 'mounted':
         plant.update(_structure_parameters(case))
-        plant['structure_model'] = case.structure_file or ''
+        plant['structure_model'] = _absolute(case.structure_file)
         plant['storey_every'] = case.storey_every
     st = case.controller_settings
     scored = case.playback is None           # an identification plays a command back: it has no reference
@@ -88,15 +88,21 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
     if case.mode == 'nde':
         structure = _structure_parameters(case)
         structure.update({'k0b': t.k0, 'velocity_switching_hz': case.velocity_switching_hz,
-                          'substeps': case.substeps, 'structure_model': case.structure_file or '',
+                          'substeps': case.substeps, 'structure_model': _absolute(case.structure_file),
                           'storey_every': case.storey_every})
         params['numerical_structure'] = structure
     if live is not None:
-        params['live'] = {'port': int(live), 'decimation': int(live_decimation), **reference.parameters()}
+        params['live'] = {'port': int(live), 'host': live_host, 'decimation': int(live_decimation),
+                          **reference.parameters()}
     if run_id:
         for values in params.values():
             values['run_id'] = run_id
     return params
+
+
+def _absolute(path: str | None) -> str:
+    """A file parameter as an absolute path ('' for none): a node may be started in another directory."""
+    return str(Path(path).resolve()) if path else ''
 
 
 def write_params(params: dict, path: Path) -> None:

@@ -296,17 +296,20 @@ class TablePlantNode(Node):
                            time.perf_counter())
             self._emit()
             return
-        commanders = self.cmd_sub.get_publisher_count()
-        if commanders > 1:        # two controllers would drive one table: never mixed, refused before it moves
-            names = self._publisher_names(COMMAND_TOPIC)
-            if self._two_commanders_since is None:
-                self._two_commanders_since = time.monotonic()
-            if 'an unnamed node' in names and time.monotonic() - self._two_commanders_since < NAMES_WAIT_S:
-                return            # DDS tells a publisher's node a little after the publisher: wait to name them
-            self.loop.trip(f'{commanders} nodes publish {COMMAND_TOPIC} ({", ".join(names)}): a run takes one '
-                           'controller; stop the others', EXIT_PEERS, time.perf_counter())
-            self._emit()
-            return
+        # two controllers (or structures) would drive one table: never mixed, refused before it moves
+        answers = ((COMMAND_TOPIC, self.cmd_sub, 'controller'), (DISTURBANCE_TOPIC, self.dist_sub, 'structure'))
+        for topic, sub, role in answers if self.nde else answers[:1]:
+            publishers = sub.get_publisher_count()
+            if publishers > 1:
+                names = self._publisher_names(topic)
+                if self._two_commanders_since is None:
+                    self._two_commanders_since = time.monotonic()
+                if 'an unnamed node' in names and time.monotonic() - self._two_commanders_since < NAMES_WAIT_S:
+                    return        # DDS tells a publisher's node a little after the publisher: wait to name them
+                self.loop.trip(f'{publishers} nodes publish {topic} ({", ".join(names)}): a run takes one '
+                               f'{role}; stop the others', EXIT_PEERS, time.perf_counter())
+                self._emit()
+                return
         self._two_commanders_since = None
         missing = self._missing_peers()
         if missing:
