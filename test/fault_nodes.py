@@ -16,9 +16,11 @@ import time
 from collections import deque
 from pathlib import Path
 
+import numpy as np
 import rclpy
 import yaml
 
+from metrics.analysis import read_run
 from nsbc_controller.node import NSBCControllerNode
 from numerical_structure.node import NumericalStructureNode
 from shake_table_experiment.case import Case
@@ -338,3 +340,29 @@ class Run:
 
 if __name__ == '__main__':
     sys.exit('fault_nodes.py is a test helper; run the tests: scripts/test test/test_faults.py')
+
+
+#: The test cases' stroke bound [m] and the default ramp to neutral (1 s) [steps].
+STROKE_LIMIT = 0.28
+RAMP_STEPS = 1000
+
+
+def assert_ramped_bag(bag, trip_step: int, complete=('/table/state', '/controller/command')) -> None:
+    """Every state and answer up to the trip is in the bag once; then the ramp to neutral; never near the stroke."""
+    run = read_run(bag)
+    assert run.status == 'aborted' and run.steps_run == trip_step
+    state = run.topics['/table/state']
+    for topic in complete:
+        data = run.topics[topic]
+        assert data.duplicates == 0, topic
+        assert not np.any(np.isnan(data.stamps[:trip_step])), f'{topic}: a message before the abort is missing'
+    flags = state.fields['interlocked']
+    assert not np.any(flags[:trip_step]), 'the interlock drove before it tripped'
+    assert np.all(flags[trip_step:] == 1.0) and flags.size == trip_step + RAMP_STEPS
+    # The table input w = u + u_d: during the ramp, ``command`` carries all of it.
+    w = state.fields['command'] + state.fields['disturbance']
+    start = w[trip_step - 1]
+    assert w[-1] == 0.0
+    assert abs(w[trip_step] - start) <= 2.5e-3, 'the ramp starts where the input was (no step)'
+    assert np.max(np.abs(np.diff(w[trip_step:]))) <= np.pi / 2 * abs(start) / RAMP_STEPS * 1.01
+    assert np.max(np.abs(state.fields['displacement'])) < STROKE_LIMIT

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from fault_nodes import (DelayedController, DelayedStructure, JumpController, NaNStructure, ProcessGraph, run_composed, wait_for_step,
-                         write_params)
+from fault_nodes import (STROKE_LIMIT, DelayedController, DelayedStructure, JumpController, NaNStructure,
+                         ProcessGraph, assert_ramped_bag, run_composed, wait_for_step, write_params)
 from metrics.analysis import read_run
 from shake_table_experiment.case import Case
 from table_plant.loop import EXIT_LIMIT, EXIT_SIGNAL, EXIT_WATCHDOG
@@ -21,29 +21,6 @@ from table_plant.loop import EXIT_LIMIT, EXIT_SIGNAL, EXIT_WATCHDOG
 pytest.importorskip('rclpy')
 
 CASE = Case(mode='nde', window=(0.0, 6.0), amplitude=0.5)
-STROKE_LIMIT = 0.28
-RAMP_STEPS = 1000
-
-
-def _assert_ramped_bag(bag, trip_step: int, complete=('/table/state', '/controller/command')) -> None:
-    """Every state and answer up to the trip is in the bag once; then the ramp to neutral; never near the stroke."""
-    run = read_run(bag)
-    assert run.status == 'aborted' and run.steps_run == trip_step
-    state = run.topics['/table/state']
-    for topic in complete:
-        data = run.topics[topic]
-        assert data.duplicates == 0, topic
-        assert not np.any(np.isnan(data.stamps[:trip_step])), f'{topic}: a message before the abort is missing'
-    flags = state.fields['interlocked']
-    assert not np.any(flags[:trip_step]), 'the interlock drove before it tripped'
-    assert np.all(flags[trip_step:] == 1.0) and flags.size == trip_step + RAMP_STEPS
-    # The table input w = u + u_d: during the ramp, ``command`` carries all of it.
-    w = state.fields['command'] + state.fields['disturbance']
-    start = w[trip_step - 1]
-    assert w[-1] == 0.0
-    assert abs(w[trip_step] - start) <= 2.5e-3, 'the ramp starts where the input was (no step)'
-    assert np.max(np.abs(np.diff(w[trip_step:]))) <= np.pi / 2 * abs(start) / RAMP_STEPS * 1.01
-    assert np.max(np.abs(state.fields['displacement'])) < STROKE_LIMIT
 
 
 def _assert_composed_abort(codes, summary, plant_code: int, reason: str) -> int:
@@ -62,7 +39,7 @@ def test_nan_disturbance_aborts_before_it_is_applied(tmp_path):
                             overrides={'numerical_structure': {'fault_step': 2000}})
     trip = _assert_composed_abort(codes, s, EXIT_LIMIT, 'disturbance is nan (not finite) at step 2001')
     assert trip == 2001
-    _assert_ramped_bag(tmp_path / 'bag', trip, complete=('/table/state', '/controller/command',
+    assert_ramped_bag(tmp_path / 'bag', trip, complete=('/table/state', '/controller/command',
                                                           '/structure/disturbance'))
     state = read_run(tmp_path / 'bag').topics['/table/state']
     assert np.all(np.isfinite(state.fields['displacement'])), 'the NaN reached the table'
@@ -74,7 +51,7 @@ def test_command_beyond_the_stroke_is_never_applied(tmp_path):
                             overrides={'nsbc_controller': {'fault_step': 2500, 'fault_offset': 0.5}})
     trip = _assert_composed_abort(codes, s, EXIT_LIMIT, 'command limit')
     assert trip == 2501
-    _assert_ramped_bag(tmp_path / 'bag', trip)
+    assert_ramped_bag(tmp_path / 'bag', trip)
     assert np.max(np.abs(read_run(tmp_path / 'bag').topics['/table/state'].fields['command'])) < STROKE_LIMIT
 
 
@@ -85,7 +62,7 @@ def test_unstable_controller_aborts_before_the_stroke(tmp_path):
     codes, s = run_composed(case, 'lockstep', 20000, tmp_path, overrides={'nsbc_controller': {'feedback_gain': -2.0}})
     assert codes['table_plant'] == EXIT_LIMIT, codes
     assert 'feedback limit' in s['reason'] or 'nonlinear_signal limit' in s['reason'], s['reason']
-    _assert_ramped_bag(tmp_path / 'bag', int(s['steps']))
+    assert_ramped_bag(tmp_path / 'bag', int(s['steps']))
 
 
 @pytest.mark.wallclock
@@ -95,7 +72,7 @@ def test_answers_delayed_past_the_watchdog_abort(tmp_path):
     trip = _assert_composed_abort(codes, s, EXIT_WATCHDOG, 'watchdog: no answer from numerical_structure for 11 '
                                                           'consecutive steps')
     assert 1000 < trip <= 1012
-    _assert_ramped_bag(tmp_path / 'bag', trip)
+    assert_ramped_bag(tmp_path / 'bag', trip)
 
 
 @pytest.mark.wallclock
@@ -136,7 +113,7 @@ def test_lockstep_answer_timeout_aborts(tmp_path):
                                        'table_plant': {'answer_timeout': 1.0}})
     trip = _assert_composed_abort(codes, s, EXIT_WATCHDOG, 'watchdog: no answer to step 3000 within 1 s')
     assert trip == 3001
-    _assert_ramped_bag(tmp_path / 'bag', trip)
+    assert_ramped_bag(tmp_path / 'bag', trip)
 
 
 @pytest.mark.graph
@@ -200,7 +177,7 @@ def test_a_second_command_publisher_that_appears_mid_run_trips_the_interlock(tmp
     assert '/forgotten_controller' in s['reason'] and '/nsbc_controller' in s['reason'], s['reason']
     tripped = int(s['reason'].split('appeared at step ')[1].split(' ')[0])
     assert 1500 <= tripped < 6000, tripped
-    _assert_ramped_bag(tmp_path / 'bag', int(s['steps']), complete=('/table/state',))
+    assert_ramped_bag(tmp_path / 'bag', int(s['steps']), complete=('/table/state',))
 
 
 @pytest.mark.graph
@@ -252,7 +229,7 @@ def test_answering_node_lost_mid_run_aborts_through_the_watchdog(tmp_path, victi
     present = np.flatnonzero(~np.isnan(run.topics[answers].stamps[:trip]))
     assert present.size == present[-1] + 1, 'the answers that were sent form a gap-free prefix'
     assert trip - present.size <= PROCESS_WATCHDOG + 2, 'the watchdog trips within its steps (+ one in flight)'
-    _assert_ramped_bag(tmp_path / 'bag', trip, complete=('/table/state',))
+    assert_ramped_bag(tmp_path / 'bag', trip, complete=('/table/state',))
 
 
 @pytest.mark.wallclock
@@ -320,7 +297,7 @@ def test_signal_to_the_run_ramps_to_neutral_and_finalises_the_bag(tmp_path, sig,
     assert summary['lost_messages'] == 0 and summary['exit_codes'][plant] == EXIT_SIGNAL
     assert all(code == 0 for n, code in summary['exit_codes'].items() if n != plant), summary['exit_codes']
     assert (out / 'bag' / 'metadata.yaml').is_file()
-    _assert_ramped_bag(out / 'bag', int(summary['steps']), complete=('/table/state', '/controller/command',
+    assert_ramped_bag(out / 'bag', int(summary['steps']), complete=('/table/state', '/controller/command',
                                                                       '/structure/disturbance'))
 
 
