@@ -39,6 +39,22 @@ def make_controller(context):
     return replace(case, safety=case.safety.with_limit('diagnostic.gain', 1.5))
 
 
+#: ``shake-table run`` options of the short lockstep runs that nodes started by hand must equal.
+LOCKSTEP_RUN = ('--clock', 'lockstep', '--duration', '2')
+
+
+@pytest.fixture(scope='session')
+def plain_lockstep_run(tmp_path_factory) -> dict:
+    """The default case, 2 s in lockstep (``LOCKSTEP_RUN``), every node started by the run: the summary (with
+    ``_out``, its directory) that a run with nodes started by hand, on this host or another, must equal."""
+    from external_runs import finish, start_run
+    out = tmp_path_factory.mktemp('plain') / 'run'
+    summary = finish(start_run(LOCKSTEP_RUN, out), out)
+    assert summary['status'] == 'finished', summary['_output']
+    summary['_out'] = out
+    return summary
+
+
 @pytest.fixture
 def rclpy_context():
     """An initialised rclpy context for one test, shut down afterwards."""

@@ -40,7 +40,8 @@ def unavailable() -> str | None:
 @dataclass
 class TwoHosts:
     """Namespaces ``a`` and ``b`` joined by a veth pair, addresses ``10.77.N.1`` (a) and ``10.77.N.2`` (b) on a
-    /24 whose multicast (DDS discovery, ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``) is routed over the link.
+    /24, nothing else (no default route): DDS discovery finds the other host by multicast on the link
+    (``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``) or by its address (``ROS_STATIC_PEERS``).
 
     A context manager: made on entry, removed on exit (with every process still running in them killed).
     """
@@ -64,7 +65,6 @@ class TwoHosts:
                 _ip('-n', ns, 'addr', 'add', f'{self.addresses[host]}/24', 'dev', link)
                 _ip('-n', ns, 'link', 'set', 'lo', 'up')
                 _ip('-n', ns, 'link', 'set', link, 'up')
-                _ip('-n', ns, 'route', 'add', '224.0.0.0/4', 'dev', link)
         except BaseException:
             self.close()
             raise
@@ -92,3 +92,9 @@ class TwoHosts:
     def set_link(self, host: str, up: bool) -> None:
         """Take ``host``'s end of the link down (or up again): nothing passes between the two hosts."""
         _ip('-n', self.names[host], 'link', 'set', self.links[host], 'up' if up else 'down')
+
+    def bytes_received(self, host: str) -> int:
+        """Bytes ``host``'s end of the link has received so far."""
+        import json
+        out = _ip('-n', self.names[host], '-s', '-j', 'link', 'show', 'dev', self.links[host]).stdout
+        return int(json.loads(out)[0]['stats64']['rx']['bytes'])

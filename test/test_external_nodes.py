@@ -12,30 +12,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import LOCKSTEP_RUN
 from external_runs import external_controller, finish, printed_commands, start_node, start_run, wait_for_step
 from fault_nodes import assert_ramped_bag
 from metrics.analysis import read_run
 
 pytest.importorskip('rclpy')
 
-LOCKSTEP = ('--clock', 'lockstep', '--duration', '2')
-
-
-@pytest.fixture(scope='module')
-def plain_lockstep_run(tmp_path_factory) -> dict:
-    """The default case, 2 s in lockstep, every node started by the run: what an external node must equal."""
-    out = tmp_path_factory.mktemp('plain') / 'run'
-    summary = finish(start_run(LOCKSTEP, out), out)
-    assert summary['status'] == 'finished', summary['_output']
-    summary['_out'] = out
-    return summary
 
 
 @pytest.mark.graph
 def test_a_structure_started_by_the_printed_command_gives_the_plain_runs_numbers(tmp_path: Path,
                                                                                   plain_lockstep_run) -> None:
     out = tmp_path / 'run'
-    run = start_run((*LOCKSTEP, '--external', 'structure'), out)
+    run = start_run((*LOCKSTEP_RUN, '--external', 'structure'), out)
     [command] = printed_commands(run, out, 1)
     assert command[1:3] == ['numerical_structure', 'numerical_structure'], command
     assert command[-2:] == ['--params-file', str((out / 'params.yaml').resolve())], command
@@ -59,7 +49,7 @@ def test_two_structures_are_refused_before_the_table_moves(tmp_path: Path) -> No
     start, naming both, and the table never moves. The controller is external too, so that the plant cannot start
     before both structures are matched: the refusal is what is tested, not a race."""
     out = tmp_path / 'run'
-    run = start_run((*LOCKSTEP, '--external', 'numerical_structure', '--controller', 'external'), out)
+    run = start_run((*LOCKSTEP_RUN, '--external', 'numerical_structure', '--controller', 'external'), out)
     [command] = printed_commands(run, out, 1)
     logs = [tmp_path / 'first.log', tmp_path / 'second.log']
     structures = [start_node(command, logs[0]), start_node([*command, '-r', '__node:=forgotten_structure'], logs[1])]
