@@ -22,24 +22,26 @@ pytest.importorskip('rclpy')
 
 
 @pytest.mark.graph
-def test_a_structure_started_by_the_printed_command_gives_the_plain_runs_numbers(tmp_path: Path,
-                                                                                  plain_lockstep_run) -> None:
+@pytest.mark.parametrize('given,node', [('structure', 'numerical_structure'), ('controller', 'nsbc_controller')])
+def test_a_node_started_by_the_printed_command_gives_the_plain_runs_numbers(tmp_path: Path, plain_lockstep_run,
+                                                                             given, node) -> None:
     out = tmp_path / 'run'
-    run = start_run((*LOCKSTEP_RUN, '--external', 'structure'), out)
+    run = start_run((*LOCKSTEP_RUN, '--external', given), out)
     [command] = printed_commands(run, out, 1)
-    assert command[1:3] == ['numerical_structure', 'numerical_structure'], command
+    assert command[1:3] == [node, node], command
     assert command[-2:] == ['--params-file', str((out / 'params.yaml').resolve())], command
-    node = start_node(command, tmp_path / 'structure.log')
-    s = finish(run, out, [node])
+    proc = start_node(command, tmp_path / 'node.log')
+    s = finish(run, out, [proc])
     assert s['_exit'] == 0 and s['status'] == 'finished', s['_output']
-    assert node.returncode == 0, (tmp_path / 'structure.log').read_text()
-    assert s['external_nodes'] == ['numerical_structure']
-    assert 'external  numerical_structure: started by hand' in s['_output']
+    assert proc.returncode == 0, (tmp_path / 'node.log').read_text()
+    assert s['external_nodes'] == [node]
+    assert f'external  {node}: started by hand' in s['_output']
     assert s['lost_messages'] == 0 and s['steps'] == plain_lockstep_run['steps'] == 2000
     for key in ('S_t', 'S_f'):
         assert abs(s[key] - plain_lockstep_run[key]) < 1e-9, (key, s[key], plain_lockstep_run[key])
     ours, plain = read_run(out / 'bag'), read_run(plain_lockstep_run['_out'] / 'bag')
-    for topic, name in (('/structure/disturbance', 'disturbance'), ('/table/state', 'acceleration')):
+    for topic, name in (('/structure/disturbance', 'disturbance'), ('/controller/command', 'command'),
+                        ('/table/state', 'acceleration')):
         np.testing.assert_array_equal(ours.topics[topic].fields[name], plain.topics[topic].fields[name])
 
 

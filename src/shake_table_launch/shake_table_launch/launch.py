@@ -32,7 +32,7 @@ from shake_table_experiment.domain import DomainLock
 from shake_table_experiment.errors import CaseError
 from shake_table_experiment.outputs import OutputLock, check_free_space, check_new_run_dir, mark_directory
 from shake_table_experiment.preflight import preflight
-from shake_table_graph.registry import NODES
+from shake_table_graph.registry import EXTERNAL_CAPABLE, NODES, spec
 from shake_table_graph.topics import COMMAND_TOPIC
 from shake_table_launch.node_parameters import graph_parameters, write_params
 from shake_table_launch.run_summary import END_FILE, holds_states, run_exit_code, summarize_run
@@ -166,7 +166,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         params['table_plant']['initial_command'] = initial_command
         params_file = out / 'params.yaml'
         write_params(params, params_file)
-        nodes = [spec.name for spec in NODES if spec.name in params and spec.name not in external]
+        nodes = [node.name for node in NODES if node.name in params and node.name not in external]
         if own_controller_node:
             write_controller_context(case, checked.prepared[0], out, run_id, clock)
             print(f'external  waiting up to {peer_timeout:g} s for your controller node to answer on '
@@ -212,7 +212,6 @@ EXTERNAL_WAIT_S = 120.0
 def _external_nodes(case: Case, asked: Sequence[str], own_controller_node: bool) -> tuple[str, ...]:
     """The nodes of the run that are started by hand: those asked for, and the controller's with ``--controller
     external``; a node the case has not (the mounted mode's structure) is refused."""
-    from shake_table_graph.registry import EXTERNAL_CAPABLE
     names = set(asked) | ({'nsbc_controller'} if own_controller_node else set())
     for name in names:
         if name not in EXTERNAL_CAPABLE:
@@ -230,8 +229,6 @@ def start_command(name: str, params_file: Path) -> str:
     --params-file RUN/params.yaml`` (the script as a path from the current directory where it is below it; on
     another machine, the same in its checkout, with ``params.yaml`` copied there)."""
     import shlex
-
-    from shake_table_graph.registry import spec
     node = spec(name)
     root = os.environ.get('SHAKE_TABLE_ROOT')      # set by scripts/env.sh, which every script enters
     script = Path(root, 'scripts', 'run-node') if root else Path('scripts', 'run-node')
@@ -239,6 +236,8 @@ def start_command(name: str, params_file: Path) -> str:
         script = script.relative_to(Path.cwd())
     return shlex.join([str(script), node.package, node.executable, '--ros-args', '--params-file',
                        str(params_file.resolve())])
+
+
 #: The format tag of ``controller_context.json``.
 CONTEXT_FORMAT = 'shake-table-controller-context/1'
 
@@ -344,7 +343,7 @@ def _wait_for_live_view(port: int, host: str, proc: subprocess.Popen, timeout: f
 def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, peer_timeout: float,
                    realtime: bool = True, grouped: bool = False, live: int | None = None, plugin: bool = False,
                    live_host: str = '127.0.0.1'):
-    from shake_table_graph.registry import GROUPS, PLUGIN_GROUPS, spec
+    from shake_table_graph.registry import GROUPS, PLUGIN_GROUPS
     from shake_table_launch.supervisor import Supervisor
     from shake_table_graph.runtime import Runtime
     procs = {}

@@ -153,7 +153,7 @@ class TablePlantNode(Node):
         self._answer_topics: list[tuple[str, int]] = []     # (topic, its publishers when the run started)
         self._signals_seen = 0                               # SIGINT/SIGTERM already answered
         self._settle_until: float | None = None
-        self._two_commanders_since: float | None = None    # when a second command publisher was first seen
+        self._two_publishers_since: float | None = None    # when a second command publisher was first seen
         self._t_start = time.monotonic()
         self._tick_times: list[float] = []
         self._late_in_window = 0
@@ -302,15 +302,15 @@ class TablePlantNode(Node):
             publishers = sub.get_publisher_count()
             if publishers > 1:
                 names = self._publisher_names(topic)
-                if self._two_commanders_since is None:
-                    self._two_commanders_since = time.monotonic()
-                if 'an unnamed node' in names and time.monotonic() - self._two_commanders_since < NAMES_WAIT_S:
+                if self._two_publishers_since is None:
+                    self._two_publishers_since = time.monotonic()
+                if 'an unnamed node' in names and time.monotonic() - self._two_publishers_since < NAMES_WAIT_S:
                     return        # DDS tells a publisher's node a little after the publisher: wait to name them
                 self.loop.trip(f'{publishers} nodes publish {topic} ({", ".join(names)}): a run takes one '
                                f'{role}; stop the others', EXIT_PEERS, time.perf_counter())
                 self._emit()
                 return
-        self._two_commanders_since = None
+        self._two_publishers_since = None
         missing = self._missing_peers()
         if missing:
             self._settle_until = None
