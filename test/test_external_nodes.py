@@ -55,13 +55,14 @@ def test_two_structures_are_refused_before_the_table_moves(tmp_path: Path) -> No
     [command] = printed_commands(run, out, 1)
     logs = [tmp_path / 'first.log', tmp_path / 'second.log']
     structures = [start_node(command, logs[0]), start_node([*command, '-r', '__node:=forgotten_structure'], logs[1])]
+    # the plant may refuse as soon as it sees both (before they see it); else the controller completes the peers
     deadline = time.monotonic() + 60
-    while not all('answer subscribers matched' in log.read_text() for log in logs):
-        assert run.poll() is None and time.monotonic() < deadline, [log.read_text() for log in logs]
+    while run.poll() is None and not all('answer subscribers matched' in log.read_text() for log in logs):
+        assert time.monotonic() < deadline, [log.read_text() for log in logs]
         time.sleep(0.1)
-    controller = external_controller(out)
+    nodes = [*structures, external_controller(out)] if run.poll() is None else structures
     s = finish(run, out, [])
-    for node in (*structures, controller):
+    for node in nodes:
         if node.poll() is None:
             node.send_signal(signal.SIGINT)
         node.wait(timeout=30)

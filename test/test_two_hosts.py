@@ -53,15 +53,12 @@ def _offline(controller: str) -> dict:
 
 
 @pytest.mark.graph
-@pytest.mark.parametrize('discovery', list(DISCOVERY))
-def test_a_structure_on_another_host_gives_the_plain_runs_numbers(tmp_path, two_hosts, plain_lockstep_run,
-                                                                   discovery) -> None:
-    """Found by multicast on the link, or by address with discovery otherwise kept to each host (LOCALHOST and
-    ROS_STATIC_PEERS: the way docs/network.md recommends; LOCALHOST alone does not reach the other host)."""
+def test_a_structure_on_another_host_gives_the_plain_runs_numbers(tmp_path, two_hosts, plain_lockstep_run) -> None:
+    """Found by multicast on the link (SUBNET); the next test finds the other host by its address instead."""
     out = tmp_path / 'run'
-    run = start_run((*LOCKSTEP_RUN, '--external', 'structure'), out, _on(two_hosts, 'b', discovery))
+    run = start_run((*LOCKSTEP_RUN, '--external', 'structure'), out, _on(two_hosts, 'b', 'subnet'))
     [command] = printed_commands(run, out, 1)
-    node = start_node(command, tmp_path / 'structure.log', _on(two_hosts, 'a', discovery))
+    node = start_node(command, tmp_path / 'structure.log', _on(two_hosts, 'a', 'subnet'))
     s = finish(run, out, [node])
     assert s['_exit'] == 0 and s['status'] == 'finished', s['_output']
     assert s['lost_messages'] == 0 and s['steps'] == 2000
@@ -75,15 +72,16 @@ def test_a_structure_on_another_host_gives_the_plain_runs_numbers(tmp_path, two_
 
 @pytest.mark.graph
 def test_the_structure_and_an_external_controller_on_another_host(tmp_path, two_hosts) -> None:
-    """The issue's split: the structure node and the example external controller on host a, the plant, recorder
-    and scorer on host b; the lockstep scores are the controller's plug-in form's offline (which a one-host run
-    equals to 1e-9: test_controllers_graph)."""
+    """The structure node and the example external controller on host a, the plant, recorder and scorer on host
+    b, found by address with discovery otherwise kept to each host (LOCALHOST and ROS_STATIC_PEERS: the way
+    docs/network.md recommends; LOCALHOST alone does not reach the other host); the lockstep scores are the
+    controller's plug-in form's offline (which a one-host run equals to 1e-9: test_controllers_graph)."""
     out = tmp_path / 'run'
     run = start_run((*LOCKSTEP_RUN, '--external', 'structure', '--controller', 'external'), out,
-                    _on(two_hosts, 'b'))
+                    _on(two_hosts, 'b', 'static-peers'))
     [command] = printed_commands(run, out, 1)
-    nodes = [start_node(command, tmp_path / 'structure.log', _on(two_hosts, 'a')),
-             external_controller(out, _on(two_hosts, 'a'))]
+    nodes = [start_node(command, tmp_path / 'structure.log', _on(two_hosts, 'a', 'static-peers')),
+             external_controller(out, _on(two_hosts, 'a', 'static-peers'))]
     s = finish(run, out, nodes)
     assert s['_exit'] == 0 and s['status'] == 'finished', s['_output']
     assert s['external_nodes'] == ['numerical_structure', 'nsbc_controller']

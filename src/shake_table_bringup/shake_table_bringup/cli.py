@@ -80,6 +80,7 @@ def _case_options(p: argparse.ArgumentParser) -> None:
     p.add_argument('--model', metavar='MODEL.yaml',
                    help='controller linear model identified by shake-table sysid (default: Eq. 13 from the '
                         'known parameters)')
+    _table_model_option(p)
     noise = p.add_mutually_exclusive_group()
     noise.add_argument('--noise-seed', type=int, metavar='N',
                        help=f'seed of the measurement noise (default {PAPER_NOISE.seed}; noise std '
@@ -87,6 +88,16 @@ def _case_options(p: argparse.ArgumentParser) -> None:
     noise.add_argument('--no-noise', action='store_true', help='no measurement noise')
     # what --case replaces: each option and its default (commands._case_file refuses one that was given)
     p.set_defaults(case_option_defaults={a.dest: (a.option_strings[-1], a.default) for a in p._actions[first:]})
+
+
+TABLE_MODEL_HELP = ('a physical table (YAML, docs/fidelity.md; examples/tables/paper_electrodynamic.yaml): the '
+                    'electrodynamic actuator, guide friction, the sensors and the table\'s vibration, each '
+                    'switchable, instead of the equivalent loop of Eq. 16; its sensors replace the added noise '
+                    '(--noise-seed seeds them, --no-noise silences them). The controller keeps its model')
+
+
+def _table_model_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--table-model', metavar='FILE.yaml', help=TABLE_MODEL_HELP)
 
 
 def _structure_model_option(p: argparse.ArgumentParser) -> None:
@@ -243,6 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
                         'clock, as on a real table')
     p.add_argument('--friction', type=float, default=0.0, metavar='N',
                    help='Coulomb friction on the simulated table [N] (default 0: a linear table)')
+    _table_model_option(p)
     p.add_argument('--out', required=True, metavar='DIR',
                    help='output directory: model.yaml, sysid.json, frf.png and the run (DIR/run)')
     _table_options(p)
@@ -287,6 +299,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                          'already)')
     p.add_argument('--model', metavar='MODEL.yaml', help='controller model of every case (from shake-table sysid)')
     _structure_model_option(p)
+    p.add_argument('--table-model', metavar='FILE.yaml', help='every case on ' + TABLE_MODEL_HELP)
     p.set_defaults(handler='cmd_campaign')
 
     p = sub.add_parser('benchmark', help='examine table controllers side by side: IBC, NSBC and yours',
@@ -315,6 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
                         'graph at 1 kHz, the record\'s own length per case; --wall-jobs at a time)')
     p.add_argument('--out', required=True, metavar='DIR',
                    help='benchmark directory: DIR/cases/<case>/ and the scorecard; an existing one is resumed')
+    p.add_argument('--table-model', metavar='FILE.yaml', help='every case on ' + TABLE_MODEL_HELP)
     _engine_options(p)
     p.set_defaults(handler='cmd_benchmark')
 

@@ -51,12 +51,37 @@ def case_from(args: argparse.Namespace, mode: str | None) -> Case:
     if args.model:
         from shake_table_studies.sysid import with_model
         case = with_model(case, args.model)
+    if args.table_model:
+        case = with_table_model(case, args.table_model, seed=args.noise_seed, silent=args.no_noise)
     if getattr(args, 'feedback_gain', None) is not None:
         from dataclasses import replace
         case = replace(case, settings=replace(case.settings, feedback_gain=args.feedback_gain))
     if hasattr(args, 'limit'):
         case = with_safety(case, args)
     return case
+
+
+def load_table_model(path: str, seed: int | None = None, silent: bool = False):
+    """The physical table of the model file ``path`` (its sensors' noise seeded by ``seed``, or silenced);
+    CaseError names the file and the field."""
+    from dataclasses import replace
+
+    from table_plant.errors import TableModelError
+    from table_plant.physical import read_table_model
+    try:
+        model = read_table_model(path)
+    except TableModelError as err:
+        raise CaseError(f'--table-model {err}') from None
+    if seed is not None:
+        model = replace(model, seed=seed)
+    return model.silent() if silent else model
+
+
+def with_table_model(case: Case, path: str, seed: int | None = None, silent: bool = False) -> Case:
+    """``case`` on the physical table of the model file ``path`` (:func:`load_table_model`), without added
+    noise: the model's sensors have theirs."""
+    from dataclasses import replace
+    return replace(case, table_model=load_table_model(path, seed, silent), noise=None)
 
 
 def _case_file(args: argparse.Namespace, mode: str) -> Case:
@@ -187,6 +212,9 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         raise CaseError(f'--samples must be a whole number >= 1, got {args.samples}')
     controllers = controllers_of(args.controller)
     items = benchmark_matrix(controllers, args.samples, args.seed, args.record, tuple(args.groups), args.runner)
+    if args.table_model:
+        from dataclasses import replace
+        items = [replace(item, case=with_table_model(item.case, args.table_model)) for item in items]
     check_output_dir(args.out)
     out = Path(args.out)
     refuse_other_kind(out, 'campaign')
@@ -245,6 +273,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if args.model:
         from shake_table_studies.sysid import with_model
         items = [replace(item, case=with_model(item.case, args.model)) for item in items]
+    if args.table_model:
+        items = [replace(item, case=with_table_model(item.case, args.table_model)) for item in items]
     from shake_table_experiment.outputs import OutputLock, refuse_other_kind
     check_output_dir(args.out)
     out = Path(args.out)
@@ -384,9 +414,10 @@ def cmd_sysid(args: argparse.Namespace) -> int:
 
     from shake_table_studies.sysid import identify
     check_output_dir(args.out)
+    table_model = load_table_model(args.table_model) if args.table_model else None
     r = identify(args.plant, Path(args.out), args.amplitude_mm, tuple(args.band), args.duration, args.order,
                  args.clock, friction=args.friction, table_backend=args.table_backend, target=args.target,
-                 structure_model=args.structure_model)
+                 structure_model=args.structure_model, table_model=table_model)
     num = ' '.join(f'{v:.4g}' for v in r['numerator'])
     den = ' '.join(f'{v:.4g}' for v in r['denominator'])
     print(f"fitted    G0d(s) = [{num}] / [{den}], delay {r['delay_s'] * 1e3:.2f} ms "

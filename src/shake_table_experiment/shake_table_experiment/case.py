@@ -26,6 +26,7 @@ from shake_table_experiment.errors import CaseError
 from shake_table_paper.values import VELOCITY_SWITCHING_HZ
 from table_plant.models import TableParameters
 from table_plant.noise import PAPER_NOISE, SensorNoise
+from table_plant.physical import TableModel
 from table_plant.safety import SafetySettings
 
 
@@ -60,6 +61,9 @@ class Case:
     storey_every: int = 10                 # a structure file's StoreyResponse every this many steps (0 = none)
     #: the ``params`` of a controller of the contract (``--controller-param``), as sorted (name, value) pairs
     controller_params: tuple[tuple[str, object], ...] = ()
+    #: a physical table (``--table-model FILE``, table_plant.physical) instead of ``table``'s equivalent loop; its
+    #: sensors replace ``noise``. ``table`` stays the controller's and the NDE's table (Eq. 16: k0b, the model)
+    table_model: TableModel | None = None
 
     def __post_init__(self) -> None:
         # One value per fact: the controller kind and the structure's linearity are ``controller`` and
@@ -89,6 +93,9 @@ class Case:
             raise CaseError(f'amplitude must be in (0, 10] (1.0 = 100 %), got {self.amplitude}')
         if self.substeps < 1:
             raise CaseError(f'substeps must be >= 1, got {self.substeps}')
+        if self.table_model is not None and self.noise is not None:
+            raise CaseError('a case with a table model has the noise of its sensors: give noise None (the model '
+                            "file's accelerometer, displacement_sensor and converter)")
         if self.storey_every < 0:
             raise CaseError(f'storey_every must be >= 0 (0 = no storey response), got {self.storey_every}')
 

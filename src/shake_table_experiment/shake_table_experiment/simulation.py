@@ -22,7 +22,7 @@ from nsbc_controller.contract import ContractController
 from nsbc_controller.controller import PlaybackController, SignalBasedController
 from nsbc_controller.errors import ControllerRuntimeError
 from numerical_structure.errors import StructureRuntimeError
-from numerical_structure.sdof import SDOFStructure
+from numerical_structure.sdof import SDOFStructure, StructureParameters
 from numerical_structure.structure import Structure
 from numerical_structure.velocity import VelocityFusion
 from shake_table_experiment.case import Case
@@ -31,6 +31,7 @@ from shake_table_experiment.errors import CaseError
 from table_plant.backends import SimulatedTable
 from table_plant.loop import EXIT_WATCHDOG, ExperimentLoop, LoopSettings, RunState
 from table_plant.models import TablePlant
+from table_plant.physical import PhysicalTable
 from table_plant.noise import SensorNoise
 
 _NO_NOISE = SensorNoise()
@@ -96,13 +97,18 @@ class SimulationResult:
         }
 
 
-def build_plant(case: Case) -> TablePlant:
+def build_plant(case: Case) -> TablePlant | PhysicalTable:
     """The table of ``case``: carrying the structure (mounted: the paper's SDOF in its state space, a structure
-    model file's structure coupled by partitioning) or bare (NDE)."""
+    model file's structure coupled by partitioning) or bare (NDE); a physical table (``case.table_model``) carries
+    every structure by partitioning."""
     structure = None
     if case.mode == 'mounted':
         definition = case.structure_definition()
         structure = case.structure_model if definition is None else definition.build(DT, case.substeps)
+    if case.table_model is not None:
+        if isinstance(structure, StructureParameters):
+            structure = SDOFStructure(structure, DT, substeps=case.substeps)
+        return PhysicalTable(case.table_model, DT, stroke=case.stroke, structure=structure)
     return TablePlant(case.table, DT, structure=structure, noise=case.noise or _NO_NOISE,
                       stroke=case.stroke, substeps=case.substeps)
 

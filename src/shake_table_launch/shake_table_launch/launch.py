@@ -163,6 +163,10 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         params = graph_parameters(case, clock, steps, bag, peer_timeout, table_backend, target, run_id, live,
                                   live_decimation, live_host)
         params['table_plant']['end_file'] = str(out / END_FILE)
+        if case.table_model is not None:             # the plant reads it; the run directory keeps it
+            from table_plant.physical import write_table_model
+            write_table_model(case.table_model, out / 'table_model.yaml')
+            params['table_plant']['table_model'] = str(out / 'table_model.yaml')
         params['table_plant']['initial_command'] = initial_command
         params_file = out / 'params.yaml'
         write_params(params, params_file)

@@ -27,6 +27,7 @@ from shake_table_experiment.choices import MAX_ORDER
 from shake_table_experiment.errors import CaseError
 from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
 from table_plant.noise import PAPER_NOISE
+from table_plant.physical import TableModel
 
 #: Default (denominator, numerator) orders: Eq. 16 for the bare table, Eq. 17 for the mounted one.
 ORDERS = {'bare': (2, 0), 'mounted': (4, 2)}
@@ -47,13 +48,15 @@ def sysid_case(plant: str, playback: Path, friction: float = 0.0) -> Case:
 def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[float, float] = (0.1, 50.0),
              duration: float = 180.0, order: int | None = None, clock: str = 'lockstep', seed: int = 0,
              segment: float = 20.0, friction: float = 0.0, table_backend: str = 'simulated',
-             target: str = '127.0.0.1:9870', structure_model: str | None = None) -> dict:
+             target: str = '127.0.0.1:9870', structure_model: str | None = None,
+             table_model: TableModel | None = None) -> dict:
     """Run an identification and write ``model.yaml``, ``sysid.json`` and ``frf.png`` into ``out_dir``.
 
     With ``table_backend='udp'`` the excitation is played on the target at ``target`` (a real table). With
     ``structure_model`` the bare table is disturbed by that structure in an NDE, and the fit (by default order 4,
     numerator 2: the table and the structure's first mode, the form of Eq. 17 and of the controller's model of a
-    structure) is the controller's model of runs with that structure.
+    structure) is the controller's model of runs with that structure. With ``table_model`` the table is that
+    physical table (its sensors' noise instead of the added noise).
     """
     from shake_table_launch.launch import run_graph
     if not 0.0 < amplitude_mm <= 200.0:
@@ -67,6 +70,11 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
     playback = out_dir / 'excitation.npy'
     np.save(playback, u)
     case = sysid_case(plant, playback, friction)
+    if table_model is not None:
+        if friction:
+            raise CaseError('--friction is the equivalent table\'s; a table model has its own (friction: in the '
+                            'model file)')
+        case = replace(case, table_model=table_model, noise=None)
     if structure_model:
         if plant != 'bare':
             raise CaseError('--structure-model identifies the bare table disturbed by the structure (NDE): give '
@@ -89,7 +97,9 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
         derived = mounted_table_parameters(model, case.table.m0)
     else:
         derived = {}
-    result = {'plant': plant, 'structure_model': structure_model, 'amplitude_mm': amplitude_mm, 'friction_N': friction, 'band_hz': list(band), 'duration_s': duration,
+    result = {'plant': plant, 'structure_model': structure_model, 'amplitude_mm': amplitude_mm,
+              'friction_N': friction, 'band_hz': list(band), 'duration_s': duration,
+              'table_model': table_model.describe() if table_model is not None else None,
               'numerator': model.num.tolist(), 'denominator': model.den.tolist(), 'delay_s': model.delay,
               'delay_convention': 'table delay minus half a step (held command, end-of-step displacement)',
               'fit_error': model.fit_error, 'derived_parameters': derived,

@@ -32,3 +32,8 @@ class TargetProtocolError(TargetError):
 
 class TargetFaultError(TargetError):
     """The target reported a fault in its status (its own interlock, stroke or watchdog)."""
+
+
+class TableModelError(TableParameterError):
+    """A physical table model (a model file or its values) that cannot run: the message names the file and the
+    field."""

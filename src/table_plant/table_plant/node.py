@@ -27,6 +27,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from numerical_structure.model_file import read_structure_model
+from numerical_structure.sdof import SDOFStructure, StructureParameters
 from numerical_structure.node import (declare_storey_every, declare_structure, declare_structure_model,
                                       fill_storeys)
 from shake_table_graph.intra import StepPublisher, in_process, local_subscriptions, loop_only, subscribe_step
@@ -42,6 +43,7 @@ from table_plant.backends import BACKENDS, SimulatedTable, UDPTable
 from table_plant.loop import (EXIT_PEERS, EXIT_SIGNAL, EXIT_WATCHDOG, ExperimentLoop, LoopSettings, RunState,
                               StepRecord)
 from table_plant.models import TableParameters, TablePlant
+from table_plant.physical import PhysicalTable, read_table_model
 from table_plant.noise import SensorNoise
 from table_plant.safety import ACTIONS, DEFAULT_LIMITS, Limit, SafetySettings, parse_diagnostic_limit
 from table_plant.udp_protocol import parse_address
@@ -93,6 +95,8 @@ class TablePlantNode(Node):
         substeps = declare(self, 'substeps', 10, 'sub-steps of a step in which a mounted spring yields', 1, 1000)
         structure = declare_structure(self) if self.mode == 'mounted' else None
         model_file = declare_structure_model(self) if self.mode == 'mounted' else ''
+        table_model = declare(self, 'table_model', '', 'a physical table model file (YAML, docs/fidelity.md) '
+                              'instead of the equivalent table; "" = none')
         self._storey_every = declare_storey_every(self) if model_file else 0
         default_peers = 4 if self.mode == 'nde' else 3
         self.state_subscribers = declare(self, 'state_subscribers', default_peers,
@@ -132,8 +136,14 @@ class TablePlantNode(Node):
         else:
             if model_file:          # a structure of its own, carried by partitioning (TablePlant)
                 structure = read_structure_model(model_file).build(self.dt, substeps)
-            self.table = SimulatedTable(TablePlant(table, self.dt, structure=structure, noise=noise,
-                                                   stroke=stroke, substeps=substeps))
+            if table_model:         # a physical table carries any structure by partitioning
+                if isinstance(structure, StructureParameters):
+                    structure = SDOFStructure(structure, self.dt, substeps=substeps)
+                plant = PhysicalTable(read_table_model(table_model), self.dt, stroke=stroke, structure=structure)
+            else:
+                plant = TablePlant(table, self.dt, structure=structure, noise=noise, stroke=stroke,
+                                   substeps=substeps)
+            self.table = SimulatedTable(plant)
         initial_command = declare(self, 'initial_command', 0.0, 'the command of step 0, before any state is '
                                   'answered: the controller\'s initial_command() [m]', -1.0, 1.0)
         self.loop = ExperimentLoop(self.table, LoopSettings(

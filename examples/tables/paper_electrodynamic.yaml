@@ -1,0 +1,50 @@
+# A physical model of the paper's electrodynamic shake table (Enokida, Ikago & Kajiwara 2022, Section 4):
+#   ./scripts/shake-table simulate --mode nde --table-model examples/tables/paper_electrodynamic.yaml
+# Every field, its unit and its allowed range: docs/fidelity.md; each effect is switched off by enabled: false.
+# The values are in the ranges docs/fidelity.md cites; which were fitted, to what, and what they predict is there
+# too. A field left out keeps its default (table_plant/physical.py).
+format: shake-table-table-model/1
+name: paper electrodynamic table (first estimate, not fitted)
+mass: 200.0                   # moving mass: table, rigs and coil [kg] (the paper's m0)
+suspension_stiffness: 16681.89  # [N/m]  with the damping, the inner-loop level's fit to Eq. 16
+suspension_damping: 5990.43     # [N s/m]
+delay: 0.004                  # [s] the table loop's pure delay (Eq. 16's tau)
+substeps: 10                  # sub-steps per 1 ms step
+seed: 1                       # seed of the sensors' noise
+actuator:
+  enabled: true
+  mode: current               # the amplifier's current loop drives the coil
+  force_constant: 60.0        # Kf [N/A]
+  resistance: 1.0             # R [ohm]
+  inductance: 0.005           # L [H]
+  amplifier_gain: 248.14      # [A per unit of the inner controller's output]: Kf * gain = the inner-loop ga
+  current_loop_gain: 45.0     # [V/A]
+  voltage_limit: 150.0        # [V]
+  current_limit: 100.0        # [A]
+friction:
+  enabled: true
+  coulomb: 10.0               # Fc [N]
+  static: 15.0                # Fs [N]
+  stribeck_velocity: 0.01     # vs [m/s]
+  viscous: 0.0                # b [N s/m]
+  regularisation: 0.001       # v_reg [m/s]
+accelerometer:
+  enabled: true
+  bandwidth_hz: 300.0         # servo accelerometer's band
+  damping: 0.7
+  noise_rms: 0.02             # [m/s^2] at 1 kHz sampling
+displacement_sensor:
+  enabled: true
+  cycle: 0.001                # magnetostrictive transducer's measurement cycle [s]
+  resolution: 1.0e-6          # [m]
+  noise_rms: 2.0e-6           # [m]
+converter:
+  enabled: true
+  latency_steps: 1
+  acceleration_resolution: 0.0006103515625   # 16 bit over +-20 m/s^2
+  displacement_resolution: 9.1552734375e-06  # 16 bit over +-0.3 m
+vibration:
+  enabled: true
+  frequency_hz: 80.0
+  damping: 0.02
+  participation: 0.05

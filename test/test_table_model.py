@@ -1,0 +1,209 @@
+"""The physical table model (table_plant.physical): each effect against its analytic or scipy reference, the model
+with every effect off against the inner-loop level, invariants, and the model file's reading and errors."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from conftest import ROOT
+from table_plant.errors import StrokeLimitError, TableModelError
+from table_plant.models import TableParameters, TablePlant
+from table_plant.noise import SensorNoise
+from table_plant.physical import (Accelerometer, PhysicalTable, TableModel, read_table_model,
+                                  write_table_model)
+
+pytestmark = pytest.mark.unit
+
+EXAMPLE = ROOT / 'examples' / 'tables' / 'paper_electrodynamic.yaml'
+DT = 1e-3
+
+
+def _sweep(n: int = 4000, amplitude: float = 0.01, seed: int = 3) -> np.ndarray:
+    """Band-limited random commands (0-30 Hz) [m]."""
+    rng = np.random.default_rng(seed)
+    sos = signal.butter(4, 30.0, fs=1000.0, output='sos')
+    u = signal.sosfilt(sos, rng.standard_normal(n))
+    return amplitude * u / np.max(np.abs(u))
+
+
+def _run(plant, commands) -> dict[str, np.ndarray]:
+    out = {k: [] for k in ('displacement', 'acceleration', 'true_displacement', 'true_acceleration', 'velocity')}
+    for u in commands:
+        y = plant.step(float(u))
+        for k in out:
+            out[k].append(getattr(y, k))
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def test_every_effect_off_is_the_inner_loop_level():
+    """Switched off, the physical table is the inner-loop level of table_plant.models: the ideal force source held
+    over each sub-step against the loop integrated exactly, an error of first order in the sub-step (a quarter
+    with four times the sub-steps), under 1 % of the peak displacement with the default 10."""
+    u = _sweep()
+    reference = _run(TablePlant(TableParameters(fidelity='inner-loop'), DT, noise=SensorNoise()), u)
+    peak = np.max(np.abs(reference['true_displacement']))
+    errors = []
+    for substeps in (10, 40):
+        model = replace(TableModel().only(), substeps=substeps)
+        ours = _run(PhysicalTable(model, DT), u)
+        np.testing.assert_array_equal(ours['displacement'], ours['true_displacement'])   # no sensor: exact
+        errors.append(np.max(np.abs(ours['true_displacement'] - reference['true_displacement'])) / peak)
+    assert errors[0] < 0.01, errors
+    assert 3.5 < errors[0] / errors[1] < 4.5, errors
+
+
+def test_a_fast_current_amplifier_is_the_ideal_force_source():
+    """Current mode with a stiff current loop and no limits in reach: within 1 % of the ideal actuator."""
+    u = _sweep()
+    ideal = _run(PhysicalTable(TableModel().only(), DT), u)
+    fast = TableModel().only('actuator')
+    # K h / L = 200 * 2e-5 / 5e-3 = 0.8: a current loop of ~6 kHz, its gain error (K + R) / K compensated
+    fast = replace(fast, substeps=50, actuator=replace(fast.actuator, current_loop_gain=200.0, resistance=0.1,
+                                                        amplifier_gain=14888.66 / 60.0 * 200.1 / 200.0))
+    ours = _run(PhysicalTable(fast, DT), u)
+    peak = np.max(np.abs(ideal['true_displacement']))
+    assert np.max(np.abs(ours['true_displacement'] - ideal['true_displacement'])) / peak < 0.01
+
+
+def test_the_current_limit_caps_the_actuator_force():
+    model = TableModel().only('actuator')
+    model = replace(model, actuator=replace(model.actuator, current_limit=5.0))
+    plant = PhysicalTable(model, DT)
+    currents = []
+    for u in _sweep(amplitude=0.05):
+        plant.step(float(u))
+        currents.append(plant.last_current)
+    assert np.max(np.abs(currents)) <= 5.0 * 1.02       # the loop's overshoot of a sub-step at most
+    assert plant.saturated_steps > 100
+
+
+def test_friction_only_takes_energy_out():
+    """The friction force never does positive work on the table (dissipation >= 0, step by step)."""
+    model = TableModel().only('friction')
+    model = replace(model, friction=replace(model.friction, coulomb=40.0, static=60.0, viscous=50.0))
+    plant = PhysicalTable(model, DT)
+    for u in _sweep(amplitude=0.02):
+        v0 = plant.z[plant._idx['v']]
+        assert plant._friction(v0) * v0 <= 0.0
+        plant.step(float(u))
+
+
+def test_friction_makes_small_motions_lag():
+    """Coulomb friction hurts a 0.5 mm motion relatively more than a 20 mm one (the amplitude dependence)."""
+    def error(amplitude: float, friction: bool) -> float:
+        model = TableModel().only('friction') if friction else TableModel().only()
+        model = replace(model, friction=replace(model.friction, coulomb=30.0, static=40.0))
+        u = _sweep(amplitude=amplitude)
+        linear = _run(PhysicalTable(TableModel().only(), DT), u)['true_displacement']
+        ours = _run(PhysicalTable(model, DT), u)['true_displacement']
+        return float(np.sqrt(np.mean((ours - linear) ** 2)) / np.sqrt(np.mean(linear ** 2)))
+    assert error(0.0005, True) > 3 * error(0.02, True) > 0.0
+
+
+def test_the_accelerometer_is_a_second_order_low_pass():
+    """The measured acceleration is the true one through the band of Accelerometer (scipy's zero-order-hold
+    discretisation of the same filter as the reference)."""
+    acc = Accelerometer(bandwidth_hz=60.0, damping=0.6, noise_rms=0.0)
+    model = replace(TableModel().only('accelerometer'), accelerometer=acc)
+    out = _run(PhysicalTable(model, DT), _sweep())
+    wn = 2 * np.pi * acc.bandwidth_hz
+    sys_d = signal.cont2discrete(([wn * wn], [1.0, 2 * acc.damping * wn, wn * wn]), DT, method='zoh')
+    expected = signal.dlsim((np.squeeze(sys_d[0]), sys_d[1], sys_d[2]), out['true_acceleration'])[1][:, 0]
+    # dlsim's output at k uses the state before input k; ours after it: one step apart
+    np.testing.assert_allclose(out['acceleration'][:-1], expected[1:], rtol=0, atol=1e-9)
+
+
+def test_sensor_noise_has_its_rms_and_is_seeded():
+    model = TableModel().only('accelerometer', 'displacement_sensor')
+    model = replace(model, accelerometer=replace(model.accelerometer, noise_rms=0.05, bandwidth_hz=5000.0),
+                    displacement_sensor=replace(model.displacement_sensor, resolution=0.0, noise_rms=1e-5))
+    zeros = np.zeros(20000)
+    a = _run(PhysicalTable(model, DT), zeros)
+    b = _run(PhysicalTable(model, DT), zeros)
+    np.testing.assert_array_equal(a['acceleration'], b['acceleration'])
+    assert np.std(a['acceleration']) == pytest.approx(0.05, rel=0.03)
+    assert np.std(a['displacement']) == pytest.approx(1e-5, rel=0.03)
+    c = _run(PhysicalTable(replace(model, seed=7), DT), zeros)
+    assert not np.array_equal(a['acceleration'], c['acceleration'])
+
+
+def test_the_displacement_transducer_holds_each_measurement_for_its_cycle_and_quantises():
+    model = TableModel().only('displacement_sensor')
+    model = replace(model, displacement_sensor=replace(model.displacement_sensor, cycle=3e-3, resolution=1e-5,
+                                                       noise_rms=0.0))
+    out = _run(PhysicalTable(model, DT), _sweep(n=3999, amplitude=0.01))
+    d = out['displacement']
+    assert np.all(d[0::3] == d[1::3]) and np.all(d[0::3] == d[2::3])
+    np.testing.assert_allclose(d[0::3], np.round(out['true_displacement'][0::3] / 1e-5) * 1e-5, atol=1e-15)
+
+
+def test_the_converter_delays_by_its_latency():
+    base = TableModel().only()
+    model = TableModel().only('converter')
+    model = replace(model, converter=replace(model.converter, latency_steps=3, acceleration_resolution=0.0,
+                                             displacement_resolution=0.0))
+    u = _sweep()
+    plain = _run(PhysicalTable(base, DT), u)
+    late = _run(PhysicalTable(model, DT), u)
+    np.testing.assert_array_equal(late['displacement'][3:], plain['displacement'][:-3])
+    np.testing.assert_array_equal(late['acceleration'][3:], plain['acceleration'][:-3])
+    assert np.all(late['displacement'][:3] == 0.0)
+
+
+def test_the_table_mode_rings_at_its_frequency():
+    """An abrupt command excites the mode: the measured acceleration minus the rigid body's peaks at the
+    mode's frequency."""
+    model = TableModel().only('vibration')
+    model = replace(model, vibration=replace(model.vibration, frequency_hz=120.0, damping=0.01, participation=0.3))
+    u = np.zeros(2048)
+    u[10:] = 0.002
+    out = _run(PhysicalTable(model, DT), u)
+    ring = out['acceleration'] - out['true_acceleration']
+    f = np.fft.rfftfreq(ring.size, DT)
+    spectrum = np.abs(np.fft.rfft(ring))
+    assert abs(f[np.argmax(spectrum)] - 120.0) < 2.0
+
+
+def test_the_stroke_is_enforced():
+    plant = PhysicalTable(TableModel().only(), DT, stroke=0.001)
+    with pytest.raises(StrokeLimitError, match='exceeds the stroke'):
+        for _ in range(2000):
+            plant.step(0.01)
+
+
+def test_the_example_file_reads_and_round_trips(tmp_path):
+    model = read_table_model(EXAMPLE)
+    assert model.enabled_effects() == TableModel.EFFECTS
+    copy = tmp_path / 'copy.yaml'
+    write_table_model(model, copy)
+    assert read_table_model(copy) == model
+
+
+@pytest.mark.parametrize('text,message', [
+    ('format: other/1\n', 'a table model file is a mapping with format: shake-table-table-model/1'),
+    ('format: shake-table-table-model/1\nmass: -1\n', 'mass = -1 kg is outside [1, 1e+06] kg'),
+    ('format: shake-table-table-model/1\nactuator: {force_constnt: 3}\n', 'actuator: unknown field(s) force_constnt'),
+    ('format: shake-table-table-model/1\nactuator: {mode: hydraulic}\n', 'actuator.mode must be one of current, voltage'),
+    ('format: shake-table-table-model/1\nfriction: {coulomb: 20, static: 10}\n', 'friction.static (10 N) must be >='),
+    ('format: shake-table-table-model/1\nfriction: {enabled: 1}\n', 'friction.enabled must be true or false'),
+    ('format: shake-table-table-model/1\nconverter: {latency_steps: 1.5}\n', 'converter.latency_steps must be a whole'),
+    ('format: shake-table-table-model/1\ndisplacement_sensor: {cycle: 0.0015}\n', 'is not a whole number of'),
+    ('format: shake-table-table-model/1\nactuator: {current_loop_gain: 500}\n', 'raise substeps'),
+    ('format: shake-table-table-model/1\nmass: [1\n', 'not valid YAML'),
+], ids=['format', 'range', 'unknown', 'choice', 'stribeck', 'bool', 'whole', 'cycle', 'current-loop', 'yaml'])
+def test_a_bad_model_file_is_refused_naming_file_and_field(tmp_path, text, message):
+    path = tmp_path / 'table.yaml'
+    path.write_text(text)
+    with pytest.raises(TableModelError, match=str(path)) as err:
+        read_table_model(path)
+    assert message in str(err.value)
+
+
+def test_a_missing_model_file_is_named():
+    with pytest.raises(TableModelError, match='no such table model file'):
+        read_table_model(Path('/nonexistent/table.yaml'))
