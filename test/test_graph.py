@@ -157,3 +157,23 @@ def test_compose_entry_point_rejects_unknown_nodes():
     proc = subprocess.run([sys.executable, '-m', 'shake_table_graph.compose', 'table_plant', 'nonsense'],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and 'unknown: nonsense' in proc.stderr
+
+
+@pytest.mark.graph
+def test_a_physical_table_in_the_graph_gives_its_offline_numbers(tmp_path):
+    """--table-model in the graph: the plant reads the model the run directory keeps (RUN/table_model.yaml) and
+    the lockstep run gives the offline scores and time histories to 1e-9."""
+    from dataclasses import replace
+
+    from table_plant.physical import read_table_model
+    model = read_table_model(ROOT / 'examples' / 'tables' / 'paper_electrodynamic.yaml')
+    case = replace(Case(mode='nde', window=(0.0, 2.0), amplitude=0.5), table_model=model, noise=None)
+    outcome = run_graph(case, tmp_path / 'run', clock='lockstep', launch='composed')
+    offline = simulate(case)
+    s = outcome.summary
+    assert s['status'] == 'finished', s
+    assert read_table_model(tmp_path / 'run' / 'table_model.yaml') == model
+    assert abs(s['S_t'] - offline.scores.s_t) < 1e-9 and abs(s['S_f'] - offline.scores.s_f) < 1e-9, s
+    run = read_run(outcome.out_dir / 'bag')
+    np.testing.assert_allclose(run.topics['/table/state'].fields['acceleration'], offline.acceleration,
+                               rtol=0, atol=1e-9)
