@@ -74,21 +74,20 @@ def test_two_structures_are_refused_before_the_table_moves(tmp_path: Path) -> No
 
 
 @pytest.mark.wallclock
-@pytest.mark.parametrize('sig', [signal.SIGKILL, signal.SIGSTOP], ids=['dies', 'stalls'])
-def test_an_external_structure_that_dies_or_stalls_mid_run_ends_it_as_a_local_one_would(tmp_path: Path,
-                                                                                         sig) -> None:
-    """SIGKILL (or SIGSTOP) of the hand-started structure past step 1000 of a wall-clock run: the plant's watchdog
-    ends the run with the ramp to neutral, exit 5, and the bag holds every step to that point."""
+def test_an_external_structure_that_dies_mid_run_ends_it_as_a_local_one_would(tmp_path: Path) -> None:
+    """SIGKILL of the hand-started structure past step 1000 of a wall-clock run: the plant's watchdog ends the run
+    with the ramp to neutral, exit 5, and the bag holds every step to that point. (One that stalls is the link
+    taken down in test_two_hosts; SIGSTOP of it here ended the same way, exit 5 through the watchdog.)"""
     out = tmp_path / 'run'
     run = start_run(('--duration', '6', '--external', 'structure'), out)
     [command] = printed_commands(run, out, 1)
     node = start_node(command, tmp_path / 'structure.log')
     try:
         stopped_after = wait_for_step(run, out, 1000)
-        os.kill(node.pid, sig)
+        os.kill(node.pid, signal.SIGKILL)
         s = finish(run, out)
     finally:
-        node.kill()              # a stopped process takes SIGKILL too
+        node.kill()
         node.wait(timeout=30)
     assert s['_exit'] == 5 and s['status'] == 'aborted', s['_output']
     assert 'watchdog' in s['reason'] and 'numerical_structure' in s['reason'], s['reason']

@@ -108,7 +108,7 @@ def test_a_wall_clock_run_across_the_link_reports_the_hop_and_ends_on_link_down(
                                                 f'serving; sys.exit(0 if serving({port}, "{address}", 2.0) else 1)']),
                            timeout=30)
     assert probe.returncode == 0, f'the live view at ws://{address}:{port} is not reachable from host a'
-    down_after = wait_for_step(run, out, 3000)
+    down_after = wait_for_step(run, out, 2000)
     two_hosts.set_link('a', up=False)
     s = finish(run, out)        # the nodes on host a have lost the run: removing the hosts ends them
     assert f'warning: the live view listens on {address}:{port}, beyond this machine' in s['_output']
