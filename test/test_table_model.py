@@ -112,8 +112,9 @@ def test_the_accelerometer_is_a_second_order_low_pass():
     model = replace(TableModel().only('accelerometer'), accelerometer=acc)
     out = _run(PhysicalTable(model, DT), _sweep())
     wn = 2 * np.pi * acc.bandwidth_hz
-    sys_d = signal.cont2discrete(([wn * wn], [1.0, 2 * acc.damping * wn, wn * wn]), DT, method='zoh')
-    expected = signal.dlsim((np.squeeze(sys_d[0]), sys_d[1], sys_d[2]), out['true_acceleration'])[1][:, 0]
+    a, b, c, d = signal.tf2ss([wn * wn], [1.0, 2 * acc.damping * wn, wn * wn])
+    ad, bd, cd, dd, _ = signal.cont2discrete((a, b, c, d), DT, method='zoh')
+    expected = signal.dlsim((ad, bd, cd, dd, DT), out['true_acceleration'])[1][:, 0]
     # dlsim's output at k uses the state before input k; ours after it: one step apart
     np.testing.assert_allclose(out['acceleration'][:-1], expected[1:], rtol=0, atol=1e-9)
 
@@ -207,3 +208,44 @@ def test_a_bad_model_file_is_refused_naming_file_and_field(tmp_path, text, messa
 def test_a_missing_model_file_is_named():
     with pytest.raises(TableModelError, match='no such table model file'):
         read_table_model(Path('/nonexistent/table.yaml'))
+
+
+def test_simulate_takes_a_table_model_and_says_so(capsys):
+    """The command line: --table-model runs the case on the physical table (the Python loop), its sensors instead
+    of the added noise; --no-noise silences them."""
+    import json
+
+    from shake_table_bringup.cli import main
+    assert main(['simulate', '--mode', 'nde', '--duration', '1', '--table-model', str(EXAMPLE), '--json']) == 0
+    doc = json.loads(capsys.readouterr().out)
+    settings = doc['settings']
+    assert settings['noise'] is None and settings['table_model']['name'] == read_table_model(EXAMPLE).name
+    assert main(['simulate', '--mode', 'nde', '--duration', '1', '--table-model', str(EXAMPLE), '--no-noise',
+                 '--json']) == 0
+    silent = json.loads(capsys.readouterr().out)['settings']['table_model']
+    assert silent['accelerometer']['noise_rms'] == 0.0 and silent['displacement_sensor']['noise_rms'] == 0.0
+
+
+def test_a_bad_table_model_on_the_command_line_is_refused_before_anything_runs(tmp_path, capsys):
+    from shake_table_bringup.cli import main
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('format: shake-table-table-model/1\nvibration: {frequency_hz: 5}\n')
+    assert main(['simulate', '--table-model', str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert f'--table-model {bad}: vibration.frequency_hz = 5 Hz is outside [20, 2000] Hz' in err
+    out = tmp_path / 'sysid'
+    assert main(['sysid', '--table-model', str(EXAMPLE), '--friction', '5', '--out', str(out)]) == 2
+    assert "--friction is the equivalent table's" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_case_on_a_physical_table_reads_back_from_its_case_file(tmp_path):
+    """A campaign's case.json holds the table model whole: read back, it is the same case."""
+    import json
+
+    from shake_table_experiment.case import Case, case_to_json, read_case
+    case = replace(Case(mode='nde', amplitude=0.5), table_model=read_table_model(EXAMPLE).only('friction'),
+                   noise=None)
+    path = tmp_path / 'case.json'
+    path.write_text(json.dumps(case_to_json(case)))
+    assert read_case(path) == case

@@ -65,15 +65,15 @@ def identify(plant: str, out_dir: Path, amplitude_mm: float = 15.0, band: tuple[
         raise CaseError(f'--order must be in [1, {MAX_ORDER}], got {order}')
     if plant not in ORDERS:
         raise CaseError(f'plant must be bare or mounted, got {plant!r}')
+    if table_model is not None and friction:
+        raise CaseError('--friction is the equivalent table\'s; a table model has its own (friction: in the model '
+                        'file)')
     out_dir.mkdir(parents=True, exist_ok=True)
     u = excitation(duration, DT, band, amplitude_mm * 1e-3, seed)
     playback = out_dir / 'excitation.npy'
     np.save(playback, u)
     case = sysid_case(plant, playback, friction)
     if table_model is not None:
-        if friction:
-            raise CaseError('--friction is the equivalent table\'s; a table model has its own (friction: in the '
-                            'model file)')
         case = replace(case, table_model=table_model, noise=None)
     if structure_model:
         if plant != 'bare':
