@@ -93,9 +93,9 @@ def test_the_structure_and_an_external_controller_on_another_host(tmp_path, two_
 
 @pytest.mark.wallclock
 def test_a_wall_clock_run_across_the_link_reports_the_hop_and_ends_on_link_down(tmp_path, two_hosts) -> None:
-    """1 kHz across the link, the structure on host a: the live view served on host b's address is reached from host a (with the warning
-    that it is open to that network), the summary reports the hops' latency, and the link taken down mid-run
-    ends the run through the watchdog with the ramp to neutral and the bag to that point."""
+    """1 kHz across the link, the structure on host a: the live view served on host b's address is reached from
+    host a (with the warning that it is open to that network), the summary reports the hop's latency, and the link
+    taken down mid-run ends the run through the watchdog with the ramp to neutral and the bag to that point."""
     out = tmp_path / 'run'
     port = 18700 + two_hosts.subnet
     address = two_hosts.addresses['b']

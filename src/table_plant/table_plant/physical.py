@@ -279,10 +279,11 @@ def validate(model: TableModel, dt: float = 1e-3) -> None:
     if act.enabled and act.mode == 'current':
         # the current loop runs at the sub-step: stable and without ringing while K h / L <= 1
         h = dt / model.substeps
-        if act.current_loop_gain * h / act.inductance > 1.0:
+        ratio = act.current_loop_gain * h / act.inductance
+        if ratio > 1.0:
             raise TableModelError(f'actuator.current_loop_gain {act.current_loop_gain:g} V/A is too fast for '
-                                  f'substeps {model.substeps} (K h / L = {act.current_loop_gain * h / act.inductance:.2f}'
-                                  ' > 1): raise substeps or lower the gain')
+                                  f'substeps {model.substeps} (K h / L = {ratio:.2f} > 1): raise substeps or lower '
+                                  'the gain')
 
 
 # -- the core ----------------------------------------------------------------------------------------------------
