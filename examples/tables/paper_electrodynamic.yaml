@@ -1,14 +1,17 @@
 # A physical model of the paper's electrodynamic shake table (Enokida, Ikago & Kajiwara 2022, Section 4):
 #   ./scripts/shake-table simulate --mode nde --table-model examples/tables/paper_electrodynamic.yaml
 # Every field, its unit and its allowed range: docs/fidelity.md; each effect is switched off by enabled: false.
-# The values are in the ranges docs/fidelity.md cites; which were fitted, to what, and what they predict is there
-# too. A field left out keeps its default (table_plant/physical.py).
+# The inner loop (suspension, actuator gain, delay) is fitted to the paper's identification, Eq. 16 with its 4 ms,
+# magnitude and phase over 0.1-50 Hz (bench/fit_table_model.py); the effects' values are first estimates in the
+# ranges docs/fidelity.md cites, not fitted. What they predict, and what not: docs/fidelity.md. A field left out
+# keeps its default (table_plant/physical.py).
 format: shake-table-table-model/1
-name: paper electrodynamic table (first estimate, not fitted)
+name: paper electrodynamic table (inner loop fitted to Eq. 16; effects first estimates)
 mass: 200.0                   # moving mass: table, rigs and coil [kg] (the paper's m0)
-suspension_stiffness: 16681.89  # [N/m]  with the damping, the inner-loop level's fit to Eq. 16
-suspension_damping: 5990.43     # [N s/m]
-delay: 0.004                  # [s] the table loop's pure delay (Eq. 16's tau)
+suspension_stiffness: 15520.53  # [N/m]    fitted (bench/fit_table_model.py)
+suspension_damping: 4613.91     # [N s/m]  fitted
+delay: 0.0                    # [s] the table loop's pure delay, fitted: the loop and the converter's 1 ms make
+                              #     Eq. 16's 4 ms (the fit's lower bound; 1 ms fits a little worse, 0.086 vs 0.066)
 substeps: 10                  # sub-steps per 1 ms step
 seed: 1                       # seed of the sensors' noise
 actuator:
@@ -17,7 +20,7 @@ actuator:
   force_constant: 60.0        # Kf [N/A]
   resistance: 1.0             # R [ohm]
   inductance: 0.005           # L [H]
-  amplifier_gain: 248.14      # [A per unit of the inner controller's output]: Kf * gain = the inner-loop ga
+  amplifier_gain: 221.258     # [A per unit of the inner controller's output]: Kf * gain = the fitted ga (13275 N)
   current_loop_gain: 45.0     # [V/A]
   voltage_limit: 150.0        # [V]
   current_limit: 100.0        # [A]

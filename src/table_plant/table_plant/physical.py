@@ -7,7 +7,7 @@ are linear and noiseless at the controller's side. A real table adds, each a sep
     The electrodynamic actuator: a moving coil of resistance ``R`` and inductance ``L`` with force constant
     ``Kf`` (force ``Kf i``, back-EMF ``Kf v0``), driven by an amplifier in current mode (a current loop of gain
     ``current_loop_gain`` [V/A]) or voltage mode, with its voltage and current limits. Off: the ideal force source
-    of the inner-loop level, ``ga`` times the inner controller's output.
+    of the inner-loop level: ``ga = Kf * amplifier_gain`` times the inner controller's output.
 ``friction``
     Guide friction on the table mass: Stribeck, ``-(Fc + (Fs - Fc) exp(-(v/vs)^2)) tanh(v/v_reg) - b v``.
 ``accelerometer``, ``displacement_sensor``, ``converter``
@@ -316,7 +316,8 @@ class PhysicalTable:
     -----
     State of the linear part, ``z = [y0, v0, (i), (q, q'), xc]``: the table's displacement and velocity, the coil
     current (actuator on), the table mode's coordinate (vibration on) and the inner controller's states. The
-    actuator force is ``Kf i`` (on) or ``ga v_c`` (off), ``v_c = Cc xc + Dc (w - y0)`` the inner controller's
+    actuator force is ``Kf i`` (on) or ``Kf G v_c`` (off: the ideal source of the amplifier's gain G),
+    ``v_c = Cc xc + Dc (w - y0)`` the inner controller's
     output. Each sub-step holds the amplifier's output (voltage, or the ideal force) and the friction force.
     """
 
@@ -434,8 +435,8 @@ class PhysicalTable:
         """The held input of the actuator part for the inner controller's output ``vc`` and the coil current
         ``i`` at the sub-step's start, and whether a limit acted."""
         act = self.model.actuator
-        if not act.enabled:
-            return INNER_LOOP_ACTUATOR['ga'] * vc, False
+        if not act.enabled:                   # the ideal force source of the actuator's nominal gain
+            return act.force_constant * act.amplifier_gain * vc, False
         if act.mode == 'current':
             target = act.amplifier_gain * vc
             limited = abs(target) > act.current_limit
