@@ -250,3 +250,20 @@ def test_a_case_on_a_physical_table_reads_back_from_its_case_file(tmp_path):
     path = tmp_path / 'case.json'
     path.write_text(json.dumps(case_to_json(case)))
     assert read_case(path) == case
+
+
+def test_a_physical_table_carries_a_structure_as_the_inner_loop_level_does():
+    """The mounted mode on a physical table: the structure carried by partitioning, its drift within 1 % of its
+    peak of the inner-loop level's carrying the same structure the same way (every effect off)."""
+    from numerical_structure.sdof import SDOFStructure, StructureParameters
+    u = _sweep(amplitude=0.02)
+    params = StructureParameters()
+
+    def drifts(plant) -> np.ndarray:
+        return np.array([plant.step(float(v)).drift for v in u])
+    ours = drifts(PhysicalTable(replace(TableModel().only(), substeps=40), DT,
+                                structure=SDOFStructure(params, DT)))
+    reference = drifts(TablePlant(TableParameters(fidelity='inner-loop'), DT, structure=SDOFStructure(params, DT),
+                                  noise=SensorNoise()))
+    assert np.max(np.abs(reference)) > 1e-3            # the structure moves
+    assert np.max(np.abs(ours - reference)) < 0.01 * np.max(np.abs(reference))

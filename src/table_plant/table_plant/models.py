@@ -234,6 +234,22 @@ def _state_space(table: TableParameters, structure: StructureParameters | None):
     return big, bb, e, c_delta
 
 
+def step_carried(plant, y0: float, v0: float, acc: float) -> tuple[float, float, float]:
+    """Advance the structure a table plant carries by partitioning (``plant.carried``) under the table's motion of
+    this step; its base shear acts on the table from the next step (``plant._fd``). Returns the force, drift and
+    restoring force. A structure that fails is kept in ``plant.carried_error`` and the error raised: the table has
+    moved and goes on (to neutral, by the interlock) under the last base shear, the structure is not stepped again.
+    """
+    try:
+        resp = plant.carried.step(y0, v0, acc)
+    except StructureRuntimeError as err:
+        plant.carried_error = err
+        raise
+    plant.carried_response = resp
+    plant._fd = resp.force
+    return resp.force, resp.drift, resp.restoring_force
+
+
 @dataclass(frozen=True)
 class TablePlantKernelState:
     """A :class:`TablePlant` (bare, or carrying the paper's SDOF in its state space) as its compiled step takes it
@@ -365,15 +381,7 @@ class TablePlant:
             fk = spring.stiffness * drift + spring.excess()
             fd = self._c1 * (x[3] - x[1]) + fk
         elif self.carried is not None and self.carried_error is None:
-            try:
-                resp = self.carried.step(y0, x[1], acc)
-            except StructureRuntimeError as err:
-                # the table has moved; it goes on (to neutral, by the interlock) under the last base shear
-                self.carried_error = err
-                raise
-            self.carried_response = resp
-            self._fd = fd = resp.force
-            drift, fk = resp.drift, resp.restoring_force
+            fd, drift, fk = step_carried(self, y0, x[1], acc)
         nd, na = self._noise.next() if self._noise.enabled else (0.0, 0.0)
         return TableOutput(displacement=y0 + nd, acceleration=acc + na, true_displacement=y0,
                            true_acceleration=acc, velocity=x[1], structure_force=fd, drift=drift,

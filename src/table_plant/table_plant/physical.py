@@ -43,7 +43,7 @@ from numerical_structure.structure import Structure, StructureResponse
 from shake_table_graph.schema import PARAM, param
 from shake_table_paper.values import INNER_ERROR_FILTER_HZ, INNER_PID_DEN, INNER_PID_NUM, TABLE_DELAY, TABLE_M0
 from table_plant.errors import StrokeLimitError, TableModelError, TableParameterError
-from table_plant.models import INNER_LOOP_ACTUATOR, TableOutput, delay_steps
+from table_plant.models import INNER_LOOP_ACTUATOR, TableOutput, delay_steps, step_carried
 
 #: The format tag of a table model file.
 FORMAT = 'shake-table-table-model/1'
@@ -494,15 +494,7 @@ class PhysicalTable:
         true_acc = rigid + ((z[idx['qd']] - qd_start) / self.dt if model.vibration.enabled else 0.0)
         fd = drift = fk = 0.0
         if self.carried is not None and self.carried_error is None:
-            try:
-                resp = self.carried.step(y0, float(z[v]), rigid)
-            except StructureRuntimeError as err:
-                # the table has moved; it goes on (to neutral, by the interlock) under the last base shear
-                self.carried_error = err
-                raise
-            self.carried_response = resp
-            self._fd = fd = resp.force
-            drift, fk = resp.drift, resp.restoring_force
+            fd, drift, fk = step_carried(self, y0, float(z[v]), rigid)
         measured_acc, measured_disp = self._measure(k, true_acc, y0)
         return TableOutput(displacement=measured_disp, acceleration=measured_acc, true_displacement=y0,
                            true_acceleration=rigid, velocity=float(z[v]), structure_force=fd, drift=drift,
