@@ -411,8 +411,8 @@ class PhysicalTable:
 
     @property
     def yielded_steps(self) -> int | None:
-        """Steps in which the carried structure yielded (None: nothing carried)."""
-        return self.carried.yielded_steps if self.carried is not None else None
+        """Steps in which the carried structure yielded (0 with nothing carried; None: its model does not tell)."""
+        return self.carried.yielded_steps if self.carried is not None else 0
 
     def close(self) -> None:
         """Release a carried structure (an OpenSees model)."""
