@@ -23,6 +23,14 @@ def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
     return subprocess.run(['ip', *args], capture_output=True, text=True, timeout=10, check=check)
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
 def unavailable() -> str | None:
     """Why two namespaces cannot be made on this machine (None: they can)."""
     if shutil.which('ip') is None:
@@ -74,14 +82,23 @@ class TwoHosts:
         self.close()
 
     def close(self) -> None:
-        """Kill what runs in the namespaces and remove them (the veth pair goes with them)."""
-        for ns in self.names.values():
-            pids = _ip('netns', 'pids', ns, check=False).stdout.split()
-            for pid in pids:
+        """Stop what runs in the namespaces - SIGINT, SIGKILL after 3 s: a participant that is killed leaves its
+        shared-memory ports behind for the tests after - and remove them (the veth pair goes with them)."""
+        import signal
+        import time
+        pids = {int(pid) for ns in self.names.values()
+                for pid in _ip('netns', 'pids', ns, check=False).stdout.split() if pid.isdigit()}
+        for sig in (signal.SIGINT, signal.SIGKILL):
+            for pid in list(pids):
                 try:
-                    os.kill(int(pid), 9)
-                except (ProcessLookupError, ValueError):
-                    pass
+                    os.kill(pid, sig)
+                except ProcessLookupError:
+                    pids.discard(pid)
+            deadline = time.monotonic() + 3.0
+            while pids and time.monotonic() < deadline:
+                pids = {pid for pid in pids if _alive(pid)}
+                time.sleep(0.05)
+        for ns in self.names.values():
             _ip('netns', 'del', ns, check=False)
 
     def command(self, host: str, argv: Sequence[str], env: Mapping[str, str] | None = None) -> list[str]:
