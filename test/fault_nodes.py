@@ -209,18 +209,28 @@ class StatusProbe:
         from shake_table_graph.topics import STATUS_TOPIC
         from shake_table_msgs.msg import ExperimentStatus
         self.step = -1
+        self.ended: str | None = None
         self.runtime = Runtime(handle_signals=False).__enter__()
         self.node = rclpy.create_node('fault_probe', context=self.runtime.context)
 
         def seen(msg) -> None:
-            self.step = max(self.step, int(msg.step))
+            if msg.state == ExperimentStatus.RUNNING:
+                self.step = max(self.step, int(msg.step))
+            elif msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED):
+                self.ended = f'the run had ended at step {msg.step} ({msg.reason or "finished"})'
         self.node.create_subscription(ExperimentStatus, STATUS_TOPIC, seen, latched_qos())
         self.runtime.executor.add_node(self.node)
 
     def wait_for_step(self, step: int, timeout: float, describe=lambda: '') -> None:
-        """Block until a status of ``step`` or more has come."""
+        """Block until a status says the run is running at ``step`` or beyond.
+
+        A probe that discovers the plant late (seconds, on a busy machine) sees the latched status of a run that
+        has already ended: that raises at once, so that a fault meant for the middle of a run is never injected
+        after its end and taken for one the run missed."""
         deadline = time.monotonic() + timeout
         while self.step < step:
+            if self.ended is not None:
+                raise RuntimeError(f'no running status of step {step}: {self.ended}: {describe()}')
             if time.monotonic() > deadline:
                 raise TimeoutError(f'no status of step {step} in {timeout:g} s: {describe()}')
             self.runtime.spin_once(0.05)

@@ -243,6 +243,9 @@ def test_a_killed_recorder_is_noticed_within_a_second_and_loses_at_most_the_last
     killed_at = graph.signal('recorder', signal.SIGKILL)
     codes = graph.wait()
     assert codes['recorder'] == -signal.SIGKILL
+    end = tmp_path / 'plant_end.json'
+    assert end.stat().st_mtime > killed_at, (
+        f'the run ended {killed_at - end.stat().st_mtime:.2f} s before the kill: {end.read_text()}')
     assert codes['loop'] == EXIT_WATCHDOG, (codes, graph.log_tail())
     # The plant's log: "[ERROR] [<epoch s>] [table_plant]: INTERLOCK at step N: recorder silent for ..."
     trip = next(line for line in graph.log_tail(lines=40).splitlines() if 'INTERLOCK' in line)

@@ -272,6 +272,28 @@ def test_a_silent_progress_peer_aborts_a_wall_clock_run(silent_for, trips):
                                                  '0 steps')
 
 
+def test_a_backlog_of_old_progress_reports_is_no_sign_of_life():
+    """A dead recorder's last reports, still queued behind a busy executor, repeat the count it died with: they
+    do not keep the run going. A report of every step taken so far does (a caught-up peer in a quiet moment)."""
+    loop, _ = make_loop(steps=5000, progress_peers=('recorder',), progress_timeout=1.0)
+    loop.start(0.0)
+    run_on_time(loop, 2000, echo())
+    loop.progress('recorder', 1990, 1.99)
+    for late in np.arange(2.0, 3.0, 0.02):                             # the queue, drained after the death
+        loop.progress('recorder', 1990, late)
+    loop.check(3.0)
+    assert loop.state is RunState.STOPPING
+    assert loop.transitions()[-1].reason.startswith('recorder silent for 1.0 s (> 1 s) at step 2000: it had '
+                                                    'received 1990 steps')
+    caught_up, _ = make_loop(steps=5000, progress_peers=('recorder',), progress_timeout=1.0)
+    caught_up.start(0.0)
+    run_on_time(caught_up, 1, echo())
+    caught_up.progress('recorder', 1, 0.5)
+    caught_up.progress('recorder', 1, 1.4)                             # nothing new to receive: alive
+    caught_up.check(2.0)
+    assert caught_up.state is RunState.RUNNING
+
+
 def test_lockstep_waits_for_a_slow_recorder_up_to_the_answer_timeout_and_then_names_it():
     loop, _ = make_loop(clock='lockstep', progress_peers=('recorder',), progress_timeout=1.0, answer_timeout=5.0,
                         lockstep_window=5)

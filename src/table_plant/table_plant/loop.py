@@ -234,10 +234,18 @@ class ExperimentLoop:
             self._dist_target, self._dist = target, disturbance
 
     def progress(self, peer: str, steps: int, now: float) -> None:
-        """A progress peer reports that it has received ``steps`` steps of every per-step topic it takes."""
+        """A progress peer reports that it has received ``steps`` steps of every per-step topic it takes.
+
+        A report is a sign of life only when it says something new: more steps than the peer had reported, or
+        every step taken so far. A report that repeats an old count while the table runs on is one of a backlog
+        (the peer's 20 ms reports queue up behind a busy executor, up to the subscription's depth), and one of a
+        peer that has died may still be in that queue: counting it would hide the death for as long as the queue
+        lasts."""
         if peer in self._progress:
             if steps > self._progress[peer]:
                 self._progress[peer] = steps
+            elif steps < self.k:
+                return
             self._progress_seen[peer] = now
 
     def answers_in(self) -> bool:
