@@ -8,7 +8,9 @@ offline (``simulate``: the same experiment loop as the graph, which a lockstep r
 * ``equivalent``: the equivalent table of Eq. 16 without noise (the graph's default table, the ideal);
 * ``none``: the model with every effect off (the inner-loop level, noiseless);
 * each effect alone (``actuator``, ``friction``, ...), and ``all`` of them (the model as its file says);
-* ``all - EFFECT``: every effect but one.
+* ``all - EFFECT``: every effect but one;
+* with ``--probes``: the model with one part of the acceleration path pushed further (the accelerometer's
+  sensitivity back to 1, mains hum, more converter latency, a lightly damped table mode at 40 Hz).
 
 It prints S_f / S_t per cell beside the paper's, the largest distance to the paper over the cells, and writes
 ``DIR/fidelity.csv`` and ``DIR/nsbc_error_spectrum.png`` (the spectrum of NSBC's tracking error at 80 % for
@@ -44,6 +46,22 @@ def variants(model) -> dict[str, object]:
     return out
 
 
+def probes(model) -> dict[str, object]:
+    """Name -> table model: the model with one part of the acceleration path - what NSBC feeds back through
+    ``G0a^-1`` and IBC never uses - pushed past its file's value (``--probes``)."""
+    acc, conv, vib = model.accelerometer, model.converter, model.vibration
+    out: dict[str, object] = {
+        'sensitivity 1.00': replace(model, accelerometer=replace(acc, sensitivity=1.0)),
+        'hum 0.1 m/s^2, 60 Hz': replace(model, accelerometer=replace(acc, hum_rms=0.1, hum_hz=60.0)),
+        'converter latency 4 steps': replace(model, converter=replace(conv, enabled=True, latency_steps=4)),
+    }
+    for participation in (0.10, 0.15, 0.20):
+        out[f'mode 40 Hz, zeta 0.01, part. {participation:.2f}'] = replace(
+            model, vibration=replace(vib, enabled=True, frequency_hz=40.0, damping=0.01,
+                                     participation=participation))
+    return out
+
+
 def one(job: tuple[str, object, float, str, str, str]) -> dict:
     """One cell on one variant, offline; the scores and, for NSBC at 80 %, the error's spectrum."""
     from shake_table_experiment.case import Case
@@ -67,6 +85,9 @@ def main() -> int:
     p.add_argument('--table-model', default=str(DEFAULT_MODEL), help='the model file (default the example)')
     p.add_argument('--amplitudes', type=float, nargs='+', default=[0.5, 0.8, 1.0])
     p.add_argument('--variants', nargs='+', help='only these variants (default all)')
+    p.add_argument('--probes', action='store_true',
+                   help='also the acceleration-path probes: the model with its sensitivity, hum, latency or a '
+                        'table mode near NSBC\'s loop pushed further')
     p.add_argument('--jobs', type=int, default=2, help='worker processes (default 2)')
     p.add_argument('--out', default='runs/fidelity', help='output directory (default runs/fidelity)')
     args = p.parse_args()
@@ -76,6 +97,8 @@ def main() -> int:
     record = kobe_record(None)
     model = read_table_model(args.table_model)
     chosen = variants(model)
+    if args.probes:
+        chosen.update(probes(model))
     if args.variants:
         chosen = {k: v for k, v in chosen.items() if k in args.variants}
     jobs = [(name, m, a, s, c, record) for name, m in chosen.items() for a in args.amplitudes for s, c in CELLS]
@@ -119,7 +142,7 @@ def main() -> int:
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(8, 4.5))
         for name, (f, pxx) in spectra.items():
-            if name.startswith('all - '):
+            if name.startswith('all - ') or name not in variants(model):
                 continue
             ax.semilogy(f, pxx, lw=1.6 if name in ('equivalent', 'all') else 0.9, label=name)
         ax.axvline(20.0, color='k', lw=0.6, ls=':')

@@ -119,6 +119,23 @@ def test_the_accelerometer_is_a_second_order_low_pass():
     np.testing.assert_allclose(out['acceleration'][:-1], expected[1:], rtol=0, atol=1e-9)
 
 
+def test_the_accelerometer_sensitivity_scales_and_the_hum_is_a_sine_of_its_rms_and_frequency():
+    base = Accelerometer(bandwidth_hz=60.0, damping=0.6, noise_rms=0.0)
+    commands = _sweep()
+    plain = _run(PhysicalTable(replace(TableModel().only('accelerometer'), accelerometer=base), DT), commands)
+    scaled = _run(PhysicalTable(replace(TableModel().only('accelerometer'),
+                                        accelerometer=replace(base, sensitivity=1.05)), DT), commands)
+    np.testing.assert_allclose(scaled['acceleration'], 1.05 * plain['acceleration'], rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(scaled['true_acceleration'], plain['true_acceleration'])
+    hum = _run(PhysicalTable(replace(TableModel().only('accelerometer'),
+                                     accelerometer=replace(base, hum_rms=0.03, hum_hz=50.0)), DT), np.zeros(10000))
+    a = hum['acceleration']
+    assert np.sqrt(np.mean(a ** 2)) == pytest.approx(0.03, rel=1e-3)
+    f, p = signal.periodogram(a, fs=1000.0)
+    assert f[np.argmax(p)] == pytest.approx(50.0, abs=0.1)
+    assert TableModel(accelerometer=replace(base, hum_rms=0.03)).silent().accelerometer.hum_rms == 0.0
+
+
 def test_sensor_noise_has_its_rms_and_is_seeded():
     model = TableModel().only('accelerometer', 'displacement_sensor')
     model = replace(model, accelerometer=replace(model.accelerometer, noise_rms=0.05, bandwidth_hz=5000.0),

@@ -2,11 +2,12 @@
 #   ./scripts/shake-table simulate --mode nde --table-model examples/tables/paper_electrodynamic.yaml
 # Every field, its unit and its allowed range: docs/fidelity.md; each effect is switched off by enabled: false.
 # The inner loop (suspension, actuator gain, delay) is fitted to the paper's identification, Eq. 16 with its 4 ms,
-# magnitude and phase over 0.1-50 Hz (bench/fit_table_model.py); the effects' values are first estimates in the
-# ranges docs/fidelity.md cites, not fitted. What they predict, and what not: docs/fidelity.md. A field left out
-# keeps its default (table_plant/physical.py).
+# magnitude and phase over 0.1-50 Hz (bench/fit_table_model.py); the accelerometer's sensitivity and noise floor
+# are fitted to the IBC cells of Table 2 at 80 % (bench/fit_table_sensors.py); the other effects' values are first
+# estimates in the ranges docs/fidelity.md cites, not fitted. What they predict, and what not: docs/fidelity.md.
+# A field left out keeps its default (table_plant/physical.py).
 format: shake-table-table-model/1
-name: paper electrodynamic table (inner loop fitted to Eq. 16; effects first estimates)
+name: paper electrodynamic table (inner loop fitted to Eq. 16, accelerometer to Table 2 at 80 % IBC)
 mass: 200.0                   # moving mass: table, rigs and coil [kg] (the paper's m0)
 suspension_stiffness: 15520.53  # [N/m]    fitted (bench/fit_table_model.py)
 suspension_damping: 4613.91     # [N s/m]  fitted
@@ -35,7 +36,11 @@ accelerometer:
   enabled: true
   bandwidth_hz: 300.0         # servo accelerometer's band
   damping: 0.7
-  noise_rms: 0.02             # [m/s^2] at 1 kHz sampling
+  noise_rms: 0.0379           # [m/s^2] at 1 kHz sampling; fitted (bench/fit_table_sensors.py)
+  sensitivity: 1.0927         # measured per true acceleration; fitted: a lumped gain of the acceleration path,
+                              #     beyond a calibrated sensor's +-1-5 % (docs/fidelity.md)
+  hum_rms: 0.0                # mains pickup [m/s^2]
+  hum_hz: 60.0                # [Hz] (Osaka: 60 Hz)
 displacement_sensor:
   enabled: true
   cycle: 0.001                # magnetostrictive transducer's measurement cycle [s]

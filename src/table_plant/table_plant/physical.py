@@ -11,7 +11,8 @@ are linear and noiseless at the controller's side. A real table adds, each a sep
 ``friction``
     Guide friction on the table mass: Stribeck, ``-(Fc + (Fs - Fc) exp(-(v/vs)^2)) tanh(v/v_reg) - b v``.
 ``accelerometer``, ``displacement_sensor``, ``converter``
-    What the controller measures: the servo accelerometer's band (a second-order low-pass) and noise floor,
+    What the controller measures: the servo accelerometer's band (a second-order low-pass), sensitivity error,
+    noise floor and mains pickup,
     the magnetostrictive transducer's measurement cycle, resolution and noise, and the converters' latency (whole
     steps) and resolution (quantisation).
 ``vibration``
@@ -90,6 +91,11 @@ class Accelerometer:
     bandwidth_hz: float = param(300.0, 'natural frequency of its second-order low-pass', 'Hz', 1.0, 1e4)
     damping: float = param(0.7, 'damping ratio of its low-pass', '', 0.05, 5.0)
     noise_rms: float = param(0.02, 'white noise at 1 kHz sampling (standard deviation)', 'm/s^2', 0.0, 10.0)
+    sensitivity: float = param(1.0, 'measured per true acceleration: the error of the sensitivity the converter '
+                               'is set to (a calibration error; data sheets give +-1 to +-5 %)', '', 0.5, 1.5)
+    hum_rms: float = param(0.0, 'mains pickup on the signal: a sine of this rms', 'm/s^2', 0.0, 10.0)
+    hum_hz: float = param(60.0, 'frequency of the mains pickup (50 Hz in eastern Japan and Europe, 60 Hz in '
+                          'western Japan and America)', 'Hz', 40.0, 70.0)
 
 
 @dataclass(frozen=True)
@@ -158,8 +164,9 @@ class TableModel:
         return replace(self, **{e: replace(getattr(self, e), enabled=e in effects) for e in self.EFFECTS})
 
     def silent(self) -> TableModel:
-        """This model with its sensors' noise off (their band, cycle, resolution and latency kept)."""
-        return replace(self, accelerometer=replace(self.accelerometer, noise_rms=0.0),
+        """This model with its sensors' noise and hum off (their band, sensitivity, cycle, resolution and latency
+        kept)."""
+        return replace(self, accelerometer=replace(self.accelerometer, noise_rms=0.0, hum_rms=0.0),
                        displacement_sensor=replace(self.displacement_sensor, noise_rms=0.0))
 
     def enabled_effects(self) -> tuple[str, ...]:
@@ -508,9 +515,11 @@ class PhysicalTable:
         if acc.enabled:
             ad, bd, cf = self._acc_filter
             self._acc_x = ad @ self._acc_x + bd * acceleration
-            acceleration = float(cf @ self._acc_x)
+            acceleration = acc.sensitivity * float(cf @ self._acc_x)
             if acc.noise_rms:
                 acceleration += acc.noise_rms * float(self._rng.standard_normal())
+            if acc.hum_rms:
+                acceleration += acc.hum_rms * math.sqrt(2.0) * math.sin(2.0 * math.pi * acc.hum_hz * k * self.dt)
         ds = model.displacement_sensor
         if ds.enabled:
             if k % self._cycle == 0:
