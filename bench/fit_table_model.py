@@ -1,6 +1,6 @@
 """Benchmark (not a test): fit a table model's inner loop to the paper's identification (Eq. 16, with its delay).
 
-    scripts/bench bench/fit_table_model.py [--table-model FILE] [--out FILE]
+    scripts/bench bench/fit_table_model.py [--table-model FILE] [--identified] [--out FILE]
 
 The physical table's displacement loop is the paper's PID on the 50 Hz-filtered error acting on the moving mass
 through its suspension and the actuator's gain ``ga``. Its frequency response from what enters the loop to the
@@ -15,6 +15,14 @@ phase, where the inner-loop level's fit (``table_plant.models.INNER_LOOP_ACTUATO
 the fit and its error against the inner-loop level's, and writes the model file with the fitted values (the
 amplifier's gain ``ga / Kf``: the ideal force source with the actuator off; with it on, its current loop's static
 gain ``K / (K + R)`` and the back-EMF are the actuator's own effects).
+
+``--identified`` goes on from there: Eq. 16 is not the real table's response but what the paper's identification
+made of it - a second-order fit of a higher-order loop, with friction and sensors in it. So the second stage fits
+``ga, ca, ka`` so that the *identification* of the whole model (every effect of the file on, offline: the sysid
+excitation of ``shake-table sysid`` at 15 mm, 60 s, H1 and the same second-order fit with delay) is Eq. 16, as the
+real table's was - Eq. 16 with its delay less half a step, what this identification makes of a table whose
+response is Eq. 16 (the held command). Both whole-step delays 0 and 1 ms are tried; then it identifies the fitted
+model at 5 mm, which the fit never saw.
 """
 
 from __future__ import annotations
@@ -41,9 +49,56 @@ def loop_response(w: np.ndarray, m: float, ga: float, ca: float, ka: float) -> n
     return c * p / (1 + c * p)
 
 
+def identified(model, amplitude_mm: float = 15.0, duration: float = 60.0, seed: int = 0):
+    """The offline identification of ``model`` as ``shake-table sysid --table-model`` makes it through the graph
+    (lockstep equals offline): the seeded excitation played as the command, H1 of the measured displacement over
+    the command, the second-order fit with delay. Returns the FittedModel."""
+    from nsbc_controller.identification import excitation, fit_transfer_function, frf_h1
+    from table_plant.physical import PhysicalTable
+    u = excitation(duration, DT, (0.1, 50.0), amplitude_mm * 1e-3, seed)
+    table = PhysicalTable(model, DT)
+    y = np.array([table.step(float(c)).displacement for c in u])
+    return fit_transfer_function(frf_h1(u, y, DT), 2, 0, band_hz=(0.1, 50.0))
+
+
+def describe(fit) -> str:
+    """A fitted second-order model as the docs write it."""
+    num, den = fit.num, fit.den
+    return f'{num[0]:.0f} / (s^2 + {den[1]:.2f} s + {den[2]:.0f}), {fit.delay * 1e3:.2f} ms'
+
+
+def fit_identified(model, ga: float, ca: float, ka: float, w: np.ndarray, target: np.ndarray):
+    """``ga, ca, ka`` such that the identification of ``model`` (every effect on) is ``target`` (Eq. 16) over
+    ``w``; starts from the given values. Returns (ga, ca, ka, relative rms error, evaluations)."""
+    import time
+    act = model.actuator
+    count = [0]
+    t0 = time.monotonic()
+
+    def with_values(x):
+        ga_, ca_, ka_ = np.exp(x)
+        return replace(model, suspension_damping=float(ca_), suspension_stiffness=float(ka_),
+                       actuator=replace(act, amplifier_gain=float(ga_ / act.force_constant)))
+
+    def error(x):
+        fit = identified(with_values(x))
+        r = (fit.response(w / (2 * np.pi)) - target) / np.abs(target)
+        count[0] += 1
+        print(f'[{count[0]}] ga {np.exp(x[0]):.0f}, ca {np.exp(x[1]):.0f}, ka {np.exp(x[2]):.0f}: identified '
+              f'{describe(fit)}, relative rms error {np.sqrt(np.mean(np.abs(r) ** 2)):.4f} '
+              f'({time.monotonic() - t0:.0f} s)', file=sys.stderr, flush=True)
+        return np.concatenate([r.real, r.imag])
+
+    sol = least_squares(error, np.log([ga, ca, ka]), diff_step=1e-3, xtol=1e-4, ftol=1e-4)
+    ga, ca, ka = np.exp(sol.x)
+    return float(ga), float(ca), float(ka), float(np.sqrt(np.mean(sol.fun ** 2) * 2)), count[0]
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--table-model', default=str(ROOT / 'examples' / 'tables' / 'paper_electrodynamic.yaml'))
+    p.add_argument('--identified', action='store_true',
+                   help='then fit the identification of the whole model (every effect on) to Eq. 16 (module doc)')
     p.add_argument('--out', help='write the fitted model file here (default: print only)')
     args = p.parse_args()
     from shake_table_paper.values import TABLE_C0, TABLE_DELAY, TABLE_K0, TABLE_M0
@@ -85,6 +140,33 @@ def main() -> int:
             best = (e, delay, ga, ca, ka)
     e, delay, ga, ca, ka = best
     print(f'best      delay {delay * 1e3:g} ms, ga {ga:.2f}, ca {ca:.2f}, ka {ka:.2f} (relative rms error {e:.3f})')
+    if args.identified:
+        from concurrent.futures import ProcessPoolExecutor
+        act = model.actuator
+        start_model = replace(model, delay=delay, suspension_damping=float(ca), suspension_stiffness=float(ka),
+                              actuator=replace(act, amplifier_gain=float(ga / act.force_constant)))
+        print(f'identified, the response fit with every effect on: 15 mm {describe(identified(start_model))}; '
+              f'5 mm {describe(identified(start_model, 5.0))}')
+        # What the identification makes of a table whose response is Eq. 16: its delay less half a step (the
+        # command is held over a step, the displacement read at its end; docs/reproduction.md)
+        held = target * np.exp(0.5 * DT * s)
+        delays = (0.0, DT)
+        with ProcessPoolExecutor(len(delays)) as pool:
+            fits = list(pool.map(fit_identified, [replace(start_model, delay=d) for d in delays],
+                                 [ga] * len(delays), [ca] * len(delays), [ka] * len(delays),
+                                 [w] * len(delays), [held] * len(delays)))
+        for d, (ga_, ca_, ka_, e_, n_) in zip(delays, fits):
+            print(f'identified fit, delay {d * 1e3:g} ms ({n_} identifications): ga {ga_:.2f}, ca {ca_:.2f}, ka '
+                  f'{ka_:.2f}: its identification is {e_:.4f} from Eq. 16 with {(TABLE_DELAY - 0.5 * DT) * 1e3:g} '
+                  'ms (relative rms)')
+        k = int(np.argmin([f[3] for f in fits]))
+        delay = delays[k]
+        ga, ca, ka, e2, _ = fits[k]
+        fitted = replace(start_model, delay=delay, suspension_damping=ca, suspension_stiffness=ka,
+                         actuator=replace(act, amplifier_gain=ga / act.force_constant))
+        print(f'best identified fit: delay {delay * 1e3:g} ms, ga {ga:.2f}, ca {ca:.2f}, ka {ka:.2f}; identified: '
+              f'15 mm {describe(identified(fitted))}, 5 mm {describe(identified(fitted, 5.0))}; its own '
+              f'response is {rms(np.log([ga, ca, ka]), delay):.3f} from Eq. 16')
     if args.out:
         act = model.actuator
         gain = ga / act.force_constant

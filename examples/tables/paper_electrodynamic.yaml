@@ -1,18 +1,18 @@
 # A physical model of the paper's electrodynamic shake table (Enokida, Ikago & Kajiwara 2022, Section 4):
 #   ./scripts/shake-table simulate --mode nde --table-model examples/tables/paper_electrodynamic.yaml
 # Every field, its unit and its allowed range: docs/fidelity.md; each effect is switched off by enabled: false.
-# The inner loop (suspension, actuator gain, delay) is fitted to the paper's identification, Eq. 16 with its 4 ms,
-# magnitude and phase over 0.1-50 Hz (bench/fit_table_model.py); the accelerometer's sensitivity and noise floor
-# are fitted to the IBC cells of Table 2 at 80 % (bench/fit_table_sensors.py); the other effects' values are first
+# The inner loop (suspension, actuator gain, delay) is fitted so that the identification of this whole model at
+# 15 mm is the paper's, Eq. 16 (bench/fit_table_model.py --identified); the accelerometer's sensitivity and
+# noise floor are fitted to the IBC cells of Table 2 at 80 % (bench/fit_table_sensors.py); the other effects' values are first
 # estimates in the ranges docs/fidelity.md cites, not fitted. What they predict, and what not: docs/fidelity.md.
 # A field left out keeps its default (table_plant/physical.py).
 format: shake-table-table-model/1
 name: paper electrodynamic table (inner loop fitted to Eq. 16, accelerometer to Table 2 at 80 % IBC)
 mass: 200.0                   # moving mass: table, rigs and coil [kg] (the paper's m0)
-suspension_stiffness: 15520.53  # [N/m]    fitted (bench/fit_table_model.py)
-suspension_damping: 4613.91     # [N s/m]  fitted
+suspension_stiffness: 707.43    # [N/m]    fitted (bench/fit_table_model.py --identified)
+suspension_damping: 4814.65     # [N s/m]  fitted
 delay: 0.0                    # [s] the table loop's pure delay, fitted: the loop and the converter's 1 ms make
-                              #     Eq. 16's 4 ms (the fit's lower bound; 1 ms fits a little worse, 0.086 vs 0.066)
+                              #     Eq. 16's 4 ms (0 and 1 ms tried; 1 ms identifies 0.094 from Eq. 16, 0 ms 0.047)
 substeps: 10                  # sub-steps per 1 ms step
 seed: 1                       # seed of the sensors' noise
 actuator:
@@ -21,7 +21,7 @@ actuator:
   force_constant: 60.0        # Kf [N/A]
   resistance: 1.0             # R [ohm]
   inductance: 0.005           # L [H]
-  amplifier_gain: 221.258     # [A per unit of the inner controller's output]: Kf * gain = the fitted ga (13275 N)
+  amplifier_gain: 239.4519    # [A per unit of the inner controller's output]: Kf * gain = the fitted ga (14367 N)
   current_loop_gain: 45.0     # [V/A]
   voltage_limit: 150.0        # [V]
   current_limit: 100.0        # [A]
@@ -36,9 +36,9 @@ accelerometer:
   enabled: true
   bandwidth_hz: 300.0         # servo accelerometer's band
   damping: 0.7
-  noise_rms: 0.0379           # [m/s^2] at 1 kHz sampling; fitted (bench/fit_table_sensors.py)
-  sensitivity: 1.0927         # measured per true acceleration; fitted: a lumped gain of the acceleration path,
-                              #     beyond a calibrated sensor's +-1-5 % (docs/fidelity.md)
+  noise_rms: 0.00061          # [m/s^2] at 1 kHz sampling; fitted (bench/fit_table_sensors.py): next to
+                              #     nothing, the converter's quantisation is the floor
+  sensitivity: 0.9715         # measured per true acceleration; fitted (bench/fit_table_sensors.py)
   hum_rms: 0.0                # mains pickup [m/s^2]
   hum_hz: 60.0                # [Hz] (Osaka: 60 Hz)
 displacement_sensor:
