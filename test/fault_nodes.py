@@ -248,8 +248,14 @@ class ProcessGraph:
     nodes, composed by ``shake_table_graph.compose`` as the grouped launch does); a status probe that lives as
     long as the graph tells the step."""
 
-    def __init__(self, params: Path, groups: dict[str, tuple[str, ...]] | None = None) -> None:
+    def __init__(self, params: Path, groups: dict[str, tuple[str, ...]] | None = None,
+                 fault: str | None = None) -> None:
         self.params = params
+        env = dict(os.environ)
+        if fault is not None:            # test/fault_injection: SHAKE_TABLE_FAULT=<fault>:<node>
+            env['SHAKE_TABLE_FAULT'] = fault
+            env['PYTHONPATH'] = f'{FAULTS}:{env.get("PYTHONPATH", "")}'
+
         self.logs = {}
         self.procs: dict[str, subprocess.Popen] = {}
         self.probe = StatusProbe()
@@ -265,7 +271,7 @@ class ProcessGraph:
             log = open(params.parent / f'{group}.log', 'w')
             self.logs[group] = log
             self.procs[group] = subprocess.Popen([*command, '--ros-args', '--params-file', str(params)],
-                                                 stdout=log, stderr=subprocess.STDOUT)
+                                                 stdout=log, stderr=subprocess.STDOUT, env=env)
 
     def wait_for_step(self, step: int, timeout: float = 60.0) -> None:
         """Block until the plant's status reports ``step`` or more."""
@@ -376,3 +382,4 @@ def assert_ramped_bag(bag, trip_step: int, complete=('/table/state', '/controlle
     assert abs(w[trip_step] - start) <= 2.5e-3, 'the ramp starts where the input was (no step)'
     assert np.max(np.abs(np.diff(w[trip_step:]))) <= np.pi / 2 * abs(start) / RAMP_STEPS * 1.01
     assert np.max(np.abs(state.fields['displacement'])) < STROKE_LIMIT
+

@@ -233,12 +233,18 @@ def test_answering_node_lost_mid_run_aborts_through_the_watchdog(tmp_path, victi
 
 
 @pytest.mark.wallclock
-def test_a_killed_recorder_is_noticed_within_a_second_and_loses_at_most_the_last_flush_interval(tmp_path):
+@pytest.mark.parametrize('fault', [None, 'slow-publish:table_plant'], ids=['on-time', 'loop-behind-its-clock'])
+def test_a_killed_recorder_is_noticed_within_a_second_and_loses_at_most_the_last_flush_interval(tmp_path, fault):
     """The loop's nodes in one process as ``shake-table run`` has them (the default watchdog), the recorder and
-    the scorer each in its own, so that the recorder alone can be killed."""
+    the scorer each in its own, so that the recorder alone can be killed.
+
+    ``loop-behind-its-clock``: from step 300 every state publish costs 1.5 ms, so the loop ticks back to back
+    behind its schedule. Twice in CI a plant in that state (2010 spins for 6000 steps, 7.1 s of CPU) ran on to
+    "finished" with its recorder killed: behind its clock it never handed the executor a turn, and with it went
+    the interlock timers."""
     graph = ProcessGraph(write_params(CASE, 'wall', 6000, tmp_path),
                          groups={'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'),
-                                 'recorder': ('recorder',), 'scorer': ('scorer',)})
+                                 'recorder': ('recorder',), 'scorer': ('scorer',)}, fault=fault)
     graph.wait_for_step(2000)
     killed_at = graph.signal('recorder', signal.SIGKILL)
     codes = graph.wait()

@@ -15,7 +15,10 @@ holds the node gets the fault when the node's module is imported - whatever laun
     importing the node's module takes 30 s (a process still starting up): the plant waits for the node (WAITING)
     all that time;
 ``slow-recorder``
-    (node ``recorder``) every table state takes 1 ms to write: a recorder slower than a lockstep run.
+    (node ``recorder``) every table state takes 1 ms to write: a recorder slower than a lockstep run;
+``slow-publish``
+    (node ``table_plant``) from step 300 on every state publish costs 1.5 ms of CPU, as each did once a SIGKILLed
+    reader's shared-memory port had filled: the wall clock falls behind its schedule for good.
 """
 
 from __future__ import annotations
@@ -59,6 +62,16 @@ def _inject(cls, fault: str) -> None:
                 time.sleep(0.001)
             return write(self, connection, timestamp, data)
         Writer.write = slow_write
+    elif fault == 'slow-publish':
+        publish = cls._publish_state
+
+        def slow_publish(self, rec):
+            if rec.step >= 300:
+                end = time.perf_counter() + 1.5e-3
+                while time.perf_counter() < end:
+                    pass
+            publish(self, rec)
+        cls._publish_state = slow_publish
     else:
         raise ValueError(f'SHAKE_TABLE_FAULT: unknown fault {fault!r}')
 

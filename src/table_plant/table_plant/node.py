@@ -71,6 +71,10 @@ def declare_safety(node: Node) -> SafetySettings:
 
 #: How long the plant waits for DDS to name the nodes of two command publishers before it refuses the run [s].
 NAMES_WAIT_S = 2.0
+#: A clock loop behind its schedule ticks back to back; it hands the executor up to SERVICE_EVENTS events every
+#: SERVICE_PERIOD seconds all the same (the interlock timers run at 20-50 ms, the peers report every 20 ms).
+SERVICE_PERIOD = 0.01
+SERVICE_EVENTS = 16
 
 
 class TablePlantNode(Node):
@@ -443,6 +447,7 @@ class TablePlantNode(Node):
         quiet_executor = loop_only() and in_process(self.cmd_sub) and (self.dist_sub is None
                                                                        or in_process(self.dist_sub))
         iterations = 0
+        serviced = clock()
         while not self.done:
             # rclpy.ok takes a lock and calls into rcl: 5 % of this thread's Python at two iterations a step
             if not iterations & 31 and not rclpy.ok(context=context):
@@ -463,6 +468,18 @@ class TablePlantNode(Node):
                         self._publish_state(record)
                     if loop.state is not running:
                         self._emit()
+                    now = clock()
+                    if now - serviced >= SERVICE_PERIOD:
+                        # Behind its clock the loop ticks back to back and would never reach the waits below: the
+                        # executor - the interlock timers, the peers' progress - still gets its turn. Without it
+                        # a loop slowed past real time (a dead peer's shared-memory port made each publish cost
+                        # 1-2 ms) ran to "finished" with the recorder killed and no interlock checked. The
+                        # time-based interlocks are checked here too, whatever the executor has queued.
+                        loop.check(now)
+                        self._emit()
+                        for _ in range(SERVICE_EVENTS):
+                            executor.spin_once(timeout_sec=0.0)
+                        serviced = clock()
                     continue
                 if loop.quiet_until_tick(now) and quiet_executor:
                     # The answers come inside the state's publish (shake_table_graph.intra); what the executor has
@@ -470,10 +487,13 @@ class TablePlantNode(Node):
                     # CPU, an idle spin_for 55.
                     time.sleep(loop.wait_time(now))
                     executor.spin_once(timeout_sec=0.0)
+                    serviced = clock()
                 elif loop.quiet_until_tick(now):   # every event until the deadline in one call into the executor
                     spin_for(executor, loop.wait_time(now))
+                    serviced = clock()
                 else:                              # the next answer may make the tick due: back at each event
                     executor.spin_once(timeout_sec=loop.wait_time(now))
+                    serviced = clock()
                 spins += 1
             else:
                 executor.spin_once(timeout_sec=0.01)
