@@ -49,6 +49,15 @@ def loop_response(w: np.ndarray, m: float, ga: float, ca: float, ka: float) -> n
     return c * p / (1 + c * p)
 
 
+def with_inner_loop(model, ga: float, ca: float, ka: float, delay: float | None = None):
+    """``model`` with the inner loop's actuator gain ``ga`` (as the amplifier's gain, ``ga / Kf``), suspension
+    ``ca, ka`` and, given, the table's pure delay."""
+    act = model.actuator
+    out = replace(model, suspension_damping=float(ca), suspension_stiffness=float(ka),
+                  actuator=replace(act, amplifier_gain=float(ga / act.force_constant)))
+    return out if delay is None else replace(out, delay=delay)
+
+
 def identified(model, amplitude_mm: float = 15.0, duration: float = 60.0, seed: int = 0):
     """The offline identification of ``model`` as ``shake-table sysid --table-model`` makes it through the graph
     (lockstep equals offline): the seeded excitation played as the command, H1 of the measured displacement over
@@ -71,17 +80,11 @@ def fit_identified(model, ga: float, ca: float, ka: float, w: np.ndarray, target
     """``ga, ca, ka`` such that the identification of ``model`` (every effect on) is ``target`` (Eq. 16) over
     ``w``; starts from the given values. Returns (ga, ca, ka, relative rms error, evaluations)."""
     import time
-    act = model.actuator
     count = [0]
     t0 = time.monotonic()
 
-    def with_values(x):
-        ga_, ca_, ka_ = np.exp(x)
-        return replace(model, suspension_damping=float(ca_), suspension_stiffness=float(ka_),
-                       actuator=replace(act, amplifier_gain=float(ga_ / act.force_constant)))
-
     def error(x):
-        fit = identified(with_values(x))
+        fit = identified(with_inner_loop(model, *np.exp(x)))
         r = (fit.response(w / (2 * np.pi)) - target) / np.abs(target)
         count[0] += 1
         print(f'[{count[0]}] ga {np.exp(x[0]):.0f}, ca {np.exp(x[1]):.0f}, ka {np.exp(x[2]):.0f}: identified '
@@ -142,9 +145,7 @@ def main() -> int:
     print(f'best      delay {delay * 1e3:g} ms, ga {ga:.2f}, ca {ca:.2f}, ka {ka:.2f} (relative rms error {e:.3f})')
     if args.identified:
         from concurrent.futures import ProcessPoolExecutor
-        act = model.actuator
-        start_model = replace(model, delay=delay, suspension_damping=float(ca), suspension_stiffness=float(ka),
-                              actuator=replace(act, amplifier_gain=float(ga / act.force_constant)))
+        start_model = with_inner_loop(model, ga, ca, ka, delay)
         print(f'identified, the response fit with every effect on: 15 mm {describe(identified(start_model))}; '
               f'5 mm {describe(identified(start_model, 5.0))}')
         # What the identification makes of a table whose response is Eq. 16: its delay less half a step (the
@@ -162,8 +163,7 @@ def main() -> int:
         k = int(np.argmin([f[3] for f in fits]))
         delay = delays[k]
         ga, ca, ka, e2, _ = fits[k]
-        fitted = replace(start_model, delay=delay, suspension_damping=ca, suspension_stiffness=ka,
-                         actuator=replace(act, amplifier_gain=ga / act.force_constant))
+        fitted = with_inner_loop(start_model, ga, ca, ka, delay)
         print(f'best identified fit: delay {delay * 1e3:g} ms, ga {ga:.2f}, ca {ca:.2f}, ka {ka:.2f}; identified: '
               f'15 mm {describe(identified(fitted))}, 5 mm {describe(identified(fitted, 5.0))}; its own '
               f'response is {rms(np.log([ga, ca, ka]), delay):.3f} from Eq. 16')

@@ -28,7 +28,7 @@ import argparse
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -71,9 +71,8 @@ def main() -> int:
     args = p.parse_args()
     from shake_table_paper.results import TABLE2
     from shake_table_studies.campaign import kobe_record
-    from table_plant.physical import Accelerometer, read_table_model, write_table_model
     from shake_table_graph.schema import PARAM
-    from dataclasses import fields
+    from table_plant.physical import Accelerometer, read_table_model, write_table_model
     record = kobe_record(None)
     model = read_table_model(args.table_model)
     if not model.accelerometer.enabled:
@@ -102,7 +101,7 @@ def main() -> int:
                         xtol=1e-4, ftol=1e-4)
     sensitivity, noise = fit.x
     fitted = with_accelerometer(model, sensitivity, noise)
-    fitted = replace(fitted, name=f'{model.name}; accelerometer fitted to Table 2, 80 % linear IBC')
+    fitted = replace(fitted, name=f'{model.name}; accelerometer fitted to Table 2, IBC at 80 %')
     print(f'\nfit ({len(evaluations)} runs, {time.monotonic() - t0:.0f} s): sensitivity {sensitivity:.4f}, '
           f'noise_rms {noise:.4f} m/s^2; residuals (S_f, S_t of each fitted cell) '
           f'{", ".join(f"{r:+.2f}" for r in fit.fun)} points')

@@ -97,6 +97,7 @@ def main() -> int:
     record = kobe_record(None)
     model = read_table_model(args.table_model)
     chosen = variants(model)
+    spectrum_variants = [name for name in chosen if not name.startswith('all - ')]
     if args.probes:
         chosen.update(probes(model))
     if args.variants:
@@ -142,7 +143,7 @@ def main() -> int:
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(8, 4.5))
         for name, (f, pxx) in spectra.items():
-            if name.startswith('all - ') or name not in variants(model):
+            if name not in spectrum_variants:
                 continue
             ax.semilogy(f, pxx, lw=1.6 if name in ('equivalent', 'all') else 0.9, label=name)
         ax.axvline(20.0, color='k', lw=0.6, ls=':')

@@ -463,20 +463,19 @@ class TablePlantNode(Node):
                         while not loop.answers_in() and drain < 8:
                             executor.spin_once(timeout_sec=0.0)
                             drain += 1
-                    record = loop.tick(clock())
+                    now = clock()
+                    record = loop.tick(now)
                     if record is not None:
                         self._publish_state(record)
                     if loop.state is not running:
                         self._emit()
-                    now = clock()
                     if now - serviced >= SERVICE_PERIOD:
                         # Behind its clock the loop ticks back to back and would never reach the waits below: the
                         # executor - the interlock timers, the peers' progress - still gets its turn. Without it
                         # a loop slowed past real time (a dead peer's shared-memory port made each publish cost
                         # 1-2 ms) ran to "finished" with the recorder killed and no interlock checked. The
                         # time-based interlocks are checked here too, whatever the executor has queued.
-                        loop.check(now)
-                        self._emit()
+                        self._check_loop()
                         for _ in range(SERVICE_EVENTS):
                             executor.spin_once(timeout_sec=0.0)
                         serviced = clock()
@@ -487,13 +486,11 @@ class TablePlantNode(Node):
                     # CPU, an idle spin_for 55.
                     time.sleep(loop.wait_time(now))
                     executor.spin_once(timeout_sec=0.0)
-                    serviced = clock()
                 elif loop.quiet_until_tick(now):   # every event until the deadline in one call into the executor
                     spin_for(executor, loop.wait_time(now))
-                    serviced = clock()
                 else:                              # the next answer may make the tick due: back at each event
                     executor.spin_once(timeout_sec=loop.wait_time(now))
-                    serviced = clock()
+                serviced = now                     # the executor had its turn
                 spins += 1
             else:
                 executor.spin_once(timeout_sec=0.01)
