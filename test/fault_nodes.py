@@ -97,9 +97,11 @@ class JumpController(NSBCControllerNode):
         self.pub.publish = publish
 
 
-def write_params(case: Case, clock: str, steps: int, out: Path, overrides: dict | None = None) -> Path:
-    """The graph's parameter file for ``case``, with per-node ``overrides`` merged in."""
-    params = graph_parameters(case, clock, steps, out / 'bag')
+def write_params(case: Case, clock: str, steps: int, out: Path, overrides: dict | None = None,
+                 run_id: str = '') -> Path:
+    """The graph's parameter file for ``case``, with per-node ``overrides`` merged in; with ``run_id`` every node is
+    bound to that run from the start, as ``shake-table run`` binds them ('' = to the first run each one sees)."""
+    params = graph_parameters(case, clock, steps, out / 'bag', run_id=run_id)
     params['table_plant']['end_file'] = str(out / 'plant_end.json')     # as the launcher does
     for node, values in (overrides or {}).items():
         params.setdefault(node, {}).update(values)
@@ -196,7 +198,9 @@ def wait_for_step(step: int, timeout: float = 60.0, describe=lambda: '', run_dir
 
 
 class StatusProbe:
-    """A participant that follows the plant's /experiment/status for the whole of a run.
+    """A participant that follows the run ``run_id`` for the whole of that run: the plant's /experiment/status
+    (which comes once a second) and the recorder's and the scorer's /experiment/progress (every 20 ms: the steps
+    they hold, so a fault can be injected at a step to within 20 ms, not within the status's second).
 
     Made before the graph starts and closed after it ends: a participant that joins or leaves the domain mid-run
     makes every process of the graph match or unmatch its endpoints at once, which stalled a process-per-node
@@ -204,25 +208,33 @@ class StatusProbe:
     and the command-rate interlock to trip (the flaky fault test of issue 27).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, run_id: str) -> None:
         from shake_table_graph.qos import latched_qos
-        from shake_table_graph.topics import STATUS_TOPIC
-        from shake_table_msgs.msg import ExperimentStatus
+        from shake_table_graph.topics import PROGRESS_TOPIC, STATUS_TOPIC, run_tag
+        from shake_table_msgs.msg import ExperimentStatus, RunProgress
         self.step = -1
         self.ended: str | None = None
         self.runtime = Runtime(handle_signals=False).__enter__()
         self.node = rclpy.create_node('fault_probe', context=self.runtime.context)
+        tag = run_tag(run_id)
 
-        def seen(msg) -> None:
+        def status(msg) -> None:
+            if msg.run != tag:           # the latched status of an earlier test's plant still on the domain
+                return
             if msg.state == ExperimentStatus.RUNNING:
                 self.step = max(self.step, int(msg.step))
             elif msg.state in (ExperimentStatus.FINISHED, ExperimentStatus.ABORTED):
                 self.ended = f'the run had ended at step {msg.step} ({msg.reason or "finished"})'
-        self.node.create_subscription(ExperimentStatus, STATUS_TOPIC, seen, latched_qos())
+
+        def progress(msg) -> None:       # steps a node holds: the plant has run at least as many
+            if msg.run == tag and self.ended is None:
+                self.step = max(self.step, int(msg.steps))
+        self.node.create_subscription(ExperimentStatus, STATUS_TOPIC, status, latched_qos())
+        self.node.create_subscription(RunProgress, PROGRESS_TOPIC, progress, 100)
         self.runtime.executor.add_node(self.node)
 
     def wait_for_step(self, step: int, timeout: float, describe=lambda: '') -> None:
-        """Block until a status says the run is running at ``step`` or beyond.
+        """Block until a status or a progress report says the run is running at ``step`` or beyond.
 
         A probe that discovers the plant late (seconds, on a busy machine) sees the latched status of a run that
         has already ended: that raises at once, so that a fault meant for the middle of a run is never injected
@@ -246,7 +258,11 @@ class StatusProbe:
 class ProcessGraph:
     """The real nodes through ``scripts/run-node``, one process each, or in the processes of ``groups`` (name ->
     nodes, composed by ``shake_table_graph.compose`` as the grouped launch does); a status probe that lives as
-    long as the graph tells the step."""
+    long as the graph tells the step.
+
+    A context manager: leaving it kills what still runs and closes the probe, so that a test that fails midway
+    leaves no node behind to hold the ROS domain against the next test (one CI failure became four that way).
+    """
 
     def __init__(self, params: Path, groups: dict[str, tuple[str, ...]] | None = None,
                  fault: str | None = None) -> None:
@@ -258,7 +274,11 @@ class ProcessGraph:
 
         self.logs = {}
         self.procs: dict[str, subprocess.Popen] = {}
-        self.probe = StatusProbe()
+        run_id = yaml.safe_load(params.read_text())['table_plant']['ros__parameters'].get('run_id', '')
+        if not run_id:
+            raise ValueError(f'{params}: table_plant.run_id is empty; a ProcessGraph needs the run bound to an id '
+                             '(write_params(..., run_id=new_run_id())) to tell its status from an earlier test\'s')
+        self.probe = StatusProbe(run_id)
         specs = {s.name: s for s in NODES if not s.optional}
         groups = groups or {name: (name,) for name in specs}
         self.process_of = {node: group for group, nodes in groups.items() for node in nodes}
@@ -274,7 +294,7 @@ class ProcessGraph:
                                                  stdout=log, stderr=subprocess.STDOUT, env=env)
 
     def wait_for_step(self, step: int, timeout: float = 60.0) -> None:
-        """Block until the plant's status reports ``step`` or more."""
+        """Block until the run is at ``step`` or beyond (:meth:`StatusProbe.wait_for_step`)."""
         self.probe.wait_for_step(step, timeout, self.log_tail)
 
     def signal(self, name: str, sig: int = signal.SIGKILL) -> float:
@@ -291,14 +311,24 @@ class ProcessGraph:
             for name, proc in self.procs.items():
                 codes[name] = proc.wait(timeout=max(1.0, deadline - time.monotonic()))
         finally:
-            for name, proc in self.procs.items():
-                if proc.poll() is None:
-                    proc.kill()
-                    proc.wait()
-            for log in self.logs.values():
-                log.close()
-            self.probe.close()
+            self.close()
         return codes
+
+    def close(self) -> None:
+        """Kill the processes that still run, close their logs and the probe (idempotent)."""
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        for log in self.logs.values():
+            log.close()
+        self.probe.close()
+
+    def __enter__(self) -> ProcessGraph:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def log_tail(self, name: str = 'table_plant', lines: int = 15) -> str:
         """The last lines a node (the process that holds it) printed."""

@@ -16,6 +16,7 @@ from fault_nodes import (STROKE_LIMIT, DelayedController, DelayedStructure, Jump
                          ProcessGraph, assert_ramped_bag, run_composed, wait_for_step, write_params)
 from metrics.analysis import read_run
 from shake_table_experiment.case import Case
+from shake_table_graph.topics import new_run_id
 from table_plant.loop import EXIT_LIMIT, EXIT_SIGNAL, EXIT_WATCHDOG
 
 pytest.importorskip('rclpy')
@@ -181,6 +182,37 @@ def test_a_second_command_publisher_that_appears_mid_run_trips_the_interlock(tmp
 
 
 @pytest.mark.graph
+def test_a_second_controller_the_graph_knows_before_the_plant_matched_it_is_refused(tmp_path):
+    """A forgotten controller whose publisher the ROS graph already knows while the plant's subscription has
+    matched only one (two discovery events, told apart by a moment). The refusal counted the matched publishers
+    and the interlock took the graph's count at the start as its expectation, so such a run started with two
+    controllers and nothing tripped: here the lockstep run finished. Both now count the larger of the two, and a
+    run takes one."""
+    import rclpy
+
+    from shake_table_graph.qos import step_qos
+    from shake_table_graph.topics import COMMAND_TOPIC
+    from shake_table_msgs.msg import ControllerCommand
+    from table_plant.node import TablePlantNode
+
+    class MatchedOneOnly(TablePlantNode):
+        def __init__(self, **kwargs) -> None:
+            super().__init__(**kwargs)
+            matched = self.cmd_sub.get_publisher_count
+            self.cmd_sub.get_publisher_count = lambda: min(matched(), 1)
+
+    def forgotten(context):
+        node = rclpy.create_node('forgotten_controller', context=context)
+        node.keep = node.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos())
+        return node
+    codes, s = run_composed(CASE, 'lockstep', 2000, tmp_path, faulty={'table_plant': MatchedOneOnly},
+                            extra=[forgotten])
+    assert codes['table_plant'] == 4, (codes, s)
+    assert '2 nodes publish /controller/command (/forgotten_controller, /nsbc_controller)' in s['reason'], s
+    assert s['steps'] == 0, 'the table never moved'
+
+
+@pytest.mark.graph
 def test_a_plant_refuses_to_start_while_another_experiment_runs_on_its_domain(tmp_path):
     """Nodes started by hand have no launcher lock: the plant refuses when it hears another run's table running."""
     import rclpy
@@ -202,10 +234,11 @@ def test_a_plant_refuses_to_start_while_another_experiment_runs_on_its_domain(tm
     assert s['steps'] == 0, 'the table never moved'
 
 
-# -- nodes killed or signalled (one process per node, wall clock) ---------------------------------------------
+# -- nodes killed or signalled (the victim in a process of its own, wall clock) ------------------------------------
 
-#: One process per node stalls for 10-90 ms now and then on 2 cores (docs/reliability.md); a watchdog of 100 steps
-#: keeps those from ending the run before the fault under test, and still trips 100 ms after it.
+#: An answering node in a process of its own stalls for 10-90 ms now and then on 2 cores (docs/reliability.md): a
+#: watchdog of 100 steps keeps those from ending the run before the fault under test, and still trips 100 ms
+#: after it.
 PROCESS_WATCHDOG = 100
 
 
@@ -213,18 +246,29 @@ PROCESS_WATCHDOG = 100
 @pytest.mark.parametrize('victim,sig', [('numerical_structure', signal.SIGKILL), ('nsbc_controller', signal.SIGTERM)],
                          ids=['structure-SIGKILL', 'controller-SIGTERM'])
 def test_answering_node_lost_mid_run_aborts_through_the_watchdog(tmp_path, victim, sig):
-    graph = ProcessGraph(write_params(CASE, 'wall', 6000, tmp_path,
-                                      {'table_plant': {'watchdog_steps': PROCESS_WATCHDOG}}))
-    graph.wait_for_step(1000)
-    graph.signal(victim, sig)
-    codes = graph.wait()
-    assert codes['table_plant'] == EXIT_WATCHDOG, (codes, graph.log_tail())
+    """The victim alone in its process, the rest as the grouped launch has them (the loop's other nodes in one
+    process, the recorder and the scorer in another), signalled at step 500.
+
+    Every node in a process of its own and the signal at the first status past step 1000 (the probe then followed
+    the 1 Hz status only) gave one CI failure: both answering processes stopped for 270-335 ms from step 988
+    while the plant and the recorder ran on (the same machine stopped the recorder alone for 336 ms at step 988
+    of the test before), and the watchdog rightly tripped before anything was signalled. Fewer processes and an
+    earlier signal leave such a stop less time to fall before the fault."""
+    survivor = 'nsbc_controller' if victim == 'numerical_structure' else 'numerical_structure'
+    with ProcessGraph(write_params(CASE, 'wall', 6000, tmp_path, {'table_plant': {'watchdog_steps': PROCESS_WATCHDOG}},
+                                   run_id=new_run_id()),
+                      groups={'loop': ('table_plant', survivor), victim: (victim,),
+                              'metrics': ('recorder', 'scorer')}) as graph:
+        graph.wait_for_step(500)
+        graph.signal(victim, sig)
+        codes = graph.wait()
+    assert codes['loop'] == EXIT_WATCHDOG, (codes, graph.log_tail())
     assert codes[victim] == (-signal.SIGKILL if sig == signal.SIGKILL else 0), codes
-    assert all(code == 0 for name, code in codes.items() if name not in ('table_plant', victim)), codes
+    assert all(code == 0 for name, code in codes.items() if name not in ('loop', victim)), codes
     run = read_run(tmp_path / 'bag')
     assert run.status == 'aborted' and victim in run.reason, run.reason
     trip = run.steps_run
-    assert 1000 < trip < 6000
+    assert 500 < trip < 6000
     answers = '/structure/disturbance' if victim == 'numerical_structure' else '/controller/command'
     present = np.flatnonzero(~np.isnan(run.topics[answers].stamps[:trip]))
     assert present.size == present[-1] + 1, 'the answers that were sent form a gap-free prefix'
@@ -242,12 +286,12 @@ def test_a_killed_recorder_is_noticed_within_a_second_and_loses_at_most_the_last
     behind its schedule. Twice in CI a plant in that state (2010 spins for 6000 steps, 7.1 s of CPU) ran on to
     "finished" with its recorder killed: behind its clock it never handed the executor a turn, and with it went
     the interlock timers."""
-    graph = ProcessGraph(write_params(CASE, 'wall', 6000, tmp_path),
-                         groups={'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'),
-                                 'recorder': ('recorder',), 'scorer': ('scorer',)}, fault=fault)
-    graph.wait_for_step(2000)
-    killed_at = graph.signal('recorder', signal.SIGKILL)
-    codes = graph.wait()
+    with ProcessGraph(write_params(CASE, 'wall', 6000, tmp_path, run_id=new_run_id()),
+                      groups={'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'),
+                              'recorder': ('recorder',), 'scorer': ('scorer',)}, fault=fault) as graph:
+        graph.wait_for_step(2000)
+        killed_at = graph.signal('recorder', signal.SIGKILL)
+        codes = graph.wait()
     assert codes['recorder'] == -signal.SIGKILL
     end = tmp_path / 'plant_end.json'
     assert end.stat().st_mtime > killed_at, (

@@ -73,8 +73,14 @@ def test_each_node_as_its_own_process_through_run_node(tmp_path):
              for pkg, exe in nodes}
     outputs = {}
     deadline = time.monotonic() + 120
-    for exe, proc in procs.items():
-        outputs[exe], _ = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
+    try:
+        for exe, proc in procs.items():
+            outputs[exe], _ = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
+    finally:                                  # none left to hold the domain against the next test
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
     for exe, proc in procs.items():
         assert proc.returncode == 0, f'{exe}:\n{outputs[exe]}'
     _assert_bag_complete(tmp_path / 'bag', 2000,

@@ -164,7 +164,6 @@ class TablePlantNode(Node):
         self._created = time.time()
         self._others: dict[int, ExperimentStatus] = {}      # the latest status of every other run seen
         self._foreign = 0                                    # messages of other runs ignored
-        self._answer_topics: list[tuple[str, int]] = []     # (topic, its publishers when the run started)
         self._signals_seen = 0                               # SIGINT/SIGTERM already answered
         self._settle_until: float | None = None
         self._two_publishers_since: float | None = None    # when a second command publisher was first seen
@@ -311,9 +310,8 @@ class TablePlantNode(Node):
             self._emit()
             return
         # two controllers (or structures) would drive one table: never mixed, refused before it moves
-        answers = ((COMMAND_TOPIC, self.cmd_sub, 'controller'), (DISTURBANCE_TOPIC, self.dist_sub, 'structure'))
-        for topic, sub, role in answers if self.nde else answers[:1]:
-            publishers = sub.get_publisher_count()
+        for topic, sub, role in self._answers():
+            publishers = self._answer_publishers(topic, sub)
             if publishers > 1:
                 names = self._publisher_names(topic)
                 if self._two_publishers_since is None:
@@ -342,11 +340,22 @@ class TablePlantNode(Node):
         self.loop.start(time.perf_counter())
         self._emit()
 
+    def _answers(self) -> tuple:
+        """(topic, subscription, role) of each answer the run takes from exactly one node."""
+        answers = ((COMMAND_TOPIC, self.cmd_sub, 'controller'), (DISTURBANCE_TOPIC, self.dist_sub, 'structure'))
+        return answers if self.nde else answers[:1]
+
+    def _answer_publishers(self, topic: str, sub) -> int:
+        """The publishers of an answer topic: the more of those matched to the plant's subscription and those the
+        ROS graph knows (the two come from different discovery events and can differ for a moment).
+
+        The refusal once counted the matched ones, and the interlock compared with the graph's count at the start:
+        a second controller the graph knew but the subscription had not yet matched passed both, and the run went
+        on with two controllers (``test_a_second_controller_the_graph_knows_before_the_plant_matched_it_is_refused``).
+        """
+        return max(sub.get_publisher_count(), self.count_publishers(topic))
+
     def _start_run_timers(self) -> None:
-        # the publishers of the answers when the run starts (the refusal before it saw to one controller): one
-        # more while it runs trips the interlock (_check_peers)
-        self._answer_topics = [(topic, self.count_publishers(topic))
-                               for topic in ((COMMAND_TOPIC, DISTURBANCE_TOPIC) if self.nde else (COMMAND_TOPIC,))]
         self._run_timers = [self.create_timer(0.05, self._check_peers),
                             self.create_timer(0.02, self._check_loop),
                             self.create_timer(1.0, self._progress_report)]
@@ -374,8 +383,8 @@ class TablePlantNode(Node):
                            time.perf_counter())
             self._emit()
             return
-        for topic, expected in self._answer_topics:
-            if self.count_publishers(topic) > expected:
+        for topic, sub, _ in self._answers():     # the refusal saw to one: another now trips the interlock
+            if self._answer_publishers(topic, sub) > 1:
                 names = self._publisher_names(topic)
                 self.loop.trip(f'a second publisher of {topic} appeared at step {self.loop.k} ({", ".join(names)}): '
                                'a run takes one; the interlock ramps the table', EXIT_WATCHDOG, time.perf_counter())
