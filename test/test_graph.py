@@ -87,7 +87,8 @@ def test_each_node_as_its_own_process_through_run_node(tmp_path):
                          ('/table/state', '/controller/command', '/structure/disturbance'))
     s = summarize(read_run(tmp_path / 'bag'))
     assert s['lost_messages'] == 0
-    assert s['online_score'] is not None
+    # Once in CI the bag had every step but no score: the scorer's and the recorder's own words say why
+    assert s['online_score'] is not None, f'scorer:\n{outputs["scorer"]}\nrecorder:\n{outputs["recorder"]}'
     assert 'S_f =' in outputs['scorer']
 
 
