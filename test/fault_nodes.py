@@ -112,16 +112,17 @@ def write_params(case: Case, clock: str, steps: int, out: Path, overrides: dict 
 
 
 def run_composed(case: Case, clock: str, steps: int, out: Path, faulty: dict | None = None,
-                 overrides: dict | None = None, extra=()) -> tuple[dict, dict]:
+                 overrides: dict | None = None, extra=(), in_process=GRAPH) -> tuple[dict, dict]:
     """Run the graph composed in this process with some nodes replaced by ``faulty`` classes (and ``extra``
-    node factories ``f(context)`` spun beside them).
+    node factories ``f(context)`` spun beside them); the loop's nodes among ``in_process`` deliver to each other
+    in the process (shake_table_graph.intra), the others through the middleware.
 
     Returns the exit code of each node and the run's summary (from its bag).
     """
     params = write_params(case, clock, steps, out, overrides)
     nodes = []
     with Runtime(['--ros-args', '--params-file', str(params)], handle_signals=False) as runtime, \
-            intra.composed(GRAPH):
+            intra.composed(in_process):
         try:
             for name in GRAPH:
                 cls = (faulty or {}).get(name)

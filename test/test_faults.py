@@ -184,10 +184,10 @@ def test_a_second_command_publisher_that_appears_mid_run_trips_the_interlock(tmp
 @pytest.mark.graph
 def test_a_second_controller_the_graph_knows_before_the_plant_matched_it_is_refused(tmp_path):
     """A forgotten controller whose publisher the ROS graph already knows while the plant's subscription has
-    matched only one (two discovery events, told apart by a moment). The refusal counted the matched publishers
-    and the interlock took the graph's count at the start as its expectation, so such a run started with two
-    controllers and nothing tripped: here the lockstep run finished. Both now count the larger of the two, and a
-    run takes one."""
+    matched only one (two discovery events, told apart by a moment); the commands come through the middleware,
+    as from an external controller. The refusal counted the matched publishers and the interlock took the graph's
+    count at the start as its expectation, so such a run started with two controllers and nothing tripped: here
+    the lockstep run finished. Both now count the larger of the two, and a run takes one."""
     import rclpy
 
     from shake_table_graph.qos import step_qos
@@ -206,7 +206,7 @@ def test_a_second_controller_the_graph_knows_before_the_plant_matched_it_is_refu
         node.keep = node.create_publisher(ControllerCommand, COMMAND_TOPIC, step_qos())
         return node
     codes, s = run_composed(CASE, 'lockstep', 2000, tmp_path, faulty={'table_plant': MatchedOneOnly},
-                            extra=[forgotten])
+                            extra=[forgotten], in_process=('table_plant', 'numerical_structure'))
     assert codes['table_plant'] == 4, (codes, s)
     assert '2 nodes publish /controller/command (/forgotten_controller, /nsbc_controller)' in s['reason'], s
     assert s['steps'] == 0, 'the table never moved'

@@ -165,6 +165,7 @@ class TablePlantNode(Node):
         self._others: dict[int, ExperimentStatus] = {}      # the latest status of every other run seen
         self._foreign = 0                                    # messages of other runs ignored
         self._signals_seen = 0                               # SIGINT/SIGTERM already answered
+        self._graph_publishers: dict[str, int] = {}          # of each answer topic when the run started
         self._settle_until: float | None = None
         self._two_publishers_since: float | None = None    # when a second command publisher was first seen
         self._t_start = time.monotonic()
@@ -346,16 +347,23 @@ class TablePlantNode(Node):
         return answers if self.nde else answers[:1]
 
     def _answer_publishers(self, topic: str, sub) -> int:
-        """The publishers of an answer topic: the more of those matched to the plant's subscription and those the
-        ROS graph knows (the two come from different discovery events and can differ for a moment).
+        """The publishers that can drive the table through an answer topic.
 
-        The refusal once counted the matched ones, and the interlock compared with the graph's count at the start:
-        a second controller the graph knew but the subscription had not yet matched passed both, and the run went
-        on with two controllers (``test_a_second_controller_the_graph_knows_before_the_plant_matched_it_is_refused``).
+        Through the middleware: the more of those matched to the plant's subscription and those the ROS graph
+        knows (the two come from different discovery events and can differ for a moment). The refusal once counted
+        the matched ones and the interlock compared with the graph's count at the start: a second controller the
+        graph knew but the subscription had not yet matched passed both, and the run went on with two controllers
+        (``test_a_second_controller_the_graph_knows_before_the_plant_matched_it_is_refused``). In the process (the
+        grouped launch): the process's own, since a stranger's messages cannot reach that subscription.
         """
+        if in_process(sub):
+            return sub.get_publisher_count()
         return max(sub.get_publisher_count(), self.count_publishers(topic))
 
     def _start_run_timers(self) -> None:
+        # what the ROS graph had at the start (the refusal saw to one that can drive the table): a publisher that
+        # appears while the run is under way trips the interlock, one that can reach the table or not
+        self._graph_publishers = {topic: self.count_publishers(topic) for topic, _, _ in self._answers()}
         self._run_timers = [self.create_timer(0.05, self._check_peers),
                             self.create_timer(0.02, self._check_loop),
                             self.create_timer(1.0, self._progress_report)]
@@ -383,8 +391,8 @@ class TablePlantNode(Node):
                            time.perf_counter())
             self._emit()
             return
-        for topic, sub, _ in self._answers():     # the refusal saw to one: another now trips the interlock
-            if self._answer_publishers(topic, sub) > 1:
+        for topic, sub, _ in self._answers():
+            if self._answer_publishers(topic, sub) > 1 or self.count_publishers(topic) > self._graph_publishers[topic]:
                 names = self._publisher_names(topic)
                 self.loop.trip(f'a second publisher of {topic} appeared at step {self.loop.k} ({", ".join(names)}): '
                                'a run takes one; the interlock ramps the table', EXIT_WATCHDOG, time.perf_counter())
