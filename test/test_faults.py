@@ -213,6 +213,27 @@ def test_a_second_controller_the_graph_knows_before_the_plant_matched_it_is_refu
 
 
 @pytest.mark.graph
+def test_a_controller_the_graph_hears_of_after_the_start_is_not_a_second_one(tmp_path):
+    """The other order of the two discovery events: the plant's subscription has matched the one controller and
+    the run starts before the ROS graph knows that publisher (here the graph hears of it at step 500). The
+    interlock took the graph's count at the start (0) as its expectation, and the graph's catching up tripped a
+    run with one controller as "a second publisher appeared" (a CI failure of the wall-clock external controller
+    run, which takes its commands through the middleware). The run finishes."""
+    from shake_table_graph.topics import COMMAND_TOPIC
+    from table_plant.node import TablePlantNode
+
+    class GraphHearsLate(TablePlantNode):
+        def count_publishers(self, topic: str) -> int:
+            if topic == COMMAND_TOPIC and getattr(self, 'loop', None) is not None and self.loop.k < 500:
+                return 0
+            return super().count_publishers(topic)
+    codes, s = run_composed(CASE, 'lockstep', 2000, tmp_path, faulty={'table_plant': GraphHearsLate},
+                            in_process=('table_plant', 'numerical_structure'))
+    assert s['status'] == 'finished' and codes['table_plant'] == 0, (codes, s)
+    assert s['steps'] == 2000, s
+
+
+@pytest.mark.graph
 def test_a_plant_refuses_to_start_while_another_experiment_runs_on_its_domain(tmp_path):
     """Nodes started by hand have no launcher lock: the plant refuses when it hears another run's table running."""
     import rclpy

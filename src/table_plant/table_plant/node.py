@@ -362,8 +362,12 @@ class TablePlantNode(Node):
 
     def _start_run_timers(self) -> None:
         # what the ROS graph had at the start (the refusal saw to one that can drive the table): a publisher that
-        # appears while the run is under way trips the interlock, one that can reach the table or not
-        self._graph_publishers = {topic: self.count_publishers(topic) for topic, _, _ in self._answers()}
+        # appears while the run is under way trips the interlock, one that can reach the table or not. The run can
+        # start on the subscription's match before the graph has heard of that same publisher (two discovery
+        # events): counted from the graph alone, the expectation was 0 and the graph's catching up tripped a run
+        # with one controller (test_a_controller_the_graph_hears_of_after_the_start_is_not_a_second_one)
+        self._graph_publishers = {topic: max(self.count_publishers(topic), sub.get_publisher_count())
+                                  for topic, sub, _ in self._answers()}
         self._run_timers = [self.create_timer(0.05, self._check_peers),
                             self.create_timer(0.02, self._check_loop),
                             self.create_timer(1.0, self._progress_report)]
