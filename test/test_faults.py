@@ -217,8 +217,9 @@ def test_a_controller_the_graph_hears_of_after_the_start_is_not_a_second_one(tmp
     """The other order of the two discovery events: the plant's subscription has matched the one controller and
     the run starts before the ROS graph knows that publisher (here the graph hears of it at step 500). The
     interlock took the graph's count at the start (0) as its expectation, and the graph's catching up tripped a
-    run with one controller as "a second publisher appeared" (a CI failure of the wall-clock external controller
-    run, which takes its commands through the middleware). The run finishes."""
+    run with one controller as "a second publisher appeared" (the suspected cause of one failure of the
+    wall-clock external controller run in a CI emulation, which takes its commands through the middleware; that
+    failure was not reproduced). The run finishes."""
     from shake_table_graph.topics import COMMAND_TOPIC
     from table_plant.node import TablePlantNode
 
