@@ -55,6 +55,26 @@ def plain_lockstep_run(tmp_path_factory) -> dict:
     return summary
 
 
+@pytest.fixture(autouse=True)
+def _a_unit_test_starts_no_process_and_no_participant(request, monkeypatch):
+    """The unit tier's definition (``TIERS``), held: a unit test that starts a process or creates a ROS node fails,
+    naming the tier it belongs to, so that the unit tier stays in-process and fast."""
+    if request.node.get_closest_marker('unit') is None:
+        return
+    import multiprocessing.process
+    import subprocess
+    import sys
+
+    def refused(what):
+        def refuse(*args, **kwargs):
+            raise AssertionError(f'a unit test {what}: mark it graph (test/conftest.py TIERS)')
+        return refuse
+    monkeypatch.setattr(subprocess.Popen, '_execute_child', refused('starts no process'))
+    monkeypatch.setattr(multiprocessing.process.BaseProcess, 'start', refused('starts no process'))
+    if 'rclpy.node' in sys.modules:
+        monkeypatch.setattr(sys.modules['rclpy.node'].Node, '__init__', refused('creates no ROS node'))
+
+
 @pytest.fixture
 def rclpy_context():
     """An initialised rclpy context for one test, shut down afterwards."""
@@ -66,15 +86,33 @@ def rclpy_context():
 
 #: The test tiers (README "Tests"): every test carries exactly one.
 TIERS = {
-    'unit': 'pure cores and commands that start no DDS participant: ./scripts/test -m unit runs in under a minute',
-    'graph': 'the real nodes on DDS, in-process or as processes, on the lockstep clock (deterministic)',
+    'unit': 'pure cores and commands in the test\'s own process, no DDS participant, no other process: '
+            './scripts/test -m unit runs in under a minute',
+    'graph': 'what starts processes, a DDS participant or a whole campaign: the real nodes on DDS (in-process or as '
+             'processes) on the lockstep clock, Dask clusters, the commands as scripts; deterministic',
     'wallclock': 'the graph on the 1 kHz wall clock: timing-dependent, one process per node included',
 }
 
 
+def worker_domain(base: int, worker: str | None) -> int:
+    """The ROS domain of a pytest-xdist worker (``gw0``, ``gw1``, ...): ``base`` + 20 (index + 1), wrapped into
+    101-232, so that two workers of one test run never share a domain nor its lock, nor one of the domains their
+    campaigns' Dask workers take (the next free ones from the worker's own + 1, ``engine.RosDomainPlugin``);
+    ``base`` itself outside a worker."""
+    if not worker or not worker.startswith('gw'):
+        return base
+    return 101 + (base - 101 + 20 * (1 + int(worker[2:]))) % 132
+
+
 def pytest_configure(config) -> None:
+    import os
     for name, text in TIERS.items():
         config.addinivalue_line('markers', f'{name}: {text}')
+    worker = os.environ.get('PYTEST_XDIST_WORKER')
+    if worker:
+        # tmp_path is already the worker's own; the temporary directory stays the machine's, since the domain
+        # locks in it (a run's, a Dask worker's) must be seen by every process of the machine
+        os.environ['ROS_DOMAIN_ID'] = str(worker_domain(int(os.environ.get('ROS_DOMAIN_ID', '101')), worker))
 
 
 def pytest_collection_modifyitems(config, items) -> None:

@@ -11,6 +11,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from conftest import ROOT
+from fault_nodes import RunEndedFirst
 
 SHAKE_TABLE = str(ROOT / 'scripts' / 'shake-table')
 #: The example external controller node (docs/controllers.md).
@@ -43,7 +44,8 @@ def printed_commands(run: subprocess.Popen, out: Path, count: int, timeout: floa
 
 
 def wait_for_step(run: subprocess.Popen, out: Path, step: int, timeout: float = 90.0) -> int:
-    """Wait until the run's progress line has passed ``step`` (it prints one about every second); the step."""
+    """Wait until the run's progress line has passed ``step`` (it prints one about every second); the step.
+    :class:`fault_nodes.RunEndedFirst` when the run ends first."""
     import re
     log = Path(f'{out}.log')
     deadline = time.monotonic() + timeout
@@ -52,8 +54,10 @@ def wait_for_step(run: subprocess.Popen, out: Path, step: int, timeout: float = 
         steps = [int(m) for m in re.findall(r'step +(\d+) of', text)]
         if steps and steps[-1] >= step:
             return steps[-1]
-        if run.poll() is not None or time.monotonic() > deadline:
-            raise AssertionError(f'the run did not pass step {step} (exit {run.returncode}):\n{text[-4000:]}')
+        if run.poll() is not None:
+            raise RunEndedFirst(f'the run ended before step {step} (exit {run.returncode}):\n{text[-4000:]}')
+        if time.monotonic() > deadline:
+            raise AssertionError(f'the run did not pass step {step} in {timeout:g} s:\n{text[-4000:]}')
         time.sleep(0.05)
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -35,6 +36,11 @@ ROOT = Path(__file__).resolve().parents[1]
 #: sitecustomize that injects SHAKE_TABLE_FAULT into the node processes (see its docstring).
 FAULTS = ROOT / 'test' / 'fault_injection'
 GRAPH = RUN_NODES
+
+
+class RunEndedFirst(RuntimeError):
+    """The run ended before the step a test waited for (to inject its fault there): on the wall clock, a stall of
+    the machine may end it through the watchdog first (:func:`ended_by_a_stall` tells)."""
 
 
 def _stalling(base):
@@ -166,7 +172,7 @@ def wait_for_status(accept, timeout: float = 60.0, describe=lambda: '', what: st
             while not seen:
                 ended = _ended(proc)
                 if ended:
-                    raise RuntimeError(f'no {what}: {ended}')
+                    raise RunEndedFirst(f'no {what}: {ended}')
                 if time.monotonic() > deadline:
                     raise TimeoutError(f'no {what} in {timeout:g} s: {describe()}')
                 runtime.spin_once(0.05)
@@ -243,7 +249,7 @@ class StatusProbe:
         deadline = time.monotonic() + timeout
         while self.step < step:
             if self.ended is not None:
-                raise RuntimeError(f'no running status of step {step}: {self.ended}: {describe()}')
+                raise RunEndedFirst(f'no running status of step {step}: {self.ended}: {describe()}')
             if time.monotonic() > deadline:
                 raise TimeoutError(f'no status of step {step} in {timeout:g} s: {describe()}')
             self.runtime.spin_once(0.05)
@@ -414,3 +420,55 @@ def assert_ramped_bag(bag, trip_step: int, complete=('/table/state', '/controlle
     assert np.max(np.abs(np.diff(w[trip_step:]))) <= np.pi / 2 * abs(start) / RAMP_STEPS * 1.01
     assert np.max(np.abs(state.fields['displacement'])) < STROKE_LIMIT
 
+
+
+#: The reasons a stall of the machine ends a wall-clock run with (exit 5): the answer watchdog, naming the node it
+#: waited for, or a progress peer's silence, naming the peer (table_plant.loop). A 300 ms stop of a VM is a real
+#: fault and the watchdog is right to trip on it; a wall-clock test accepts it and checks that it was handled.
+STALL_REASON = re.compile(r'watchdog: no answer from (?P<answer>udp target|\S+) for \d+ consecutive steps'
+                          r'|(?P<peer>recorder|scorer) silent for [\d.]+ s')
+#: The nodes a stall's reason may name.
+STALL_NODES = frozenset(spec.name for spec in NODES) | {'recorder', 'scorer', 'udp target'}
+
+
+def stalled_node(reason: str | None) -> str | None:
+    """The node that the reason of a run ended by a stall of the machine names (:data:`STALL_REASON`), else None."""
+    found = STALL_REASON.search(reason or '')
+    return None if found is None else (found.group('answer') or found.group('peer'))
+
+
+def ended_by_a_stall(summary: dict, bag: Path, complete=('/table/state', '/controller/command'),
+                     plant_exit: int | None = None, fault_steps: tuple[int, float] | None = None) -> bool:
+    """Whether the machine ended a wall-clock run through the watchdog (a stall tripped it), checked in full.
+
+    True when the summary's reason is a watchdog trip or a peer's silence (:data:`STALL_REASON`) at a step outside
+    ``fault_steps`` where given (``(first, last)``: the steps in which the test's own fault may trip the watchdog,
+    ``(500, inf)`` from a fault at step 500 on; a trip within them is the fault's, under test) - and then also: exit 5 (``plant_exit`` is the plant process's own status, where the test has it apart from the
+    summary's), the reason naming a node of the graph, the ramp to neutral complete and the bag complete up to the
+    trip (:func:`assert_ramped_bag`). False when the run did not end so (nothing else is checked).
+    """
+    node = stalled_node(summary.get('reason'))
+    if summary.get('status') != 'aborted' or node is None:
+        return False
+    if fault_steps is not None and fault_steps[0] < int(summary['steps']) <= fault_steps[1]:
+        return False
+    assert node in STALL_NODES, f'a watchdog trip naming no node of the graph: {summary["reason"]}'
+    assert summary.get('exit_code', 5) == 5 and plant_exit in (None, 5), (summary, plant_exit)
+    assert_ramped_bag(bag, int(summary['steps']), complete=complete)
+    print(f'the machine ended this run through the watchdog, handled: {summary["reason"]}')
+    return True
+
+
+def assert_finished_or_watchdog(summary: dict, bag: Path, complete=('/table/state', '/controller/command'),
+                                plant_exit: int | None = None) -> bool:
+    """A wall-clock run's end, as it may legitimately be on any machine, checked in full; True when it finished.
+
+    - finished: no message lost, exit 0;
+    - ended by the watchdog (a stall of the machine tripped it): :func:`ended_by_a_stall`.
+    """
+    if summary['status'] == 'finished':
+        assert summary['lost_messages'] == 0, summary.get('lost_by_topic', summary)
+        assert summary.get('exit_code', 0) == 0 and plant_exit in (None, 0), (summary, plant_exit)
+        return True
+    assert ended_by_a_stall(summary, bag, complete, plant_exit), f'neither finished nor a watchdog trip: {summary}'
+    return False

@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 
 def _bits(value: object) -> object:
     return float(value).hex() if isinstance(value, float) else value
@@ -37,3 +39,20 @@ def assert_same_series(expected: list[float], actual: tuple[float, ...], what: s
     assert len(actual) == len(expected), f'{what}: {len(actual)} values, expected {len(expected)}'
     for k, (e, a) in enumerate(zip(expected, actual)):
         assert _bits(float(e)) == _bits(float(a)), f'{what} differs first at step {k}: {a!r} != {e!r}'
+
+
+def plant_response(plant, command: np.ndarray) -> dict[str, np.ndarray]:
+    """``plant`` (a ``table_plant.models.TablePlant`` with a compiled form) driven by ``command`` with no
+    disturbance, by its compiled step: the same numbers as ``plant.step`` (bit for bit, test_plant_kernels.py) in a
+    fraction of the time. Returns its ``displacement``, ``acceleration``, ``drift`` and ``restoring_force``."""
+    from table_plant import _kernels
+    state = plant.kernel_state()
+    assert state is not None, 'this plant has no compiled form'
+    n = int(np.size(command))
+    noise_d, noise_a = plant.kernel_noise(n)
+    if not noise_d:
+        noise_d = noise_a = [0.0] * n
+    done, series, _ = _kernels.plant_run(state, np.asarray(command, float).tolist(), [0.0] * n, noise_d, noise_a)
+    assert done == n, f'the plant stopped at step {done} of {n}'
+    return {field: np.asarray(series[i::4])
+            for i, field in enumerate(('displacement', 'acceleration', 'drift', 'restoring_force'))}

@@ -148,8 +148,9 @@ def test_a_bag_is_scored_against_the_runs_own_reference(tmp_path, legacy):
 @pytest.mark.unit
 def test_truncated_run_is_analysed_up_to_its_last_message_with_a_warning(tmp_path):
     write_bag(tmp_path / 'bag', 1200, 5000, finished=False)
-    result = analyze_bag(tmp_path / 'bag', tmp_path / 'out')
-    assert result['scored_steps'] == 1200
+    result = analyze_bag(tmp_path / 'bag', tmp_path / 'out', figures=False)
+    assert result['scored_steps'] == 1200 and result['figures'] == []
+    assert not list((tmp_path / 'out').glob('*.png')) and (tmp_path / 'out' / 'signals.csv').is_file()
     assert any("status is 'running'" in w for w in result['warnings'])
 
 
@@ -228,7 +229,7 @@ def test_the_plants_own_record_of_the_end_stands_in_for_a_status_the_recorder_ne
     assert (s['status'], s['reason'], s['steps']) == ('aborted', 'SIGTERM received', 1500)
 
 
-@pytest.mark.unit
+@pytest.mark.graph
 def test_analysis_reads_a_bag_in_a_process_where_rclpy_cannot_be_imported(tmp_path):
     """The README's promise: analysing a bag needs no ROS (here rclpy and every ROS message module fail to import)."""
     import subprocess
@@ -293,7 +294,7 @@ def test_an_incomplete_run_is_analysed_without_s_f(tmp_path, capfd):
     """A bag that misses states has S_t on the steps that have their data and no S_f; the online scorer's S_f
     has nothing to be compared with (this raised TypeError)."""
     write_bag(tmp_path / 'bag', 3000, 3000, finished=True, with_score=True, drop=set(range(100, 140)))
-    result = analyze_bag(tmp_path / 'bag', tmp_path / 'out')
+    result = analyze_bag(tmp_path / 'bag', tmp_path / 'out', figures=False)     # the command below draws them
     assert result['S_f'] is None and result['S_t'] is not None
     assert result['online_minus_bag']['S_f'] is None
     from shake_table_bringup.cli import main

@@ -14,7 +14,7 @@ from shake_table_experiment.simulation import simulate
 from shake_table_paper.results import TABLE1
 
 
-@pytest.mark.unit
+@pytest.mark.graph
 def test_table1_campaign_equals_simulate_case_by_case(tmp_path, kobe_ns):
     items = paper_matrix('table1', str(kobe_ns))
     rows = run_campaign(items, tmp_path / 'c', jobs=2, paper=TABLE1)
@@ -27,7 +27,7 @@ def test_table1_campaign_equals_simulate_case_by_case(tmp_path, kobe_ns):
     assert (tmp_path / 'c' / 'table.png').stat().st_size > 10_000
 
 
-@pytest.mark.unit
+@pytest.mark.graph
 def test_campaign_resumes_finished_cases(tmp_path):
     spec = tmp_path / 'm.yaml'
     spec.write_text('window: [0, 3]\ncases:\n  - {amplitude: 0.5, structure: linear, controller: ibc}\n'

@@ -41,7 +41,7 @@ def test_simulate_bad_record_is_a_clear_error(tmp_path, capsys):
     assert 'bad.csv:2: non-finite' in err
 
 
-@pytest.mark.unit
+@pytest.mark.graph
 def test_script_simulate_with_kobe(kobe_ns):
     """The README command itself, through scripts/shake-table (bootstrap is a no-op by now)."""
     proc = subprocess.run([str(ROOT / 'scripts' / 'shake-table'), 'simulate', '--record', str(kobe_ns),
@@ -52,7 +52,7 @@ def test_script_simulate_with_kobe(kobe_ns):
     assert data['S_t'] > 95.0
 
 
-@pytest.mark.unit
+@pytest.mark.graph
 def test_script_simulate_with_a_controller_file(kobe_ns):
     """The README's own-controller command, through scripts/shake-table, on 20 s of Kobe at 50 %."""
     proc = subprocess.run([str(ROOT / 'scripts' / 'shake-table'), 'simulate', '--mode', 'nde', '--controller',
@@ -66,7 +66,7 @@ def test_script_simulate_with_a_controller_file(kobe_ns):
     assert data['settings']['controller_params'] == [['kp', 1.0]]
 
 
-@pytest.mark.unit
+@pytest.mark.graph
 def test_help_explains_commands():
     proc = subprocess.run([sys.executable, '-m', 'shake_table_bringup.cli', 'simulate', '--help'],
                           capture_output=True, text=True, timeout=60)
@@ -268,7 +268,7 @@ def test_table_png_has_a_title_and_its_legend_stays_off_the_bars(tmp_path, monke
     assert all(legend.y1 <= ax.get_window_extent().y0 for ax in fig.axes), 'the legend lies below the plots'
 
 
-@pytest.mark.unit
+@pytest.mark.graph
 def test_the_parser_imports_no_numpy_scipy_or_rclpy():
     """``shake-table --help`` answers at once because the parser needs none of them (bench/startup.py times it)."""
     import subprocess
@@ -290,7 +290,7 @@ def test_target_options_reach_the_target_and_other_commands_refuse_unknown_ones(
     assert exc.value.code == 2 and 'unrecognized arguments: --listen x' in capsys.readouterr().err
 
 
-@pytest.mark.unit
+@pytest.mark.graph
 def test_simulate_of_a_record_imports_no_scipy(tmp_path):
     """A record's ``simulate`` designs its filters and holds with ``discrete_time`` (scipy's import alone would
     cost it most of its time, bench/offline_speed.py) and runs the compiled step loop."""
@@ -338,11 +338,11 @@ def test_simulate_duration_runs_the_first_seconds(capsys):
     assert s['steps'] == 3000 and s['duration_s'] == 3.0
 
 
-@pytest.mark.unit
 @pytest.mark.parametrize('answer,message', [
     ('echo "3.10 /opt/fake/python3.10"', 'is Python 3.10; supported: 3.13 3.12 3.11'),
     ('exit 1', 'does not run as a Python interpreter'),
 ], ids=['unsupported-version', 'not-python'])
+@pytest.mark.graph
 def test_bootstrap_refuses_an_interpreter_it_does_not_support(tmp_path, answer, message):
     """SHAKE_TABLE_PYTHON naming Python 3.10, or no Python at all: one line naming the supported versions, and the
     workspace is left as it is (the check comes before the venv)."""

@@ -18,7 +18,6 @@ from shake_table_experiment.case import Case
 from shake_table_experiment.errors import CaseError
 from shake_table_experiment.simulation import simulate
 
-pytestmark = pytest.mark.unit
 
 EXAMPLES = Path(__file__).resolve().parents[1] / 'examples' / 'controllers'
 SHORT = (0.0, 12.0)
@@ -28,6 +27,7 @@ SERIES = ('acceleration', 'displacement', 'command', 'feedforward', 'feedback', 
 
 @pytest.mark.parametrize('mode', ['mounted', 'nde'])
 @pytest.mark.parametrize('builtin', ['nsbc', 'ibc'])
+@pytest.mark.unit
 def test_the_plugin_form_of_a_builtin_gives_its_numbers_to_the_last_bit(builtin: str, mode: str) -> None:
     case = Case(window=SHORT, mode=mode, controller=builtin)
     plugin = simulate(Case(window=SHORT, mode=mode, controller=str(EXAMPLES / f'{builtin}_plugin.py')))
@@ -38,6 +38,7 @@ def test_the_plugin_form_of_a_builtin_gives_its_numbers_to_the_last_bit(builtin:
     assert (plugin.scores.s_t, plugin.scores.s_f) == (native.scores.s_t, native.scores.s_f)
 
 
+@pytest.mark.unit
 def test_plugin_parameters_reach_the_context(tmp_path: Path) -> None:
     with_gain = simulate(Case(window=SHORT, mode='nde', controller=str(EXAMPLES / 'nsbc_plugin.py'),
                               controller_params={'error_gain': 0.3}))
@@ -62,6 +63,7 @@ def make_controller(context):
 '''
 
 
+@pytest.mark.unit
 def test_a_controller_answering_a_float_drives_the_table_and_the_context_is_the_runs(tmp_path: Path) -> None:
     seen = {}
     path = _write(tmp_path, 'feedforward_only.py', '''
@@ -91,6 +93,7 @@ def make_controller(context):
     np.testing.assert_array_equal(result.feedforward, result.command)   # a float answer counts as feed-forward
 
 
+@pytest.mark.unit
 def test_integrated_reference_is_the_velocity_and_displacement_of_a_sine() -> None:
     dt, f = 0.001, 1.5
     t = np.arange(20_000) * dt
@@ -114,6 +117,7 @@ def test_integrated_reference_is_the_velocity_and_displacement_of_a_sine() -> No
     ({'command': 0.3, 'feedforward': 0.25, 'feedback': 0.05, 'gain': 2.0}, (0.3, 0.25, 0.05, {'gain': 2.0})),
     (np.float64(0.1), (0.1, 0.1, 0.0, {})),
 ], ids=['float', 'command-and-feedback', 'parts-and-a-diagnostic', 'numpy-float'])
+@pytest.mark.unit
 def test_an_answer_is_read_into_its_parts(answer, expected) -> None:
     command, feedforward, feedback, diagnostics = parse_answer(answer, 'x')
     assert (command, feedforward, feedback) == pytest.approx(expected[:3])
@@ -127,6 +131,7 @@ def test_an_answer_is_read_into_its_parts(answer, expected) -> None:
     ({'command': 0.1, 'gain': float('inf')}, '"gain" is inf'),
     (None, 'the answer is NoneType'),
 ], ids=['nan', 'no-command', 'a-string', 'an-infinite-diagnostic', 'none'])
+@pytest.mark.unit
 def test_a_malformed_answer_names_the_controller_and_the_step(answer, message) -> None:
     with pytest.raises(ControllerRuntimeError, match=message):
         parse_answer(answer, 'mine.py at step 7')
@@ -139,6 +144,7 @@ def test_a_malformed_answer_names_the_controller_and_the_step(answer, message) -
     ('def make_controller(context):\n    return None', 'make_controller returned None'),
     ('def make_controller(context):\n    return 3', 'returned int, which has no update'),
 ], ids=['raises-on-import', 'no-make-controller', 'make-controller-raises', 'returns-none', 'no-update'])
+@pytest.mark.unit
 def test_a_controller_that_cannot_be_made_is_a_clear_error_naming_the_file(tmp_path: Path, body: str,
                                                                            message: str) -> None:
     path = _write(tmp_path, 'broken.py', body + '\n')
@@ -151,6 +157,7 @@ def test_a_controller_that_cannot_be_made_is_a_clear_error_naming_the_file(tmp_p
     ('float("nan") if step == 1500 else 0.0', 'at step 1500: the answer is nan'),
     ('(1 / 0) if step == 1500 else 0.0', 'raised at step 1500: ZeroDivisionError'),
 ], ids=['nan-mid-run', 'raises-mid-run'])
+@pytest.mark.unit
 def test_a_controller_that_fails_mid_run_trips_the_interlock_with_its_reason(tmp_path: Path, value: str,
                                                                              reason: str) -> None:
     path = _write(tmp_path, 'fails.py', HOLD.format(value=value))
@@ -161,6 +168,7 @@ def test_a_controller_that_fails_mid_run_trips_the_interlock_with_its_reason(tmp
     assert result.steps == 1501 and result.ramp_displacement.size > 0      # the ramp to neutral follows
 
 
+@pytest.mark.unit
 def test_every_command_of_a_plugin_passes_the_interlocks(tmp_path: Path) -> None:
     path = _write(tmp_path, 'wild.py', HOLD.format(value='0.5 if step > 100 else 0.0'))
     result = simulate(Case(window=(0.0, 2.0), mode='nde', controller=path))
@@ -171,16 +179,19 @@ def test_every_command_of_a_plugin_passes_the_interlocks(tmp_path: Path) -> None
     ('missing.py', 'controller file missing.py not found'),
     ('pid', "controller 'pid' is not known: the names are ibc, nsbc"),
 ], ids=['missing-file', 'unknown-name'])
+@pytest.mark.unit
 def test_an_unknown_controller_is_refused_before_anything_runs(controller: str, message: str) -> None:
     with pytest.raises(CaseError, match=message):
         Case(controller=controller).validate()
 
 
+@pytest.mark.unit
 def test_a_builtin_refuses_plugin_parameters() -> None:
     with pytest.raises(CaseError, match='--controller-param is for a controller of the contract'):
         Case(controller='nsbc', controller_params={'gain': 1.0}).validate()
 
 
+@pytest.mark.unit
 def test_an_installed_package_registers_a_controller_by_entry_point(tmp_path: Path,
                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
     """What pip does for a package with [project.entry-points."shake_table.controllers"]: a dist-info beside
@@ -201,6 +212,7 @@ def test_an_installed_package_registers_a_controller_by_entry_point(tmp_path: Pa
     (['gain=0.5', 'on=true', 'name=tvc', 'n=3'], [], {'gain': 0.5, 'on': True, 'name': 'tvc', 'n': 3}),
     (['gain=2'], ['gain: 1.0\nwindow: 200\n'], {'gain': 2, 'window': 200}),
 ], ids=['scalars', 'a-file-then-a-pair'])
+@pytest.mark.unit
 def test_controller_parameters_are_yaml_scalars(tmp_path: Path, pairs, files, expected) -> None:
     paths = []
     for i, text in enumerate(files):
@@ -211,11 +223,13 @@ def test_controller_parameters_are_yaml_scalars(tmp_path: Path, pairs, files, ex
 
 @pytest.mark.parametrize('pair, message', [('gain', 'expected NAME=VALUE'), ('g=[1, 2]', 'must be a scalar')],
                          ids=['no-value', 'a-list'])
+@pytest.mark.unit
 def test_a_malformed_controller_parameter_is_refused(pair: str, message: str) -> None:
     with pytest.raises(ControllerLoadError, match=message):
         registry.parse_params([pair])
 
 
+@pytest.mark.unit
 def test_the_diagnostics_are_named_by_the_first_answer() -> None:
     """A controller's own signals keep the order of its first answer; a name missing later is NaN, a new one is
     not kept; ``next_feedforward`` is the stand-in, not a diagnostic."""
@@ -235,6 +249,7 @@ def test_the_diagnostics_are_named_by_the_first_answer() -> None:
     assert len(third.diagnostics) == 2 and np.all(np.isnan(third.diagnostics))
 
 
+@pytest.mark.unit
 def test_the_contract_adapter_reports_the_optional_methods() -> None:
     calls = []
 
@@ -262,6 +277,7 @@ def test_the_contract_adapter_reports_the_optional_methods() -> None:
     assert math.isclose(parts.feedforward, 0.002)
 
 
+@pytest.mark.graph
 def test_a_campaign_takes_controller_files_relative_to_it_and_runs_them_again_when_they_change(tmp_path: Path) -> None:
     from shake_table_studies.campaign import file_matrix, run_campaign
     (tmp_path / 'ctl').mkdir()
@@ -280,6 +296,7 @@ def test_a_campaign_takes_controller_files_relative_to_it_and_runs_them_again_wh
     assert second[0]['S_t'] == first[0]['S_t'] and second[1]['S_t'] < first[1]['S_t']   # run again, as IBC
 
 
+@pytest.mark.unit
 def test_an_external_controller_runs_in_the_graph_only() -> None:
     with pytest.raises(CaseError, match='--controller external is a node of your own answering in the graph'):
         simulate(Case(window=(0.0, 1.0), mode='nde', controller='external'))
@@ -292,6 +309,7 @@ def _example(name: str):
                 if key.startswith(f'shake_table_controller_{Path(name).stem}_'))
 
 
+@pytest.mark.unit
 def test_the_models_inverse_series_is_the_bare_tables_exact_inverse() -> None:
     """For Eq. 1, 1 / G0d = 1 + (c0 / k0) s + (m0 / k0) s^2 exactly; with the delay, e^{s tau} adds tau, tau^2 / 2;
     the fourth term of the bare table's inverse is 0."""
@@ -305,6 +323,7 @@ def test_the_models_inverse_series_is_the_bare_tables_exact_inverse() -> None:
 
 
 @pytest.mark.parametrize('name', ['tvc.py', 'ats.py'])
+@pytest.mark.unit
 def test_the_example_controllers_from_the_literature_beat_ibc_on_kobe_in_the_nde(name: str, kobe_ns) -> None:
     """On JMA Kobe NS (80 %, the case they were tuned on: docs/controllers.md) they beat IBC and stay below NSBC;
     on the built-in synthetic motion, richer above 10 Hz, their second-order inverse does not (docs)."""
@@ -315,6 +334,7 @@ def test_the_example_controllers_from_the_literature_beat_ibc_on_kobe_in_the_nde
     assert ibc.scores.s_t + 10.0 < result.scores.s_t < nsbc.scores.s_t, (ibc.scores, result.scores, nsbc.scores)
 
 
+@pytest.mark.unit
 def test_the_ats_adapts_within_its_bounds_and_without_a_step_in_the_command() -> None:
     ats = _example('ats.py')
     case = Case(mode='nde', window=(0.0, 12.0), amplitude=0.8)
@@ -334,6 +354,7 @@ def test_the_ats_adapts_within_its_bounds_and_without_a_step_in_the_command() ->
     assert float(np.max(np.abs(np.diff(result.command)))) / 0.001 < 2.5      # below the command-rate limit
 
 
+@pytest.mark.unit
 def test_the_benchmark_runs_every_controller_on_the_same_cases(kobe_ns) -> None:
     from shake_table_studies.benchmark import benchmark_matrix, controllers_of, group_of
     controllers = controllers_of([str(EXAMPLES / 'tvc.py'), 'nsbc'])
@@ -352,6 +373,7 @@ def test_the_benchmark_runs_every_controller_on_the_same_cases(kobe_ns) -> None:
 
 
 @pytest.mark.parametrize('runner', ['lockstep', 'wall'])
+@pytest.mark.unit
 def test_the_benchmark_runs_its_cases_in_the_graph_when_asked(kobe_ns, runner) -> None:
     from shake_table_studies.benchmark import benchmark_matrix
     offline = benchmark_matrix(['ibc', 'nsbc'], samples=2, record=str(kobe_ns))
@@ -367,12 +389,14 @@ def test_the_benchmark_runs_its_cases_in_the_graph_when_asked(kobe_ns, runner) -
     (['external'], 'runs in the graph only'),
     (['pid'], "controller 'pid' is not known"),
 ], ids=['external', 'unknown'])
+@pytest.mark.unit
 def test_the_benchmark_refuses_what_it_cannot_run(controllers, message) -> None:
     from shake_table_studies.benchmark import controllers_of
     with pytest.raises(CaseError, match=message):
         controllers_of(controllers)
 
 
+@pytest.mark.unit
 def test_the_scorecard_counts_trips_and_failures_and_summarises_the_finished() -> None:
     from shake_table_studies.benchmark import scorecard
     rows = [{'id': 'table2-50pct-linear-x', 'controller': 'x.py', 'status': 'finished', 'S_t': 90.0, 'S_f': 95.0,
@@ -388,6 +412,7 @@ def test_the_scorecard_counts_trips_and_failures_and_summarises_the_finished() -
     assert card['shear3']['failed'] == 1 and card['shear3']['S_t mean'] is None
 
 
+@pytest.mark.graph
 def test_the_benchmark_command_writes_its_scorecard(tmp_path: Path, kobe_ns, capsys) -> None:
     from shake_table_bringup.cli import main
     out = tmp_path / 'bench'

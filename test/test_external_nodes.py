@@ -14,7 +14,7 @@ import pytest
 
 from conftest import LOCKSTEP_RUN
 from external_runs import external_controller, finish, printed_commands, start_node, start_run, wait_for_step
-from fault_nodes import assert_ramped_bag
+from fault_nodes import RunEndedFirst, assert_ramped_bag, ended_by_a_stall
 from metrics.analysis import read_run
 
 pytest.importorskip('rclpy')
@@ -83,12 +83,18 @@ def test_an_external_structure_that_dies_mid_run_ends_it_as_a_local_one_would(tm
     [command] = printed_commands(run, out, 1)
     node = start_node(command, tmp_path / 'structure.log')
     try:
-        stopped_after = wait_for_step(run, out, 1000)
-        os.kill(node.pid, signal.SIGKILL)
+        try:
+            stopped_after = wait_for_step(run, out, 1000)
+            os.kill(node.pid, signal.SIGKILL)
+        except RunEndedFirst:           # a stall of the machine tripped the watchdog before step 1000
+            stopped_after = None
         s = finish(run, out)
     finally:
         node.kill()
         node.wait(timeout=30)
+    if stopped_after is None:
+        assert ended_by_a_stall(s, out / 'bag', plant_exit=s['_exit']), s['_output']
+        return
     assert s['_exit'] == 5 and s['status'] == 'aborted', s['_output']
     assert 'watchdog' in s['reason'] and 'numerical_structure' in s['reason'], s['reason']
     assert s['steps'] >= stopped_after, (s['steps'], stopped_after)

@@ -13,9 +13,9 @@ from shake_table_bringup.cli import main
 from shake_table_experiment.errors import CaseError
 from shake_table_experiment.outputs import MARKER, OutputLock, directory_kind, next_run_dir
 
-pytestmark = pytest.mark.unit
 
 
+@pytest.mark.unit
 def test_two_runs_started_in_the_same_second_get_directories_of_their_own(tmp_path):
     """The run id's random suffix names the directory, and mkdir claims it: the same id twice still gets two."""
     first = next_run_dir('20261218-101500-aaaaaa', tmp_path)
@@ -25,6 +25,7 @@ def test_two_runs_started_in_the_same_second_get_directories_of_their_own(tmp_pa
     assert first.name == '20261218-101500-aaaaaa' and again.name == '20261218-101500-aaaaaa-2'
 
 
+@pytest.mark.graph
 def test_a_directory_held_by_one_command_is_refused_to_another(tmp_path):
     out = tmp_path / 'r'
     # the holder in another process, as a second `run` would meet it
@@ -47,6 +48,7 @@ def test_a_directory_held_by_one_command_is_refused_to_another(tmp_path):
     assert not out.exists(), 'the lock needs no directory: nothing is written'
 
 
+@pytest.mark.unit
 def test_run_refuses_a_campaign_directory_and_campaign_a_run_directory(tmp_path, capsys):
     campaign = tmp_path / 'campaign'
     (campaign / 'cases').mkdir(parents=True)            # a campaign of an earlier version: known by cases/
@@ -63,6 +65,7 @@ def test_run_refuses_a_campaign_directory_and_campaign_a_run_directory(tmp_path,
     assert sorted(p.name for p in run.iterdir()) == [MARKER], 'nothing written into it'
 
 
+@pytest.mark.unit
 def test_the_bag_estimate_covers_the_measured_bags():
     """The sizes of 20 s runs measured on this machine (metrics.bag): the estimate is above each, within 1.5x."""
     from metrics.bag import estimate_bag_bytes
@@ -71,6 +74,7 @@ def test_the_bag_estimate_covers_the_measured_bags():
         assert measured < estimate < 1.5 * measured, (mode, storeys, estimate)
 
 
+@pytest.mark.unit
 def test_a_run_that_does_not_fit_on_its_disk_is_refused_before_anything_moves(tmp_path, capsys, monkeypatch):
     import shutil
     from collections import namedtuple

@@ -27,6 +27,10 @@ PLANTS = {
     'bare-inner-loop-friction': dict(table=TableParameters(fidelity='inner-loop', friction=20.0)),
     'bare-no-delay-noise': dict(table=TableParameters(delay=0.0), noise=SensorNoise(1e-5, 0.027, seed=7)),
     'mounted-eq-11-sdof': dict(table=TableParameters(), structure=StructureParameters(nonlinear=True)),
+    'mounted-eq-11-sdof-1-substep': dict(table=TableParameters(), structure=StructureParameters(nonlinear=True),
+                                         substeps=1),
+    'mounted-eq-11-sdof-80-substeps': dict(table=TableParameters(), structure=StructureParameters(nonlinear=True),
+                                           substeps=80),
     'mounted-linear-sdof-inner-loop': dict(table=TableParameters(fidelity='inner-loop'),
                                            structure=StructureParameters(nonlinear=False)),
 }

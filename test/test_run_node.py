@@ -42,7 +42,7 @@ def test_node_starts_logs_and_exits_cleanly(pkg, exe, sig, tmp_path):
     assert 'shutting down' in out
 
 
-@pytest.mark.unit
+@pytest.mark.graph
 def test_unknown_executable_is_a_clear_error():
     proc = subprocess.run([str(ROOT / 'scripts' / 'run-node'), 'metrics', 'nope'], capture_output=True,
                           text=True, timeout=60)

@@ -22,7 +22,6 @@ from numerical_structure.sdof import SDOFStructure, StructureParameters
 from numerical_structure.shear_building import ShearBuilding, ShearBuildingParameters, Storey
 from numerical_structure.springs import BoucWenSpring, TrilinearParameters, bilinear_spring, trilinear_spring
 
-pytestmark = pytest.mark.unit
 
 DT = 0.001
 EXAMPLES = ROOT / 'examples' / 'structures'
@@ -39,6 +38,7 @@ def shear3() -> ShearBuildingParameters:
 
 
 # -- the shear building ---------------------------------------------------------------------------------------
+@pytest.mark.unit
 @pytest.mark.parametrize('nonlinear', [False, True], ids=['linear', 'trilinear'])
 def test_one_storey_building_is_the_paper_sdof(nonlinear):
     p = StructureParameters(nonlinear=nonlinear)
@@ -53,6 +53,7 @@ def test_one_storey_building_is_the_paper_sdof(nonlinear):
     assert building.yielded_steps == sdof.yielded_steps
 
 
+@pytest.mark.unit
 def test_linear_building_matches_scipy_state_space():
     """Elastic 3 storeys against scipy.signal.lsim of r'' = -M^-1 (C r' + K r) - 1 y0'' (relative coordinates)."""
     params = replace(shear3(), storeys=tuple(replace(s, law='linear') for s in shear3().storeys))
@@ -73,6 +74,7 @@ def test_linear_building_matches_scipy_state_space():
     np.testing.assert_allclose(drifts, drifts_ref[1:], atol=5e-3 * scale)
 
 
+@pytest.mark.unit
 def test_building_shears_and_accelerations_are_consistent():
     """V_1 is the force on the table, V_i = -sum_{j>=i} m_j a_j, and the modes of shear3 are those documented."""
     params = shear3()
@@ -89,6 +91,7 @@ def test_building_shears_and_accelerations_are_consistent():
     assert params.modal_damping_ratios()[0] == pytest.approx(0.0208, abs=5e-4)
 
 
+@pytest.mark.unit
 def test_rayleigh_damping_gives_its_two_modal_ratios():
     params = replace(shear3(), damping='rayleigh', rayleigh_modes=(1, 3), rayleigh_ratios=(0.02, 0.05))
     ratios = params.modal_damping_ratios()
@@ -105,6 +108,7 @@ LAWS = {
 }
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('law', LAWS, ids=list(LAWS))
 def test_hysteresis_dissipates_energy_in_every_cycle(law):
     """W = closed integral of f d delta >= 0 over each cycle, and > 0 once the law yields."""
@@ -118,6 +122,7 @@ def test_hysteresis_dissipates_energy_in_every_cycle(law):
     assert cycles[2] > 0.01 * 1e5 * 0.04 ** 2
 
 
+@pytest.mark.unit
 def test_bouc_wen_saturates_at_its_yield_force():
     spring = BoucWenSpring(1e5, 0.0, 0.01, n=4.0)
     for d in np.linspace(0.0, 0.1, 2001):
@@ -126,6 +131,7 @@ def test_bouc_wen_saturates_at_its_yield_force():
     assert spring.hysteretic_displacement == pytest.approx(0.01, rel=1e-3)
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('kwargs,match', [
     ({'alpha': 1.2}, 'alpha'), ({'yield_drift': 0.0}, 'yield drift'), ({'beta': 0.2, 'gamma': 0.8}, 'beta'),
 ], ids=['alpha', 'yield', 'dissipation'])
@@ -136,6 +142,7 @@ def test_bouc_wen_refuses_non_physical_parameters(kwargs, match):
 
 
 # -- model files ----------------------------------------------------------------------------------------------
+@pytest.mark.unit
 def test_paper_yaml_files_are_the_paper_sdof():
     lin = read_structure_model(EXAMPLES / 'paper_linear.yaml')
     non = read_structure_model(EXAMPLES / 'paper_nonlinear.yaml')
@@ -144,6 +151,7 @@ def test_paper_yaml_files_are_the_paper_sdof():
     assert non.sdof == StructureParameters(nonlinear=True)
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('text,match', [
     ('kind: tower\n', 'kind must be sdof or shear_building'),
     ('kind: sdof\nm1: -3\n', 'm1 must be > 0'),
@@ -168,6 +176,7 @@ def test_bad_model_files_name_the_file_and_the_field(tmp_path, text, match):
     assert str(path) in str(info.value)
 
 
+@pytest.mark.unit
 def test_a_model_file_must_exist_and_have_a_known_suffix(tmp_path):
     with pytest.raises(StructureModelError, match='no such structure model file'):
         read_structure_model(tmp_path / 'missing.yaml')
@@ -177,6 +186,7 @@ def test_a_model_file_must_exist_and_have_a_known_suffix(tmp_path):
 
 
 # -- the controller's model -----------------------------------------------------------------------------------
+@pytest.mark.unit
 def test_first_mode_model_of_one_storey_is_the_storey():
     p = PhysicalModel()
     one = ShearBuildingParameters((Storey(p.m1, p.k1, damping=p.c1),))
@@ -185,6 +195,7 @@ def test_first_mode_model_of_one_storey_is_the_storey():
         assert getattr(got, name) == pytest.approx(getattr(p, name), rel=1e-12), name
 
 
+@pytest.mark.unit
 def test_first_mode_model_keeps_the_mass_and_the_first_mode():
     params = shear3()
     got = first_mode_model(200.0, 19800.0, 313380.0, *params.linearization())
@@ -202,6 +213,7 @@ def _opensees(code: str) -> subprocess.CompletedProcess:
                           cwd=ROOT)
 
 
+@pytest.mark.graph
 def test_openseespy_imports_without_ld_library_path():
     proc = _opensees('from numerical_structure.opensees_model import import_opensees\n'
                      'ops = import_opensees(); print(ops.version())')
@@ -209,6 +221,7 @@ def test_openseespy_imports_without_ld_library_path():
     assert proc.stdout.strip().startswith('3.')
 
 
+@pytest.mark.graph
 def test_opensees_paper_sdof_matches_the_built_in_sdof():
     """The paper's linear SDOF in OpenSeesPy (Newmark) and the built-in (exact hold): base shear within 0.1 %."""
     code = f'''
@@ -231,6 +244,7 @@ print(np.sqrt(np.mean((a - b) ** 2) / np.mean(a ** 2)))
     assert float(proc.stdout.split()[-1]) < 1e-3
 
 
+@pytest.mark.graph
 def test_opensees_shear3_linearization_is_the_yaml_one():
     code = f'''
 import numpy as np
@@ -259,6 +273,7 @@ BAD_OPENSEES = {
 }
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize('name', BAD_OPENSEES, ids=list(BAD_OPENSEES))
 def test_bad_opensees_files_are_clear_errors(tmp_path, name):
     text, match = BAD_OPENSEES[name]
@@ -298,6 +313,7 @@ def build_model(ops):
 '''
 
 
+@pytest.mark.graph
 def test_an_opensees_model_that_fails_mid_run_aborts_the_offline_run_with_the_ramp(tmp_path):
     path = tmp_path / 'failing.py'
     path.write_text(FAILING)
@@ -319,21 +335,27 @@ print(json.dumps({{'status': r.status, 'reason': r.reason, 'exit': r.exit_code, 
 
 
 # -- the command line -----------------------------------------------------------------------------------------
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([str(ROOT / 'scripts' / 'shake-table'), *args], capture_output=True, text=True,
-                          timeout=120, cwd=ROOT)
+def _cli(capfd, *args: str) -> subprocess.CompletedProcess:
+    """``shake-table ARGS`` in this process (the command as a script: test_cli.py), with its exit code and output."""
+    from shake_table_bringup.cli import main
+    capfd.readouterr()
+    code = main(list(args))
+    out = capfd.readouterr()
+    return subprocess.CompletedProcess(['shake-table', *args], code, out.out, out.err)
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('mode', ['mounted', 'nde'])
-def test_paper_nonlinear_yaml_reproduces_structure_nonlinear_exactly(mode):
+def test_paper_nonlinear_yaml_reproduces_structure_nonlinear_exactly(mode, capfd):
     common = ('simulate', '--json', '--mode', mode, '--window', '0', '8', '--amplitude', '0.8')
-    a = json.loads(_cli(*common, '--structure', 'nonlinear').stdout)
-    b = json.loads(_cli(*common, '--structure-model', str(EXAMPLES / 'paper_nonlinear.yaml')).stdout)
+    a = json.loads(_cli(capfd, *common, '--structure', 'nonlinear').stdout)
+    b = json.loads(_cli(capfd, *common, '--structure-model', str(EXAMPLES / 'paper_nonlinear.yaml')).stdout)
     assert (a['S_t'], a['S_f'], a['peak_drift']) == (b['S_t'], b['S_f'], b['peak_drift'])
 
 
-def test_simulate_with_a_shear_building_reports_every_storey():
-    proc = _cli('simulate', '--json', '--mode', 'nde', '--window', '0', '8', '--structure-model',
+@pytest.mark.unit
+def test_simulate_with_a_shear_building_reports_every_storey(capfd):
+    proc = _cli(capfd, 'simulate', '--json', '--mode', 'nde', '--window', '0', '8', '--structure-model',
                 str(EXAMPLES / 'shear3.yaml'))
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
@@ -341,17 +363,19 @@ def test_simulate_with_a_shear_building_reports_every_storey():
     assert out['settings']['structure_model']['storeys'] == 3
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize('args,match', [
     (('--structure-model', 'nowhere.yaml'), 'nowhere.yaml: no such structure model file'),
     (('--structure-model', str(ROOT / 'README.md')), 'a structure model is a .yaml file'),
 ], ids=['missing-file', 'unknown-suffix'])
-def test_structure_model_errors_exit_2_with_one_line(args, match):
-    proc = _cli('simulate', *args)
+def test_structure_model_errors_exit_2_with_one_line(args, match, capfd):
+    proc = _cli(capfd, 'simulate', *args)
     assert proc.returncode == 2, proc.stderr
     assert match in proc.stderr and 'Traceback' not in proc.stderr, proc.stderr
 
 
 # -- the mounted mode: the table carries the structure ----------------------------------------------------------
+@pytest.mark.unit
 def test_mounted_one_storey_building_by_partitioning_is_the_exact_mounted_sdof(tmp_path):
     """The partitioned coupling (the table under the base shear of the step before) against the paper's SDOF in
     the plant's state space: scores within 0.005 points, drifts within 1 % (measured: 0.52 % at the peak, the lag of
@@ -370,6 +394,7 @@ def test_mounted_one_storey_building_by_partitioning_is_the_exact_mounted_sdof(t
     np.testing.assert_allclose(parted.drift, exact.drift, atol=1e-2 * np.max(np.abs(exact.drift)))
 
 
+@pytest.mark.graph
 def test_mounted_opensees_paper_sdof_gives_the_table1_linear_ibc_scores(kobe_ns):
     """Table 1's linear IBC cases (Kobe 0-40 s, 50/80/100 %) with paper_linear_opensees.py carried by the table:
     within 0.05 points of --structure linear."""
@@ -392,6 +417,7 @@ print(json.dumps(out))
         assert abs(s_t - s_t0) < 0.05 and abs(s_f - s_f0) < 0.05, (s_t0, s_t, s_f0, s_f)
 
 
+@pytest.mark.graph
 def test_a_carried_structure_that_fails_aborts_the_mounted_run_with_the_ramp(tmp_path):
     path = tmp_path / 'failing.py'
     path.write_text(FAILING)

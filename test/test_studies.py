@@ -24,8 +24,6 @@ from shake_table_studies.studies import (DEFAULT_SIGMA, Study, draw_sample, read
                                          study_writer)
 from shake_table_paper.results import TABLE1
 
-pytestmark = pytest.mark.unit
-
 
 class DaskCluster:
     """A ``dask scheduler`` and ``dask worker`` processes on this machine (as on a cluster), stopped at the end."""
@@ -73,6 +71,7 @@ def dask_cluster(tmp_path):
         cluster.stop()
 
 
+@pytest.mark.graph
 def test_table1_gives_the_same_table_csv_on_every_engine(tmp_path, kobe_ns, dask_cluster):
     items = paper_matrix('table1', str(kobe_ns))
     run_campaign(items, tmp_path / 'local', paper=TABLE1)                     # one worker per core
@@ -91,6 +90,7 @@ def test_table1_gives_the_same_table_csv_on_every_engine(tmp_path, kobe_ns, dask
     assert (tmp_path / 'local' / 'table.png').stat().st_size > 10_000
 
 
+@pytest.mark.graph
 def test_a_worker_killed_mid_study_loses_no_case_and_a_rerun_does_no_work(tmp_path, kobe_ns, dask_cluster):
     from distributed import Client
     study = Study(kind='robustness', samples=6, seed=3, record=str(kobe_ns), window=(0.0, 20.0))
@@ -130,6 +130,7 @@ def test_a_worker_killed_mid_study_loses_no_case_and_a_rerun_does_no_work(tmp_pa
     assert [(r['S_t'], r['S_f']) for r in second] == [(r['S_t'], r['S_f']) for r in rows]
 
 
+@pytest.mark.graph
 def test_a_case_that_raises_is_recorded_failed_and_the_study_goes_on(tmp_path, capsys):
     records = tmp_path / 'records'
     records.mkdir()
@@ -157,6 +158,7 @@ def test_a_case_that_raises_is_recorded_failed_and_the_study_goes_on(tmp_path, c
     assert '2 kept from an earlier run' in capsys.readouterr().err
 
 
+@pytest.mark.unit
 def test_robustness_draws_are_seeded_per_sample():
     nominal = Case()
     study = Study(kind='robustness', samples=500, seed=1)
@@ -176,6 +178,7 @@ def test_robustness_draws_are_seeded_per_sample():
     assert all(min(d['k0'], d['c0'], d['k1'], d['c1'], d['delta11']) > 0 for d in draws)
 
 
+@pytest.mark.unit
 def test_robustness_cases_share_draws_and_the_nominal_model(kobe_ns):
     study = Study(kind='robustness', samples=3, record=str(kobe_ns))
     items = study_matrix(study)
@@ -188,6 +191,7 @@ def test_robustness_cases_share_draws_and_the_nominal_model(kobe_ns):
     assert ibc.table.k0 != nominal.table.k0 and ibc.table.k0 == dict(items[0].params)['k0']
 
 
+@pytest.mark.unit
 def test_delay_mismatch_matrix(kobe_ns):
     study = Study(kind='delay-mismatch', record=str(kobe_ns), model_delays_ms=(2, 4, 6), table_delays_ms=(4, 5))
     items = study_matrix(study)
@@ -198,6 +202,7 @@ def test_delay_mismatch_matrix(kobe_ns):
     assert items[-1].case.settings.model_delay == pytest.approx(0.006)
 
 
+@pytest.mark.graph
 def test_delay_mismatch_study_file_runs_and_writes_its_figure(tmp_path, kobe_ns, capsys):
     spec = tmp_path / 'delay.yaml'
     spec.write_text(f'study: delay-mismatch\nrecord: {kobe_ns}\nwindow: [0, 4]\nmodel_delays_ms: [2, 4]\n'
@@ -214,6 +219,7 @@ def test_delay_mismatch_study_file_runs_and_writes_its_figure(tmp_path, kobe_ns,
     assert (tmp_path / 'd' / 'delay_mismatch.png').stat().st_size > 5_000
 
 
+@pytest.mark.unit
 def test_statistics_match_numpy():
     values = [99.1, 98.7, None, 97.2, float('nan'), 99.9, 95.0]
     s = statistics(values)
@@ -235,6 +241,7 @@ def test_statistics_match_numpy():
     ('samples: 3\n', 'a study file needs "study:'),
 ], ids=['kind', 'unknown-field', 'sigma-name', 'sigma-range', 'samples', 'controller', 'records-dir', 'not-a-list',
         'no-study'])
+@pytest.mark.unit
 def test_bad_study_files(tmp_path, text, match):
     spec = tmp_path / 'bad.yaml'
     spec.write_text(text)
@@ -243,6 +250,7 @@ def test_bad_study_files(tmp_path, text, match):
     assert str(spec) in str(info.value)
 
 
+@pytest.mark.unit
 def test_campaign_command_line_errors(tmp_path, capsys):
     assert main(['campaign', '--matrix', 'table1', '--samples', '5', '--out', str(tmp_path / 'a')]) == 2
     assert '--samples is for the studies' in capsys.readouterr().err
@@ -253,6 +261,7 @@ def test_campaign_command_line_errors(tmp_path, capsys):
     assert not (tmp_path / 'c').exists()                                   # nothing half-written
 
 
+@pytest.mark.graph
 def test_simulate_case_file_reruns_the_case_and_refuses_other_case_options(tmp_path, capsys):
     spec = tmp_path / 'm.yaml'
     spec.write_text('window: [0, 3]\ncases:\n  - {amplitude: 0.5, structure: nonlinear, controller: ibc}\n')
@@ -272,6 +281,7 @@ def test_simulate_case_file_reruns_the_case_and_refuses_other_case_options(tmp_p
     assert "case.amplitude: expected a number, got 'loud'" in capsys.readouterr().err
 
 
+@pytest.mark.graph
 def test_a_study_rerun_with_another_seed_into_its_directory_runs_the_changed_cases(tmp_path, kobe_ns, capsys):
     """The same case ids, other draws: a kept case must be the same case (its content), never the old seed's."""
     spec = tmp_path / 'robust.yaml'
@@ -296,6 +306,7 @@ def test_a_study_rerun_with_another_seed_into_its_directory_runs_the_changed_cas
 
 
 @pytest.mark.parametrize('how', ['option', 'study-file'])
+@pytest.mark.graph
 def test_a_records_study_runs_its_window(tmp_path, capsys, how):
     records = tmp_path / 'records'
     records.mkdir()
@@ -314,17 +325,20 @@ def test_a_records_study_runs_its_window(tmp_path, capsys, how):
     assert json.loads((tmp_path / 'c' / 'summary.json').read_text())['settings']['window'] == [1.0, 2.5]
 
 
+@pytest.mark.unit
 def test_a_records_study_without_a_window_runs_each_whole_record():
     assert Study(kind='records', records='x').window is None
     assert Study(kind='robustness').window == (0.0, 40.0)
 
 
+@pytest.mark.unit
 def test_window_is_refused_for_a_paper_matrix(tmp_path, capsys):
     assert main(['campaign', '--matrix', 'table1', '--window', '0', '10', '--out', str(tmp_path / 'a')]) == 2
     assert "--window: the paper matrix table1 runs the paper's 0-40 s" in capsys.readouterr().err
     assert not (tmp_path / 'a').exists()
 
 
+@pytest.mark.unit
 def test_a_case_file_says_each_fact_once(tmp_path):
     """``controller`` and ``settings.kind``, ``structure`` and ``structure_params.nonlinear`` never disagree."""
     from shake_table_experiment.case import case_to_json
@@ -343,6 +357,7 @@ def test_a_case_file_says_each_fact_once(tmp_path):
     assert read_case(path).controller_settings.kind == 'ibc' and read_case(path) == case
 
 
+@pytest.mark.graph
 def test_workers_started_without_the_projects_environment_are_named_once(tmp_path, capsys):
     """A worker started without scripts/env.sh cannot import the project: the campaign says so once, before any
     case, and how to start it (each case failed with ModuleNotFoundError before)."""

@@ -140,14 +140,14 @@ def test_sensor_noise_has_its_rms_and_is_seeded():
     model = TableModel().only('accelerometer', 'displacement_sensor')
     model = replace(model, accelerometer=replace(model.accelerometer, noise_rms=0.05, bandwidth_hz=5000.0),
                     displacement_sensor=replace(model.displacement_sensor, resolution=0.0, noise_rms=1e-5))
-    zeros = np.zeros(20000)
+    zeros = np.zeros(8000)       # the std of 8000 samples is within 1 % of the rms (1/sqrt(2 n))
     a = _run(PhysicalTable(model, DT), zeros)
     b = _run(PhysicalTable(model, DT), zeros)
     np.testing.assert_array_equal(a['acceleration'], b['acceleration'])
     assert np.std(a['acceleration']) == pytest.approx(0.05, rel=0.03)
     assert np.std(a['displacement']) == pytest.approx(1e-5, rel=0.03)
-    c = _run(PhysicalTable(replace(model, seed=7), DT), zeros)
-    assert not np.array_equal(a['acceleration'], c['acceleration'])
+    c = _run(PhysicalTable(replace(model, seed=7), DT), zeros[:1000])
+    assert not np.array_equal(a['acceleration'][:1000], c['acceleration'])
 
 
 def test_the_displacement_transducer_holds_each_measurement_for_its_cycle_and_quantises():

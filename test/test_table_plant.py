@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from kernel_states import plant_response
 from nsbc_controller.linear_model import PhysicalModel
 from numerical_structure.sdof import StructureParameters
 from table_plant.errors import StrokeLimitError, TableParameterError
@@ -102,8 +103,7 @@ def test_mounted_yielding_structure_converges_with_substeps():
     s = StructureParameters(nonlinear=True)
 
     def drift(substeps):
-        plant = TablePlant(TableParameters(), DT, structure=s, substeps=substeps)
-        return np.array([plant.step(x).drift for x in u])
+        return plant_response(TablePlant(TableParameters(), DT, structure=s, substeps=substeps), u)['drift']
 
     d = {n: drift(n) for n in (1, 5, 10, 80)}
     scale = np.max(np.abs(d[80]))

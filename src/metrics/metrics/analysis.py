@@ -378,11 +378,12 @@ def _title(run_dir: Path, s: dict) -> str:
     return case + (' / '.join(parts) if parts else 'not scored')
 
 
-def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict:
+def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001, figures: bool = True) -> dict:
     """Analyse one run from its bag: ``analysis.json``, ``signals.csv`` and the PNG figures in ``out_dir``.
 
     A run that did not finish (aborted, or a bag cut short) is analysed up to its last complete step, with a
-    warning in the result.
+    warning in the result. ``figures=False`` leaves the PNG figures out (``result['figures']`` is then empty): the
+    numbers of many bags without the second or so that drawing takes per bag.
     """
     from metrics.plots import write_diagnostics_figure, write_figures, write_storey_figures
     bag = Path(bag)
@@ -432,10 +433,11 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
             'S_t': online['S_t'] - s['S_t'],
             'S_f': online['S_f'] - s['S_f'] if s.get('S_f') is not None and online.get('S_f') is not None else None}
     title = _title(bag.parent, s)
-    result['figures'] = [p.name for p in write_figures(signals, dt, title, out, timing)]
+    result['figures'] = [p.name for p in write_figures(signals, dt, title, out, timing)] if figures else []
     diagnostics = {name: _padded(cmd[name], n) for name in run.diagnostic_names if name in cmd}
     result['diagnostics'] = list(diagnostics)
-    result['figures'] += [p.name for p in write_diagnostics_figure(diagnostics, dt, title, out)]
+    if figures:
+        result['figures'] += [p.name for p in write_diagnostics_figure(diagnostics, dt, title, out)]
     if run.storeys is not None and run.storeys.steps.size:
         st = run.storeys
         keep = st.steps < n
@@ -443,8 +445,9 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001) -> dict
                              'every_steps': int(st.steps[1] - st.steps[0]) if st.steps.size > 1 else 1,
                              'peak_drift_m': np.max(np.abs(st.drift[keep]), axis=0).tolist(),
                              'peak_shear_N': np.max(np.abs(st.shear[keep]), axis=0).tolist()}
-        result['figures'] += [p.name for p in write_storey_figures(st.steps[keep], st.drift[keep],
-                                                                   st.shear[keep], title, out)]
+        if figures:
+            result['figures'] += [p.name for p in write_storey_figures(st.steps[keep], st.drift[keep],
+                                                                       st.shear[keep], title, out)]
     header = (['step', 'time_s'] + [f'{name}_{SIGNAL_UNITS[name]}' for name in signals]
               + [f'diagnostic_{name}' for name in diagnostics if name not in signals])
     table = np.column_stack([np.arange(n), np.arange(n) * dt] + [signals[k] for k in signals]
