@@ -265,11 +265,27 @@ def test_a_silent_progress_peer_aborts_a_wall_clock_run(silent_for, trips):
     loop, _ = make_loop(progress_peers=('recorder',), progress_timeout=1.0)
     loop.start(0.0)
     loop.progress('recorder', 0, 0.0)
+    for now in np.arange(0.02, silent_for, 0.02):                     # the node's 20 ms checks
+        loop.check(now)
     loop.check(silent_for)
     assert (loop.state is RunState.STOPPING) is trips
-    if trips:
-        assert loop.transitions()[-1].reason == ('recorder silent for 1.1 s (> 1 s) at step 0: it had received '
+    if trips:                                                         # at the first check past the limit
+        assert loop.transitions()[-1].reason == ('recorder silent for 1.0 s (> 1 s) at step 0: it had received '
                                                  '0 steps')
+
+
+def test_a_silence_noticed_late_because_the_loop_stalled_says_how_long_the_loop_did_not_run():
+    """The bound the interlock keeps: a silence is noticed at most the limit plus the interval since the check
+    before; a check that comes late (the loop's process stalled) says by how much."""
+    loop, _ = make_loop(progress_peers=('recorder',), progress_timeout=1.0)
+    loop.start(0.0)
+    loop.progress('recorder', 0, 0.0)
+    loop.check(0.98)
+    loop.check(3.0)                                                   # 2.02 s without a check
+    assert loop.state is RunState.STOPPING
+    assert loop.transitions()[-1].reason == (
+        'recorder silent for 3.0 s (> 1 s) at step 0: it had received 0 steps (this check came 2.02 s after the one '
+        'before: the loop did not run in between)')
 
 
 def test_a_backlog_of_old_progress_reports_is_no_sign_of_life():

@@ -58,6 +58,9 @@ class RunState(IntEnum):
 #: Exit status of the plant (and of ``shake-table run`` / ``simulate``) per way of ending.
 EXIT_FINISHED, EXIT_LIMIT, EXIT_PEERS, EXIT_WATCHDOG, EXIT_SIGNAL, EXIT_TARGET = 0, 3, 4, 5, 6, 7
 CLOCKS = ('wall', 'lockstep')
+#: An interval between two interlock checks longer than this [s] is a stall of the loop's process, named in a
+#: silence's reason (the node checks every 20 ms, and again whenever the loop services its executor).
+STALL_S = 0.05
 #: The answering peers, in the order of the watchdogs.
 CONTROLLER, STRUCTURE = 'nsbc_controller', 'numerical_structure'
 
@@ -208,6 +211,7 @@ class ExperimentLoop:
         self._last_tick = 0.0
         self._progress = {peer: 0 for peer in settings.progress_peers}
         self._progress_seen = {peer: 0.0 for peer in settings.progress_peers}
+        self._checked: float | None = None      # when check() last ran (or the run started)
 
     # -- what arrives -----------------------------------------------------------------------------------
     def command_answer(self, step: int, command: float, feedforward: float = 0.0, next_feedforward: float = 0.0,
@@ -271,6 +275,7 @@ class ExperimentLoop:
         self.state = RunState.RUNNING
         self._next_tick = now
         self._last_tick = now
+        self._checked = now
         for peer in self._progress_seen:
             self._progress_seen[peer] = max(self._progress_seen[peer], now)
         self._transitions.append(Transition(RunState.RUNNING, '', 0))
@@ -327,9 +332,14 @@ class ExperimentLoop:
 
     def check(self, now: float) -> None:
         """The time-based interlocks of a running run: the lockstep answer timeout and the progress peers'
-        silence. Call it about every 10-100 ms."""
+        silence. Call it about every 10-100 ms.
+
+        A silence is noticed at the first check after it passed its limit, so at most ``limit`` plus the interval
+        since the check before. Where that interval was long (``STALL_S``: the loop's process did not run, or its
+        thread was held), the reason says so with its length, so that a late trip tells its cause."""
         if self.state is not RunState.RUNNING:
             return
+        previous, self._checked = self._checked, now
         s = self.settings
         if not self._wall and now - self._last_tick > s.answer_timeout:
             missing = self.missing_answers()
@@ -344,8 +354,11 @@ class ExperimentLoop:
         limit = s.progress_timeout if self._wall else max(s.progress_timeout, s.answer_timeout)
         for peer, seen in self._progress_seen.items():
             if now - seen > limit:
+                gap = now - previous if previous is not None else 0.0
+                held = (f' (this check came {gap:.2f} s after the one before: the loop did not run in between)'
+                        if gap > STALL_S else '')
                 self.trip(f'{peer} silent for {now - seen:.1f} s (> {limit:g} s) at step {self.k}: it had received '
-                          f'{self._progress[peer]} steps', EXIT_WATCHDOG, now)
+                          f'{self._progress[peer]} steps{held}', EXIT_WATCHDOG, now)
                 return
 
     # -- the step ---------------------------------------------------------------------------------------
