@@ -400,26 +400,37 @@ STROKE_LIMIT = 0.28
 RAMP_STEPS = 1000
 
 
-def assert_ramped_bag(bag, trip_step: int, complete=('/table/state', '/controller/command')) -> None:
-    """Every state and answer up to the trip is in the bag once; then the ramp to neutral; never near the stroke."""
+def assert_ramped_bag(bag, trip_step: int, complete=('/table/state', '/controller/command'),
+                      lost: dict[str, int] | None = None, ramp_cut: bool = False) -> None:
+    """Every state and answer up to the trip is in the bag once; then the ramp to neutral; never near the stroke.
+
+    ``lost``: the run's own count of the messages it lost per topic (``summary['lost_by_topic']``), where a stall
+    of the recorder itself ended the run - the messages missing before the trip must be among those counted (None:
+    none may be missing). ``ramp_cut``: the table's own fault ended the ramp before neutral (the UDP backend's
+    faults): its states run from the trip to that end, all of them driven by the interlock."""
     run = read_run(bag)
     assert run.status == 'aborted' and run.steps_run == trip_step
     state = run.topics['/table/state']
     for topic in complete:
         data = run.topics[topic]
         assert data.duplicates == 0, topic
-        assert not np.any(np.isnan(data.stamps[:trip_step])), f'{topic}: a message before the abort is missing'
+        missing = int(np.count_nonzero(np.isnan(data.stamps[:trip_step])))
+        assert missing <= (lost or {}).get(topic, 0), (
+            f'{topic}: {missing} messages before the abort are missing; the run counted {(lost or {}).get(topic, 0)}')
+    present = ~np.isnan(state.stamps)
     flags = state.fields['interlocked']
-    assert not np.any(flags[:trip_step]), 'the interlock drove before it tripped'
-    assert np.all(flags[trip_step:] == 1.0) and flags.size == trip_step + RAMP_STEPS
+    assert not np.any(flags[:trip_step][present[:trip_step]]), 'the interlock drove before it tripped'
+    ramp = flags[trip_step:]
+    assert np.all(ramp[present[trip_step:]] == 1.0), 'every state after the trip is of the ramp'
+    assert ramp.size <= RAMP_STEPS if ramp_cut else ramp.size == RAMP_STEPS, (ramp.size, ramp_cut)
     # The table input w = u + u_d: during the ramp, ``command`` carries all of it.
     w = state.fields['command'] + state.fields['disturbance']
-    start = w[trip_step - 1]
-    assert w[-1] == 0.0
-    assert abs(w[trip_step] - start) <= 2.5e-3, 'the ramp starts where the input was (no step)'
-    assert np.max(np.abs(np.diff(w[trip_step:]))) <= np.pi / 2 * abs(start) / RAMP_STEPS * 1.01
-    assert np.max(np.abs(state.fields['displacement'])) < STROKE_LIMIT
-
+    if present[trip_step - 1] and np.all(present[trip_step:]):
+        start = w[trip_step - 1]
+        assert ramp_cut or w[-1] == 0.0
+        assert abs(w[trip_step] - start) <= 2.5e-3, 'the ramp starts where the input was (no step)'
+        assert np.max(np.abs(np.diff(w[trip_step:]))) <= np.pi / 2 * abs(start) / RAMP_STEPS * 1.01
+    assert np.nanmax(np.abs(state.fields['displacement'])) < STROKE_LIMIT
 
 
 #: The reasons a stall of the machine ends a wall-clock run with (exit 5): the answer watchdog, naming the node it
@@ -443,9 +454,10 @@ def ended_by_a_stall(summary: dict, bag: Path, complete=('/table/state', '/contr
 
     True when the summary's reason is a watchdog trip or a peer's silence (:data:`STALL_REASON`) at a step outside
     ``fault_steps`` where given (``(first, last)``: the steps in which the test's own fault may trip the watchdog,
-    ``(500, inf)`` from a fault at step 500 on; a trip within them is the fault's, under test) - and then also: exit 5 (``plant_exit`` is the plant process's own status, where the test has it apart from the
-    summary's), the reason naming a node of the graph, the ramp to neutral complete and the bag complete up to the
-    trip (:func:`assert_ramped_bag`). False when the run did not end so (nothing else is checked).
+    ``(500, inf)`` from a fault at step 500 on; a trip within them is the fault's, under test) - and then also:
+    exit 5 (``plant_exit`` is the plant process's own status, where the test has it apart from the summary's), the
+    reason naming a node of the graph, the ramp to neutral complete and the bag complete up to the trip
+    (:func:`assert_ramped_bag`). False when the run did not end so (nothing else is checked).
     """
     node = stalled_node(summary.get('reason'))
     if summary.get('status') != 'aborted' or node is None:
@@ -454,8 +466,32 @@ def ended_by_a_stall(summary: dict, bag: Path, complete=('/table/state', '/contr
         return False
     assert node in STALL_NODES, f'a watchdog trip naming no node of the graph: {summary["reason"]}'
     assert summary.get('exit_code', 5) == 5 and plant_exit in (None, 5), (summary, plant_exit)
-    assert_ramped_bag(bag, int(summary['steps']), complete=complete)
+    # A stalled recorder or scorer (the whole graph in one process: all of its subscriptions) may have lost messages
+    # before its silence tripped the run: the run counts them. The table's own fault may end the ramp (UDP).
+    assert_ramped_bag(bag, int(summary['steps']), complete=complete,
+                      lost=summary.get('lost_by_topic') if node in ('recorder', 'scorer') else None,
+                      ramp_cut='the ramp was ended by the table' in summary['reason'])
     print(f'the machine ended this run through the watchdog, handled: {summary["reason"]}')
+    return True
+
+
+def lost_to_a_stall(summary: dict, plant_exit: int | None = None) -> bool:
+    """Whether a stall of the machine held the run's readers past what their queues hold (``STEP_DEPTH``, 1 s), so
+    that the run reached its end with messages missing - checked in full: it is never called finished. True when
+    the status is ``incomplete``, and then also: the plant ended cleanly (exit 0: it ran the reference out), the
+    lost messages are counted per topic and named in the reason, and the run's exit status is 8. False otherwise.
+
+    Seen beside 2 busy processes with the whole graph in one process (``run_composed``): the plant, 425 ms stopped
+    at step 1001 and then behind its clock for a second, left the recorder's and the scorer's queues to overflow
+    (400 states of steps 1257-1724 missing in both), while they went on reporting progress."""
+    if summary.get('status') != 'incomplete':
+        return False
+    from shake_table_launch.run_summary import run_exit_code
+    lost, by_topic = summary['lost_messages'], summary['lost_by_topic']
+    assert lost > 0 and sum(by_topic.values()) == lost, summary
+    assert all(topic in summary['reason'] for topic, n in by_topic.items() if n), summary['reason']
+    assert plant_exit in (None, 0) and run_exit_code(summary, {}, 'table_plant') == 8, (summary, plant_exit)
+    print(f'the machine stalled the readers past their queues, reported as such: {summary["reason"]}')
     return True
 
 
@@ -464,11 +500,13 @@ def assert_finished_or_watchdog(summary: dict, bag: Path, complete=('/table/stat
     """A wall-clock run's end, as it may legitimately be on any machine, checked in full; True when it finished.
 
     - finished: no message lost, exit 0;
-    - ended by the watchdog (a stall of the machine tripped it): :func:`ended_by_a_stall`.
+    - ended by the watchdog (a stall of the machine tripped it): :func:`ended_by_a_stall`;
+    - run out with messages lost (a stall held the readers past their queues): :func:`lost_to_a_stall`.
     """
     if summary['status'] == 'finished':
         assert summary['lost_messages'] == 0, summary.get('lost_by_topic', summary)
         assert summary.get('exit_code', 0) == 0 and plant_exit in (None, 0), (summary, plant_exit)
         return True
-    assert ended_by_a_stall(summary, bag, complete, plant_exit), f'neither finished nor a watchdog trip: {summary}'
+    assert ended_by_a_stall(summary, bag, complete, plant_exit) or lost_to_a_stall(summary, plant_exit), (
+        f'neither finished nor a watchdog trip nor messages lost to a stall: {summary}')
     return False

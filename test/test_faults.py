@@ -15,7 +15,7 @@ import pytest
 from conftest import ROOT
 from fault_nodes import (STROKE_LIMIT, DelayedController, DelayedStructure, JumpController, NaNStructure,
                          ProcessGraph, RunEndedFirst, assert_finished_or_watchdog, assert_ramped_bag,
-                         ended_by_a_stall, run_composed, stalled_node, wait_for_step, write_params)
+                         ended_by_a_stall, lost_to_a_stall, run_composed, stalled_node, wait_for_step, write_params)
 from metrics.analysis import read_run
 from shake_table_experiment.case import Case
 from shake_table_graph.topics import new_run_id
@@ -87,10 +87,12 @@ def test_answers_delayed_within_the_watchdog_are_held(tmp_path):
     # The 5 held steps and the 10-step watchdog after them are the fault's: a trip there is a failure
     if ended_by_a_stall(s, tmp_path / 'bag', plant_exit=codes['table_plant'], fault_steps=(1000, 1016)):
         return
-    assert s['status'] == 'finished' and all(c == 0 for c in codes.values()), (codes, s)
-    late = read_run(tmp_path / 'bag').topics['/table/state'].fields['late_answers']
-    assert np.all(late[1001:1006] >= 1), 'the held steps are counted as late'
-    assert s['lost_messages'] == 0
+    assert s['status'] in ('finished', 'incomplete') and all(c == 0 for c in codes.values()), (codes, s)
+    state = read_run(tmp_path / 'bag').topics['/table/state']
+    if lost_to_a_stall(s, codes['table_plant']) and np.any(np.isnan(state.stamps[1001:1006])):
+        return                          # the steps under test are among those lost
+    assert np.all(state.fields['late_answers'][1001:1006] >= 1), 'the held steps are counted as late'
+    assert s['status'] == 'incomplete' or s['lost_messages'] == 0
 
 
 @pytest.mark.wallclock
@@ -105,8 +107,10 @@ def test_controller_stall_within_the_watchdog_is_bridged_smoothly(tmp_path):
                             overrides={'nsbc_controller': {'fault_step': 4780, 'fault_delay_steps': 6}})
     if ended_by_a_stall(s, tmp_path / 'bag', plant_exit=codes['table_plant'], fault_steps=(4780, 4797)):
         return
-    assert s['status'] == 'finished' and all(c == 0 for c in codes.values()), (codes, s)
+    assert s['status'] in ('finished', 'incomplete') and all(c == 0 for c in codes.values()), (codes, s)
     state = read_run(tmp_path / 'bag').topics['/table/state']
+    if lost_to_a_stall(s, codes['table_plant']) and np.any(np.isnan(state.stamps[4700:4800])):
+        return                          # the steps under test are among those lost
     assert np.all(state.fields['late_answers'][4781:4787] >= 1)
     u = state.fields['command']
     rate = np.abs(np.diff(u[4770:4800])) / 1e-3

@@ -7,6 +7,7 @@ every node; the names and ranges are those the nodes declare (docs/parameters.md
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import yaml
@@ -106,6 +107,9 @@ def _absolute(path: str | None) -> str:
 
 
 def write_params(params: dict, path: Path) -> None:
-    """Write ``params`` (node name -> parameters) as a ROS 2 parameter file."""
-    path.write_text(yaml.safe_dump({name: {'ros__parameters': p} for name, p in params.items()},
-                                   sort_keys=False))
+    """Write ``params`` (node name -> parameters) as a ROS 2 parameter file, whole or not at all: it is written
+    beside and renamed into place, so that a reader of the run directory (an external node, a test waiting for the
+    run) never reads it half-written."""
+    tmp = path.with_name(path.name + '.tmp')
+    tmp.write_text(yaml.safe_dump({name: {'ros__parameters': p} for name, p in params.items()}, sort_keys=False))
+    os.replace(tmp, path)
