@@ -277,17 +277,21 @@ def test_table_faults_through_udp_abort_cleanly(tmp_path, fault, code, reason, r
     from shake_table_launch.launch import run_graph
     target = _TargetProcess('--fault', fault)
     try:
-        out = run_graph(_case(), tmp_path / 'run', clock='wall', launch='composed', table_backend='udp',
+        # The default launch: the recorder and the scorer in a process of their own, at nice -5. Composed (the
+        # whole graph in one process) they shared the loop's executor, and beside 2 busy processes lost states
+        # before the fault in 3 of 4 runs of the wall-clock tier (docs/reliability.md)
+        out = run_graph(_case(), tmp_path / 'run', clock='wall', launch='grouped', table_backend='udp',
                         target=target.address)
     finally:
         target.stop()
     s = out.summary
     from fault_nodes import ended_by_a_stall
-    if ended_by_a_stall(s, tmp_path / 'run' / 'bag', ('/table/state',), fault_steps=(2000, float('inf'))):
+    if ended_by_a_stall(s, tmp_path / 'run' / 'bag', ('/table/state',), plant_exit=out.exit_codes['loop'],
+                        fault_steps=(2000, float('inf'))):
         return                          # a stall of the machine tripped the watchdog before the fault at 2000
     assert s['status'] == 'aborted' and re.search(reason, s['reason']), s
-    assert out.exit_codes['table_plant'] == code, out.exit_codes
-    assert all(c == 0 for n, c in out.exit_codes.items() if n != 'table_plant'), out.exit_codes
+    assert out.exit_codes['loop'] == code, out.exit_codes              # the plant's process
+    assert all(c == 0 for n, c in out.exit_codes.items() if n != 'loop'), out.exit_codes
     assert s['lost_messages'] == 0, s['lost_by_topic']
     run = read_run(tmp_path / 'run' / 'bag')
     trip = run.steps_run
