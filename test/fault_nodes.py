@@ -436,8 +436,8 @@ def assert_ramped_bag(bag, trip_step: int, complete=('/table/state', '/controlle
 #: The reasons a stall of the machine ends a wall-clock run with (exit 5): the answer watchdog, naming the node it
 #: waited for, or a progress peer's silence, naming the peer (table_plant.loop). A 300 ms stop of a VM is a real
 #: fault and the watchdog is right to trip on it; a wall-clock test accepts it and checks that it was handled.
-STALL_REASON = re.compile(r'watchdog: no answer from (?P<answer>udp target|\S+) for \d+ consecutive steps'
-                          r'|(?P<peer>recorder|scorer) silent for [\d.]+ s')
+STALL_REASON = re.compile(r'watchdog: no answer from (?P<answer>udp target|\S+)(?: [\d.]+:\d+)? '   # the target's address
+                          r'for \d+ consecutive steps|(?P<peer>recorder|scorer) silent for [\d.]+ s')
 #: The nodes a stall's reason may name.
 STALL_NODES = frozenset(spec.name for spec in NODES) | {'recorder', 'scorer', 'udp target'}
 

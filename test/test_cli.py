@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -354,3 +355,25 @@ def test_bootstrap_refuses_an_interpreter_it_does_not_support(tmp_path, answer, 
                           env=dict(os.environ, SHAKE_TABLE_PYTHON=str(fake)))
     assert proc.returncode == 1, proc.stderr
     assert message in proc.stderr and f'SHAKE_TABLE_PYTHON={fake}' in proc.stderr, proc.stderr
+
+
+ONE_TEST = 'test/test_loop.py::test_lockstep_answer_timeout_names_the_missing_peer'
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize('args,expected', [
+    ((ONE_TEST,), '1 passed in'),
+    (('test/test_loop.py', '-k', 'lockstep_answer_timeout_names'), '1 passed, '),
+    (('-k', 'lockstep_answer_timeout_names', '--basetemp', 'BASETEMP'), '1 passed, '),
+], ids=['node-id', 'file-and-k', 'k-only-with-an-option-value-that-is-a-path'])
+def test_the_test_command_runs_what_it_is_given(tmp_path, args, expected):
+    """scripts/test: a path or a node id runs that and nothing else (issue 41: a node id ran the whole suite beside
+    it); without one, the default ``test`` - an option's value that happens to be a path is not taken for one."""
+    (tmp_path / 'base').mkdir()                 # an existing directory, as the value of --basetemp
+    args = [str(tmp_path / 'base') if a == 'BASETEMP' else a for a in args]
+    proc = subprocess.run([str(ROOT / 'scripts' / 'test'), '-q', '-p', 'no:cacheprovider', *args],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT,
+                          env={**os.environ, 'SHAKE_TABLE_TEST_JOBS': '1'})
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    summary = proc.stdout.strip().splitlines()[-1]
+    assert expected in summary, summary

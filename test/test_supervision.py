@@ -119,15 +119,15 @@ def test_a_second_experiment_is_refused_while_one_runs_and_the_first_is_untouche
     running = wait_for_status(lambda m: m.state == RUNNING, 60.0, lambda: first.output, 'RUNNING status')
     second = Run(tmp_path / 'b', '--clock', 'lockstep', '--duration', '3')
     second_code = second.wait(90)
-    # The first's launcher holds the domain's lock from its start to its end: a second that ended while the first
-    # still ran was refused by it, before anything was written.
-    if first.proc.poll() is not None:      # a stall of the machine ended the first before the second asked
-        assert ended_by_a_stall(first.summary, tmp_path / 'a' / 'bag', plant_exit=first.wait(90)), first.output
+    first_code = first.wait(90)
+    # The first's launcher holds the domain's lock from its start to its end: a second that asked while the first
+    # ran was refused by it, before anything was written.
+    if second_code != 4:                   # not refused: a stall of the machine had ended the first before it asked
+        assert ended_by_a_stall(first.summary, tmp_path / 'a' / 'bag', plant_exit=first_code), (first.output,
+                                                                                                second.output)
         return
-    assert second_code == 4, second.output
     assert f'is held by experiment {running.run_id} (shake-table run, pid {first.proc.pid}' in second.output
     assert not (tmp_path / 'b').exists()
-    first_code = first.wait(90)
     assert not any(line.strip().startswith('step') and 'of 3000' in line for _, line in first.lines)
     a = first.summary
     assert a['run_id'] == running.run_id
