@@ -80,17 +80,27 @@ def test_answers_delayed_past_the_watchdog_abort(tmp_path):
     assert_ramped_bag(tmp_path / 'bag', trip)
 
 
+def _states_under_test(codes: dict, s: dict, bag, fault_steps: tuple[int, int], under_test: slice):
+    """The states of a composed wall-clock run whose fault must be ridden through, when the steps ``under_test``
+    are there to be checked; None when the machine ended the run through the watchdog outside ``fault_steps``, or
+    lost those steps (either checked in full: ``ended_by_a_stall``, ``lost_to_a_stall``)."""
+    if ended_by_a_stall(s, bag, plant_exit=codes['table_plant'], fault_steps=fault_steps):
+        return None
+    assert s['status'] in ('finished', 'incomplete') and all(c == 0 for c in codes.values()), (codes, s)
+    state = read_run(bag).topics['/table/state']
+    if lost_to_a_stall(s, codes['table_plant']) and np.any(np.isnan(state.stamps[under_test])):
+        return None
+    return state
+
+
 @pytest.mark.wallclock
 def test_answers_delayed_within_the_watchdog_are_held(tmp_path):
     codes, s = run_composed(CASE, 'wall', 3000, tmp_path, faulty={'numerical_structure': DelayedStructure},
                             overrides={'numerical_structure': {'fault_step': 1000, 'fault_delay_steps': 5}})
     # The 5 held steps and the 10-step watchdog after them are the fault's: a trip there is a failure
-    if ended_by_a_stall(s, tmp_path / 'bag', plant_exit=codes['table_plant'], fault_steps=(1000, 1016)):
+    state = _states_under_test(codes, s, tmp_path / 'bag', fault_steps=(1000, 1016), under_test=slice(1001, 1006))
+    if state is None:
         return
-    assert s['status'] in ('finished', 'incomplete') and all(c == 0 for c in codes.values()), (codes, s)
-    state = read_run(tmp_path / 'bag').topics['/table/state']
-    if lost_to_a_stall(s, codes['table_plant']) and np.any(np.isnan(state.stamps[1001:1006])):
-        return                          # the steps under test are among those lost
     assert np.all(state.fields['late_answers'][1001:1006] >= 1), 'the held steps are counted as late'
     assert s['status'] == 'incomplete' or s['lost_messages'] == 0
 
@@ -105,12 +115,9 @@ def test_controller_stall_within_the_watchdog_is_bridged_smoothly(tmp_path):
     in 1 of 4 runs, at this session's starting code (50a2430) as at its end."""
     codes, s = run_composed(CASE, 'wall', 6000, tmp_path, faulty={'nsbc_controller': DelayedController},
                             overrides={'nsbc_controller': {'fault_step': 4780, 'fault_delay_steps': 6}})
-    if ended_by_a_stall(s, tmp_path / 'bag', plant_exit=codes['table_plant'], fault_steps=(4780, 4797)):
+    state = _states_under_test(codes, s, tmp_path / 'bag', fault_steps=(4780, 4797), under_test=slice(4700, 4800))
+    if state is None:
         return
-    assert s['status'] in ('finished', 'incomplete') and all(c == 0 for c in codes.values()), (codes, s)
-    state = read_run(tmp_path / 'bag').topics['/table/state']
-    if lost_to_a_stall(s, codes['table_plant']) and np.any(np.isnan(state.stamps[4700:4800])):
-        return                          # the steps under test are among those lost
     assert np.all(state.fields['late_answers'][4781:4787] >= 1)
     u = state.fields['command']
     rate = np.abs(np.diff(u[4770:4800])) / 1e-3
