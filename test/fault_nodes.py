@@ -456,8 +456,10 @@ def ended_by_a_stall(summary: dict, bag: Path, complete=('/table/state', '/contr
     ``fault_steps`` where given (``(first, last)``: the steps in which the test's own fault may trip the watchdog,
     ``(500, inf)`` from a fault at step 500 on; a trip within them is the fault's, under test) - and then also:
     exit 5 (``plant_exit`` is the plant process's own status, where the test has it apart from the summary's), the
-    reason naming a node of the graph, the ramp to neutral complete and the bag complete up to the trip
-    (:func:`assert_ramped_bag`). False when the run did not end so (nothing else is checked).
+    reason naming a node of the graph, the ramp to neutral complete (or ended by the table's own fault, where the
+    reason says so) and the bag complete up to the trip - where the stalled node is the recorder or the scorer,
+    missing only messages the run itself counted (:func:`assert_ramped_bag`). False when the run did not end so
+    (nothing else is checked).
     """
     node = stalled_node(summary.get('reason'))
     if summary.get('status') != 'aborted' or node is None:
