@@ -31,6 +31,7 @@ from shake_table_graph import intra
 from shake_table_graph.registry import NODES, RUN_NODES, create
 from shake_table_graph.runtime import Runtime
 from shake_table_graph.wire import CONTROLLER_COMMAND, STRUCTURE_DISTURBANCE, step_of
+from table_plant.loop import CONTROLLER as CONTROLLER_NODE
 
 ROOT = Path(__file__).resolve().parents[1]
 #: sitecustomize that injects SHAKE_TABLE_FAULT into the node processes (see its docstring).
@@ -442,38 +443,59 @@ STALL_REASON = re.compile(r'watchdog: no answer from (?P<answer>udp target|\S+)(
 STALL_NODES = frozenset(spec.name for spec in NODES) | {'recorder', 'scorer', 'udp target'}
 
 
+#: The other way a stall of an answering node ends a wall-clock run (exit 3): its answers return after late steps
+#: covered by stand-ins (the feed-forward continued along its slope, table_plant.loop), and the first one differs
+#: from the last stand-in by more than the command-rate interlock allows. Seen with ``--watchdog-steps 500`` and
+#: one process per node: the controller's process stopped for ~60 ms, the answer that came back 3.3-6.3 mm off.
+RETURN_REASON = re.compile(r'command_rate limit: .* at step (?P<step>\d+)')
+
+
 def stalled_node(reason: str | None) -> str | None:
     """The node that the reason of a run ended by a stall of the machine names (:data:`STALL_REASON`), else None."""
     found = STALL_REASON.search(reason or '')
     return None if found is None else (found.group('answer') or found.group('peer'))
 
 
+def returned_from_a_stall(summary: dict, bag: Path) -> bool:
+    """Whether the command-rate interlock ended the run on the controller's first answer after a stall: the reason
+    is :data:`RETURN_REASON` and the bag's last state before the trip was driven by a stand-in (a late command)."""
+    found = RETURN_REASON.search(summary.get('reason') or '')
+    if summary.get('status') != 'aborted' or found is None or int(found.group('step')) != int(summary['steps']):
+        return False
+    state = read_run(bag).topics['/table/state']
+    before = int(summary['steps']) - 1
+    return before >= 0 and not np.isnan(state.stamps[before]) and state.fields['late_answers'][before] >= 1
+
+
 def ended_by_a_stall(summary: dict, bag: Path, complete=('/table/state', '/controller/command'),
                      plant_exit: int | None = None, fault_steps: tuple[int, float] | None = None) -> bool:
     """Whether the machine ended a wall-clock run through the watchdog (a stall tripped it), checked in full.
 
-    True when the summary's reason is a watchdog trip or a peer's silence (:data:`STALL_REASON`) at a step outside
+    True when the summary's reason is a watchdog trip or a peer's silence (:data:`STALL_REASON`), or the
+    command-rate interlock on the controller's return from a stall (:func:`returned_from_a_stall`, exit 3), at a step outside
     ``fault_steps`` where given (``(first, last)``: the steps in which the test's own fault may trip the watchdog,
     ``(500, inf)`` from a fault at step 500 on; a trip within them is the fault's, under test) - and then also:
-    exit 5 (``plant_exit`` is the plant process's own status, where the test has it apart from the summary's), the
+    exit 5 (3 for the return; ``plant_exit`` is the plant process's own status, where the test has it apart from the summary's), the
     reason naming a node of the graph, the ramp to neutral complete (or ended by the table's own fault, where the
     reason says so) and the bag complete up to the trip - where the stalled node is the recorder or the scorer,
     missing only messages the run itself counted (:func:`assert_ramped_bag`). False when the run did not end so
     (nothing else is checked).
     """
-    node = stalled_node(summary.get('reason'))
+    node, code = stalled_node(summary.get('reason')), 5
+    if node is None and returned_from_a_stall(summary, bag):
+        node, code = CONTROLLER_NODE, 3
     if summary.get('status') != 'aborted' or node is None:
         return False
     if fault_steps is not None and fault_steps[0] < int(summary['steps']) <= fault_steps[1]:
         return False
     assert node in STALL_NODES, f'a watchdog trip naming no node of the graph: {summary["reason"]}'
-    assert summary.get('exit_code', 5) == 5 and plant_exit in (None, 5), (summary, plant_exit)
+    assert summary.get('exit_code', code) == code and plant_exit in (None, code), (summary, plant_exit)
     # A stalled recorder or scorer (the whole graph in one process: all of its subscriptions) may have lost messages
     # before its silence tripped the run: the run counts them. The table's own fault may end the ramp (UDP).
     assert_ramped_bag(bag, int(summary['steps']), complete=complete,
                       lost=summary.get('lost_by_topic') if node in ('recorder', 'scorer') else None,
                       ramp_cut='the ramp was ended by the table' in summary['reason'])
-    print(f'the machine ended this run through the watchdog, handled: {summary["reason"]}')
+    print(f'a stall of the machine ended this run, handled: {summary["reason"]}')
     return True
 
 
