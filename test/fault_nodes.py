@@ -427,10 +427,15 @@ def assert_ramped_bag(bag, trip_step: int, complete=('/table/state', '/controlle
     # The table input w = u + u_d: during the ramp, ``command`` carries all of it.
     w = state.fields['command'] + state.fields['disturbance']
     if present[trip_step - 1] and np.all(present[trip_step:]):
-        start = w[trip_step - 1]
         assert ramp_cut or w[-1] == 0.0
-        assert abs(w[trip_step] - start) <= 2.5e-3, 'the ramp starts where the input was (no step)'
-        assert np.max(np.abs(np.diff(w[trip_step:]))) <= np.pi / 2 * abs(start) / RAMP_STEPS * 1.01
+        # The raised cosine from the input applied last (table_plant.safety.NeutralRamp), read back from its first
+        # step: that input is the last state's, or - where the table's own watchdog tripped on a step it had
+        # already been given - that step's, which no state reports.
+        start = 2.0 * w[trip_step] / (1.0 + np.cos(np.pi / RAMP_STEPS))
+        assert abs(start - w[trip_step - 1]) <= 2.5e-3, 'the ramp starts where the input was (no step)'
+        i = np.arange(1, ramp.size + 1)
+        np.testing.assert_allclose(w[trip_step:], start * 0.5 * (1.0 + np.cos(np.pi * i / RAMP_STEPS)), rtol=0,
+                                   atol=1e-12, err_msg='the ramp to neutral is the raised cosine')
     assert np.nanmax(np.abs(state.fields['displacement'])) < STROKE_LIMIT
 
 

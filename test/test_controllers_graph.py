@@ -231,6 +231,62 @@ def make_controller(context):
     assert run.topics['/table/state'].steps.size > 0
 
 
+#: Ways a controller of the user's hangs at step HANG_STEP (the body of its update there).
+HANGS = {'endless-loop': 'while True:\n                    pass',
+         'sleep-10-s': 'time.sleep(10.0)',
+         'blocking-read': 'os.read(os.pipe()[0], 1)'}
+HANG_STEP = 1000
+
+
+@pytest.mark.wallclock
+@pytest.mark.parametrize('hang,launch,backend', [
+    ('endless-loop', 'grouped', 'simulated'), ('sleep-10-s', 'grouped', 'simulated'),
+    ('blocking-read', 'grouped', 'simulated'), ('endless-loop', 'processes', 'simulated'),
+    ('sleep-10-s', 'grouped', 'udp')])
+def test_a_plugin_that_hangs_cannot_stop_the_tick_or_the_ramp(tmp_path: Path, hang: str, launch: str,
+                                                              backend: str) -> None:
+    """A controller that never returns from its update (in the loop's launch it answers from a process of its own,
+    nsbc_controller.controller_process): the plant ticks on, stands in for its answers until the watchdog trips,
+    ramps the table to neutral and keeps the bag; the run exits 5 and the hung process is stopped - on the
+    simulated table and through the UDP path."""
+    from fault_nodes import RAMP_STEPS, assert_ramped_bag, ended_by_a_stall
+    path = tmp_path / 'hangs.py'
+    path.write_text(f'''
+import os, time
+def make_controller(context):
+    class Hangs:
+        def update(self, step, state):
+            if step == {HANG_STEP}:
+                {HANGS[hang]}
+            return 0.0
+    return Hangs()
+''')
+    case = Case(mode='nde', window=(0.0, 4.0), amplitude=0.5, controller=str(path))
+    target = None
+    options = {}
+    if backend == 'udp':
+        from test_udp_backend import _TargetProcess
+        target = _TargetProcess()
+        options = {'table_backend': 'udp', 'target': target.address}
+    try:
+        outcome = run_graph(case, tmp_path / 'run', clock='wall', launch=launch, **options)
+    finally:
+        if target is not None:
+            target.stop()
+    s = outcome.summary
+    bag = outcome.out_dir / 'bag'
+    if ended_by_a_stall(s, bag, fault_steps=(HANG_STEP, float('inf'))):
+        return                          # a stall of the machine tripped the watchdog before the controller hung
+    assert s['status'] == 'aborted' and s['exit_code'] == 5, s
+    assert 'watchdog: no answer from' in s['reason'] and 'consecutive steps' in s['reason'], s['reason']
+    trip = int(s['steps'])
+    assert HANG_STEP < trip <= HANG_STEP + 1 + case.safety.watchdog_steps, (trip, s['reason'])
+    assert_ramped_bag(bag, trip, complete=('/table/state',))
+    run = read_run(bag)
+    assert np.count_nonzero(run.topics['/table/state'].fields['interlocked']) == RAMP_STEPS
+    assert run.topics['/controller/command'].steps.size >= HANG_STEP      # every answer before it hung
+
+
 @pytest.mark.graph
 def test_a_plugins_initial_command_is_step_0s_in_the_graph_as_offline(tmp_path: Path) -> None:
     path = tmp_path / 'first.py'

@@ -13,7 +13,6 @@ from discrete_time.resampling import resample_poly
 
 pytestmark = pytest.mark.unit
 
-RNG = np.random.default_rng(20)
 # the table and the table carrying the paper's SDOF (Eq. 1, 13), as transfer functions G0d(s)
 TABLE = ([313380.0], [200.0, 19800.0, 313380.0])
 MOUNTED = ([313380.0 * 200.0, 313380.0 * 54.54, 313380.0 * 37180.0],
@@ -24,9 +23,14 @@ MOUNTED = ([313380.0 * 200.0, 313380.0 * 54.54, 313380.0 * 37180.0],
 @pytest.mark.parametrize('n,scale', [(1, 0.1), (2, 1.0), (4, 3.0), (7, 10.0), (5, 300.0)],
                          ids=lambda v: str(v))
 def test_expm_equals_scipy(n: int, scale: float) -> None:
-    a = RNG.standard_normal((n, n)) * scale / np.sqrt(n)
+    """Normwise, within 1e-12 per unit of ||A||_1: the forward error of scaling and squaring grows with the norm
+    (Higham 2005), so two implementations that round differently differ by that much - up to 535 eps ||A||_1 over
+    1000 draws of each case. Elementwise at 1e-12 the scale-300 case failed 123 draws of 300, and which draw a run
+    got depended on the tests a worker had run before (one shared generator): each case has its own draw now."""
+    a = np.random.default_rng([20, n]).standard_normal((n, n)) * scale / np.sqrt(n)
     reference = linalg.expm(a)
-    np.testing.assert_allclose(expm(a), reference, rtol=1e-12, atol=1e-14 * np.max(np.abs(reference)))
+    difference = np.linalg.norm(expm(a) - reference, 1) / np.linalg.norm(reference, 1)
+    assert difference <= 1e-12 * max(1.0, np.linalg.norm(a, 1)), difference
 
 
 def test_expm_of_a_rotation_and_of_zero() -> None:
@@ -86,7 +90,7 @@ def test_butter_refuses_bad_designs(args, match: str) -> None:
 @pytest.mark.parametrize('up,down', [(10, 1), (5, 1), (20, 1), (1, 2), (3, 2), (2, 3), (4, 4)],
                          ids=lambda v: str(v))
 def test_resample_poly_equals_scipy(n: int, up: int, down: int) -> None:
-    x = RNG.standard_normal(n)
+    x = np.random.default_rng(20).standard_normal(n)
     mine, theirs = resample_poly(x, up, down), signal.resample_poly(x, up, down)
     assert mine.shape == theirs.shape
     np.testing.assert_allclose(mine, theirs, rtol=0.0, atol=1e-14 * np.max(np.abs(theirs)))
@@ -121,7 +125,7 @@ def test_bilinear_equals_scipy() -> None:
 def test_lfilter_and_its_steady_state_equal_scipy(design: str) -> None:
     b, a = signal.bilinear(*GROUND, fs=1000.0) if design == 'ground' else signal.butter(2, (1.0, 20.0), 'bandpass',
                                                                                          fs=1000.0)
-    x = RNG.standard_normal(5000)
+    x = np.random.default_rng(20).standard_normal(5000)
     np.testing.assert_allclose(lfilter(b, a, x)[0], signal.lfilter(b, a, x), rtol=1e-12, atol=1e-14)
     zi = signal.lfilter_zi(b, a)
     np.testing.assert_allclose(lfilter_zi(b, a), zi, rtol=1e-12, atol=1e-14)
@@ -135,7 +139,7 @@ def test_lfilter_and_its_steady_state_equal_scipy(design: str) -> None:
                          ids=['highpass-1-section', 'bandpass-4-sections'])
 def test_sosfiltfilt_equals_scipy(order: int, band, btype: str) -> None:
     sos = signal.butter(order, band, btype, fs=1000.0, output='sos')
-    x = np.cumsum(RNG.standard_normal(8000)) * 1e-3
+    x = np.cumsum(np.random.default_rng(20).standard_normal(8000)) * 1e-3
     np.testing.assert_allclose(sosfiltfilt(sos, x), signal.sosfiltfilt(sos, x), rtol=0.0,
                                atol=1e-13 * np.max(np.abs(x)))
 

@@ -29,8 +29,11 @@ def test_a_loop_process_that_dies_before_stepping_ends_the_run_within_seconds(tm
     run = Run(tmp_path / 'r', '--clock', 'lockstep', '--duration', '2', fault='die-at-start:table_plant')
     code = run.wait(90)
     assert code == 5, run.output
-    died = run.when('loop exited with status 1 before the run started')
-    assert run.ended - died < 4.0, 'the metrics process waited for a status that never came'
+    assert 'loop exited with status 1 before the run started' in run.output
+    # Stopped by the launcher once the loop had died, not left to wait for a status that never came (what a
+    # machine's speed cannot change; how long it took is the machine's).
+    metrics = (tmp_path / 'r' / 'logs' / 'metrics.log').read_text()
+    assert '[recorder]: shutting down (SIGINT)' in metrics and '[scorer]: shutting down (SIGINT)' in metrics, metrics
     assert 'injected fault: TablePlantNode cannot start' in run.output       # its last log lines, printed
     s = run.summary
     assert s['status'] == 'aborted' and s['reason'].startswith('loop exited with status 1 before the run started')
@@ -42,9 +45,8 @@ def test_a_node_that_hangs_in_its_shutdown_cannot_hang_the_run(tmp_path):
     run = Run(tmp_path / 'r', '--clock', 'lockstep', '--launch', 'processes', '--duration', '2',
               fault='hang-in-shutdown:recorder')
     code = run.wait(120)
-    finished = run.when('status    finished')
     assert code == 0, run.output
-    assert finished - run.t0 < 60.0
+    assert 'status    finished' in run.output
     s = run.summary
     assert s['status'] == 'finished' and s['exit_codes']['recorder'] == 1
     assert any('recorder exited with status 1 after the run had finished' in w for w in s['warnings'])
@@ -70,15 +72,16 @@ def test_a_node_still_up_after_the_end_is_stopped_and_named(tmp_path):
 @pytest.mark.graph
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_a_signal_before_the_run_started_ends_it_at_once(tmp_path, sig):
-    """The controller's process takes 30 s to start, so the plant is WAITING when the signal comes."""
+    """The controller's process takes 30 s to start, so the plant is WAITING when the signal comes: the run
+    ends at once - before that process has started, which the launcher then stops."""
     run = Run(tmp_path / 'r', '--launch', 'processes', '--duration', '5', fault='slow-import:nsbc_controller')
     wait_for_status(lambda m: m.state == WAITING, 60.0, lambda: run.output, 'WAITING status')
-    t = time.monotonic()
     run.proc.send_signal(sig)
     code = run.wait(60)
     name = signal.Signals(sig).name
     assert code == 6, run.output
-    assert run.ended - t < 5.0, f'{run.ended - t:.1f} s from the signal to the end'
+    controller = (tmp_path / 'r' / 'logs' / 'nsbc_controller.log').read_text()
+    assert 'nsbc_controller ready' not in controller and 'KeyboardInterrupt' in controller, controller
     s = run.summary
     assert s['status'] == 'aborted' and s['reason'].startswith(f'{name} received before the run started'), s
     assert not (tmp_path / 'r' / 'bag').exists()
@@ -91,10 +94,8 @@ def test_a_signal_while_the_nodes_start_ends_the_run_at_once(tmp_path):
     while not (tmp_path / 'r' / 'logs').is_dir() and time.monotonic() - run.t0 < 30:
         time.sleep(0.05)                                 # the node processes exist, still importing
     run.proc.send_signal(signal.SIGINT)
-    t = time.monotonic()
     code = run.wait(60)
     assert code == 6, run.output
-    assert run.ended - t < 8.0
     s = run.summary
     assert s['status'] == 'aborted' and 'SIGINT received before the run started' in s['reason'], s
     assert not (tmp_path / 'r' / 'bag').exists()

@@ -20,15 +20,16 @@ from ground_motion.parameters import declare_reference
 from nsbc_controller import registry
 from nsbc_controller.contract import CONTEXT_MODES, ControllerModel, make_context
 from nsbc_controller.controller import PlaybackController, SignalBasedController
+from nsbc_controller.controller_process import ControllerProcess
 from nsbc_controller.errors import ControllerRuntimeError
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.settings import ControllerSettings
 from shake_table_graph.answering import answer_table_states
-from shake_table_graph.intra import StepPublisher
+from shake_table_graph.intra import StepPublisher, add_answer_source, delivered_in_process
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
-from shake_table_graph.topics import COMMAND_TOPIC, FAULT_TOPIC, SIGNALS_TOPIC
+from shake_table_graph.topics import COMMAND_TOPIC, FAULT_TOPIC, SIGNALS_TOPIC, STATE_TOPIC
 from shake_table_graph.wire import CONTROLLER_COMMAND
 from shake_table_msgs.msg import ControllerCommand, ControllerSignals, NodeFault
 
@@ -62,6 +63,8 @@ class NSBCControllerNode(Node):
                        choices=CONTEXT_MODES)
         params = declare(self, 'controller_params', '{}', 'the params of a controller of the contract, a JSON '
                          'object (--controller-param NAME=VALUE)')
+        #: a controller of the user's composed with the plant answers from a process of its own
+        self.process: ControllerProcess | None = None
         if playback:
             self.controller = PlaybackController(np.load(playback))
             name = f'playback {playback}'
@@ -70,12 +73,17 @@ class NSBCControllerNode(Node):
             if registry.is_builtin(kind):
                 self.controller = SignalBasedController(reference.acceleration, lin, settings)
             else:
-                context = make_context(reference.acceleration, dt, ControllerModel(
+                context_args = (reference.acceleration, dt, ControllerModel(
                     tuple(float(v) for v in lin.num_s), tuple(float(v) for v in lin.den_s), settings.model_delay),
                     mode, json.loads(params), settings.highpass_hz)
-                self.controller = registry.make(kind, context)
+                if delivered_in_process(STATE_TOPIC, self.get_name()):
+                    # The state arrives in the plant's thread: the user's code must not run there (a slow or
+                    # stuck controller would stop the tick and the ramp). nsbc_controller.controller_process.
+                    self.controller = self.process = ControllerProcess(kind, context_args)
+                else:
+                    self.controller = registry.make(kind, make_context(*context_args))
             name = reference.name
-        ff = np.asarray(self.controller.feedforward)
+        ff = np.asarray(getattr(self.controller, 'feedforward', ()))
         peak = float(np.max(np.abs(ff))) if ff.size else 0.0
         if peak > command_limit:
             raise ValueError(f'pre-flight: the prepared command of {name} peaks at {peak * 1e3:.1f} mm, beyond '
@@ -89,7 +97,13 @@ class NSBCControllerNode(Node):
         self.signals_pub = self.create_publisher(ControllerSignals, SIGNALS_TOPIC, latched_qos())
         self._signals_sent = False
         self._kind = kind if not playback else 'playback'
-        self.run = answer_table_states(self, self.pub, self._on_state, 2, 'table_plant, recorder')
+        self._answered = -1                   # the newest state answered (published)
+        if self.process is not None:
+            add_answer_source(self)
+            self.create_timer(0.01, self.take)    # after the run too, when the plant's loop no longer takes them
+        self.run = answer_table_states(self, self.pub, self._on_state if self.process is None else self._hand_over,
+                                       2, 'table_plant, recorder',
+                                       answered=(lambda: self._answered) if self.process is not None else None)
         what = kind.upper() if registry.is_builtin(kind) else f'controller {kind}'
         self.get_logger().info(f'nsbc_controller ready: {what}, {name}, {self.controller.steps} steps prepared'
                                + (f', peak feed-forward {peak * 1e3:.1f} mm' if ff.size else ''))
@@ -110,11 +124,39 @@ class NSBCControllerNode(Node):
             return
         self._next = k + 1
         self._last_acc = msg.acceleration
+        self._publish(k, parts)
+
+    def _publish(self, k: int, parts) -> None:
         if not self._signals_sent:            # the names of the diagnostics, before the first answer carrying them
             self._send_signals()
         # stamped now, the answer time: with the state's stamp it gives the hop latency
         self.pub.publish(self._write(self.run.tag, k, parts.command, parts.feedforward, parts.feedback,
                                      parts.next_feedforward, sequence=parts.diagnostics))
+        self._answered = k
+
+    # -- a controller in a process of its own (shake_table_graph.intra.AnswerSource) -------------------------
+    def _hand_over(self, msg) -> None:
+        """Hand one table state to the controller's process; its answer is published by :meth:`take`."""
+        k = msg.step
+        if k < self._next or self._failed:
+            return
+        self._next = k + 1
+        self.process.send(k, msg.acceleration, msg.displacement, msg.command, msg.disturbance)
+
+    def fileno(self) -> int:
+        """The controller process's answer pipe (-1 once it has ended or failed)."""
+        return self.process.fileno() if not self._failed else -1
+
+    def take(self, readable: bool = False) -> None:
+        """Publish the answers the controller's process has made; report its failure."""
+        process = self.process
+        if self._failed:
+            return
+        for k, parts in process.poll(readable):
+            self._publish(k, parts)
+        if process.failure is not None:
+            step, reason = process.failure
+            self._fault(step, reason)
 
     def _send_signals(self) -> None:
         """Publish the names of the controller's diagnostics (``ControllerSignals``, latched), once they are known."""
@@ -132,7 +174,7 @@ class NSBCControllerNode(Node):
         self.fault_pub.publish(NodeFault(run=self.run.tag, node=self.get_name(), step=step, reason=reason))
 
     def destroy_node(self) -> None:
-        close = getattr(self.controller, 'close', None)
+        close = getattr(self.controller, 'close', None)     # a controller's process: stopped, or killed
         if close is not None:
             close()
         super().destroy_node()

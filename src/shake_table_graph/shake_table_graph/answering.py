@@ -31,7 +31,7 @@ END_WAIT_S = 1.0
 
 
 def answer_table_states(node: Node, publisher: Publisher | StepPublisher, on_state: Callable[[object], None],
-                        subscribers: int, receivers: str) -> RunBinding:
+                        subscribers: int, receivers: str, answered: Callable[[], int] | None = None) -> RunBinding:
     """Set up steps 1-3 on ``node`` (which gets ``done`` and ``exit_code`` attributes).
 
     Parameters
@@ -47,6 +47,9 @@ def answer_table_states(node: Node, publisher: Publisher | StepPublisher, on_sta
         Default of the ``answer_subscribers`` parameter: how many subscribers the answers need.
     receivers : str
         Who they are, for the parameter's description.
+    answered : callable, optional
+        The newest step whose answer has been published, where that is not the newest state ``on_state`` took (a
+        controller answering from a process of its own): the end waits for it.
 
     Returns
     -------
@@ -62,7 +65,8 @@ def answer_table_states(node: Node, publisher: Publisher | StepPublisher, on_sta
     end = {'step': None, 'answered': -1, 'deadline': 0.0, 'timer': None}
 
     def finish_when_answered() -> None:
-        if end['answered'] + 1 >= end['step'] or time.monotonic() > end['deadline']:
+        last = end['answered'] if answered is None else answered()
+        if last + 1 >= end['step'] or time.monotonic() > end['deadline']:
             end['timer'].cancel()
             finish_when_acked(node, [publisher])
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
+from typing import Protocol
 
 from rclpy.node import Node
 from rclpy.publisher import Publisher
@@ -35,6 +36,19 @@ _composed: set[str] = set()                       # the loop's nodes composed in
 _loop_only = False                                # ... and no other node
 _callbacks: dict[str, list[Callable[[bytes], None]]] = {}
 _publishers: dict[str, int] = {}
+_sources: list[AnswerSource] = []
+
+
+class AnswerSource(Protocol):
+    """Answers made outside the plant's thread for a node of this process (a controller of the user's in a
+    process of its own, ``nsbc_controller.controller_process``): the plant's clock loop takes them between its
+    ticks, so that they are in before the tick that needs them, and waits on :meth:`fileno` with ``select``."""
+
+    def fileno(self) -> int:
+        """A descriptor that becomes readable when answers arrive; -1 when there is none any more."""
+
+    def take(self, readable: bool = False) -> None:
+        """Publish the answers that have arrived (cheap when none has); ``readable``: ``select`` said so."""
 
 
 @contextmanager
@@ -57,6 +71,7 @@ def composed(names: Iterable[str]) -> Iterator[None]:
         _loop_only = False
         _callbacks.clear()
         _publishers.clear()
+        _sources.clear()
 
 
 def _local(topic: str, node_name: str) -> bool:
@@ -114,6 +129,22 @@ def in_process(subscription) -> bool:
     """Whether ``subscription`` (of :func:`subscribe_step`) is served in the process: its messages arrive inside
     their publisher's call, not through the executor."""
     return isinstance(subscription, _LocalSubscription)
+
+
+def delivered_in_process(topic: str, node_name: str) -> bool:
+    """Whether ``node_name`` takes ``topic`` inside its publisher's call (so, for the state, in the plant's
+    thread)."""
+    return _local(topic, node_name)
+
+
+def add_answer_source(source: AnswerSource) -> None:
+    """Have the plant's clock loop take ``source``'s answers (:class:`AnswerSource`)."""
+    _sources.append(source)
+
+
+def answer_sources() -> list[AnswerSource]:
+    """The answer sources of this process (the list itself: the plant reads it once)."""
+    return _sources
 
 
 def loop_only() -> bool:

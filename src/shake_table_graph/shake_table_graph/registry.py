@@ -47,14 +47,11 @@ BY_NAME = {spec.name: spec for spec in NODES}
 #: The nodes of every run (without the optional ones).
 RUN_NODES = tuple(spec.name for spec in NODES if not spec.optional)
 #: ``--launch grouped``: the 1 kHz loop in one process, the metrics nodes in another (created in this order;
-#: a group takes the priority of its first node). ``live`` runs only with ``shake-table run --live``.
+#: a group takes the priority of its first node). ``live`` runs only with ``shake-table run --live``. A controller
+#: of the user's answers from a process of its own, started by the controller node
+#: (``nsbc_controller.controller_process``): its code never runs in the plant's thread.
 GROUPS = {'loop': ('table_plant', 'nsbc_controller', 'numerical_structure'),
           'metrics': ('recorder', 'scorer', 'live')}
-#: ``--launch grouped`` with a controller of the user's (a plug-in): it runs in a process of its own, so that its
-#: code never runs in the plant's thread - a slow or stuck controller is then late answers, stood in for and
-#: ended by the watchdog with the ramp, as for any peer, instead of a plant that cannot tick.
-PLUGIN_GROUPS = {'loop': ('table_plant', 'numerical_structure'), 'controller': ('nsbc_controller',),
-                 'metrics': ('recorder', 'scorer', 'live')}
 
 
 #: The nodes a run may leave to the user to start (``shake-table run --external``), on this machine or another:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from metrics.bag import estimate_bag_bytes
-from nsbc_controller.registry import is_builtin, is_external
+from nsbc_controller.registry import is_external
 from shake_table_experiment.case import Case
 from shake_table_experiment.choices import DT
 from shake_table_experiment.domain import DomainLock
@@ -185,8 +185,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
                   f'          {start_command(name, params_file)}', file=sys.stderr, flush=True)
         if launch in ('processes', 'grouped'):
             supervision = _run_processes(nodes, params_file, progress, run_id, peer_timeout, realtime,
-                                         grouped=launch == 'grouped', live=live, live_host=live_host,
-                                         plugin=not is_builtin(case.controller) and not own_controller_node)
+                                         grouped=launch == 'grouped', live=live, live_host=live_host)
         else:
             t0 = os.times()
             supervision = _run_composed(nodes, params_file, progress, run_id)
@@ -345,9 +344,9 @@ def _wait_for_live_view(port: int, host: str, proc: subprocess.Popen, timeout: f
 
 
 def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, peer_timeout: float,
-                   realtime: bool = True, grouped: bool = False, live: int | None = None, plugin: bool = False,
+                   realtime: bool = True, grouped: bool = False, live: int | None = None,
                    live_host: str = '127.0.0.1'):
-    from shake_table_graph.registry import GROUPS, PLUGIN_GROUPS
+    from shake_table_graph.registry import GROUPS
     from shake_table_launch.supervisor import Supervisor
     from shake_table_graph.runtime import Runtime
     procs = {}
@@ -355,7 +354,7 @@ def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, p
     logs, log_paths = {}, {}
     if grouped:
         jobs = [(group, [sys.executable, '-m', 'shake_table_graph.compose', *[n for n in members if n in nodes]],
-                 spec(members[0]).nice) for group, members in (PLUGIN_GROUPS if plugin else GROUPS).items()
+                 spec(members[0]).nice) for group, members in GROUPS.items()
                 if any(n in nodes for n in members)]
     else:
         # The live view first: alone, it subscribes once the run is running, so it must be up by then or it

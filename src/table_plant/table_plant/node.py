@@ -20,6 +20,7 @@ during the run), 7 the table target broke the protocol or reported a fault.
 
 from __future__ import annotations
 
+import select
 import sys
 import time
 
@@ -30,7 +31,8 @@ from numerical_structure.model_file import read_structure_model
 from numerical_structure.sdof import SDOFStructure, StructureParameters
 from numerical_structure.node import (declare_storey_every, declare_structure, declare_structure_model,
                                       fill_storeys)
-from shake_table_graph.intra import StepPublisher, in_process, local_subscriptions, loop_only, subscribe_step
+from shake_table_graph.intra import (StepPublisher, answer_sources, in_process, local_subscriptions, loop_only,
+                                    subscribe_step)
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked, run_node, spin_for
@@ -75,6 +77,9 @@ NAMES_WAIT_S = 2.0
 #: SERVICE_PERIOD seconds all the same (the interlock timers run at 20-50 ms, the peers report every 20 ms).
 SERVICE_PERIOD = 0.01
 SERVICE_EVENTS = 16
+#: With answers from outside the plant's thread (``shake_table_graph.intra.AnswerSource``) and an executor that
+#: has per-step work (``--launch composed``), how often the loop looks at the sources while it waits [s].
+SOURCE_POLL_S = 0.0002
 
 
 class TablePlantNode(Node):
@@ -467,6 +472,9 @@ class TablePlantNode(Node):
         # The answers come inside the state's publish and the executor has no per-step work (grouped launch)
         quiet_executor = loop_only() and in_process(self.cmd_sub) and (self.dist_sub is None
                                                                        or in_process(self.dist_sub))
+        # Answers made outside this thread (a controller of the user's in a process of its own): taken before
+        # each look at the clock, and waited for with select where the loop would sleep.
+        sources = answer_sources()
         iterations = 0
         serviced = clock()
         while not self.done:
@@ -477,12 +485,16 @@ class TablePlantNode(Node):
             if stop and self._on_signal(stop):
                 break
             if loop.active:
+                for source in sources:
+                    source.take()
                 now = clock()
                 if loop.due(now):
                     if wall and loop.state is running and not loop.answers_in():
                         drain = 0
                         while not loop.answers_in() and drain < 8:
                             executor.spin_once(timeout_sec=0.0)
+                            for source in sources:
+                                source.take()
                             drain += 1
                     now = clock()
                     record = loop.tick(now)
@@ -505,10 +517,19 @@ class TablePlantNode(Node):
                     # The answers come inside the state's publish (shake_table_graph.intra); what the executor has
                     # (progress reports, timers: ~100 events a second) waits to the deadline. A sleep costs 12 us of
                     # CPU, an idle spin_for 55.
-                    time.sleep(loop.wait_time(now))
+                    if sources:
+                        self._wait_for_sources(sources, loop.wait_time(now))
+                    else:
+                        time.sleep(loop.wait_time(now))
                     executor.spin_once(timeout_sec=0.0)
                 elif loop.quiet_until_tick(now):   # every event until the deadline in one call into the executor
                     spin_for(executor, loop.wait_time(now))
+                elif sources and quiet_executor:   # the source's answer wakes the loop; the executor within 1 ms
+                    self._wait_for_sources(sources, min(loop.wait_time(now), 0.001))
+                    executor.spin_once(timeout_sec=0.0)
+                elif sources:                      # the executor has per-step work: back at each event, and
+                    # to the sources every SOURCE_POLL_S (they are taken at the top of the loop)
+                    executor.spin_once(timeout_sec=min(loop.wait_time(now), SOURCE_POLL_S))
                 else:                              # the next answer may make the tick due: back at each event
                     executor.spin_once(timeout_sec=loop.wait_time(now))
                 serviced = now                     # the executor had its turn
@@ -517,6 +538,18 @@ class TablePlantNode(Node):
                 executor.spin_once(timeout_sec=0.01)
         self.get_logger().info(f'clock loop: {spins} spins for {loop.k} steps, '
                                f'{time.process_time() - cpu0:.2f} s CPU')
+
+    @staticmethod
+    def _wait_for_sources(sources, timeout: float) -> None:
+        """Wait up to ``timeout`` s for an answer source's descriptor to become readable, and take its answers."""
+        fds = [fd for fd in (source.fileno() for source in sources) if fd >= 0]
+        if not fds:
+            time.sleep(timeout)
+            return
+        readable, _, _ = select.select(fds, [], [], timeout)
+        for source in sources:
+            if source.fileno() in readable:
+                source.take(readable=True)
 
     def _on_signal(self, stop) -> bool:
         """SIGINT/SIGTERM: the interlock during the run, the end of a run that has not started; True to stop the
