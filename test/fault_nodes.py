@@ -442,7 +442,7 @@ def assert_ramped_bag(bag, trip_step: int, complete=('/table/state', '/controlle
 #: The reasons a stall of the machine ends a wall-clock run with (exit 5): the answer watchdog, naming the node it
 #: waited for, or a progress peer's silence, naming the peer (table_plant.loop). A 300 ms stop of a VM is a real
 #: fault and the watchdog is right to trip on it; a wall-clock test accepts it and checks that it was handled.
-STALL_REASON = re.compile(r'watchdog: no answer from (?P<answer>udp target|\S+)(?: [\d.]+:\d+)? '   # the target's address
+STALL_REASON = re.compile(r'watchdog: no answer from (?P<answer>udp target|controller \S+|\S+)(?: [\d.]+:\d+)? '   # the target's address
                           r'for \d+ consecutive steps|(?P<peer>recorder|scorer) silent for [\d.]+ s')
 #: The nodes a stall's reason may name.
 STALL_NODES = frozenset(spec.name for spec in NODES) | {'recorder', 'scorer', 'udp target'}
@@ -458,7 +458,11 @@ RETURN_REASON = re.compile(r'command_rate limit: .* at step (?P<step>\d+)')
 def stalled_node(reason: str | None) -> str | None:
     """The node that the reason of a run ended by a stall of the machine names (:data:`STALL_REASON`), else None."""
     found = STALL_REASON.search(reason or '')
-    return None if found is None else (found.group('answer') or found.group('peer'))
+    if found is None:
+        return None
+    node = found.group('answer') or found.group('peer')
+    # a controller of the user's is named by its file, entry point or node (registry.answering_name)
+    return CONTROLLER_NODE if node.startswith('controller ') else node
 
 
 def returned_from_a_stall(summary: dict, bag: Path) -> bool:

@@ -65,9 +65,9 @@ def test_the_answers_from_the_process_equal_those_made_in_this_one() -> None:
                 continue
             process.send(k, acc, disp, cmd, dist)
             got.extend(_answers(process))
-        assert [k for k, _ in got] == [k for k, *_ in states if k != 700]
+        assert [k for k, *_ in got] == [k for k, *_ in states if k != 700]
         last_acc = 0.0
-        for (k, acc, disp, cmd, dist), (answered, parts) in zip([s for s in states if s[0] != 700], got):
+        for (k, acc, disp, cmd, dist), (answered, parts, _) in zip([s for s in states if s[0] != 700], got):
             if k == 701:
                 local.update(700, last_acc)
             assert parts == local.update(k, acc, disp, cmd, dist), k
@@ -101,7 +101,7 @@ def make_controller(context):
         while process.failure is None and time.monotonic() < deadline:
             select.select([process.fileno()], [], [], 0.05)
             got.extend(process.poll(readable=True))
-        assert [k for k, _ in got] == [0, 1, 2]
+        assert [k for k, *_ in got] == [0, 1, 2]
         step, reason = process.failure
         assert step == 3 and 'at step 3' in reason and 'controller.py' in reason, process.failure
     finally:
@@ -164,6 +164,6 @@ def test_the_process_ignores_the_terminals_signals(tmp_path: Path) -> None:
         os.kill(process._proc.pid, signal.SIGINT)
         os.kill(process._proc.pid, signal.SIGTERM)
         process.send(0, 0.0, 0.0, 0.0, 0.0)
-        assert [k for k, _ in _answers(process)] == [0]
+        assert [k for k, *_ in _answers(process)] == [0]
     finally:
         process.close()

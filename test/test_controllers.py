@@ -163,7 +163,8 @@ def test_a_controller_that_fails_mid_run_trips_the_interlock_with_its_reason(tmp
     path = _write(tmp_path, 'fails.py', HOLD.format(value=value))
     result = simulate(Case(window=(0.0, 3.0), mode='nde', controller=path))
     assert result.status == 'aborted' and result.exit_code == 5
-    assert 'nsbc_controller failed at step 1500' in result.reason and reason in result.reason, result.reason
+    assert 'controller fails.py failed at step 1500' in result.reason and reason in result.reason, result.reason
+    assert 'nsbc_controller' not in result.reason          # it is not the built-in's node
     assert path in result.reason
     assert result.steps == 1501 and result.ramp_displacement.size > 0      # the ramp to neutral follows
 

@@ -52,7 +52,8 @@ def make_controller(context):
                         clock='lockstep', launch='grouped')
     s = outcome.summary
     assert s['status'] == 'aborted' and s['exit_code'] == 5, s
-    assert 'nsbc_controller failed at step 1500' in s['reason'] and str(path) in s['reason'], s['reason']
+    assert 'controller fails.py failed at step 1500' in s['reason'] and str(path) in s['reason'], s['reason']
+    assert 'nsbc_controller' not in s['reason'], s['reason']
     run = read_run(outcome.out_dir / 'bag')
     assert run.topics['/controller/command'].steps.size == 1500          # every answer up to the fault
     assert run.topics['/table/state'].steps.size >= 1501
@@ -226,7 +227,7 @@ def make_controller(context):
                         clock='wall', launch='grouped')
     s = outcome.summary
     assert s['status'] == 'aborted' and s['exit_code'] == 5, s
-    assert 'nsbc_controller' in s['reason'] and 'consecutive' in s['reason'], s['reason']
+    assert 'watchdog: no answer from controller slow.py for' in s['reason'] and 'consecutive' in s['reason'], s['reason']
     run = read_run(outcome.out_dir / 'bag')
     assert run.topics['/table/state'].steps.size > 0
 
@@ -278,7 +279,8 @@ def make_controller(context):
     if ended_by_a_stall(s, bag, fault_steps=(HANG_STEP, float('inf'))):
         return                          # a stall of the machine tripped the watchdog before the controller hung
     assert s['status'] == 'aborted' and s['exit_code'] == 5, s
-    assert 'watchdog: no answer from' in s['reason'] and 'consecutive steps' in s['reason'], s['reason']
+    assert 'watchdog: no answer from controller hangs.py for' in s['reason'], s['reason']
+    assert 'nsbc_controller' not in s['reason'] and 'consecutive steps' in s['reason'], s['reason']
     trip = int(s['steps'])
     assert HANG_STEP < trip <= HANG_STEP + 1 + case.safety.watchdog_steps, (trip, s['reason'])
     assert_ramped_bag(bag, trip, complete=('/table/state',))

@@ -34,8 +34,9 @@ def test_a_node_started_by_the_printed_command_gives_the_plain_runs_numbers(tmp_
     s = finish(run, out, [proc])
     assert s['_exit'] == 0 and s['status'] == 'finished', s['_output']
     assert proc.returncode == 0, (tmp_path / 'node.log').read_text()
-    assert s['external_nodes'] == [node]
-    assert f'external  {node}: started by hand' in s['_output']
+    label = f'{given} /{node}'                  # named by its own node name, as the graph told it
+    assert s['external_nodes'] == [label]
+    assert f'external  {label}: started by hand' in s['_output']
     assert s['lost_messages'] == 0 and s['steps'] == plain_lockstep_run['steps'] == 2000
     for key in ('S_t', 'S_f'):
         assert abs(s[key] - plain_lockstep_run[key]) < 1e-9, (key, s[key], plain_lockstep_run[key])

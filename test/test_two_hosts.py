@@ -84,7 +84,7 @@ def test_the_structure_and_an_external_controller_on_another_host(tmp_path, two_
              external_controller(out, _on(two_hosts, 'a', 'static-peers'))]
     s = finish(run, out, nodes)
     assert s['_exit'] == 0 and s['status'] == 'finished', s['_output']
-    assert s['external_nodes'] == ['numerical_structure', 'nsbc_controller']
+    assert s['external_nodes'] == ['structure /numerical_structure', 'controller /external_controller']
     offline = _offline(str(EXAMPLE_PLUGIN))
     for key in ('S_t', 'S_f'):
         assert abs(s[key] - offline[key]) < 1e-9, (key, s[key], offline[key])

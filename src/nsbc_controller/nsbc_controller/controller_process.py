@@ -49,9 +49,13 @@ READY_S = 60.0
 #: How long the child has to stop (its controller's ``close()``) before it is killed [s].
 STOP_S = 0.5
 
-_HEAD = struct.Struct('<qqq')        # states written, answers written, control messages written
+#: The counters at the head of the mapping, read and written as whole aligned 8-byte words through a memoryview
+#: (``struct.pack_into`` writes byte by byte: a reader saw a count half written, went back by thousands of
+#: answers and published them again): states written (by the loop), answers and control messages (by the child).
+_STATES, _ANSWERS, _MESSAGES = 0, 1, 2
 _STATE = struct.Struct('<q4d')       # step, acceleration, displacement, command, disturbance
-_ANSWER = struct.Struct(f'<q6dq{MAX_DIAGNOSTICS}d')   # step, the six parts, the number of diagnostics, diagnostics
+# step, when it was answered (wall ns), the six parts, the number of diagnostics, the diagnostics
+_ANSWER = struct.Struct(f'<qq6dq{MAX_DIAGNOSTICS}d')
 _STATES_AT = 64
 _ANSWERS_AT = _STATES_AT + SLOTS * _STATE.size
 _SIZE = _ANSWERS_AT + SLOTS * _ANSWER.size
@@ -89,6 +93,7 @@ class ControllerProcess:
         try:
             os.ftruncate(fd, _SIZE)
             self._mem = mmap.mmap(fd, _SIZE)
+            self._head = memoryview(self._mem).cast('B').cast('q')[:3]
             state_r, self._state_w = os.pipe()
             self._answer_r, answer_w = os.pipe()
             os.set_blocking(self._state_w, False)        # a stuck child never blocks the loop
@@ -142,14 +147,15 @@ class ControllerProcess:
         _STATE.pack_into(self._mem, _STATES_AT + (i % SLOTS) * _STATE.size, step, acceleration, displacement,
                          command, disturbance)
         self._sent = i + 1
-        struct.pack_into('<q', self._mem, 0, i + 1)
+        self._head[_STATES] = i + 1
         try:
             os.write(self._state_w, b's')
         except (BlockingIOError, BrokenPipeError):
             pass                              # the child is behind (it reads the counter) or gone (poll says)
 
-    def poll(self, readable: bool = False) -> list[tuple[int, CommandParts]]:
-        """The answers that have arrived since the last call, oldest first, as ``(step, parts)``.
+    def poll(self, readable: bool = False) -> list[tuple[int, CommandParts, int]]:
+        """The answers that have arrived since the last call, oldest first, as ``(step, parts, stamp_ns)`` (the wall
+        time the child answered at: the answer's ``header.stamp``, so that the hop it reports is the answer's).
 
         Cheap when nothing has arrived (one read of the shared counters). ``readable``: ``select`` found the pipe
         readable - the child may have ended, which only the pipe tells. A failure of the controller (or the end of
@@ -157,8 +163,9 @@ class ControllerProcess:
         """
         if self._closed:
             return []
-        _, answers, messages = _HEAD.unpack_from(self._mem, 0)
-        if answers == self._taken and messages == self._messages and not readable:
+        head = self._head
+        answers, messages = head[_ANSWERS], head[_MESSAGES]
+        if answers <= self._taken and messages == self._messages and not readable:
             return []
         for message in self._read_messages():
             if 'names' in message:
@@ -168,12 +175,12 @@ class ControllerProcess:
         self._messages = messages
         out = []
         mem = self._mem
-        for i in range(self._taken, answers):
+        for i in range(max(self._taken, answers - SLOTS), answers):   # (a ring overrun has lost the oldest)
             values = _ANSWER.unpack_from(mem, _ANSWERS_AT + (i % SLOTS) * _ANSWER.size)
-            n = values[7]
-            out.append((values[0], CommandParts(values[1], values[2], values[3], values[4], values[5], values[6],
-                                                values[8:8 + n])))
-        self._taken = answers
+            n = values[8]
+            out.append((values[0], CommandParts(values[2], values[3], values[4], values[5], values[6], values[7],
+                                                values[9:9 + n]), values[1]))
+        self._taken = max(self._taken, answers)
         if self._eof and self.failure is None:
             code = self._proc.wait(timeout=STOP_S) if self._proc.poll() is None else self._proc.returncode
             self.failure = (self._taken, f'controller {self.name}: its process ended (exit {code}) during the run')
@@ -226,20 +233,21 @@ class ControllerProcess:
             self._proc.wait(timeout=5.0)
         for fd in (self._state_w, self._answer_r):
             os.close(fd)
+        self._head.release()
         self._mem.close()
 
 
 # -- the child ------------------------------------------------------------------------------------------
-def _send(fd: int, message: dict, mem: mmap.mmap | None = None) -> None:
-    """A control message up the pipe (one write), then - with ``mem`` - the count of messages bumped, so that
+def _send(fd: int, message: dict, head: memoryview | None = None) -> None:
+    """A control message up the pipe (one write), then - with ``head`` - the count of messages bumped, so that
     the parent's cheap check sees it."""
     for key in ('error', 'fault'):
         if key in message and len(message[key]) > _MESSAGE_MAX:
             message[key] = message[key][:_MESSAGE_MAX] + ' ...'
     data = json.dumps(message).encode()
     os.write(fd, b'j' + _FRAME.pack(len(data)) + data)
-    if mem is not None:
-        struct.pack_into('<q', mem, 16, struct.unpack_from('<q', mem, 16)[0] + 1)
+    if head is not None:
+        head[_MESSAGES] += 1
 
 
 def _die_with_parent() -> None:
@@ -260,6 +268,7 @@ def serve(fds: Sequence[int]) -> int:
     _die_with_parent()
     mem_fd, state_r, answer_w = fds
     mem = mmap.mmap(mem_fd, _SIZE)
+    head = memoryview(mem).cast('B').cast('q')[:3]
     spec, context_args = pickle.loads(sys.stdin.buffer.read())
     try:
         controller = registry.make(spec, make_context(*context_args))
@@ -277,12 +286,12 @@ def serve(fds: Sequence[int]) -> int:
             break
         if failed:
             continue
-        written = struct.unpack_from('<q', mem, 0)[0]
+        written = head[_STATES]
         while pos < written:
             if written - pos > SLOTS:
                 failed = True
                 _send(answer_w, {'fault': f'controller {spec} fell more than {SLOTS} steps behind the table',
-                                 'step': next_step}, mem)
+                                 'step': next_step}, head)
                 break
             k, acc, disp, cmd, dist = _STATE.unpack_from(mem, _STATES_AT + (pos % SLOTS) * _STATE.size)
             pos += 1
@@ -295,7 +304,7 @@ def serve(fds: Sequence[int]) -> int:
                 parts = controller.update(k, acc, disp, cmd, dist)
             except ControllerRuntimeError as err:
                 failed = True
-                _send(answer_w, {'fault': str(err), 'step': k}, mem)
+                _send(answer_w, {'fault': str(err), 'step': k}, head)
                 break
             next_step, last_acc = k + 1, acc
             diagnostics = parts.diagnostics
@@ -304,15 +313,15 @@ def serve(fds: Sequence[int]) -> int:
                 if len(controller.diagnostic_names) > MAX_DIAGNOSTICS:
                     failed = True
                     _send(answer_w, {'fault': f'controller {spec} answers {len(controller.diagnostic_names)} '
-                                     f'diagnostics; at most {MAX_DIAGNOSTICS} in the loop', 'step': k}, mem)
+                                     f'diagnostics; at most {MAX_DIAGNOSTICS} in the loop', 'step': k}, head)
                     break
-                _send(answer_w, {'names': list(controller.diagnostic_names)}, mem)
+                _send(answer_w, {'names': list(controller.diagnostic_names)}, head)
             n = len(diagnostics)
-            _ANSWER.pack_into(mem, _ANSWERS_AT + (answered % SLOTS) * _ANSWER.size, k, parts.command,
+            _ANSWER.pack_into(mem, _ANSWERS_AT + (answered % SLOTS) * _ANSWER.size, k, time.time_ns(), parts.command,
                               parts.feedforward, parts.feedback, parts.model_acceleration, parts.nonlinear_signal,
                               parts.next_feedforward, n, *diagnostics, *((math.nan,) * (MAX_DIAGNOSTICS - n)))
             answered += 1
-            struct.pack_into('<q', mem, 8, answered)
+            head[_ANSWERS] = answered
             try:
                 os.write(answer_w, b'a')
             except BlockingIOError:

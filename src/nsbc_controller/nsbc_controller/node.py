@@ -97,6 +97,8 @@ class NSBCControllerNode(Node):
         self.signals_pub = self.create_publisher(ControllerSignals, SIGNALS_TOPIC, latched_qos())
         self._signals_sent = False
         self._kind = kind if not playback else 'playback'
+        #: how a failure names the controller (``controller my_controller.py``; this node for a built-in)
+        self._label = registry.answering_name(kind, self.get_name()) if not playback else self.get_name()
         self._answered = -1                   # the newest state answered (published)
         if self.process is not None:
             add_answer_source(self)
@@ -126,12 +128,13 @@ class NSBCControllerNode(Node):
         self._last_acc = msg.acceleration
         self._publish(k, parts)
 
-    def _publish(self, k: int, parts) -> None:
+    def _publish(self, k: int, parts, stamp_ns: int | None = None) -> None:
         if not self._signals_sent:            # the names of the diagnostics, before the first answer carrying them
             self._send_signals()
-        # stamped now, the answer time: with the state's stamp it gives the hop latency
+        # stamped with the answer's time (now, or when the controller's process answered): with the state's stamp
+        # it gives the hop latency
         self.pub.publish(self._write(self.run.tag, k, parts.command, parts.feedforward, parts.feedback,
-                                     parts.next_feedforward, sequence=parts.diagnostics))
+                                     parts.next_feedforward, sequence=parts.diagnostics, stamp_ns=stamp_ns))
         self._answered = k
 
     # -- a controller in a process of its own (shake_table_graph.intra.AnswerSource) -------------------------
@@ -152,8 +155,8 @@ class NSBCControllerNode(Node):
         process = self.process
         if self._failed:
             return
-        for k, parts in process.poll(readable):
-            self._publish(k, parts)
+        for k, parts, stamp_ns in process.poll(readable):
+            self._publish(k, parts, stamp_ns)
         if process.failure is not None:
             step, reason = process.failure
             self._fault(step, reason)
@@ -171,7 +174,7 @@ class NSBCControllerNode(Node):
         """Stop answering and tell the plant, which trips the interlock with this reason."""
         self._failed = True
         self.get_logger().error(reason)
-        self.fault_pub.publish(NodeFault(run=self.run.tag, node=self.get_name(), step=step, reason=reason))
+        self.fault_pub.publish(NodeFault(run=self.run.tag, node=self._label, step=step, reason=reason))
 
     def destroy_node(self) -> None:
         close = getattr(self.controller, 'close', None)     # a controller's process: stopped, or killed

@@ -57,6 +57,17 @@ def label(spec: str) -> str:
     return Path(spec).stem if is_file(spec) else spec
 
 
+def answering_name(spec: str, node: str = 'nsbc_controller') -> str:
+    """How the run's messages name the controller that answers the table (the watchdog, a failure, the peers):
+    ``controller my_controller.py`` for a file, ``controller NAME`` for an entry point, the node ``node`` for a
+    built-in. An external node is named by its own name once the plant sees it (``controller /external_pd``)."""
+    if is_builtin(spec):
+        return node
+    if is_file(spec):
+        return f'controller {Path(spec).name}'
+    return f'controller {spec}' if not is_external(spec) else 'controller (external node)'
+
+
 def installed() -> dict[str, str]:
     """The controllers installed packages register (:data:`ENTRY_POINT_GROUP`): name -> ``module:attribute``."""
     return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}

@@ -201,7 +201,7 @@ def _parts(case: Case, ref: np.ndarray, controller: object | None = None):
     nde = case.mode == 'nde'
     loop = ExperimentLoop(SimulatedTable(plant), LoopSettings(
         steps=ref.size, dt=DT, nde=nde, clock='lockstep', safety=case.safety,
-        initial_command=controller.initial_commands()[0]))
+        initial_command=controller.initial_commands()[0], controller_name=registry.answering_name(case.controller)))
     structure, fusion = build_structure(case) if nde else (None, None)
     return controller, plant, loop, structure, fusion
 
@@ -266,7 +266,7 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
         try:
             parts = update(k, y.acceleration, y.displacement, rec.command, rec.disturbance)
         except ControllerRuntimeError as err:     # as the graph's plant on the controller node's fault report
-            loop.trip(f'nsbc_controller failed at step {k}: {err}', EXIT_WATCHDOG, 0.0)
+            loop.trip(f'{loop.controller_name} failed at step {k}: {err}', EXIT_WATCHDOG, 0.0)
             continue
         ff, fb = parts.feedforward, parts.feedback
         sigma_out[k] = parts.nonlinear_signal

@@ -196,7 +196,7 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
     summary.update({'run_id': run_id, 'clock': clock, 'launch': launch, 'exit_codes': codes,
                     'cpu_s': supervision.cpu, 'settings': case.describe()})
     summary['input_warnings'] = list(checked.warnings)
-    summary['external_nodes'] = list(external)
+    summary['external_nodes'] = [_external_label(name, supervision.answering) for name in external]
     if kept_model is not None:
         summary['structure_model'] = kept_model
     summary['exit_code'] = run_exit_code(summary, codes, 'loop' if launch == 'grouped' else 'table_plant')
@@ -210,6 +210,15 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
 
 #: How long a run with a node started by hand (``--external``, ``--controller external``) waits for it [s].
 EXTERNAL_WAIT_S = 120.0
+
+
+def _external_label(name: str, answering: dict[str, list[str]]) -> str:
+    """An external node as the summary names it: by its own node name, as the graph told it when the run started
+    (``controller /external_pd``), else by the graph's name for it."""
+    from shake_table_graph.topics import COMMAND_TOPIC, DISTURBANCE_TOPIC
+    topic, role = (COMMAND_TOPIC, 'controller') if name == 'nsbc_controller' else (DISTURBANCE_TOPIC, 'structure')
+    seen = [n for n in answering.get(topic, []) if '_NODE_NAME_UNKNOWN_' not in n]
+    return f'{role} {", ".join(seen)}' if seen else name
 
 
 def _external_nodes(case: Case, asked: Sequence[str], own_controller_node: bool) -> tuple[str, ...]:
@@ -298,19 +307,25 @@ def keep_structure_model(path: str, out: Path) -> dict:
 
 
 class _Monitor:
-    """Follows this run's /experiment/status in the launcher (another run's is ignored)."""
+    """Follows this run's /experiment/status in the launcher (another run's is ignored); when the run starts,
+    notes the nodes that publish the answers (``answering``: an external node is named by its own name)."""
 
     def __init__(self, context, run_id: str, on_status) -> None:
         import rclpy
 
         from shake_table_graph.qos import latched_qos
-        from shake_table_graph.topics import STATUS_TOPIC, run_tag
+        from shake_table_graph.topics import COMMAND_TOPIC, DISTURBANCE_TOPIC, STATUS_TOPIC, run_tag
         from shake_table_msgs.msg import ExperimentStatus
         self.node = rclpy.create_node('shake_table_launcher', context=context)
+        self.answering: dict[str, list[str]] = {}
         tag = run_tag(run_id)
 
         def callback(msg) -> None:
             if msg.run == tag:
+                if msg.state == ExperimentStatus.RUNNING and not self.answering:
+                    self.answering = {topic: sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                                                    for i in self.node.get_publishers_info_by_topic(topic))
+                                      for topic in (COMMAND_TOPIC, DISTURBANCE_TOPIC)}
                 on_status(msg)
         self.node.create_subscription(ExperimentStatus, STATUS_TOPIC, callback, latched_qos())
 
@@ -385,6 +400,7 @@ def _run_processes(nodes: list[str], params_file: Path, progress, run_id: str, p
             runtime.executor.add_node(monitor.node)
             while supervisor.step(runtime.stop):
                 runtime.executor.spin_once(timeout_sec=0.1)
+            supervisor.result.answering = monitor.answering
             runtime.executor.remove_node(monitor.node)
             monitor.node.destroy_node()
     finally:
@@ -417,6 +433,7 @@ def _run_composed(nodes: list[str], params_file: Path, progress, run_id: str):
             monitor = _Monitor(runtime.context, run_id, on_status)
             runtime.executor.add_node(monitor.node)
             runtime.spin(created)
+            result.answering = monitor.answering
             runtime.executor.remove_node(monitor.node)
             monitor.node.destroy_node()
             result.codes = {node.get_name(): int(getattr(node, 'exit_code', 0)) for node in created}

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import yaml
 
-from nsbc_controller.registry import is_builtin, is_file
+from nsbc_controller.registry import answering_name, is_builtin, is_external, is_file
 
 from shake_table_experiment.case import Case
 from shake_table_graph.schema import parameter_values
@@ -57,7 +57,9 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
              'noise_displacement_std': noise.displacement_std if noise else 0.0,
              'noise_acceleration_std': noise.acceleration_std if noise else 0.0,
              'noise_seed': noise.seed if noise else 0, 'peer_timeout': peer_timeout,
-             'state_subscribers': 4 if case.mode == 'nde' else 3}
+             'state_subscribers': 4 if case.mode == 'nde' else 3,
+             # the messages name the controller that runs ('' = an external node: by its own name)
+             'controller_name': '' if is_external(case.controller) else answering_name(case.controller)}
     plant.update(safety_parameters(case))
     plant.update({'table_backend': table_backend, 'target': target})
     if case.mode == 'mounted':

@@ -67,6 +67,7 @@ class Supervision:
     exit_code: int = 0                                       # the run's exit status when ``fault`` is set
     stopped: dict[str, str] = field(default_factory=dict)    # process -> why the supervisor had to stop it
     log_tails: dict[str, str] = field(default_factory=dict)  # last log lines of the processes that failed
+    answering: dict[str, list[str]] = field(default_factory=dict)   # answer topic -> its publishers at the start
 
 
 def log_tail(path: Path, lines: int = 12) -> str:

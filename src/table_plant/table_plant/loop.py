@@ -93,6 +93,8 @@ class LoopSettings:
         Lockstep: the most steps the plant may run ahead of the slowest progress peer.
     initial_command : float
         Command of step 0, applied before any answer [m].
+    controller_name : str
+        How the messages name the controller that answers (``nsbc_controller.registry.answering_name``).
     """
 
     steps: int
@@ -105,6 +107,7 @@ class LoopSettings:
     progress_timeout: float = 1.0
     lockstep_window: int = 500
     initial_command: float = 0.0
+    controller_name: str = CONTROLLER
 
     def validate(self) -> None:
         """Raise TableParameterError naming the setting and its range."""
@@ -183,7 +186,7 @@ class ExperimentLoop:
         self._wall = settings.clock == 'wall'
         self.monitor = SafetyMonitor(settings.safety, settings.dt)
         n = settings.safety.watchdog_steps
-        self.watchdogs = [Watchdog(CONTROLLER, n)] + ([Watchdog(STRUCTURE, n)] if self.nde else [])
+        self.watchdogs = [Watchdog(settings.controller_name, n)] + ([Watchdog(STRUCTURE, n)] if self.nde else [])
         # Lockstep waits answer_timeout for each measurement: one timeout is already too many.
         self.table_watchdog = Watchdog(table.hardware_id, n if self._wall else 0)
         self._ramp_steps = settings.safety.ramp_steps(settings.dt)
@@ -252,6 +255,15 @@ class ExperimentLoop:
                 return
             self._progress_seen[peer] = now
 
+    @property
+    def controller_name(self) -> str:
+        """How the messages name the controller (``LoopSettings.controller_name``, or :meth:`name_controller`'s)."""
+        return self.watchdogs[0].peer
+
+    def name_controller(self, name: str) -> None:
+        """Name the controller in the messages from now on (an external node, once the plant knows which)."""
+        self.watchdogs[0].peer = name
+
     def answers_in(self) -> bool:
         """True when every answer for the next step has arrived."""
         k = self.k
@@ -262,7 +274,7 @@ class ExperimentLoop:
         k = self.k
         if k == 0:
             return []
-        missing = [CONTROLLER] if self._cmd_target < k else []
+        missing = [self.controller_name] if self._cmd_target < k else []
         if self.nde and self._dist_target < k:
             missing.append(STRUCTURE)
         return missing

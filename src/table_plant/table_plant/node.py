@@ -155,10 +155,14 @@ class TablePlantNode(Node):
             self.table = SimulatedTable(plant)
         initial_command = declare(self, 'initial_command', 0.0, 'the command of step 0, before any state is '
                                   'answered: the controller\'s initial_command() [m]', -1.0, 1.0)
+        self.controller_name = declare(self, 'controller_name', 'nsbc_controller', 'how the messages name the '
+                                       'controller that answers ("controller my_controller.py"; "" = an external '
+                                       'node, named by its own name when the run starts)')
         self.loop = ExperimentLoop(self.table, LoopSettings(
             steps=self.steps, dt=self.dt, nde=self.nde, clock=self.clock_mode, safety=safety,
             answer_timeout=answer_timeout, progress_peers=tuple(progress_peers), progress_timeout=progress_timeout,
-            lockstep_window=window, initial_command=initial_command))
+            lockstep_window=window, initial_command=initial_command,
+            controller_name=self.controller_name or 'controller (external node)'))
         self.done = False
         self.exit_code = 0
         self._write_state = TABLE_STATE.writer('table').write   # CDR bytes in place (shake_table_graph.wire)
@@ -271,7 +275,7 @@ class TablePlantNode(Node):
             missing.append(f'{COMMAND_TOPIC} subscribers {command_subscribers}/'
                            f'{self.command_subscribers} (this plant, recorder)')
         if self.cmd_sub.get_publisher_count() < 1:
-            missing.append(f'{COMMAND_TOPIC} publisher (nsbc_controller)')
+            missing.append(f'{COMMAND_TOPIC} publisher ({self.loop.controller_name})')
         if self.nde and self.dist_sub.get_publisher_count() < 1:
             missing.append(f'{DISTURBANCE_TOPIC} publisher (numerical_structure)')
         if not self.table.ready():
@@ -343,6 +347,10 @@ class TablePlantNode(Node):
         if time.monotonic() < self._settle_until:
             return
         self._wait_timer.cancel()
+        if not self.controller_name:         # an external controller: named by its node from now on
+            names = self._publisher_names(COMMAND_TOPIC)
+            if len(names) == 1 and names[0] != 'an unnamed node':
+                self.loop.name_controller(f'controller {names[0]}')
         self.loop.start(time.perf_counter())
         self._emit()
 
@@ -516,11 +524,9 @@ class TablePlantNode(Node):
                 if loop.quiet_until_tick(now) and quiet_executor:
                     # The answers come inside the state's publish (shake_table_graph.intra); what the executor has
                     # (progress reports, timers: ~100 events a second) waits to the deadline. A sleep costs 12 us of
-                    # CPU, an idle spin_for 55.
-                    if sources:
-                        self._wait_for_sources(sources, loop.wait_time(now))
-                    else:
-                        time.sleep(loop.wait_time(now))
+                    # CPU, an idle spin_for 55. Answers from a source (a controller's process) are taken at the
+                    # deadline too: waking for each as it comes cost 15-30 us of CPU a step (bench/loop_timing.py).
+                    time.sleep(loop.wait_time(now))
                     executor.spin_once(timeout_sec=0.0)
                 elif loop.quiet_until_tick(now):   # every event until the deadline in one call into the executor
                     spin_for(executor, loop.wait_time(now))
