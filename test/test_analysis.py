@@ -45,11 +45,12 @@ def legacy_typestore():
 
 
 def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool = False, drop=(),
-              legacy: bool = False, echoed: float | None = None):
+              legacy: bool = False, echoed: float | None = None, unstamped_answers: bool = False):
     """A tiny bag of a run, written with rosbags alone: a 2 Hz reference and a 5 % scaled response; the table
     states of the steps in ``drop`` are left out (lost). The bag holds the run's reference (ExperimentReference) and
     the NSBC diagnostics' names (ControllerSignals); a ``legacy`` bag is one of the versions before either: its
-    commands echo the reference (``echoed`` instead, when given) and carry NSBC's signals as fields."""
+    commands echo the reference (``echoed`` instead, when given) and carry NSBC's signals as fields.
+    ``unstamped_answers``: the commands' header.stamp left at 0 (a node that does not stamp its answers)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     store = legacy_typestore() if legacy else project_typestore()
     t = np.arange(n_steps) * DT
@@ -90,7 +91,8 @@ def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool =
                     measured_acceleration=acc[k]), k)
             else:
                 put('ControllerCommand', T[f'{MSG_PACKAGE}/msg/ControllerCommand'](
-                    run=RUN, header=header(k), step=k, command=0.0, feedforward=0.0, feedback=0.0,
+                    run=RUN, header=T['std_msgs/msg/Header'](stamp=stamp(0), frame_id='controller')
+                    if unstamped_answers else header(k), step=k, command=0.0, feedforward=0.0, feedback=0.0,
                     next_feedforward=0.0, diagnostics=np.array([acc[k] - 0.01, 0.01])), k)
         if finished:
             put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
@@ -152,6 +154,19 @@ def test_truncated_run_is_analysed_up_to_its_last_message_with_a_warning(tmp_pat
     assert result['scored_steps'] == 1200 and result['figures'] == []
     assert not list((tmp_path / 'out').glob('*.png')) and (tmp_path / 'out' / 'signals.csv').is_file()
     assert any("status is 'running'" in w for w in result['warnings'])
+
+
+@pytest.mark.unit
+def test_answers_without_a_stamp_give_no_hop_and_a_warning(tmp_path):
+    """A node that leaves header.stamp at 0 made summary.json report a hop of -1798129174624 ms."""
+    write_bag(tmp_path / 'bag', 3000, 3000, finished=True, unstamped_answers=True)
+    s = summarize(read_run(tmp_path / 'bag'))
+    assert s['hop_controller_p50_ms'] is None and s['hop_controller_max_ms'] is None
+    [warning] = s['warnings']
+    assert 'answers of the controller carry no time of their own' in warning and 'header.stamp' in warning
+    write_bag(tmp_path / 'stamped', 3000, 3000, finished=True)
+    stamped = summarize(read_run(tmp_path / 'stamped'))
+    assert stamped['hop_controller_p50_ms'] == 0.0 and 'warnings' not in stamped
 
 
 @pytest.mark.unit

@@ -432,3 +432,30 @@ def test_the_benchmark_command_writes_its_scorecard(tmp_path: Path, kobe_ns, cap
     assert '## benchmark bench' in md and '### delay' in md and '| tvc | 5 | 5 | 0 | 0 |' in md, md
     page = (tmp_path / 'report' / 'report.html').read_text()
     assert '<h3>delay</h3>' in page and '<td>tvc</td>' in page and 'scorecard' in page
+
+
+@pytest.mark.unit
+def test_a_controller_too_slow_for_1_khz_is_told_so_offline(tmp_path: Path) -> None:
+    """5 ms a step finished silently: the summary now gives its time per step and warns; the speed line says
+    its figure (it read "0x real time")."""
+    from shake_table_experiment.formatting import format_summary
+    slow = _write(tmp_path, 'slow.py', '''
+import time
+def make_controller(context):
+    class Slow:
+        def update(self, step, state):
+            time.sleep(0.002)
+            return 0.0
+    return Slow()
+''')
+    s = simulate(Case(window=(0.0, 0.2), mode='nde', amplitude=0.5, controller=slow)).summary()
+    assert s['controller_update_us_per_step'] > 2000.0
+    [warning] = s['warnings']
+    assert warning.startswith('controller slow.py takes ') and 'longer than the 1000 us period' in warning
+    text = format_summary(s)
+    assert 'x real time (slower than real time)' in text and ' 0x real time' not in text
+    assert 'controller ' in text and 'us a step in its update' in text
+    quick = simulate(Case(window=(0.0, 0.2), mode='nde', amplitude=0.5,
+                          controller=_write(tmp_path, 'quick.py', HOLD.format(value='0.0')))).summary()
+    assert quick['controller_update_us_per_step'] > 0.0      # measured for every controller of the contract
+    assert 'controller_update_us_per_step' not in simulate(Case(window=(0.0, 0.2), mode='nde')).summary()

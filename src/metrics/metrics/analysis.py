@@ -322,6 +322,15 @@ def summarize(run: RunData, dt: float = 0.001) -> dict:
                 ans = answers.stamps[:run.steps_run]
                 m = min(ans.size, stamps.size)
                 lat = (ans[:m] - stamps[:m])[~np.isnan(ans[:m] - stamps[:m])]
+                # An answer comes after its state: one stamped more than a second before it carries no time of
+                # its own (a node that leaves header.stamp at 0, or stamps it with another clock).
+                unstamped = int(np.count_nonzero(lat < -1.0))
+                if unstamped:
+                    out.setdefault('warnings', []).append(
+                        f'{unstamped} of {lat.size} answers of the {name} carry no time of their own (header.stamp '
+                        f'unset, or of another clock): its hop is not reported (docs/controllers.md, "Your own node")')
+                    out.update({f'hop_{name}_p50_ms': None, f'hop_{name}_p99_ms': None, f'hop_{name}_max_ms': None})
+                    continue
                 if lat.size:
                     out[f'hop_{name}_p50_ms'] = _percentile_ms(lat, 50)
                     out[f'hop_{name}_p99_ms'] = _percentile_ms(lat, 99)

@@ -151,6 +151,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(json.dumps(summary, default=json_default))
     else:
         print(format_summary(summary))
+    for warning in summary.get('warnings', []):
+        print(f'warning: {warning}', file=sys.stderr)
     if result.status != 'finished':
         print(f'shake-table simulate: error: the run {result.status}: {result.reason}', file=sys.stderr)
     return result.exit_code

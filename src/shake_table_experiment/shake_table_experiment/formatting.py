@@ -68,6 +68,11 @@ def json_default(obj):
     return str(obj)
 
 
+def _factor(value: float) -> str:
+    """A speed factor with the digits that say it: 83, 2.4, 0.19."""
+    return f'{value:.0f}' if value >= 10 else f'{value:.2g}'
+
+
 def format_summary(s: dict) -> str:
     """Readable summary of a run."""
     st = s['settings']
@@ -79,7 +84,11 @@ def format_summary(s: dict) -> str:
         f"status    {s['status']}{(': ' + s['reason']) if s['reason'] else ''}",
     ]
     if s.get('wall_time_s'):
-        lines.append(f"speed     {s['wall_time_s']:.2f} s wall, {s['real_time_factor']:.0f}x real time")
+        factor = s['real_time_factor']
+        lines.append(f"speed     {s['wall_time_s']:.2f} s wall, {_factor(factor)}x real time"
+                     + (' (slower than real time)' if factor < 1.0 else ''))
+    if s.get('controller_update_us_per_step') is not None:
+        lines.append(f"controller {s['controller_update_us_per_step']:.1f} us a step in its update")
     return '\n'.join(lines)
 
 

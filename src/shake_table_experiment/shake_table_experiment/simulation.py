@@ -94,7 +94,22 @@ class SimulationResult:
             'wall_time_s': self.wall_time,
             'real_time_factor': self.steps * DT / self.wall_time if self.wall_time > 0 else None,
             'settings': self.case.describe(),
+            **self._controller_time(),
         }
+
+    def _controller_time(self) -> dict:
+        """A controller of the contract's own time per step (its ``update``, measured in the step loop) and, when it
+        is longer than the period, the warning that on the 1 kHz clock its answers would be late."""
+        per_step = self.extra.get('controller_update_s_per_step')
+        if per_step is None:
+            return {}
+        out = {'controller_update_us_per_step': per_step * 1e6}
+        if per_step > DT:
+            out['warnings'] = [f'{registry.answering_name(self.case.controller)} takes {per_step * 1e6:.0f} us a '
+                               f'step on average, longer than the {DT * 1e6:.0f} us period: on the 1 kHz clock its '
+                               'answers would be late - stood in for, then the watchdog ends the run after '
+                               f'{self.case.safety.watchdog_steps} in a row']
+        return out
 
 
 def build_plant(case: Case) -> TablePlant | PhysicalTable:
@@ -226,6 +241,8 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
     tick = loop.tick
     command_answer = loop.command_answer
     update = controller.update
+    timed = isinstance(controller, ContractController)     # a controller of the user's: its own time is measured
+    update_s, clock = 0.0, time.perf_counter
     # the limits on the controller's diagnostics, once it names them (a built-in before the run, a controller of
     # the contract at its first answer: as the graph's plant hears them, ControllerSignals)
     names_pending = True
@@ -264,7 +281,12 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
         if loop.state is not running:   # finished, or tripped on what the table did: nothing more is answered
             continue
         try:
-            parts = update(k, y.acceleration, y.displacement, rec.command, rec.disturbance)
+            if timed:
+                began = clock()
+                parts = update(k, y.acceleration, y.displacement, rec.command, rec.disturbance)
+                update_s += clock() - began
+            else:
+                parts = update(k, y.acceleration, y.displacement, rec.command, rec.disturbance)
         except ControllerRuntimeError as err:     # as the graph's plant on the controller node's fault report
             loop.trip(f'{loop.controller_name} failed at step {k}: {err}', EXIT_WATCHDOG, 0.0)
             continue
@@ -288,11 +310,14 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
     m = n if loop.trip_step is None else loop.trip_step
     out = {key: np.array(values[:m]) for key, values in out.items()}
     width = len(storeys[0][0]) if storeys else 1
-    return assemble(case, ref, out, m, wall, status=loop.state.name.lower(), reason=loop.reason,
-                    exit_code=loop.exit_code, ramp=np.array(ramp),
-                    yielded=structure.yielded_steps if nde else plant.yielded_steps,
-                    storey_drifts=np.array([d for d, _ in storeys[:m]]).reshape(-1, width),
-                    storey_shears=np.array([v for _, v in storeys[:m]]).reshape(-1, width))
+    result = assemble(case, ref, out, m, wall, status=loop.state.name.lower(), reason=loop.reason,
+                      exit_code=loop.exit_code, ramp=np.array(ramp),
+                      yielded=structure.yielded_steps if nde else plant.yielded_steps,
+                      storey_drifts=np.array([d for d, _ in storeys[:m]]).reshape(-1, width),
+                      storey_shears=np.array([v for _, v in storeys[:m]]).reshape(-1, width))
+    if timed and m:
+        result.extra['controller_update_s_per_step'] = update_s / m
+    return result
 
 
 def assemble(case: Case, ref: np.ndarray, out: dict[str, np.ndarray], m: int, wall: float, *, status: str,
