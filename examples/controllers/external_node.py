@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import rclpy
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -106,6 +107,10 @@ def main(argv: list[str] | None = None) -> int:
     context, rows = read_context(args.run, args.wait)
     rclpy.init()
     node = ExternalController(context, rows, args.gain, args.name)
+    # rclpy's EventsExecutor: the default executor's spin_once cannot keep up with 1000 states a second in Python.
+    # Every spin has a timeout (a spin without one does not return to see a signal).
+    executor = EventsExecutor()
+    executor.add_node(node)
     deadline = time.monotonic() + args.timeout
     try:
         # The handshake: an answer published before a reader has matched is lost for that reader (volatile
@@ -116,18 +121,19 @@ def main(argv: list[str] | None = None) -> int:
                 print(f'external_node: {node.pub.get_subscription_count()} of {args.readers} readers of the '
                       f'answers after {args.wait:g} s', file=sys.stderr)
                 return 1
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
         node.subscribe_states()
         while node.ended is None and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
         linger = time.monotonic() + 1.0             # the last answers acknowledged before the node goes
         while time.monotonic() < linger:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
     except KeyboardInterrupt:
         pass
     finally:
         print(f'external_node: answered {node.answered} states; the run: {node.ended or "did not end"}',
               file=sys.stderr)
+        executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0 if node.ended is not None else 1
