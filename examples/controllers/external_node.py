@@ -74,7 +74,7 @@ class ExternalController(Node):
         self.create_subscription(TableState, self.topics['state'], self.on_state, STEP_QOS)
 
     def on_state(self, msg: TableState) -> None:
-        if msg.run != self.tag:          # another run's state: not ours to answer
+        if msg.run != self.tag or msg.interlocked:   # another run's, or the ramp to neutral: not ours to answer
             return
         k = msg.step
         ff, fb = self.law.update(k, msg.displacement)
