@@ -316,3 +316,12 @@ def test_an_incomplete_run_is_analysed_without_s_f(tmp_path, capfd):
     assert main(['analyze', str(tmp_path / 'bag'), '--out', str(tmp_path / 'out2')]) == 0
     out = capfd.readouterr().out
     assert 'S_t = ' in out and 'S_f' in out
+
+
+@pytest.mark.unit
+def test_strict_json_writes_null_for_what_is_not_a_number():
+    from metrics import strict_json
+    text = strict_json.dumps({'S_t': float('nan'), 'S_f': float('inf'), 'peaks': np.array([1.0, np.nan]),
+                              'steps': np.int64(1), 'nested': [{'x': -float('inf')}]})
+    assert json.loads(text) == {'S_t': None, 'S_f': None, 'peaks': [1.0, None], 'steps': 1, 'nested': [{'x': None}]}
+    assert 'NaN' not in text and 'Infinity' not in text

@@ -26,6 +26,19 @@ def test_simulate_json_prints_one_object(capsys):
 
 
 @pytest.mark.unit
+def test_simulate_json_of_a_run_aborted_at_its_first_step_is_strict_json(capsys, tmp_path):
+    """It printed "S_t": NaN, which no strict JSON parser takes."""
+    fails = tmp_path / 'fails.py'
+    fails.write_text('def make_controller(context):\n    class F:\n        def update(self, step, state):\n'
+                     '            return float("nan")\n    return F()\n')
+    assert main(['simulate', '--window', '0', '1', '--controller', str(fails), '--json']) == 5
+    out = capsys.readouterr().out
+    assert 'NaN' not in out
+    data = json.loads(out, parse_constant=lambda name: pytest.fail(f'{name} in the JSON'))
+    assert data['status'] == 'aborted' and data['S_t'] is None and data['S_f'] is None
+
+
+@pytest.mark.unit
 def test_simulate_human_summary(capsys):
     assert main(['simulate', '--window', '0', '5', '--controller', 'ibc', '--structure', 'linear',
                  '--no-noise']) == 0

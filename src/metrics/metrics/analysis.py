@@ -16,6 +16,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 from scipy.signal import correlate, correlation_lags
 
+from metrics import strict_json
 from metrics.bag import MSG_PACKAGE, project_typestore
 from metrics.errors import BagError, SignalMismatchError
 from metrics.scores import score_present
@@ -462,5 +463,5 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001, figures
     table = np.column_stack([np.arange(n), np.arange(n) * dt] + [signals[k] for k in signals]
                             + [values for name, values in diagnostics.items() if name not in signals])
     np.savetxt(out / 'signals.csv', table, delimiter=',', header=','.join(header), comments='', fmt='%.9g')
-    (out / 'analysis.json').write_text(json.dumps(result, indent=2, default=str))
+    (out / 'analysis.json').write_text(strict_json.dumps(result, indent=2))
     return result

@@ -13,6 +13,7 @@ import os
 import sys
 from typing import TYPE_CHECKING
 
+from metrics import strict_json
 from shake_table_experiment.errors import CaseError
 from shake_table_experiment.formatting import (ProgressLine, format_run_summary, format_scores, format_summary,
                                             json_default)
@@ -148,7 +149,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     line.close()
     summary = result.summary()
     if args.json:
-        print(json.dumps(summary, default=json_default))
+        print(strict_json.dumps(summary, default=json_default))
     else:
         print(format_summary(summary))
     for warning in summary.get('warnings', []):

@@ -24,6 +24,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from metrics import strict_json
 from metrics.bag import estimate_bag_bytes
 from nsbc_controller.registry import is_external
 from shake_table_experiment.case import Case
@@ -280,7 +281,7 @@ def write_controller_context(case: Case, reference, out: Path, run_id: str, cloc
 def write_summary(out: Path, summary: dict) -> None:
     """``out/summary.json``, written whole (a temporary file renamed); where it cannot be written (a full disk) the
     summary is printed to standard error instead, with why, and ``summary['summary_file']`` says so."""
-    text = json.dumps(summary, indent=2, default=str)
+    text = strict_json.dumps(summary, indent=2)
     tmp = out / 'summary.json.tmp'
     try:
         tmp.write_text(text)

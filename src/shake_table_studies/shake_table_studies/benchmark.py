@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from metrics import strict_json
 from nsbc_controller.registry import check, label
 from shake_table_experiment.case import Case, with_structure_model
 from shake_table_experiment.errors import CaseError
@@ -157,7 +158,7 @@ def write_scorecard(rows: list[dict], out_dir: Path) -> None:
     """``scorecard.md``, ``scorecard.json`` and ``scorecard.png`` of a benchmark's results (``run_campaign``'s
     ``writer``)."""
     card = scorecard(rows)
-    (out_dir / 'scorecard.json').write_text(json.dumps({'scorecard': card, 'cases': rows}, indent=2, default=str))
+    (out_dir / 'scorecard.json').write_text(strict_json.dumps({'scorecard': card, 'cases': rows}, indent=2))
     (out_dir / 'scorecard.md').write_text('# Benchmark scorecard\n\n' + scorecard_markdown(card))
     _figure(rows, out_dir / 'scorecard.png')
 

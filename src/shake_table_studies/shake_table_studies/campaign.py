@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from metrics import strict_json
 from nsbc_controller.registry import is_builtin, is_file, label
 from numerical_structure.errors import StructureError
 from numerical_structure.sdof import StructureParameters
@@ -342,7 +343,7 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
             case_dir.mkdir(parents=True, exist_ok=True)
             (case_dir / 'case.json').write_text(json.dumps(case_to_json(item.case), indent=1))
             tmp = case_dir / 'result.json.tmp'          # written whole, then renamed: never half a result
-            tmp.write_text(json.dumps(row, indent=2))
+            tmp.write_text(strict_json.dumps(row, indent=2))
             tmp.replace(case_dir / 'result.json')
             results[item.case_id] = row
             state.record(row)

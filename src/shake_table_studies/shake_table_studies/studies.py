@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from metrics import strict_json
 from nsbc_controller.errors import ControllerLoadError
 from nsbc_controller.registry import check, is_file, label, names
 from shake_table_studies.campaign import RUNNERS, CampaignCase, kobe_record, score_text
@@ -322,7 +323,7 @@ def write_study(study: Study, rows: list[dict], out_dir: Path) -> None:
                         r['status'], r.get('error') or (r.get('reason') if r['status'] != 'finished' else '') or ''])
     summary = {'study': study.kind, 'settings': asdict(study),
                'controllers': summarize(rows, by_amplitude=study.kind == 'records')}
-    (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, default=list))
+    (out_dir / 'summary.json').write_text(strict_json.dumps(summary, indent=2, default=list))
     (out_dir / 'summary.md').write_text(summary_markdown(summary))
     figures = {'robustness': _robustness_figure, 'delay-mismatch': _delay_figure, 'records': _records_figure}
     figures[study.kind](rows, out_dir)
