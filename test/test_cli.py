@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -390,3 +392,40 @@ def test_the_test_command_runs_what_it_is_given(tmp_path, args, expected):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     summary = proc.stdout.strip().splitlines()[-1]
     assert expected in summary, summary
+
+
+@pytest.mark.unit
+def test_an_unknown_option_of_a_subcommand_prints_that_subcommands_usage(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(['benchmark', '--controller-parm', 'kp=2', '--out', 'x'])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2
+    assert err.startswith('usage: shake-table benchmark ') and 'unrecognized arguments: --controller-parm' in err
+
+
+@pytest.mark.unit
+def test_the_help_names_only_options_the_command_has(capsys):
+    from shake_table_bringup.cli import build_parser
+    parser = build_parser()
+    subcommands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+    for name, sub in subcommands.items():
+        text = sub.format_help()
+        assert '%%' not in text, name
+        options = {o for action in sub._actions for o in action.option_strings}
+        # the options of the case that some commands lack (other programs' options may be named: run-node's
+        # --params-file, a Dask worker's --resources, simulate's --case)
+        for option in {'--no-noise', '--noise-seed', '--controller-param', '--controller-params', '--watchdog-steps'}:
+            if re.search(rf'(?<![\w-]){option}(?![\w-])', text):
+                assert option in options, f'shake-table {name} --help names {option}, which it does not take'
+
+
+@pytest.mark.unit
+def test_a_builtins_refusal_of_controller_params_names_options_simulate_takes(capsys):
+    assert main(['simulate', '--controller', 'nsbc', '--controller-param', 'kp=2', '--window', '0', '1']) == 2
+    err = capsys.readouterr().err
+    named = re.findall(r'(--[a-z][a-z-]+)', err.split('takes its settings as options', 1)[1])
+    assert named, err
+    from shake_table_bringup.cli import build_parser
+    simulate = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices['simulate']
+    options = {o for action in simulate._actions for o in action.option_strings}
+    assert all(option in options for option in named), (named, err)

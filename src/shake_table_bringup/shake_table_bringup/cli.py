@@ -92,12 +92,16 @@ def _case_options(p: argparse.ArgumentParser) -> None:
 
 TABLE_MODEL_HELP = ('a physical table (YAML, docs/fidelity.md; examples/tables/paper_electrodynamic.yaml): the '
                     'electrodynamic actuator, guide friction, the sensors and the table\'s vibration, each '
-                    'switchable, instead of the equivalent loop of Eq. 16; its sensors replace the added noise '
-                    '(--noise-seed seeds them, --no-noise silences them). The controller keeps its model')
+                    'switchable, instead of the equivalent loop of Eq. 16; its sensors replace the added noise. '
+                    'The controller keeps its model')
 
 
 def _table_model_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument('--table-model', metavar='FILE.yaml', help=TABLE_MODEL_HELP)
+    # the noise options are named only where they are (simulate, run; not sysid, campaign, benchmark)
+    noise = any('--no-noise' in a.option_strings for a in p._actions)
+    p.add_argument('--table-model', metavar='FILE.yaml', help=TABLE_MODEL_HELP.replace(
+        'the added noise.', 'the added noise (--noise-seed seeds them, --no-noise silences them).') if noise
+        else TABLE_MODEL_HELP)
 
 
 def _structure_model_option(p: argparse.ArgumentParser) -> None:
@@ -305,7 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('benchmark', help='examine table controllers side by side: IBC, NSBC and yours',
                        description='The standard examination of table controllers, on the campaign engine '
                                    '(Dask, resumable): IBC and NSBC beside every --controller, on the paper\'s '
-                                   'Table 2 grid in NDE form (JMA Kobe NS 50/80/100 %%, linear and nonlinear), '
+                                   'Table 2 grid in NDE form (JMA Kobe NS 50/80/100 %, linear and nonlinear), '
                                    'the robustness draws (--samples, seeded: the same draws for every controller), '
                                    'a model-delay sweep and the yielding 3-storey building (shear3.yaml). Writes '
                                    'OUT/scorecard.md, scorecard.json, scorecard.png and OUT/cases/<id>/ '
@@ -362,8 +366,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args, rest = parser.parse_known_args(list(sys.argv[1:] if argv is None else argv))
     if args.command == 'target':               # the target parses its own options
         args.target_args = rest
-    elif rest:
-        parser.error(f'unrecognized arguments: {" ".join(rest)}')
+    elif rest:                                 # the subcommand's usage, not the top level's
+        subcommands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        subcommands.choices[args.command].error(f'unrecognized arguments: {" ".join(rest)}')
     # SIGTERM like SIGINT: before a run's own handling takes over (and after it), a signal ends the command with
     # exit status 6 and one line, never a traceback.
     previous = signal.signal(signal.SIGTERM, _terminate)

@@ -86,7 +86,8 @@ class Case:
             raise CaseError(str(err)) from err
         if self.controller_params and registry.is_builtin(self.controller):
             raise CaseError(f'--controller-param is for a controller of the contract; {self.controller} takes its '
-                            'settings as options (--error-gain, ...)')
+                            'settings as options: --feedback-gain G (the NSBC feedback), --model MODEL.yaml (its '
+                            'model, from shake-table sysid)')
         if self.mode not in MODES:
             raise CaseError(f'mode must be one of {MODES}, got {self.mode!r}')
         if not 0.0 < self.amplitude <= 10.0:
