@@ -459,3 +459,17 @@ def make_controller(context):
                           controller=_write(tmp_path, 'quick.py', HOLD.format(value='0.0')))).summary()
     assert quick['controller_update_us_per_step'] > 0.0      # measured for every controller of the contract
     assert 'controller_update_us_per_step' not in simulate(Case(window=(0.0, 0.2), mode='nde')).summary()
+
+
+@pytest.mark.unit
+def test_a_limit_on_a_diagnostic_the_controller_does_not_report_is_a_warning_naming_those_it_does(
+        growing_gain_case) -> None:
+    """--limit diagnostic.gian (a typo of gain) guarded nothing without a word."""
+    from dataclasses import replace
+    typo = replace(growing_gain_case, safety=replace(growing_gain_case.safety).with_limit('diagnostic.gian', 1.5))
+    s = simulate(replace(typo, window=(0.0, 0.5))).summary()
+    assert s['status'] == 'finished'
+    [warning] = [w for w in s['warnings'] if 'guards nothing' in w]
+    assert '--limit diagnostic.gian guards nothing' in warning and 'its diagnostics: gain' in warning
+    guarded = simulate(replace(growing_gain_case, window=(0.0, 0.5))).summary()
+    assert not any('guards nothing' in w for w in guarded.get('warnings', []))

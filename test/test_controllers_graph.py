@@ -80,12 +80,16 @@ def test_the_nonlinear_signal_interlock_reads_the_controllers_diagnostic(tmp_pat
 @pytest.mark.graph
 def test_a_limit_on_a_plugins_diagnostic_trips_in_the_graph_as_offline(tmp_path: Path, growing_gain_case) -> None:
     """``diagnostic.gain`` reaches the plant with the names the controller node publishes (ControllerSignals): the
-    lockstep run of a plug-in in its own process trips where the offline run does."""
-    case = growing_gain_case
+    lockstep run of a plug-in in its own process trips where the offline run does; a limit on a diagnostic the
+    controller does not report (a typo) is a warning in both summaries."""
+    from dataclasses import replace
+    case = replace(growing_gain_case, safety=growing_gain_case.safety.with_limit('diagnostic.gian', 1.5))
     offline = simulate(case)
     outcome = run_graph(case, tmp_path / 'run', clock='lockstep', launch='grouped')
     s = outcome.summary
     assert s['status'] == 'aborted' and s['exit_code'] == 3 and offline.reason in s['reason'], (s, offline.reason)
+    [warning] = [w for w in offline.summary()['warnings'] if 'guards nothing' in w]
+    assert warning in s['warnings'], (warning, s['warnings'])
 
 
 def _external_node(run_dir: Path, *args: str, script: Path = EXAMPLES / 'external_node.py') -> subprocess.Popen:

@@ -100,15 +100,18 @@ class SimulationResult:
     def _controller_time(self) -> dict:
         """A controller of the contract's own time per step (its ``update``, measured in the step loop) and, when it
         is longer than the period, the warning that on the 1 kHz clock its answers would be late."""
+        out: dict = {}
+        warnings = list(self.extra.get('warnings', []))      # the loop's (a limit that guards nothing)
         per_step = self.extra.get('controller_update_s_per_step')
-        if per_step is None:
-            return {}
-        out = {'controller_update_us_per_step': per_step * 1e6}
-        if per_step > DT:
-            out['warnings'] = [f'{registry.answering_name(self.case.controller)} takes {per_step * 1e6:.0f} us a '
-                               f'step on average, longer than the {DT * 1e6:.0f} us period: on the 1 kHz clock its '
-                               'answers would be late - stood in for, then the watchdog ends the run after '
-                               f'{self.case.safety.watchdog_steps} in a row']
+        if per_step is not None:
+            out['controller_update_us_per_step'] = per_step * 1e6
+            if per_step > DT:
+                warnings.append(f'{registry.answering_name(self.case.controller)} takes {per_step * 1e6:.0f} us a '
+                                f'step on average, longer than the {DT * 1e6:.0f} us period: on the 1 kHz clock its '
+                                'answers would be late - stood in for, then the watchdog ends the run after '
+                                f'{self.case.safety.watchdog_steps} in a row')
+        if warnings:
+            out['warnings'] = warnings
         return out
 
 
@@ -242,6 +245,7 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
     command_answer = loop.command_answer
     update = controller.update
     timed = isinstance(controller, ContractController)     # a controller of the user's: its own time is measured
+    warnings: list[str] = []
     update_s, clock = 0.0, time.perf_counter
     # the limits on the controller's diagnostics, once it names them (a built-in before the run, a controller of
     # the contract at its first answer: as the graph's plant hears them, ControllerSignals)
@@ -293,7 +297,9 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
         ff, fb = parts.feedforward, parts.feedback
         sigma_out[k] = parts.nonlinear_signal
         if names_pending and getattr(controller, 'diagnostic_names', None) is not None:
-            loop.monitor.set_diagnostic_names(controller.diagnostic_names)
+            unguarded = loop.monitor.set_diagnostic_names(controller.diagnostic_names)
+            if unguarded:
+                warnings.append(unguarded)
             names_pending = False
         command_answer(k, parts.command, ff, parts.next_feedforward, fb, parts.nonlinear_signal, parts.diagnostics)
         if nde:
@@ -317,6 +323,8 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
                       storey_shears=np.array([v for _, v in storeys[:m]]).reshape(-1, width))
     if timed and m:
         result.extra['controller_update_s_per_step'] = update_s / m
+    if warnings:
+        result.extra['warnings'] = warnings
     return result
 
 

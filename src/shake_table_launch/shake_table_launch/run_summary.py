@@ -85,6 +85,7 @@ def summarize_run(bag: Path, codes: dict[str, int], supervision=None) -> dict:
     summary = summarize(read_run(bag), DT)
     warnings = summary.setdefault('warnings', [])
     end = _plant_end(bag.parent / END_FILE)
+    warnings.extend(end.get('warnings', []) if end else [])      # the plant's (a limit that guards nothing)
     if end is not None and summary['status'] not in ('finished', 'aborted', 'incomplete'):
         # The plant ended the run but its status never reached the recorder (it ended before it was discovered,
         # or the recorder died): the plant's own record of the end.

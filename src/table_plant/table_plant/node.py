@@ -173,6 +173,7 @@ class TablePlantNode(Node):
         self._created = time.time()
         self._others: dict[int, ExperimentStatus] = {}      # the latest status of every other run seen
         self._foreign = 0                                    # messages of other runs ignored
+        self._warnings: list[str] = []                       # for the run's summary
         self._signals_seen = 0                               # SIGINT/SIGTERM already answered
         self._graph_publishers: dict[str, int] = {}          # of each answer topic when the run started
         self._settle_until: float | None = None
@@ -256,7 +257,7 @@ class TablePlantNode(Node):
             with open(path + '.tmp', 'w') as f:
                 json.dump({'run_id': self.run_id, 'state': change.state.name.lower(), 'reason': change.reason,
                            'step': change.step, 'exit_code': self.loop.exit_code,
-                           'late_steps': self.loop.late_steps}, f)
+                           'late_steps': self.loop.late_steps, 'warnings': self._warnings}, f)
             os.replace(path + '.tmp', path)
         except OSError as err:
             self.get_logger().error(f'cannot write the end of the run to {path}: {err}')
@@ -443,7 +444,10 @@ class TablePlantNode(Node):
         if msg.run == self.tag:
             names = list(msg.names)
             self._sigma_at = names.index('nonlinear_signal') if 'nonlinear_signal' in names else None
-            self.loop.monitor.set_diagnostic_names(names)
+            unguarded = self.loop.monitor.set_diagnostic_names(names)
+            if unguarded:
+                self.get_logger().warning(unguarded)
+                self._warnings.append(unguarded)          # and in the run's summary (the end record)
 
     def _on_disturbance(self, raw: bytes) -> None:
         msg = self._read_disturbance(raw)

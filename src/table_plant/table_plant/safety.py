@@ -330,13 +330,27 @@ class SafetyMonitor:
             self._last_command = command
         return trip
 
-    def set_diagnostic_names(self, names) -> None:
+    def set_diagnostic_names(self, names) -> str | None:
         """The controller's diagnostics, in the order of its answers' values: the limits on them are checked from
-        now on (a limit naming a diagnostic the controller does not report checks nothing)."""
+        now on.
+
+        Returns
+        -------
+        str or None
+            The warning for the limits that name a diagnostic the controller does not report (a typo,
+            ``diagnostic.dsp_error`` for ``disp_error``): such a limit guards nothing, and the warning names what
+            the controller does report.
+        """
         names = list(names)
         self._diagnostic_checks = [(i, DIAGNOSTIC_PREFIX + n, self._diagnostic_limits[n].bound, '',
                                     self._diagnostic_limits[n].action)
                                    for i, n in enumerate(names) if n in self._diagnostic_limits]
+        unknown = [DIAGNOSTIC_PREFIX + n for n in self._diagnostic_limits if n not in names]
+        if not unknown:
+            return None
+        reported = ', '.join(names) if names else 'none'
+        return (f'--limit {", ".join(unknown)} guards nothing: the controller reports no such diagnostic '
+                f'(its diagnostics: {reported})')
 
     @property
     def checks_diagnostics(self) -> bool:
