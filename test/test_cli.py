@@ -181,16 +181,17 @@ def test_a_score_that_is_not_defined_says_why():
 
 
 @pytest.mark.unit
-def test_units_that_contradict_the_at2_header_are_a_warning(tmp_path, capsys):
+def test_units_that_contradict_the_at2_header_are_refused(tmp_path, capsys):
     at2 = tmp_path / 'tiny.AT2'
     values = ' '.join(f'{0.01 * ((i % 20) - 10):.4f}' for i in range(500))
     at2.write_text('PEER\nsomewhere\nACCELERATION TIME SERIES IN UNITS OF G\nNPTS=  500, DT=  .0100 SEC\n'
                    + values + '\n')
     assert main(['simulate', '--record', str(at2), '--json']) == 0
     assert 'warning' not in capsys.readouterr().err
-    assert main(['simulate', '--record', str(at2), '--units', 'm/s2', '--json']) == 0
-    err = capsys.readouterr().err
-    assert '--units m/s2 contradicts the header, which declares g' in err
+    assert main(['simulate', '--record', str(at2), '--units', 'gal', '--json']) == 2
+    captured = capsys.readouterr()
+    assert '--units gal contradicts the header, which declares g (line 3' in captured.err and not captured.out
+    assert main(['simulate', '--record', str(at2), '--units', 'g', '--json']) == 0      # as declared: read
 
 
 @pytest.mark.unit

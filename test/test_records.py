@@ -29,7 +29,8 @@ def test_kobe_record_reads_with_documented_pga(kobe_ns):
 
 
 def test_small_at2_in_gal(tmp_path):
-    p = write(tmp_path, 'x.at2', AT2_HEADER + 'NPTS=    4, DT=   .0100 SEC\n 1.0 2.0 3.0\n 4.0\n')
+    """--units for a header that declares none (one that declares others is refused: test_cli)."""
+    p = write(tmp_path, 'x.at2', AT2_HEADER.replace(' IN UNITS OF G', '') + 'NPTS=    4, DT=   .0100 SEC\n 1.0 2.0 3.0\n 4.0\n')
     m = read_record(p, 'gal')
     np.testing.assert_allclose(m.acceleration, [0.01, 0.02, 0.03, 0.04])
     assert m.dt == pytest.approx(0.01)

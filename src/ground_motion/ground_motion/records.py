@@ -80,7 +80,7 @@ def at2_header_units(line: str) -> str | None:
 
 def read_at2(path: str | Path, units: str | None = None) -> GroundMotion:
     """Read a PEER AT2 file: values in the units its header declares (``UNITS OF G``; g when it declares none), or
-    in ``units`` - with a warning in the result when they contradict the header."""
+    in ``units`` where it declares none (``units`` that contradict the header are refused: RecordError)."""
     p = Path(path)
     lines = _read_lines(p)
     if len(lines) < 5:
@@ -90,8 +90,10 @@ def read_at2(path: str | Path, units: str | None = None) -> GroundMotion:
     if units is None:
         units = declared or 'g'
     elif declared is not None and units != declared:
-        warnings = (f'{p}: --units {units} contradicts the header, which declares {declared} '
-                    f'({lines[2].strip()!r}): the values are read as {units}',)
+        # refused, as a contradicting text header is: read as gal, a file in g ran to an S_t of 0.05 %
+        raise RecordError(f'{p}: --units {units} contradicts the header, which declares {declared} '
+                          f'(line 3: {lines[2].strip()!r}); leave --units out to read it as {declared}, or '
+                          'correct the header')
     factor = _units_factor(units, str(p))
     header = lines[3]
     m = re.search(r'NPTS\s*=\s*(\d+)\s*,?\s*DT\s*=\s*([0-9.Ee+-]+)', header, re.IGNORECASE)
