@@ -319,6 +319,16 @@ def test_an_incomplete_run_is_analysed_without_s_f(tmp_path, capfd):
 
 
 @pytest.mark.unit
+def test_analyze_takes_the_run_directory_and_writes_beside_the_bag_by_default(tmp_path, capfd):
+    """'analyze RUN' was refused with 'Expected metadata file ... does not exist', and --out was required."""
+    from shake_table_bringup.cli import main
+    write_bag(tmp_path / 'run' / 'bag', 1500, 1500, finished=True)
+    assert main(['analyze', str(tmp_path / 'run')]) == 0
+    assert (tmp_path / 'run' / 'analysis' / 'analysis.json').is_file()
+    assert f"written   {tmp_path / 'run' / 'analysis'}/analysis.json" in capfd.readouterr().out
+
+
+@pytest.mark.unit
 def test_strict_json_writes_null_for_what_is_not_a_number():
     from metrics import strict_json
     text = strict_json.dumps({'S_t': float('nan'), 'S_f': float('inf'), 'peaks': np.array([1.0, np.nan]),

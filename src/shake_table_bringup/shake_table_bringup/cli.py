@@ -226,12 +226,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler='cmd_recover')
 
     p = sub.add_parser('analyze', help='analyse a run from its bag: scores, CSV and figures',
-                       description='Read BAG_DIR with rosbags (no ROS needed), recompute S_t and S_f, and write '
-                                   'OUT/analysis.json, OUT/signals.csv and PNG figures (acceleration, spectra, '
-                                   'hysteresis, command parts, nonlinear signal, loop timing).')
-    p.add_argument('bag', metavar='BAG_DIR', help='the bag directory of a run (e.g. runs/latest/bag)')
-    p.add_argument('--out', required=True, metavar='DIR',
-                   help='output directory (created; files of the same names in it are replaced)')
+                       description='Read a run\'s bag with rosbags (no ROS needed), recompute S_t and S_f, and '
+                                   'write OUT/analysis.json, OUT/signals.csv and PNG figures (acceleration, '
+                                   'spectra, hysteresis, command parts, nonlinear signal, loop timing).')
+    p.add_argument('bag', metavar='RUN_DIR|BAG_DIR',
+                   help='a run directory (e.g. runs/latest: its bag/ is read) or the bag directory itself')
+    p.add_argument('--out', metavar='DIR',
+                   help='output directory (created; files of the same names in it are replaced; default: '
+                        'RUN_DIR/analysis, beside the bag)')
     p.set_defaults(handler='cmd_analyze')
 
     p = sub.add_parser('sysid', help='identify the table with band-limited white noise (Eq. 16, 17)',

@@ -182,11 +182,17 @@ def cmd_target(args: argparse.Namespace) -> int:
 
 def cmd_analyze(args: argparse.Namespace) -> int:
     """Analyse a run from its bag: analysis.json, signals.csv and PNG figures."""
+    from pathlib import Path
+
     from metrics.analysis import analyze_bag
     from metrics.errors import BagError
+    bag = Path(args.bag)
+    if not (bag / 'metadata.yaml').is_file() and (bag / 'bag' / 'metadata.yaml').is_file():
+        bag = bag / 'bag'                    # a run directory: its bag
+    args.out = args.out or str(bag.parent / 'analysis')
     check_output_dir(args.out)
     try:
-        result = analyze_bag(args.bag, args.out)
+        result = analyze_bag(bag, args.out)
     except BagError as err:
         raise CaseError(str(err)) from err
     for w in result['warnings']:
