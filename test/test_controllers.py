@@ -473,3 +473,18 @@ def test_a_limit_on_a_diagnostic_the_controller_does_not_report_is_a_warning_nam
     assert '--limit diagnostic.gian guards nothing' in warning and 'its diagnostics: gain' in warning
     guarded = simulate(replace(growing_gain_case, window=(0.0, 0.5))).summary()
     assert not any('guards nothing' in w for w in guarded.get('warnings', []))
+
+
+@pytest.mark.unit
+def test_a_controller_is_shown_by_its_name_never_its_path_upper_cased(tmp_path: Path) -> None:
+    """A plug-in showed as ../MINE/MY_CONTROLLER.PY in summaries and titles, an external one as EXTERNAL."""
+    from shake_table_experiment.formatting import format_summary
+    from shake_table_studies.report import _controller
+    mine = _write(tmp_path, 'my_controller.py', HOLD.format(value='0.0'))
+    text = format_summary(simulate(Case(window=(0.0, 0.2), mode='nde', controller=mine)).summary())
+    assert ', my_controller, amplitude' in text and 'MY_CONTROLLER' not in text
+    assert ', NSBC, amplitude' in format_summary(simulate(Case(window=(0.0, 0.2), mode='nde')).summary())
+    assert _controller({'settings': {'controller': 'external'},
+                        'external_nodes': ['structure /numerical_structure', 'controller /external_pd']}) \
+        == 'controller /external_pd'
+    assert _controller({'settings': {'controller': mine}}) == 'my_controller'

@@ -377,12 +377,14 @@ def _title(run_dir: Path, s: dict) -> str:
         p = yaml.safe_load(params.read_text()) or {}
         plant = p.get('table_plant', {}).get('ros__parameters', {})
         ctrl = p.get('nsbc_controller', {}).get('ros__parameters', {})
+        scorer = p.get('scorer', {}).get('ros__parameters', {})
         structure = (p.get('numerical_structure') or p.get('table_plant', {})).get('ros__parameters', {})
         record = Path(ctrl.get('record') or 'built-in synthetic').name
         # a structure file is the structure; its ``structure`` parameter is the unused SDOF default then
         model = structure.get('structure_model') or ''
         what = Path(model).name if model else structure.get('structure', '')
-        case = (f"{plant.get('mode', '?')} {what} {str(ctrl.get('controller', '')).upper()} "
+        # the scorer's ``controller`` is the controller's name as the launcher displays it (NSBC, my_controller)
+        case = (f"{plant.get('mode', '?')} {what} {scorer.get('controller') or ctrl.get('controller', '')} "
                 f"{100 * float(ctrl.get('amplitude', 1.0)):g} % {record} - ")
     parts = [f"{name} {s[name]:.2f} %" for name in ('S_f', 'S_t') if s.get(name) is not None]
     return case + (' / '.join(parts) if parts else 'not scored')

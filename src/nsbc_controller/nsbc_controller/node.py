@@ -106,7 +106,7 @@ class NSBCControllerNode(Node):
         self.run = answer_table_states(self, self.pub, self._on_state if self.process is None else self._hand_over,
                                        2, 'table_plant, recorder',
                                        answered=(lambda: self._answered) if self.process is not None else None)
-        what = kind.upper() if registry.is_builtin(kind) else f'controller {kind}'
+        what = registry.display_name(kind) if registry.is_builtin(kind) else f'controller {kind}'
         self.get_logger().info(f'nsbc_controller ready: {what}, {name}, {self.controller.steps} steps prepared'
                                + (f', peak feed-forward {peak * 1e3:.1f} mm' if ff.size else ''))
 

@@ -57,6 +57,12 @@ def label(spec: str) -> str:
     return Path(spec).stem if is_file(spec) else spec
 
 
+def display_name(spec: str) -> str:
+    """A controller as a summary, a table or a figure names it: IBC, NSBC, or a plug-in's name or file stem
+    (``my_controller``, never the path upper-cased)."""
+    return spec.upper() if is_builtin(spec) else label(spec)
+
+
 def answering_name(spec: str, node: str = 'nsbc_controller') -> str:
     """How the run's messages name the controller that answers the table (the watchdog, a failure, the peers):
     ``controller my_controller.py`` for a file, ``controller NAME`` for an entry point, the node ``node`` for a

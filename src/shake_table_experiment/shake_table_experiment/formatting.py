@@ -6,6 +6,7 @@ import math
 import sys
 from typing import TextIO
 
+from nsbc_controller.registry import display_name
 from shake_table_experiment.choices import DT, MODE_HELP
 
 
@@ -30,7 +31,7 @@ def format_scores(s: dict) -> str:
 def _case_line(st: dict) -> str:
     mode = st['mode']
     return (f"case      {mode} ({MODE_HELP.get(mode, '')}): {st['structure']} structure, "
-            f"{st['controller'].upper()}, amplitude {100 * st['amplitude']:g} %, record {st['record']}")
+            f"{display_name(st['controller'])}, amplitude {100 * st['amplitude']:g} %, record {st['record']}")
 
 
 def format_run_summary(s: dict, out: str) -> str:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import yaml
 
-from nsbc_controller.registry import answering_name, is_builtin, is_external, is_file
+from nsbc_controller.registry import answering_name, display_name, is_builtin, is_external, is_file
 
 from shake_table_experiment.case import Case
 from shake_table_graph.schema import parameter_values
@@ -85,7 +85,7 @@ def graph_parameters(case: Case, clock: str, steps: int, bag_path: Path, peer_ti
         controller['mode'] = case.mode
         controller['controller_params'] = json.dumps(dict(case.controller_params))
     params = {'table_plant': plant, 'nsbc_controller': controller,
-              'scorer': {'controller': case.controller, **reference.parameters(), 'scored': scored},
+              'scorer': {'controller': display_name(case.controller), **reference.parameters(), 'scored': scored},
               'recorder': {'bag_path': str(bag_path), 'mode': 'nde' if case.mode == 'nde' else 'mounted',
                            **reference.parameters(), 'scored': scored}}
     if case.mode == 'nde':

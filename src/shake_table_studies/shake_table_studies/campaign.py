@@ -35,7 +35,7 @@ import numpy as np
 import yaml
 
 from metrics import strict_json
-from nsbc_controller.registry import is_builtin, is_file, label
+from nsbc_controller.registry import display_name, is_builtin, is_file, label
 from numerical_structure.errors import StructureError
 from numerical_structure.sdof import StructureParameters
 from shake_table_experiment.case import Case, with_structure_model
@@ -106,9 +106,8 @@ def paper_matrix(name: str, record: str | None = None) -> list[CampaignCase]:
     raise CaseError(f'unknown matrix {name!r}: use table1, table2, table3 or a YAML file')
 
 
-def controller_text(spec: str) -> str:
-    """A controller as a table names it: IBC, NSBC, or a plug-in's name or file stem."""
-    return spec.upper() if is_builtin(spec) else label(spec)
+#: A controller as a table names it (``nsbc_controller.registry.display_name``).
+controller_text = display_name
 
 
 def file_matrix(path: Path) -> list[CampaignCase]:

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 from metrics.analysis import analyze_bag
+from nsbc_controller.registry import display_name, is_external
 from shake_table_experiment.errors import CaseError
 from shake_table_paper.results import TABLE1, TABLE2
 
@@ -46,11 +47,20 @@ def load_run(run_dir: Path) -> dict:
     return {'dir': run_dir, 'summary': summary, 'analysis': analysis, 'paper': paper, 'paper_table': table}
 
 
+def _controller(summary: dict) -> str:
+    """The run's controller by its name: NSBC, my_controller, or an external node by its own node name."""
+    spec = str(summary.get('settings', {}).get('controller'))
+    if is_external(spec):
+        named = [n for n in summary.get('external_nodes', []) if n.startswith('controller ')]
+        return named[0] if named else 'an external controller'
+    return display_name(spec)
+
+
 def _row(run: dict) -> list[str]:
     s, a, st = run['summary'], run['analysis'], run['summary'].get('settings', {})
     fmt = (lambda v: f'{v:.2f}' if isinstance(v, (int, float)) else 'n/a')
     paper = run['paper']
-    return [run['dir'].name, f"{st.get('mode')} {st.get('structure')} {str(st.get('controller')).upper()} "
+    return [run['dir'].name, f"{st.get('mode')} {st.get('structure')} {_controller(run['summary'])} "
             f"{100 * float(st.get('amplitude', 1)):g} %", f"{(s.get('steps') or 0) * 0.001:g}",
             f"{fmt(a.get('S_f'))} / {fmt(a.get('S_t'))}",
             f'{paper[0]:.2f} / {paper[1]:.2f} ({run["paper_table"]})' if paper else '-',

@@ -44,7 +44,7 @@ import yaml
 
 from metrics import strict_json
 from nsbc_controller.errors import ControllerLoadError
-from nsbc_controller.registry import check, is_file, label, names
+from nsbc_controller.registry import check, display_name, is_file, label, names
 from shake_table_studies.campaign import RUNNERS, CampaignCase, kobe_record, score_text
 from shake_table_experiment.case import Case
 from shake_table_experiment.choices import DT, MODES, STRUCTURES
@@ -336,7 +336,7 @@ def summary_markdown(summary: dict) -> str:
              'S_f std | S_f p5 | S_f worst |', '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for controller, s in summary['controllers'].items():
         stats = [score_text(s[key][q], '.3f') for key in ('S_t', 'S_f') for q in ('mean', 'std', 'p5', 'worst')]
-        lines.append(f"| {controller.upper()} | {s['cases']} | {s['finished']} | {s['failed']} | "
+        lines.append(f"| {display_name(controller)} | {s['cases']} | {s['finished']} | {s['failed']} | "
                      + ' | '.join(stats) + ' |')
     return '\n'.join(lines) + '\n'
 
@@ -377,7 +377,7 @@ def _robustness_figure(rows: list[dict], out_dir: Path) -> None:
                 ax.axvline(stats['p5'], color='k', ls='--', lw=1, label=f"5th percentile {stats['p5']:.2f} %")
                 ax.axvline(stats['mean'], color='k', lw=1, label=f"mean {stats['mean']:.2f} %")
                 ax.legend(loc='upper left', fontsize=8)
-            ax.set_title(f'{c.upper()}: {key} over {len(values)} perturbed plants')
+            ax.set_title(f'{display_name(c)}: {key} over {len(values)} perturbed plants')
             ax.set_xlabel(f'{key} [%]')
             ax.set_ylabel('cases')
             ax.grid(alpha=0.3)
@@ -389,7 +389,7 @@ def _robustness_figure(rows: list[dict], out_dir: Path) -> None:
     for ax, name in zip(axes.flat, names):
         for c in controllers:
             mine = _finished(rows, c)
-            ax.plot([r['params'][name] for r in mine], [r['S_t'] for r in mine], '.', alpha=0.5, label=c.upper())
+            ax.plot([r['params'][name] for r in mine], [r['S_t'] for r in mine], '.', alpha=0.5, label=display_name(c))
         ax.set_xlabel({'delay': 'table delay [s]', 'delta11': 'first yield displacement [m]'}.get(name, name))
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
@@ -407,7 +407,7 @@ def _delay_figure(rows: list[dict], out_dir: Path) -> None:
                 mine = sorted((r for r in _finished(rows, c) if r['params']['table_delay_ms'] == tau),
                               key=lambda r: r['params']['mismatch_ms'])
                 ax.plot([r['params']['mismatch_ms'] for r in mine], [r[key] for r in mine], 'o-',
-                        label=f'{c.upper()}, tau {tau} ms')
+                        label=f'{display_name(c)}, tau {tau} ms')
         ax.axvline(0.0, color='0.5', lw=0.8)
         ax.set_xlabel('model delay tau_bar - table delay tau [ms]')
         ax.set_ylabel(f'{key} [%]')
@@ -430,7 +430,7 @@ def _records_figure(rows: list[dict], out_dir: Path) -> None:
             r = next((r for r in rows if r['params']['record'] == rec and r['controller'] == c
                       and r['amplitude'] == a), None)
             values.append(r['S_t'] if r and r['status'] == 'finished' and r['S_t'] is not None else np.nan)
-        ax.bar(x + (j - (len(groups) - 1) / 2) * width, values, width, label=f'{c.upper()} {100 * a:g} %')
+        ax.bar(x + (j - (len(groups) - 1) / 2) * width, values, width, label=f'{display_name(c)} {100 * a:g} %')
     ax.set_xticks(x, records, rotation=30, ha='right')
     ax.set_ylabel('S_t [%]')
     low = min((r['S_t'] for r in rows if r['status'] == 'finished' and r['S_t'] is not None), default=50.0)
