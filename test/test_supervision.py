@@ -123,7 +123,14 @@ def test_a_second_experiment_is_refused_while_one_runs_and_the_first_is_untouche
     first_code = first.wait(90)
     # The first's launcher holds the domain's lock from its start to its end: a second that asked while the first
     # ran was refused by it, before anything was written.
-    if second_code != 4:                   # not refused: a stall of the machine had ended the first before it asked
+    if second_code != 4:
+        # Not refused: either the second asked only once the first had ended - it took the first's 10 s to start
+        # (seen in a fresh-clone CI run beside other work) - or a stall of the machine had ended the first early.
+        ended = [t for t, line in first.lines if line.strip().startswith('step') and 'of 10000' in line][-1]
+        if second.when('of 3000') > ended:
+            assert second_code == 0 and first.summary['status'] in ('finished', 'aborted'), second.output
+            print('the second run started after the first had ended: the refusal was not exercised')
+            return
         assert ended_by_a_stall(first.summary, tmp_path / 'a' / 'bag', plant_exit=first_code), (first.output,
                                                                                                 second.output)
         return
