@@ -405,9 +405,13 @@ def test_the_scorecard_counts_trips_and_failures_and_summarises_the_finished() -
             {'id': 'table2-80pct-linear-x', 'controller': 'x.py', 'status': 'finished', 'S_t': 80.0, 'S_f': 85.0,
              'J3_peak_error_pct': 30.0},
             {'id': 'table2-100pct-linear-x', 'controller': 'x.py', 'status': 'aborted', 'S_t': 10.0, 'S_f': 20.0},
-            {'id': 'shear3-80pct-x', 'controller': 'x.py', 'status': 'failed', 'S_t': None, 'S_f': None}]
+            {'id': 'shear3-80pct-x', 'controller': 'x.py', 'status': 'failed', 'S_t': None, 'S_f': None},
+            # a controller that raised: failed, not tripped (it was counted under "tripped")
+            {'id': 'delay-tau020ms-bar020ms-x', 'controller': 'x.py', 'status': 'aborted', 'S_t': 1.0, 'S_f': 1.0,
+             'reason': 'controller x.py failed at step 12: x.py raised at step 12: ZeroDivisionError: division by zero'}]
     card = scorecard(rows)['x.py']
     assert (card['table2']['cases'], card['table2']['finished'], card['table2']['tripped']) == (3, 2, 1)
+    assert (card['delay']['tripped'], card['delay']['failed']) == (0, 1)
     assert card['table2']['S_t mean'] == 85.0 and card['table2']['S_t min'] == 80.0
     assert card['table2']['J3_peak_error_pct max'] == 30.0
     assert card['shear3']['failed'] == 1 and card['shear3']['S_t mean'] is None

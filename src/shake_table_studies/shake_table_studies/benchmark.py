@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from metrics import strict_json
-from nsbc_controller.registry import check, label
+from nsbc_controller.registry import answering_name, check, label
 from shake_table_experiment.case import Case, with_structure_model
 from shake_table_experiment.errors import CaseError
 from shake_table_studies.campaign import RUNNERS, CampaignCase, controller_text, kobe_record
@@ -124,11 +124,20 @@ def scorecard(rows: list[dict]) -> dict:
             done = [r for r in rows_g if r['status'] == 'finished']
             g['cases'] = len(rows_g)
             g['finished'] = len(done)
-            g['tripped'] = sum(1 for r in rows_g if r['status'] == 'aborted')
-            g['failed'] = sum(1 for r in rows_g if r['status'] == 'failed')
+            # a controller that raised or answered what is not a number failed; an interlock's trip is not its failure
+            failed = [r for r in rows_g if r['status'] == 'failed' or _controller_failed(r)]
+            g['tripped'] = sum(1 for r in rows_g if r['status'] == 'aborted' and not _controller_failed(r))
+            g['failed'] = len(failed)
             for key, how in COLUMNS:
                 g[f'{key} {how}'] = _summary([r.get(key) for r in done], how)
     return card
+
+
+def _controller_failed(row: dict) -> bool:
+    """Whether an aborted case ended on its controller's failure (``controller x.py failed at step N: ...``,
+    table_plant's and the offline loop's reason), not on an interlock."""
+    return row['status'] == 'aborted' and str(row.get('reason', '')).startswith(
+        f'{answering_name(row["controller"])} failed at step ')
 
 
 def _cell(value: float | None, fmt: str = '.2f') -> str:
