@@ -65,9 +65,14 @@ def test_lockstep_graph_case_in_a_campaign_matches_simulate(tmp_path):
     spec.write_text('window: [0, 3]\ncases:\n  - {amplitude: 0.5, structure: nonlinear, controller: nsbc, '
                     'mode: nde, runner: lockstep}\n')
     row = run_campaign(file_matrix(spec), tmp_path / 'c')[0]
-    direct = simulate(Case(amplitude=0.5, mode='nde', window=(0.0, 3.0))).scores
+    offline = simulate(Case(amplitude=0.5, mode='nde', window=(0.0, 3.0)))
+    direct = offline.scores
     assert row['S_t'] == pytest.approx(direct.s_t, abs=0.05)
     assert row['lost_messages'] == 0
+    # J1-J3 and the peaks from the bag, as a simulated case has them (they were left out: '-' in the scorecard)
+    from shake_table_studies.campaign import tracking
+    for key, value in tracking(offline).items():
+        assert row[key] == pytest.approx(value, rel=1e-3, abs=0.05), key
 
 
 @pytest.mark.graph

@@ -220,8 +220,28 @@ def _run_graph_case(item: CampaignCase, out_dir: Path) -> dict:
         tail = log.read_text().strip().splitlines()[-3:]
         raise CaseError(f'the run wrote no summary (exit status {code}): {" / ".join(tail)}')
     s = json.loads(summary_path.read_text())
-    return {k: s.get(k) for k in ('S_f', 'S_t', 'status', 'reason', 'steps', 'late_steps', 'lost_messages',
-                                  'mean_rate_hz', 'exit_code')}
+    return {**{k: s.get(k) for k in ('S_f', 'S_t', 'status', 'reason', 'steps', 'late_steps', 'lost_messages',
+                                     'mean_rate_hz', 'exit_code')}, **_bag_tracking(run_dir / 'bag')}
+
+
+def _bag_tracking(bag: Path) -> dict:
+    """:func:`tracking` of a graph case from its bag: the table's acceleration and applied command against the run's
+    own reference, as for a simulated case. Empty where a step is missing (J1-J3 need every one) or no bag was
+    kept."""
+    from types import SimpleNamespace
+
+    from metrics.analysis import read_run
+    if not (bag / 'metadata.yaml').is_file():
+        return {}
+    run = read_run(bag)
+    n = run.steps_run
+    if run.state is None or n < 2:
+        return {}
+    acc, cmd = run.state.fields['acceleration'][:n], run.state.fields['command'][:n]
+    ref = run.reference_of(n)
+    if ref is None or np.isnan(acc).any() or np.isnan(ref).any() or np.isnan(cmd).any():
+        return {}
+    return tracking(SimpleNamespace(steps=n, reference=ref, acceleration=acc, command=cmd))
 
 
 def describe_result(item: CampaignCase, result: dict) -> dict:
