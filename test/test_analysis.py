@@ -45,12 +45,13 @@ def legacy_typestore():
 
 
 def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool = False, drop=(),
-              legacy: bool = False, echoed: float | None = None, unstamped_answers: bool = False):
+              legacy: bool = False, echoed: float | None = None, unstamped_answers: bool = False, ramp: int = 0):
     """A tiny bag of a run, written with rosbags alone: a 2 Hz reference and a 5 % scaled response; the table
     states of the steps in ``drop`` are left out (lost). The bag holds the run's reference (ExperimentReference) and
     the NSBC diagnostics' names (ControllerSignals); a ``legacy`` bag is one of the versions before either: its
     commands echo the reference (``echoed`` instead, when given) and carry NSBC's signals as fields.
-    ``unstamped_answers``: the commands' header.stamp left at 0 (a node that does not stamp its answers)."""
+    ``unstamped_answers``: the commands' header.stamp left at 0 (a node that does not stamp its answers).
+    ``ramp``: the run aborted after ``n_steps``; that many states of the interlock's ramp to neutral follow."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     store = legacy_typestore() if legacy else project_typestore()
     t = np.arange(n_steps) * DT
@@ -94,7 +95,17 @@ def write_bag(path, n_steps: int, total: int, finished: bool, with_score: bool =
                     run=RUN, header=T['std_msgs/msg/Header'](stamp=stamp(0), frame_id='controller')
                     if unstamped_answers else header(k), step=k, command=0.0, feedforward=0.0, feedback=0.0,
                     next_feedforward=0.0, diagnostics=np.array([acc[k] - 0.01, 0.01])), k)
-        if finished:
+        for k in range(n_steps, n_steps + ramp):
+            u = 0.01 * 0.5 * (1.0 + np.cos(np.pi * (k - n_steps + 1) / ramp))
+            put('TableState', T[f'{MSG_PACKAGE}/msg/TableState'](
+                run=RUN, header=header(k), step=k, displacement=u, acceleration=0.0, command=u,
+                disturbance=0.0, structure_force=0.0, structure_drift=0.0, structure_restoring_force=0.0,
+                late_answers=0, interlocked=True), k)
+        if ramp:
+            put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
+                run=RUN, run_id='tiny', header=header(n_steps + ramp), state=3, reason='limit_command tripped',
+                step=n_steps, total_steps=total), n_steps + ramp)
+        elif finished:
             put('ExperimentStatus', T[f'{MSG_PACKAGE}/msg/ExperimentStatus'](
                 run=RUN, run_id='tiny', header=header(n_steps), state=2, reason='reference exhausted', step=n_steps,
                 total_steps=total),
@@ -167,6 +178,27 @@ def test_answers_without_a_stamp_give_no_hop_and_a_warning(tmp_path):
     write_bag(tmp_path / 'stamped', 3000, 3000, finished=True)
     stamped = summarize(read_run(tmp_path / 'stamped'))
     assert stamped['hop_controller_p50_ms'] == 0.0 and 'warnings' not in stamped
+
+
+@pytest.mark.unit
+def test_an_aborted_run_has_its_ramp_counted_and_drawn(tmp_path):
+    """The analysis stopped at the trip: the ramp after it was not drawn and the summary's ramp_steps was null."""
+    write_bag(tmp_path / 'bag', 1500, 3000, finished=False, ramp=300)
+    result = analyze_bag(tmp_path / 'bag', tmp_path / 'out')
+    assert result['status'] == 'aborted' and result['steps'] == 1500 and result['ramp_steps'] == 300
+    assert 'ramp.png' in result['figures'] and (tmp_path / 'out' / 'ramp.png').stat().st_size > 10_000
+    write_bag(tmp_path / 'done', 1500, 1500, finished=True)
+    assert summarize(read_run(tmp_path / 'done'))['ramp_steps'] == 0
+
+
+@pytest.mark.unit
+def test_analyze_prints_an_early_trips_scores_with_what_they_cover(tmp_path, capfd):
+    """An early trip printed S_t over the quiet start of the record as if it were the test's."""
+    from shake_table_bringup.cli import main
+    write_bag(tmp_path / 'run' / 'bag', 1500, 3000, finished=False, ramp=100)
+    assert main(['analyze', str(tmp_path / 'run')]) == 0
+    out = capfd.readouterr().out
+    assert 'of a run that aborted at step 1500 of 3000 (50 % of the reference): they score only the steps' in out
 
 
 @pytest.mark.unit

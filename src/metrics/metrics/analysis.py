@@ -302,6 +302,9 @@ def summarize(run: RunData, dt: float = 0.001) -> dict:
             else:
                 out.update({'S_t': s.s_t, 'S_f': s.s_f, 'scored_steps': s.samples})
     out['online_score'] = run.online_score
+    if run.state is not None:                # the ramp to neutral after a trip: the interlock's own states
+        flags = run.state.fields['interlocked']
+        out['ramp_steps'] = int(np.count_nonzero(flags[run.steps_run:] == 1.0)) if flags.size > run.steps_run else 0
     out['duplicate_messages'] = int(sum(d.duplicates for d in run.topics.values()))
     out['foreign_messages'] = run.foreign_messages
     state = run.state
@@ -397,7 +400,7 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001, figures
     warning in the result. ``figures=False`` leaves the PNG figures out (``result['figures']`` is then empty): the
     numbers of many bags without the second or so that drawing takes per bag.
     """
-    from metrics.plots import write_diagnostics_figure, write_figures, write_storey_figures
+    from metrics.plots import write_diagnostics_figure, write_figures, write_ramp_figure, write_storey_figures
     bag = Path(bag)
     out = Path(out_dir)
     run = read_run(bag)                # a bag that cannot be read leaves no output behind
@@ -450,6 +453,12 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001, figures
     result['diagnostics'] = list(diagnostics)
     if figures:
         result['figures'] += [p.name for p in write_diagnostics_figure(diagnostics, dt, title, out)]
+    ramp = s.get('ramp_steps') or 0
+    if figures and ramp:                     # an aborted run: the ramp after the trip, which the scores leave out
+        total = run.steps_run + ramp
+        w = _padded(state['command'], total) + _padded(state['disturbance'], total)
+        result['figures'] += [p.name for p in write_ramp_figure(_padded(state['displacement'], total), w,
+                                                                run.steps_run, dt, title, out)]
     if run.storeys is not None and run.storeys.steps.size:
         st = run.storeys
         keep = st.steps < n

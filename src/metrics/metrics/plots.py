@@ -165,6 +165,34 @@ def write_diagnostics_figure(diagnostics: dict[str, np.ndarray], dt: float, titl
     return [_save(fig, out_dir / 'diagnostics.png')]
 
 
+def write_ramp_figure(displacement: np.ndarray, command: np.ndarray, trip: int, dt: float, title: str,
+                      out_dir: Path) -> list[Path]:
+    """An aborted run's last second before the trip and the ramp to neutral after it: the table displacement and
+    the table input (during the ramp the interlock's raised cosine), ``ramp.png``.
+
+    Parameters
+    ----------
+    displacement, command : ndarray
+        Per step of the whole run, the ramp included (the states' ``displacement`` and ``command + disturbance``).
+    trip : int
+        The step the interlock tripped at (the first of the ramp).
+    dt : float
+        Step [s].
+    title, out_dir
+        Case and scores; where ``ramp.png`` goes.
+    """
+    start = max(0, trip - int(round(1.0 / dt)))
+    t = np.arange(start, displacement.size) * dt
+    fig, ax = plt.subplots(figsize=(10, 3.6))
+    ax.plot(t, 1e3 * displacement[start:], lw=0.8, color='tab:blue', label='table displacement')
+    ax.plot(t, 1e3 * command[start:], lw=0.8, color='tab:orange', label='table input (the ramp after the trip)')
+    ax.axvline(trip * dt, color='tab:red', lw=0.8, ls='--', label=f'interlock trip, step {trip}')
+    ax.axvspan(trip * dt, displacement.size * dt, color='tab:red', alpha=0.07)
+    _label(ax, 'time [s]', 'displacement [mm]', legend='upper right')
+    fig.suptitle(f'the ramp to neutral - {title}', fontsize=10)
+    return [_save(fig, out_dir / 'ramp.png')]
+
+
 def write_storey_figures(steps: np.ndarray, drift: np.ndarray, shear: np.ndarray, title: str,
                          out_dir: Path, heights: np.ndarray | None = None) -> list[Path]:
     """Each storey's hysteresis (drift against storey shear) and the peak inter-storey drift profile.

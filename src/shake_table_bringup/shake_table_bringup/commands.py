@@ -202,6 +202,11 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     online = ('none in the bag' if diff is None else 'same to 1e-6' if all(
         abs(v) < 1e-6 for v in diff.values() if v is not None) else 'differs')
     print(f"scores    {format_scores(result)}   ({result['scored_steps']} steps; online scorer: {online})")
+    if result['status'] != 'finished' and result.get('total_steps'):
+        # an early trip scores the quiet start of the record: say so beside the numbers
+        print(f"          of a run that {result['status']} at step {result['steps']} of {result['total_steps']} "
+              f"({100 * result['steps'] / result['total_steps']:.0f} % of the reference): they score only the "
+              "steps before the end, not the test")
     print(f"tracking  delay {tr['delay_estimate_ms']:.1f} ms, RMS error {tr['normalized_rms_error_pct']:.2f} %, "
           f"peak error {tr['normalized_peak_error_pct']:+.2f} %")
     print(f"written   {args.out}/analysis.json, signals.csv, {', '.join(result['figures'])}")
