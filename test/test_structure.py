@@ -161,3 +161,16 @@ def test_the_cores_dot_adds_in_order_on_every_interpreter():
         for x, y in zip(a, b):
             s += x * y
         assert dot(a, b) == ordered_dot(a, b) == s
+
+
+@pytest.mark.unit
+def test_the_sdof_is_driven_by_the_tables_displacement_and_velocity_not_its_acceleration() -> None:
+    """Eq. 5-6: m1 y1'' + fd = 0 with fd = c1 (y1' - y0') + fk(y1 - y0): the table's acceleration reaches the
+    structure only through the fused velocity (docs/fidelity.md said otherwise)."""
+    from numerical_structure.sdof import SDOFStructure, StructureParameters
+    rng = np.random.default_rng(3)
+    motion = np.cumsum(rng.normal(size=(500, 2)) * 1e-4, axis=0)
+    a, b = (SDOFStructure(StructureParameters(), 1e-3) for _ in range(2))
+    for (d, v), acc in zip(motion, rng.normal(size=500) * 5.0):
+        x, y = a.step(d, v, acc), b.step(d, v, -3.0 * acc)
+        assert (x.force, x.drift, x.restoring_force) == (y.force, y.drift, y.restoring_force)
