@@ -106,3 +106,28 @@ def test_the_report_shows_a_structure_files_storeys(tmp_path):
     text = html_path.read_text()
     assert '<h2>storeys</h2>' in text and text.count('data:image/png;base64,') == 1
     assert '<h2>timing</h2>' not in text, 'no section for a figure no run has'
+
+
+@pytest.mark.unit
+def test_the_progress_line_and_the_table_count_aborted_cases_apart(tmp_path):
+    """A campaign whose 80 % cell aborted through an interlock said '3/3 done, 0 failed' and gave the cell's 8.7 s
+    of 40 as a score like the others."""
+    import io
+
+    from shake_table_studies.campaign import CampaignProgress, progress_printer, write_tables
+    rows = [{'id': f'c{i}', 'amplitude': a, 'label': 'nonlinear', 'controller': 'nsbc', 'mode': 'nde',
+             'runner': 'simulate', 'status': status, 'S_f': sf, 'S_t': st, 'steps': steps, 'error': 'x'}
+            for i, (a, status, sf, st, steps) in enumerate([(0.5, 'finished', 99.8, 98.9, 40000),
+                                                             (0.8, 'aborted', 99.8, 98.9, 8717),
+                                                             (1.0, 'failed', None, None, 0)])]
+    stream = io.StringIO()
+    show, progress = progress_printer(stream), CampaignProgress(total=3, kept=0, todo=3)
+    for row in rows:
+        progress.record(row)
+        show(progress)
+    assert '3/3 done, 1 aborted, 1 failed' in stream.getvalue()
+    write_tables(rows, tmp_path, None)
+    md = (tmp_path / 'table.md').read_text()
+    assert '99.80 / 98.90 (aborted at step 8717: scored up to it)' in md
+    csv_rows = (tmp_path / 'table.csv').read_text().splitlines()
+    assert csv_rows[0].endswith(',status,steps') and csv_rows[2].endswith(',aborted,8717')

@@ -383,13 +383,15 @@ def run_campaign(items: list[CampaignCase], out_dir: Path, jobs: int | None = No
 
 @dataclass
 class CampaignProgress:
-    """Where a campaign is: cases kept from an earlier run, done and failed in this one, and the time left."""
+    """Where a campaign is: cases kept from an earlier run, done, aborted (an interlock tripped: scored only up
+    to the trip) and failed in this one, and the time left."""
 
     total: int
     kept: int
     todo: int
     done: int = 0
     failed: int = 0
+    aborted: int = 0
     last: str = ''
     started: float = field(default_factory=time.monotonic)
     notes: list[str] = field(default_factory=list)   # said once, before the progress bar (changed cases ...)
@@ -401,6 +403,7 @@ class CampaignProgress:
             self.failed += 1
             self.last = f"{row['id']}: failed: {row.get('error', '')}"[:160]
         else:
+            self.aborted += row['status'] != 'finished'
             self.last = (f"{row['id']}: S_f {score_text(row['S_f'])} / S_t {score_text(row['S_t'])}"
                          + ('' if row['status'] == 'finished' else f" ({row['status']})"))
 
@@ -423,15 +426,19 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
         return paper.get((r['amplitude'], r['label'], r['controller'])) if paper else None
     lines = ['| amp | structure | controller | mode | runner | here S_f / S_t | paper S_f / S_t |',
              '|---|---|---|---|---|---|---|']
-    table = [('amplitude', 'structure', 'controller', 'mode', 'runner', 'S_f', 'S_t', 'paper_S_f', 'paper_S_t')]
+    table = [('amplitude', 'structure', 'controller', 'mode', 'runner', 'S_f', 'S_t', 'paper_S_f', 'paper_S_t',
+              'status', 'steps')]
     for r in rows:
         p = ref(r)
+        # an aborted case is scored up to its trip only: never a cell like the others
+        status = ('' if r['status'] == 'finished' else f" ({r['status']} at step {r.get('steps')}: scored up to it)"
+                  if r['status'] == 'aborted' and r.get('steps') else f" ({r['status']})")
         lines.append(f"| {100 * r['amplitude']:g} % | {r['label']} | {controller_text(r['controller'])} | "
-                     f"{r['mode']} | {r['runner']} | {score_text(r['S_f'])} / {score_text(r['S_t'])}"
-                     f"{'' if r['status'] == 'finished' else ' (' + r['status'] + ')'} | "
+                     f"{r['mode']} | {r['runner']} | {score_text(r['S_f'])} / {score_text(r['S_t'])}{status} | "
                      f"{f'{p[0]:.2f} / {p[1]:.2f}' if p else '-'} |")
         table.append((r['amplitude'], r['label'], r['controller'], r['mode'], r['runner'], score_text(r['S_f'], '.4f'),
-                      score_text(r['S_t'], '.4f'), p[0] if p else '', p[1] if p else ''))
+                      score_text(r['S_t'], '.4f'), p[0] if p else '', p[1] if p else '', r['status'],
+                      r.get('steps') or ''))
     (out_dir / 'table.md').write_text('\n'.join(lines) + '\n')
     with open(out_dir / 'table.csv', 'w', newline='') as f:
         csv.writer(f, lineterminator='\n').writerows(table)
@@ -477,7 +484,8 @@ def progress_printer(stream=None) -> Callable[[CampaignProgress], None]:
         eta = p.eta_s
         left = '' if eta is None or p.done == p.todo else f', ~{_duration(eta)} left'
         kept = f', {p.kept} kept from an earlier run' if p.kept else ''
-        line(f"[{'#' * fill}{'.' * (width - fill)}] {ended}/{p.total} done, {p.failed} failed{kept}{left}"
+        aborted = f', {p.aborted} aborted' if p.aborted else ''
+        line(f"[{'#' * fill}{'.' * (width - fill)}] {ended}/{p.total} done{aborted}, {p.failed} failed{kept}{left}"
              + (f'  {p.last}' if p.last else ''))
         if ended == p.total:
             line.close()
