@@ -109,6 +109,26 @@ def test_the_report_shows_a_structure_files_storeys(tmp_path):
 
 
 @pytest.mark.unit
+def test_the_report_draws_every_figure_of_a_run_and_gives_j1_as_the_scorecard_does(tmp_path):
+    """A run analysed without figures showed none, diagnostics.png was never shown, and the delay was in whole
+    milliseconds where the benchmark's J1 is finer."""
+    from test_analysis import write_bag
+
+    from metrics.analysis import analyze_bag
+    from shake_table_studies.report import write_report
+    run = tmp_path / 'run'
+    write_bag(run / 'bag', 1500, 3000, finished=False, ramp=200)
+    (run / 'summary.json').write_text(json.dumps({'status': 'aborted', 'steps': 1500, 'settings': {
+        'mode': 'nde', 'structure': 'nonlinear', 'controller': 'nsbc', 'amplitude': 0.5}}))
+    analysis = analyze_bag(run / 'bag', run / 'analysis', figures=False)
+    html_path, md_path = write_report([run], tmp_path / 'rep')
+    text = html_path.read_text()
+    for section in ('acceleration', 'diagnostics', 'ramp'):
+        assert f'<h2>{section}</h2>' in text, section
+    assert f"| {analysis['J1_delay_ms']:.2f} |" in md_path.read_text() and '| J1 delay [ms] |' in md_path.read_text()
+
+
+@pytest.mark.unit
 def test_the_progress_line_and_the_table_count_aborted_cases_apart(tmp_path):
     """A campaign whose 80 % cell aborted through an interlock said '3/3 done, 0 failed' and gave the cell's 8.7 s
     of 40 as a score like the others."""

@@ -441,6 +441,11 @@ def analyze_bag(bag: str | Path, out_dir: str | Path, dt: float = 0.001, figures
     result = dict(s)
     result['warnings'] = warnings
     result['tracking'] = tracking_criteria(signals['reference'], signals['acceleration'], dt)
+    # the benchmark's J1-J3 (metrics.tracking: J1 refined between samples), so a report and a scorecard give the
+    # same figures at the same resolution
+    from metrics.tracking import tracking_criteria as rths_criteria
+    j = rths_criteria(signals['reference'], signals['acceleration'], dt)
+    result.update({'J1_delay_ms': j.delay_ms, 'J2_rms_error_pct': j.rms_error_pct, 'J3_peak_error_pct': j.peak_error_pct})
     online = run.online_score
     if online is not None and s.get('S_t') is not None and math.isfinite(online['S_t']):
         # S_f is None for an incomplete bag (a spectrum needs every sample): no difference to give

@@ -13,7 +13,7 @@ from shake_table_experiment.errors import CaseError
 from shake_table_paper.results import TABLE1, TABLE2
 
 FIGURES = ('acceleration.png', 'spectrum.png', 'hysteresis.png', 'command.png', 'nonlinear_signal.png',
-           'timing.png', 'storeys.png')
+           'diagnostics.png', 'ramp.png', 'timing.png', 'storeys.png')
 
 
 #: The paper's cases: JMA Kobe NS, 0-40 s, scored over all of it.
@@ -40,7 +40,10 @@ def load_run(run_dir: Path) -> dict:
         raise CaseError(f'{run_dir}: no summary.json (is this the --out of shake-table run?)')
     summary = json.loads(summary_path.read_text())
     analysis_dir = run_dir / 'analysis'
-    if not (analysis_dir / 'analysis.json').is_file():
+    analysis_path = analysis_dir / 'analysis.json'
+    if not analysis_path.is_file() or (not json.loads(analysis_path.read_text()).get('figures')
+                                       and (run_dir / 'bag').is_dir()):
+        # not analysed yet, or analysed without figures (analyze_bag(figures=False)): analysed now, with them
         analyze_bag(run_dir / 'bag', analysis_dir)
     analysis = json.loads((analysis_dir / 'analysis.json').read_text())
     paper, table = _paper_value(summary)
@@ -64,13 +67,16 @@ def _row(run: dict) -> list[str]:
             f"{100 * float(st.get('amplitude', 1)):g} %", f"{(s.get('steps') or 0) * 0.001:g}",
             f"{fmt(a.get('S_f'))} / {fmt(a.get('S_t'))}",
             f'{paper[0]:.2f} / {paper[1]:.2f} ({run["paper_table"]})' if paper else '-',
-            f"{a['tracking']['delay_estimate_ms']:.1f}", f"{a['tracking']['normalized_rms_error_pct']:.2f}",
+            # the benchmark's J1 and J2 (metrics.tracking), at the scorecard's resolution; an analysis of an
+            # earlier version has only the whole-step delay
+            fmt(a.get('J1_delay_ms', a['tracking']['delay_estimate_ms'])),
+            fmt(a.get('J2_rms_error_pct', a['tracking']['normalized_rms_error_pct'])),
             f"{s.get('clock', '?')}/{s.get('launch', '?')}", str(s.get('late_steps')), str(s.get('lost_messages')),
             str(s.get('status'))]
 
 
-HEAD = ['run', 'case', 'duration [s]', 'S_f / S_t [%]', 'paper S_f / S_t (the 40 s case)', 'delay [ms]',
-        'RMS error [%]', 'clock/launch',
+HEAD = ['run', 'case', 'duration [s]', 'S_f / S_t [%]', 'paper S_f / S_t (the 40 s case)', 'J1 delay [ms]',
+        'J2 RMS error [%]', 'clock/launch',
         'late steps', 'lost', 'status']
 
 
