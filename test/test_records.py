@@ -89,6 +89,45 @@ def test_prepare_reference_scales_and_windows():
     assert r.dt == 0.001
 
 
+def _integrals(acc, dt):
+    v = np.cumsum(acc) * dt                 # as the steps are integrated (records._to_rest)
+    return v, np.cumsum(v) * dt
+
+
+@pytest.mark.parametrize('window', [(3.0, 7.0), (0.0, 6.0), (4.0, 10.0)], ids=['inside', 'from-the-start',
+                                                                                 'to-the-end'])
+def test_a_window_is_brought_in_from_rest_and_out_to_rest_and_is_the_record_between(window):
+    """A window cut from a record kept the record's velocity at its ends: integrated from rest it drifted, or
+    ended away from neutral (Kobe 80 %, 0-10 s, drove the table 250 mm against the whole record's 162)."""
+    dt, taper = 0.001, 1.0
+    m = synthetic_motion(duration=10.0, dt=dt)
+    record = m.acceleration * 0.8
+    acc = prepare_reference(m, dt, amplitude=0.8, window=window).acceleration
+    i0, i1, k = int(window[0] / dt), int(window[1] / dt), int(taper / dt)
+    v, d = _integrals(acc, dt)
+    v_rec, d_rec = _integrals(record, dt)
+    if i1 < record.size:                    # out to rest where it cuts the record
+        assert abs(v[-1]) < 1e-12 and abs(d[-1]) < 1e-12
+    if i0 > 0:                              # in from rest to the record's own motion: then it is the record
+        np.testing.assert_allclose(v[k - 1], v_rec[i0 + k - 1], atol=1e-12)
+        np.testing.assert_allclose(d[k - 1], d_rec[i0 + k - 1], atol=1e-12)
+    middle = slice(k if i0 > 0 else 0, acc.size - k if i1 < record.size else acc.size)
+    np.testing.assert_array_equal(acc[middle], record[i0:i1][middle])
+    assert acc[0] == record[0] if i0 == 0 else abs(acc[0]) < 1e-2 * np.max(np.abs(record))   # no step at the start
+    plain = prepare_reference(m, dt, amplitude=0.8, window=window, taper=0.0).acceleration
+    np.testing.assert_array_equal(plain, record[i0:i1])                                   # --window-taper 0
+
+
+def test_the_windows_of_kobe_the_issue_measured_stay_within_the_whole_records_stroke(kobe_ns):
+    """Kobe 80 %, nonlinear, NSBC, NDE: 0-10 s drove the table 250 mm and 5-15 s 196 mm, against 162 mm for
+    0-40 s (the paper's window); with the window brought in and out, within 5 % of it."""
+    from shake_table_experiment.case import Case
+    from shake_table_experiment.simulation import simulate
+    peak = {w: simulate(Case(record=str(kobe_ns), amplitude=0.8, mode='nde', structure='nonlinear', window=w))
+            .summary()['peak_table_displacement'] for w in ((0.0, 40.0), (0.0, 10.0), (5.0, 15.0))}
+    assert max(peak[(0.0, 10.0)], peak[(5.0, 15.0)]) <= 1.05 * peak[(0.0, 40.0)], peak
+
+
 @pytest.mark.parametrize('kw,match', [
     ({'amplitude': 0.0}, 'amplitude must be in'),
     ({'window': (5.0, 2.0)}, 'window must satisfy'),

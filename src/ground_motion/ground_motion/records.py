@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from discrete_time.butterworth import butter
 from discrete_time.filtering import bilinear, lfilter, sosfiltfilt
 from discrete_time.resampling import resample_poly
+from ground_motion.defaults import WINDOW_TAPER_S
 from ground_motion.errors import RecordError
 
 G = 9.80665
@@ -291,7 +292,6 @@ def resample(motion: GroundMotion, dt: float) -> GroundMotion:
     return replace(motion, acceleration=np.asarray(acc, dtype=float), dt=dt)
 
 
-WINDOW_TAPER_S = 1.0
 
 
 def prepare_reference(motion: GroundMotion, dt: float = 0.001, amplitude: float = 1.0,
@@ -310,8 +310,10 @@ def prepare_reference(motion: GroundMotion, dt: float = 0.001, amplitude: float 
         Start and end time [s] inside the record.
     taper : float
         Length [s] of the half-cosine taper applied where the window cuts into the record, so a window that
-        ends in strong shaking does not ask the table for a step in velocity (and a large displacement drift).
-        The tapered signal is the reference that is realised and scored.
+        ends in strong shaking does not ask the table for a step in velocity, and of the zones in which the
+        window is brought in and out as an operator would (:func:`_to_rest`): from rest to the record's own
+        velocity and displacement, and back to rest at the end. 0 = neither: the plain cut. The result is the
+        reference that is realised and scored.
     """
     if not 0.0 < amplitude <= 10.0:
         raise RecordError(f'{motion.source}: amplitude must be in (0, 10] (1.0 = 100 %), got {amplitude}')
@@ -327,16 +329,52 @@ def prepare_reference(motion: GroundMotion, dt: float = 0.001, amplitude: float 
             raise RecordError(f'{motion.source}: window {t0:g}-{t1:g} s ends after the record, which lasts '
                               f'{out.duration:.3f} s: use T1 <= {out.duration:.3f}')
         i0, i1 = int(round(t0 / dt)), min(int(round(t1 / dt)), acc.size)
-        full = acc.size
+        record = acc
         acc = acc[i0:i1].copy()
         m = min(int(round(taper / dt)), acc.size // 2)
         if m > 0:
             ramp = taper_ramp(m)
             if i0 > 0:
                 acc[:m] *= ramp
-            if i1 < full:
+            if i1 < record.size:
                 acc[-m:] *= ramp[::-1]
+            _to_rest(acc, record, i0, i1, m, dt)
     return replace(out, acceleration=np.ascontiguousarray(acc))
+
+
+def _to_rest(acc: np.ndarray, record: np.ndarray, i0: int, i1: int, m: int, dt: float) -> None:
+    """Bring a window of ``record`` (``acc = record[i0:i1]``, tapered over ``m`` steps at a cut end) in from rest
+    and out to rest, in place.
+
+    A window cut from a record keeps the record's velocity where it starts and where it ends: integrated from rest,
+    it drifts (a window starting at 5 s of Kobe drove the table 196 mm against the whole record's 162) or ends
+    away from neutral, which the feed-forward's baseline high-pass then moves the whole test to centre (0-10 s:
+    250 mm). Where the window starts inside the record, two smooth pulses (``sin(pi s)``, ``sin(2 pi s)`` over the
+    first ``m`` steps, zero at both ends of the zone: no step in acceleration) take the table from rest to the
+    record's own velocity and displacement at the zone's end, so that after it the window is the record itself,
+    displacement included; where it ends inside the record, two more over the last ``m`` steps bring velocity and
+    displacement to zero. Integrated as the steps are (``v[k] = dt sum a[:k+1]``, ``d[k] = dt sum v[:k+1]``).
+    """
+    n = acc.size
+    if i0 > 0:
+        v_rec = np.cumsum(record[:i0 + m]) * dt         # the record's own state at the zone's end, from its start
+        _pulses(acc, 0, m, v_rec[-1], float(np.sum(v_rec) * dt), dt)
+    if i1 < record.size:
+        _pulses(acc, n - m, m, 0.0, 0.0, dt)
+
+
+def _pulses(acc: np.ndarray, lo: int, m: int, v_target: float, d_target: float, dt: float) -> None:
+    """Add ``c1 sin(pi s) + c2 sin(2 pi s)`` to ``acc[lo:lo+m]`` so that, integrated from rest at step 0, the
+    velocity and displacement at step ``lo + m - 1`` are ``v_target`` and ``d_target``."""
+    s = (np.arange(m) + 0.5) / m
+    basis = (np.sin(np.pi * s), np.sin(2.0 * np.pi * s))
+    end = lo + m
+    lever = (end - np.arange(lo, end)) * dt * dt       # what a unit acceleration at a step adds to d[end - 1]
+    v_now = float(np.sum(acc[:end]) * dt)
+    d_now = float(np.sum(acc[:end] * (end - np.arange(end))) * dt * dt)
+    gains = np.linalg.solve([[float(np.sum(b) * dt) for b in basis], [float(np.sum(b * lever)) for b in basis]],
+                            [v_target - v_now, d_target - d_now])
+    acc[lo:end] += gains[0] * basis[0] + gains[1] * basis[1]
 
 
 def taper_ramp(m: int) -> np.ndarray:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ground_motion.records import GroundMotion, prepare_reference, read_record, synthetic_motion
+from ground_motion.records import WINDOW_TAPER_S, GroundMotion, prepare_reference, read_record, synthetic_motion
 
 
 @dataclass(frozen=True)
@@ -30,6 +30,9 @@ class ReferenceSpec:
         Start and end [s] inside the record; None = the whole record.
     dt : float
         Control period [s].
+    taper : float
+        A window's taper and its zones to and from rest [s] (:func:`~ground_motion.records.prepare_reference`);
+        0 = the plain cut.
     """
 
     record: str = ''
@@ -37,6 +40,7 @@ class ReferenceSpec:
     amplitude: float = 1.0
     window: tuple[float, float] | None = None
     dt: float = 0.001
+    taper: float = WINDOW_TAPER_S
 
     def motion(self) -> GroundMotion:
         """The record as read (before resampling, scaling and windowing)."""
@@ -46,18 +50,19 @@ class ReferenceSpec:
 
     def prepare(self) -> GroundMotion:
         """The reference acceleration the table realises, one value per step [m/s^2] (``.acceleration``)."""
-        return prepare_reference(self.motion(), self.dt, self.amplitude, self.window)
+        return prepare_reference(self.motion(), self.dt, self.amplitude, self.window, self.taper)
 
     @staticmethod
     def from_parameters(record: str, units: str, amplitude: float, window: list[float],
-                        dt: float) -> ReferenceSpec:
+                        dt: float, taper: float = WINDOW_TAPER_S) -> ReferenceSpec:
         """The spec of the nodes' parameters: ``window`` as a ROS parameter, ``[0.0]`` (one value) = whole record."""
         return ReferenceSpec(record, units, float(amplitude),
-                             (float(window[0]), float(window[1])) if len(window) == 2 else None, dt)
+                             (float(window[0]), float(window[1])) if len(window) == 2 else None, dt, float(taper))
 
     def parameters(self) -> dict:
         """The nodes' parameters of this spec (the inverse of :meth:`from_parameters`, without ``dt``); a record
         file as an absolute path, for a node started in another directory (``shake-table run --external``)."""
         record = str(Path(self.record).resolve()) if self.record and Path(self.record).is_file() else self.record
         return {'record': record, 'units': self.units, 'amplitude': float(self.amplitude),
-                'window': [float(v) for v in self.window] if self.window else [0.0]}
+                'window': [float(v) for v in self.window] if self.window else [0.0],
+                'window_taper': float(self.taper)}

@@ -15,6 +15,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
+from ground_motion.defaults import WINDOW_TAPER_S
 from ground_motion.errors import GroundMotionError
 from nsbc_controller.errors import ControllerError
 from nsbc_controller.settings import CONTROLLERS
@@ -61,7 +62,13 @@ def _case_options(p: argparse.ArgumentParser) -> None:
     p.add_argument('--amplitude', type=float, default=1.0, metavar='A',
                    help='scale of the record, in (0, 10]: 1.0 = 100 %% (default 1.0)')
     p.add_argument('--window', type=float, nargs=2, metavar=('T0', 'T1'),
-                   help='use only T0..T1 seconds of the record, inside it (default: all of it)')
+                   help='use only T0..T1 seconds of the record, inside it (default: all of it); where the window '
+                        'cuts into the record, it is tapered and brought in from rest and out to rest over '
+                        '--window-taper seconds, as an operator would (docs/reproduction.md)')
+    p.add_argument('--window-taper', type=float, default=WINDOW_TAPER_S, metavar='S',
+                   help=f'length of a window\'s taper and of its zones to and from rest, in [0, 10] s (default '
+                        f'{WINDOW_TAPER_S:g}; 0 = the plain cut, which can drive the table farther than the whole '
+                        'record does)')
     p.add_argument('--structure', choices=STRUCTURES, default='nonlinear',
                    help='the paper\'s SDOF on the table: linear, or the Eq. 11 trilinear spring (default nonlinear)')
     _structure_model_option(p)

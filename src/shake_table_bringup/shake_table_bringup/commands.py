@@ -43,7 +43,8 @@ def case_from(args: argparse.Namespace, mode: str | None) -> Case:
         params = parse_params(args.controller_param, args.controller_params)
     case = Case(record=args.record, units=args.units, amplitude=args.amplitude,
                 window=tuple(args.window) if args.window else None, structure=args.structure,
-                controller=args.controller, mode=mode, noise=noise, controller_params=params)
+                controller=args.controller, mode=mode, noise=noise, controller_params=params,
+                window_taper=args.window_taper)
     if args.actual:
         case = on_actual_table(case)
     if getattr(args, 'structure_model', None):

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ground_motion.records import GroundMotion
+from ground_motion.records import WINDOW_TAPER_S, GroundMotion
 from ground_motion.reference import ReferenceSpec
 from nsbc_controller import registry
 from nsbc_controller.contract import ControllerContext, ControllerModel, make_context
@@ -64,6 +64,8 @@ class Case:
     #: a physical table (``--table-model FILE``, table_plant.physical) instead of ``table``'s equivalent loop; its
     #: sensors replace ``noise``. ``table`` stays the controller's and the NDE's table (Eq. 16: k0b, the model)
     table_model: TableModel | None = None
+    #: a window's taper and its zones to and from rest [s] (ground_motion.records.prepare_reference); 0 = the plain cut
+    window_taper: float = WINDOW_TAPER_S
 
     def __post_init__(self) -> None:
         # One value per fact: the controller kind and the structure's linearity are ``controller`` and
@@ -92,6 +94,8 @@ class Case:
             raise CaseError(f'mode must be one of {MODES}, got {self.mode!r}')
         if not 0.0 < self.amplitude <= 10.0:
             raise CaseError(f'amplitude must be in (0, 10] (1.0 = 100 %), got {self.amplitude}')
+        if not 0.0 <= self.window_taper <= 10.0:
+            raise CaseError(f'--window-taper must be in [0, 10] s (0 = the plain cut), got {self.window_taper}')
         if self.substeps < 1:
             raise CaseError(f'substeps must be >= 1, got {self.substeps}')
         if self.table_model is not None and self.noise is not None:
@@ -147,7 +151,7 @@ class Case:
         """What the reference is made of: the one definition the offline simulation and every node build it from
         (``ground_motion.reference``)."""
         return ReferenceSpec(self.record or '', self.units or '', float(self.amplitude),
-                             tuple(self.window) if self.window else None, DT)
+                             tuple(self.window) if self.window else None, DT, float(self.window_taper))
 
     def ground_motion(self) -> GroundMotion:
         """The reference record as read (before resampling/scaling/windowing)."""

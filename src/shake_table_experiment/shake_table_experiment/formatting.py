@@ -31,7 +31,20 @@ def format_scores(s: dict) -> str:
 def _case_line(st: dict) -> str:
     mode = st['mode']
     return (f"case      {mode} ({MODE_HELP.get(mode, '')}): {st['structure']} structure, "
-            f"{display_name(st['controller'])}, amplitude {100 * st['amplitude']:g} %, record {st['record']}")
+            f"{display_name(st['controller'])}, amplitude {100 * st['amplitude']:g} %, record {st['record']}"
+            + _window_text(st))
+
+
+def _window_text(st: dict) -> str:
+    """What a window of the record is and what was done at its ends (ground_motion.records.prepare_reference)."""
+    window = st.get('window')
+    if not window:
+        return ''
+    taper = st.get('window_taper', 0.0)
+    ends = [name for name, cut in (('start', window[0] > 0.0), ('end', True)) if cut]
+    how = (f'tapered and brought {" and ".join({"start": "in from rest", "end": "out to rest"}[e] for e in ends)} '
+           f'over {taper:g} s where it cuts the record' if taper else 'cut plainly (--window-taper 0)')
+    return f', window {window[0]:g}-{window[1]:g} s ({how})'
 
 
 def format_run_summary(s: dict, out: str) -> str:
