@@ -139,7 +139,9 @@ def test_a_second_experiment_is_refused_while_one_runs_and_the_first_is_untouche
     assert not any(line.strip().startswith('step') and 'of 3000' in line for _, line in first.lines)
     a = first.summary
     assert a['run_id'] == running.run_id
-    if assert_finished_or_watchdog(a, tmp_path / 'a' / 'bag', plant_exit=first_code):
+    # first_code is the run's exit status, not the plant's (a run a stall left incomplete exits 8, its plant 0)
+    assert first_code == a['exit_code'], (first_code, a)
+    if assert_finished_or_watchdog(a, tmp_path / 'a' / 'bag'):
         _bag_complete(tmp_path / 'a' / 'bag', 10000)
 
 
