@@ -113,7 +113,6 @@ class ControllerProcess:
             pass
         ready = self._wait_ready(ready_timeout)
         self.steps = int(ready['steps'])
-        self.feedforward_peak = 0.0                      # no prepared command: the interlocks guard each answer
 
     def _wait_ready(self, timeout: float) -> dict:
         deadline = time.monotonic() + timeout
