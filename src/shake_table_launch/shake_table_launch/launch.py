@@ -214,7 +214,7 @@ EXTERNAL_WAIT_S = 120.0
 
 
 def _external_label(name: str, answering: dict[str, list[str]]) -> str:
-    """An external node as the summary names it: by its own node name, as the graph told it when the run started
+    """An external node as the summary names it: by its own node name, as the graph named it while the run was up
     (``controller /external_pd``), else by the graph's name for it."""
     from shake_table_graph.topics import COMMAND_TOPIC, DISTURBANCE_TOPIC
     topic, role = (COMMAND_TOPIC, 'controller') if name == 'nsbc_controller' else (DISTURBANCE_TOPIC, 'structure')
@@ -308,14 +308,14 @@ def keep_structure_model(path: str, out: Path) -> dict:
 
 
 class _Monitor:
-    """Follows this run's /experiment/status in the launcher (another run's is ignored); when the run starts,
-    notes the nodes that publish the answers (``answering``: an external node is named by its own name)."""
+    """Follows this run's /experiment/status in the launcher (another run's is ignored) and notes the nodes that
+    publish the answers (``answering``: an external node is named by its own name)."""
 
     def __init__(self, context, run_id: str, on_status) -> None:
         import rclpy
 
         from shake_table_graph.qos import latched_qos
-        from shake_table_graph.topics import COMMAND_TOPIC, DISTURBANCE_TOPIC, STATUS_TOPIC, run_tag
+        from shake_table_graph.topics import STATUS_TOPIC, run_tag
         from shake_table_msgs.msg import ExperimentStatus
         self.node = rclpy.create_node('shake_table_launcher', context=context)
         self.answering: dict[str, list[str]] = {}
@@ -323,12 +323,24 @@ class _Monitor:
 
         def callback(msg) -> None:
             if msg.run == tag:
-                if msg.state == ExperimentStatus.RUNNING and not self.answering:
-                    self.answering = {topic: sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                                                    for i in self.node.get_publishers_info_by_topic(topic))
-                                      for topic in (COMMAND_TOPIC, DISTURBANCE_TOPIC)}
+                self.look()
                 on_status(msg)
         self.node.create_subscription(ExperimentStatus, STATUS_TOPIC, callback, latched_qos())
+        # from the launch on, not from the start: a lockstep run can start and end (and a node started by hand
+        # leave the graph) between two of the launcher's looks at its status
+        self.node.create_timer(self.LOOK_PERIOD_S, self.look)
+
+    #: How often the graph is asked for the answering nodes until each topic has one it names [s].
+    LOOK_PERIOD_S = 0.1
+
+    def look(self) -> None:
+        """Note the nodes that publish the answers, by the names the graph gives them, until each topic has one it
+        names: this process learns a node started by hand, and its name, some time after the node is up."""
+        from shake_table_graph.topics import COMMAND_TOPIC, DISTURBANCE_TOPIC
+        for topic in (COMMAND_TOPIC, DISTURBANCE_TOPIC):
+            if not any('_NODE_NAME_UNKNOWN_' not in n for n in self.answering.get(topic, [])):
+                self.answering[topic] = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                                               for i in self.node.get_publishers_info_by_topic(topic))
 
 
 def _raise_priority(pid: int, name: str, nice: int) -> bool:
