@@ -9,7 +9,11 @@ grouped launch, wall clock) in a directory of its own; the busy processes are st
 per run: the exit status and status, late steps, lost messages, the loop period's p99 and the largest period, the
 CPU of the loop and metrics processes, and the reason of a run that did not finish. A run that lost data must never
 say ``finished``: the line says ``LOST DATA`` if it does. With ``--controllers``, each count runs each controller
-(a name or a file) in turn, ``--runs`` times, and a last line per count sums each one's runs side by side.
+(a name or a file) in turn, ``--runs`` times, and a last line per count sums each one's runs side by side;
+``external`` is ``--controller external`` answered by ``examples/controllers/external_node.py``, started beside
+the run as docs/controllers.md says:
+
+    scripts/bench bench/load.py --busy 2 --controllers external --runs 5 --duration 20
 """
 
 from __future__ import annotations
@@ -28,8 +32,13 @@ ROOT = Path(__file__).resolve().parents[1]
 SPINNER = 'import sys, time\nend = time.monotonic() + float(sys.argv[1])\nwhile time.monotonic() < end:\n    pass\n'
 
 
+#: ``--controllers external``: the run waits for this node, started beside it as a user would.
+EXTERNAL_NODE = ROOT / 'examples' / 'controllers' / 'external_node.py'
+
+
 def one_run(busy: int, out: Path, duration: float, bound: float, controller: str = 'nsbc') -> dict:
-    """The default run (with ``controller``) beside ``busy`` spinning processes; its outcome."""
+    """The default run (with ``controller``; ``external``: answered by the example external node, started by hand
+    as docs/controllers.md says) beside ``busy`` spinning processes; its outcome."""
     spinners = [subprocess.Popen([sys.executable, '-c', SPINNER, str(bound)]) for _ in range(busy)]
     try:
         time.sleep(0.5 if busy else 0.0)          # the load is there before the run starts
@@ -37,6 +46,9 @@ def one_run(busy: int, out: Path, duration: float, bound: float, controller: str
         proc = subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'run', '--duration', f'{duration:g}',
                                  '--controller', controller, '--out', str(out)],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        node = (subprocess.Popen([sys.executable, str(EXTERNAL_NODE), '--run', str(out), '--wait', '60'],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                if controller == 'external' else None)
         try:
             _, err = proc.communicate(timeout=bound)
             hung = False
@@ -44,6 +56,13 @@ def one_run(busy: int, out: Path, duration: float, bound: float, controller: str
             proc.kill()
             _, err = proc.communicate()
             hung = True
+        finally:
+            if node is not None:
+                try:
+                    node.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    node.kill()
+                    node.wait()
         seconds = time.monotonic() - t0
     finally:
         for p in spinners:

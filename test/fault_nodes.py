@@ -30,6 +30,7 @@ from shake_table_launch.run_summary import summarize_run
 from shake_table_graph import intra
 from shake_table_graph.registry import NODES, RUN_NODES, create
 from shake_table_graph.runtime import Runtime
+from shake_table_graph.topics import raw_run_tag
 from shake_table_graph.wire import CONTROLLER_COMMAND, STRUCTURE_DISTURBANCE, step_of
 from table_plant.loop import CONTROLLER as CONTROLLER_NODE
 
@@ -57,7 +58,8 @@ def _stalling(base):
             real = self.pub.publish
 
             def publish(raw: bytes) -> None:          # the nodes publish CDR bytes (shake_table_graph.wire)
-                if self.fault_step <= step_of(raw) < self.fault_step + self.delay:
+                # the run's steps (a warm-up answer has the warm-up's tag and steps of its own)
+                if self.fault_step <= step_of(raw) < self.fault_step + self.delay and raw_run_tag(raw) == self.run.tag:
                     self._held.append(raw)
                     return
                 while self._held:
@@ -81,10 +83,25 @@ class NaNStructure(NumericalStructureNode):
         real = self.pub.publish
 
         def publish(raw: bytes) -> None:
-            if STRUCTURE_DISTURBANCE.read(raw).step == self.fault_step:
+            msg = STRUCTURE_DISTURBANCE.read(raw)
+            if msg.step == self.fault_step and msg.run == self.run.tag:
                 raw = STRUCTURE_DISTURBANCE.replace(raw, disturbance=float('nan'))
             real(raw)
         self.pub.publish = publish
+
+
+class ColdStructure(NumericalStructureNode):
+    """Answers the run's states but none of the warm-up's, as a node written before the warm-up would."""
+
+    def _on_warmup(self, msg, tag: int) -> None:
+        pass
+
+
+class ColdController(NSBCControllerNode):
+    """Answers the run's states but none of the warm-up's."""
+
+    def _on_warmup(self, msg, tag: int) -> None:
+        pass
 
 
 class JumpController(NSBCControllerNode):
@@ -98,7 +115,7 @@ class JumpController(NSBCControllerNode):
 
         def publish(raw: bytes) -> None:
             msg = CONTROLLER_COMMAND.read(raw)
-            if msg.step == self.fault_step:
+            if msg.step == self.fault_step and msg.run == self.run.tag:
                 raw = CONTROLLER_COMMAND.replace(raw, command=msg.command + self.offset)
             real(raw)
         self.pub.publish = publish
@@ -539,6 +556,10 @@ def assert_finished_or_watchdog(summary: dict, bag: Path, complete=('/table/stat
     if summary['status'] == 'finished':
         assert summary['lost_messages'] == 0, summary.get('lost_by_topic', summary)
         assert summary.get('exit_code', 0) == 0 and plant_exit in (None, 0), (summary, plant_exit)
+        run = read_run(bag)
+        for topic in complete:           # each step once: nothing of the warm-up (its own tag) in the bag
+            steps = run.topics[topic].steps
+            assert np.array_equal(np.sort(steps), np.arange(summary['steps'])), (topic, steps[:5], steps.size)
         return True
     assert ended_by_a_stall(summary, bag, complete, plant_exit) or lost_to_a_stall(summary, plant_exit), (
         f'neither finished nor a watchdog trip nor messages lost to a stall: {summary}')

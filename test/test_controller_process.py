@@ -1,6 +1,8 @@
-"""A controller of the contract answering from a process of its own (nsbc_controller.controller_process): the
-same answers as in the caller's process to the bit, its failures and its death reported, a hung one stopped within
-a bound. No ROS: the loop's side is driven here by hand."""
+"""A controller of the contract answering from a process of its own (nsbc_controller.controller_process) or a
+thread of its own (nsbc_controller.controller_thread): the same answers as in the caller's thread to the bit, the
+warm-up's states answered without a step, its failures and a process's death reported, a hung one never blocking
+the sender and stopped (a process) or left (a thread) within a bound. No ROS: the loop's side is driven here by
+hand."""
 
 from __future__ import annotations
 
@@ -16,12 +18,15 @@ import pytest
 from nsbc_controller import registry
 from nsbc_controller.contract import ControllerModel, make_context
 from nsbc_controller.controller_process import ControllerProcess
+from nsbc_controller.controller_thread import ControllerThread
 from nsbc_controller.errors import ControllerLoadError
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 
 pytestmark = pytest.mark.graph          # it starts processes
 EXAMPLES = Path(__file__).resolve().parents[1] / 'examples' / 'controllers'
 DT = 1e-3
+#: Both ways of answering from outside the plant's thread, with the same interface.
+ISOLATIONS = pytest.mark.parametrize('isolation', [ControllerProcess, ControllerThread], ids=['process', 'thread'])
 
 
 def _context_args(steps: int = 3000, params: dict | None = None) -> tuple:
@@ -37,6 +42,8 @@ def _answers(process: ControllerProcess, timeout: float = 10.0) -> list:
         got = process.poll()
         if got or process.failure is not None:
             return got
+        if process.expect():               # the loop's protocol: told before it waits on the descriptor
+            continue
         readable, _, _ = select.select([process.fileno()], [], [], 0.05) if process.fileno() >= 0 else ([], 0, 0)
         if readable:
             got = process.poll(readable=True)
@@ -51,11 +58,12 @@ def _write(tmp_path: Path, body: str) -> str:
     return str(path)
 
 
-def test_the_answers_from_the_process_equal_those_made_in_this_one() -> None:
+@ISOLATIONS
+def test_the_answers_from_the_process_equal_those_made_in_this_one(isolation) -> None:
     spec = str(EXAMPLES / 'nsbc_plugin.py')
     args = _context_args()
     local = registry.make(spec, make_context(*args))
-    process = ControllerProcess(spec, args)
+    process = isolation(spec, args)
     try:
         rng = np.random.default_rng(7)
         states = [(k, float(rng.normal()), float(rng.normal()) * 1e-3, 0.0, 0.0) for k in range(1500)]
@@ -77,13 +85,37 @@ def test_the_answers_from_the_process_equal_those_made_in_this_one() -> None:
         process.close()
 
 
-def test_a_controller_that_cannot_be_made_is_refused_with_its_message(tmp_path: Path) -> None:
+@ISOLATIONS
+def test_the_warmups_states_are_answered_with_their_command_and_the_controller_not_stepped(isolation) -> None:
+    """A warm-up state (step -1 - its index) is answered at once with the state's own command; the run that
+    follows is answered as if there had been no warm-up."""
+    spec = str(EXAMPLES / 'nsbc_plugin.py')
+    args = _context_args()
+    local = registry.make(spec, make_context(*args))
+    process = isolation(spec, args)
+    try:
+        for i in range(50):
+            process.send(-1 - i, 0.3, 0.01, 0.002, 0.0)
+            [(k, parts, _)] = _answers(process)
+            assert k == -1 - i and parts.command == 0.002 and parts.feedback == 0.0 and parts.diagnostics == ()
+        assert process.diagnostic_names is None, 'no update yet'
+        for k in range(20):
+            process.send(k, 0.1 * k, 0.0, 0.0, 0.0)
+            [(answered, parts, _)] = _answers(process)
+            assert answered == k and parts == local.update(k, 0.1 * k, 0.0, 0.0, 0.0), k
+    finally:
+        process.close()
+
+
+@ISOLATIONS
+def test_a_controller_that_cannot_be_made_is_refused_with_its_message(tmp_path: Path, isolation) -> None:
     spec = _write(tmp_path, 'def make_controller(context):\n    raise ValueError("gain kp missing")\n')
     with pytest.raises(ControllerLoadError, match='make_controller raised ValueError: gain kp missing'):
-        ControllerProcess(spec, _context_args())
+        isolation(spec, _context_args())
 
 
-def test_a_failing_answer_is_reported_with_the_step_and_no_answer_after_it(tmp_path: Path) -> None:
+@ISOLATIONS
+def test_a_failing_answer_is_reported_with_the_step_and_no_answer_after_it(tmp_path: Path, isolation) -> None:
     spec = _write(tmp_path, '''
 def make_controller(context):
     class Fails:
@@ -91,7 +123,7 @@ def make_controller(context):
             return float('nan') if step == 3 else 0.001
     return Fails()
 ''')
-    process = ControllerProcess(spec, _context_args())
+    process = isolation(spec, _context_args())
     try:
         got = []
         for k in range(6):
@@ -99,7 +131,8 @@ def make_controller(context):
             got.extend(_answers(process) if k < 3 else [])
         deadline = time.monotonic() + 10.0
         while process.failure is None and time.monotonic() < deadline:
-            select.select([process.fileno()], [], [], 0.05)
+            if not process.expect():
+                select.select([process.fileno()], [], [], 0.05)
             got.extend(process.poll(readable=True))
         assert [k for k, *_ in got] == [0, 1, 2]
         step, reason = process.failure
@@ -167,3 +200,46 @@ def test_the_process_ignores_the_terminals_signals(tmp_path: Path) -> None:
         assert [k for k, *_ in _answers(process)] == [0]
     finally:
         process.close()
+
+
+HUNG_THREAD = """
+import sys, time
+from nsbc_controller.controller_thread import BEHIND_S, SWITCH_S, ControllerThread
+sys.path.insert(0, {test_dir!r})
+from test_controller_process import _context_args
+thread = ControllerThread({spec!r}, _context_args(steps=100_000))
+normal = sys.getswitchinterval()
+for k in range(70_000):                  # more than a pipe holds: the sender never waits
+    thread.send(k, 0.0, 0.0, 0.0, 0.0)
+time.sleep(2 * BEHIND_S)
+assert thread.poll() == [] and thread.failure is None
+assert abs(sys.getswitchinterval() - SWITCH_S) < 1e-9 and SWITCH_S < normal, 'behind: the interpreter comes back sooner'
+thread.close()
+assert thread._thread.is_alive() and thread._thread.daemon, 'close() returned without the hung thread'
+assert thread.fileno() == -1
+print('closed, the thread left')
+"""
+
+
+@pytest.mark.parametrize('hang', ['while True:\n                pass', 'time.sleep(30)', 'os.read(os.pipe()[0], 1)'],
+                         ids=['endless-loop', 'sleep', 'blocking-read'])
+def test_a_hung_controller_thread_never_blocks_the_sender_and_the_process_still_exits(tmp_path: Path,
+                                                                                    hang: str) -> None:
+    """The thread hangs in its first update; the loop's thread goes on sending and polling (once the thread is
+    behind, a spinning controller gives the interpreter back within the short switch interval), close() returns
+    leaving the hung thread, and the process exits all the same (a daemon thread). In a process of its own: a thread left spinning would slow
+    every test after it in this one."""
+    import subprocess
+    import sys
+    spec = _write(tmp_path, f'''
+import os, time
+def make_controller(context):
+    class Hangs:
+        def update(self, step, state):
+            {hang}
+    return Hangs()
+''')
+    script = HUNG_THREAD.format(test_dir=str(Path(__file__).parent), spec=spec)
+    done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and 'closed, the thread left' in done.stdout, (done.stdout, done.stderr)
+    assert 'its thread did not end within 0.5 s' in done.stderr, done.stderr

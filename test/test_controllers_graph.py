@@ -213,6 +213,48 @@ def test_an_external_controller_node_holds_a_wall_clock_run(tmp_path: Path) -> N
         assert 'answered 4000 states' in out, out
 
 
+COLD_NODE = """
+import sys
+sys.path.insert(0, {examples!r})
+import external_node
+
+
+class Cold(external_node.ExternalController):
+    \"\"\"The example node as it was before the warm-up: the warm-up's states are another run's to it.\"\"\"
+
+    def on_state(self, msg):
+        if msg.run == self.warmup_tag:
+            return
+        super().on_state(msg)
+
+
+external_node.ExternalController = Cold
+sys.exit(external_node.main())
+"""
+
+
+@pytest.mark.wallclock
+def test_an_external_node_that_ignores_the_warmup_is_refused_by_its_name_before_the_table_moves(
+        tmp_path: Path) -> None:
+    """The plant waits for every answering node to answer the warm-up; a node that never does is named by its
+    own node name when the run is refused (exit 4), and no step is taken: whatever the machine does."""
+    script = tmp_path / 'cold_node.py'
+    script.write_text(COLD_NODE.format(examples=str(EXAMPLES)))
+    run_dir = tmp_path / 'run'
+    node = _external_node(run_dir, '--name', 'cold_pd', script=script)
+    try:
+        outcome = run_graph(Case(mode='nde', window=(0.0, 2.0), controller='external'), run_dir, clock='wall',
+                            launch='grouped')
+        out, _ = node.communicate(timeout=60)
+    finally:
+        node.kill()
+    s = outcome.summary
+    assert s['status'] == 'aborted' and s['exit_code'] == 4, s
+    assert 'warm-up: controller /cold_pd (0 in a row at best, ' in s['reason'], s['reason']
+    assert 'the table did not move' in s['reason'] and not s.get('steps'), s
+    assert 'answered 0 states' in out, out
+
+
 @pytest.mark.wallclock
 def test_a_plugin_too_slow_for_the_tick_is_the_watchdogs(tmp_path: Path) -> None:
     """A controller that takes 5 ms a step cannot answer within the 1 ms period: its late answers are stood in

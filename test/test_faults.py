@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from fault_nodes import (STROKE_LIMIT, DelayedController, DelayedStructure, JumpController, NaNStructure,
+from fault_nodes import (STROKE_LIMIT, ColdController, ColdStructure, DelayedController, DelayedStructure,
+                         JumpController, NaNStructure,
                          ProcessGraph, RunEndedFirst, assert_finished_or_watchdog, assert_ramped_bag,
                          ended_by_a_stall, lost_to_a_stall, run_composed, stalled_node, wait_for_step, write_params)
 from metrics.analysis import read_run
@@ -35,6 +36,29 @@ def _assert_composed_abort(codes, summary, plant_code: int, reason: str) -> int:
 
 
 # -- faults of the answers (composed in-process: the real nodes with one of them replaced) --------------------
+
+@pytest.mark.wallclock
+@pytest.mark.parametrize('cold,named', [('nsbc_controller', 'nsbc_controller'),
+                                        ('numerical_structure', 'numerical_structure')],
+                         ids=['controller', 'structure'])
+def test_a_node_that_does_not_answer_the_warmup_is_named_and_the_run_refused_before_the_table_moves(
+        tmp_path, cold, named):
+    """An answering node that ignores the warm-up's states (as one written before it would) never has its
+    answers in a row in time, whatever the machine does: the run is refused at the warm-up's timeout, the node
+    named, exit 4, no step taken; the other node's warm-up is in the summary too."""
+    node = {'nsbc_controller': ColdController, 'numerical_structure': ColdStructure}[cold]
+    codes, s = run_composed(CASE, 'wall', 3000, tmp_path, faulty={cold: node},
+                            overrides={'table_plant': {'warmup_timeout': 1.0}})
+    assert codes['table_plant'] == 4 and s['status'] == 'aborted', (codes, s)
+    assert s['reason'].startswith('warm-up: ') and f'{named} (0 in a row at best, ' in s['reason'], s['reason']
+    assert 'did not answer 200 states of the neutral table in a row in time within 1 s' in s['reason']
+    assert 'the table did not move' in s['reason']
+    assert not s.get('steps'), s
+    assert s['warmup'][named]['best_in_a_row'] == 0 and s['warmup'][named]['late'] > 0, s['warmup']
+    assert set(s['warmup']) == {'nsbc_controller', 'numerical_structure'}
+    state = read_run(tmp_path / 'bag').topics.get('/table/state')
+    assert state is None or state.steps.size == 0, 'a warm-up state reached the bag'
+
 
 @pytest.mark.graph
 def test_nan_disturbance_aborts_before_it_is_applied(tmp_path):

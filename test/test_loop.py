@@ -462,3 +462,101 @@ def test_a_trip_before_the_run_ends_it_at_once_and_only_the_first_trip_counts():
 def test_settings_outside_their_range_are_named(change, match):
     with pytest.raises(TableParameterError, match=match):
         ExperimentLoop(FakeTable(), replace(LoopSettings(steps=10), **change))
+
+
+# -- the warm-up (wall clock, before step 0) ---------------------------------------------------------------
+
+def warm_up(loop: ExperimentLoop, respond, t0: float = 0.0, most: int = 10_000) -> float:
+    """Tick the warm-up at its deadlines until it ends (the run begins or is refused); ``respond(loop, rec)``
+    answers a warm-up state (or not)."""
+    t = t0
+    for _ in range(most):
+        if not loop.warming:
+            return t
+        assert loop.due(t) or not loop.answers_in()
+        rec = loop.tick(t)
+        assert rec is not None and rec.warmup and not rec.interlocked
+        if loop.warming:         # an answer to a warm-up state after it ended is dropped (the node: its tag)
+            respond(loop, rec)
+        t += DT
+    raise AssertionError('the warm-up did not end')
+
+
+def test_the_warmup_reports_the_neutral_table_without_stepping_it_and_then_begins_the_run_at_step_0():
+    loop, table = make_loop(steps=5, warmup_steps=20, initial_command=0.25)
+    loop.start(0.0)
+    assert loop.warming and loop.state is RunState.RUNNING
+    seen = []
+
+    def respond(loop, rec):
+        seen.append((rec.step, rec.command, rec.disturbance, rec.output.displacement))
+        answer(loop, rec.step, 0.5, 0.25)            # warm-up answers: never applied
+    t = warm_up(loop, respond)
+    assert table.inputs == [], 'the warm-up never steps the table'
+    assert [s[0] for s in seen] == list(range(20)), '20 answered in a row: the tick of state 20 begins the run'
+    assert all(s[1:] == (0.25, 0.0, 0.0) for s in seen), 'the neutral table: the initial command, no disturbance'
+    assert [(c.state, c.step) for c in loop.transitions()] == [(RunState.WAITING, 0), (RunState.RUNNING, 0)]
+    assert loop.k == 0 and loop.late_steps == 0
+    assert loop.due(t)
+    rec = loop.tick(t)
+    assert (rec.step, rec.command, rec.disturbance, rec.late, rec.warmup) == (0, 0.25, 0.0, 0, False)
+    assert table.inputs == [(0.25, 0.0, False)], 'step 0 as without a warm-up: the answers to it forgotten'
+    assert loop.warmup_summary == {'nsbc_controller': {'late': 0, 'best_in_a_row': 20},
+                                   'numerical_structure': {'late': 0, 'best_in_a_row': 20}}
+
+
+def test_a_late_warmup_answer_starts_the_count_again():
+    loop, _ = make_loop(warmup_steps=10)
+    loop.start(0.0)
+
+    def respond(loop, rec):
+        if rec.step != 6:                             # the answer to state 6 never comes: state 7 finds it late
+            answer(loop, rec.step, 0.0)
+    warm_up(loop, respond)
+    assert loop.state is RunState.RUNNING and not loop.warming
+    assert loop.warmup_summary['nsbc_controller'] == {'late': 1, 'best_in_a_row': 10}
+    assert [c.state for c in loop.transitions()] == [RunState.WAITING, RunState.RUNNING]
+
+
+@pytest.mark.parametrize('slow', ['controller', 'structure'])
+def test_a_node_that_cannot_keep_up_with_the_warmup_is_named_and_the_run_refused(slow):
+    loop, table = make_loop(warmup_steps=50, warmup_timeout=0.3, controller_name='controller my_pd.py')
+
+    def respond(loop, rec):                           # the slow node answers one state in three
+        if slow != 'controller' or rec.step % 3 == 0:
+            loop.command_answer(rec.step, 0.0)
+        if slow != 'structure' or rec.step % 3 == 0:
+            loop.disturbance_answer(rec.step, 0.0)
+    loop.start(0.0)
+    warm_up(loop, respond)
+    assert loop.state is RunState.ABORTED and loop.exit_code == 4 and loop.trip_step is None
+    name = 'controller my_pd.py' if slow == 'controller' else 'numerical_structure'
+    other = 'numerical_structure' if slow == 'controller' else 'controller my_pd.py'
+    assert loop.reason.startswith(f'warm-up: {name} (1 in a row at best, ') and other not in loop.reason, loop.reason
+    assert 'did not answer 50 states of the neutral table in a row in time within 0.3 s' in loop.reason
+    assert 'the table did not move' in loop.reason
+    assert table.inputs == [] and table.closed == 1
+    assert [(c.state, c.step) for c in loop.transitions()][-1] == (RunState.ABORTED, 0)
+
+
+def test_a_trip_during_the_warmup_ends_the_run_at_once_without_a_ramp():
+    loop, table = make_loop(warmup_steps=50)
+    loop.start(0.0)
+    run_on_time(loop, 10, lambda loop, rec: answer(loop, rec.step, 0.0))
+    assert loop.warming
+    loop.trip('SIGINT received before the run started', EXIT_SIGNAL, 0.02)
+    assert loop.state is RunState.ABORTED and not loop.warming and loop.exit_code == EXIT_SIGNAL
+    assert table.inputs == [] and loop.tick(0.03) is None
+
+
+def test_lockstep_has_no_warmup():
+    loop, _ = make_loop(clock='lockstep', warmup_steps=50)
+    loop.start(0.0)
+    assert not loop.warming
+    assert [(c.state, c.step) for c in loop.transitions()] == [(RunState.RUNNING, 0)]
+    assert not loop.tick(0.0).warmup
+
+
+def test_a_warmup_longer_than_its_timeout_is_refused_as_a_setting():
+    with pytest.raises(TableParameterError, match=r'warmup_timeout must be longer than warmup_steps periods'):
+        make_loop(warmup_steps=3000, warmup_timeout=2.0)

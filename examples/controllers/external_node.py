@@ -8,8 +8,10 @@ It imports nothing of the project but its messages (``shake_table_msgs``) and th
 ``displacement_tracking.py`` beside it, and follows the protocol of docs/controllers.md ("An external controller
 node"): it reads the run's context from the run directory (``controller_context.json``, ``reference.csv``),
 subscribes ``/table/state`` and answers each state of its run (``TableState.run`` = the context's ``run_tag``)
-with the ``ControllerCommand`` of the next step on ``/controller/command`` (reliable, volatile, depth 1000), and
-ends when the run's ``/experiment/status`` says it finished or was aborted. Every wait is bounded.
+with the ``ControllerCommand`` of the next step on ``/controller/command`` (reliable, volatile, depth 1000),
+answers the warm-up's states before them (``TableState.run`` = ``warmup_tag``: the neutral table, echoed without
+stepping the law), and ends when the run's ``/experiment/status`` says it finished or was aborted. Every wait is
+bounded.
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ class ExternalController(Node):
                  name: str = 'external_controller') -> None:
         super().__init__(name)
         self.tag = context['run_tag']
+        self.warmup_tag = context['warmup_tag']
         self.acceleration = [r[0] for r in rows]
         advance = int(round(context['model']['delay_s'] / context['dt']))
         self.law = DisplacementTracking([r[2] for r in rows], advance, gain)
@@ -74,6 +77,11 @@ class ExternalController(Node):
         self.create_subscription(TableState, self.topics['state'], self.on_state, STEP_QOS)
 
     def on_state(self, msg: TableState) -> None:
+        if msg.run == self.warmup_tag:               # the warm-up: answer at once, the law not stepped
+            out = ControllerCommand(run=self.warmup_tag, step=msg.step, command=msg.command)
+            out.header.stamp = self.get_clock().now().to_msg()
+            self.pub.publish(out)
+            return
         if msg.run != self.tag or msg.interlocked:   # another run's, or the ramp to neutral: not ours to answer
             return
         k = msg.step

@@ -26,6 +26,7 @@ import numpy as np
 from nsbc_controller import registry
 from nsbc_controller.contract import ControllerModel, make_context
 from nsbc_controller.controller_process import ControllerProcess
+from nsbc_controller.controller_thread import ControllerThread
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 
 DT = 1e-3
@@ -39,10 +40,11 @@ def _cpu(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def one(spec: str | None, args: tuple, steps: int, early: bool) -> tuple[float, float]:
-    """CPU per step of this process and of the child [us]."""
-    process = ControllerProcess(spec, args) if spec else None
-    child0 = _cpu(process._proc.pid) if process else 0.0
+def one(spec: str | None, args: tuple, steps: int, early: bool, cls=ControllerProcess) -> tuple[float, float]:
+    """CPU per step of this process (a thread's included) and of the child [us]."""
+    process = cls(spec, args) if spec else None
+    child = getattr(process, '_proc', None)
+    child0 = _cpu(child.pid) if child else 0.0
     cpu0, t0 = time.process_time(), time.perf_counter()
     for k in range(steps):
         deadline = t0 + (k + 1) * DT
@@ -58,10 +60,10 @@ def one(spec: str | None, args: tuple, steps: int, early: bool) -> tuple[float, 
         if process and not early:
             process.poll()
     mine = (time.process_time() - cpu0) / steps * 1e6
-    child = (_cpu(process._proc.pid) - child0) / steps * 1e6 if process else 0.0
+    theirs = (_cpu(child.pid) - child0) / steps * 1e6 if child else 0.0
     if process:
         process.close()
-    return mine, child
+    return mine, theirs
 
 
 def main() -> None:
@@ -77,10 +79,12 @@ def main() -> None:
         trivial.write_text(TRIVIAL)
         print(f'{os.cpu_count()} CPUs; {a.steps} steps at 1 kHz; CPU us per step (this process, the child)')
         print(f'  no controller process           {one(None, args, a.steps, False)[0]:6.0f}')
-        for spec in (str(trivial), str(PLUGIN)):
-            for early in (False, True):
-                mine, child = one(spec, args, a.steps, early)
-                print(f'  {Path(spec).name:15s} {"early" if early else "late ":5s}          {mine:6.0f} {child:6.0f}')
+        for cls in (ControllerProcess, ControllerThread):
+            for spec in (str(trivial), str(PLUGIN)):
+                for early in (False, True):
+                    mine, child = one(spec, args, a.steps, early, cls)
+                    print(f'  {cls.__name__[10:]:7s} {Path(spec).name:15s} {"early" if early else "late ":5s}  '
+                          f'{mine:6.0f} {child:6.0f}')
         local = registry.make(str(PLUGIN), make_context(*args))
         t = time.process_time()
         for k in range(a.steps):

@@ -121,9 +121,11 @@ class LiveNode(Node):
         return callback
 
     def _ours(self, raw: bytes) -> bool:
-        if self.follow_any or raw_run_tag(raw) == self.run.tag:
+        tag = raw_run_tag(raw)
+        if tag == self.run.tag or (self.follow_any and tag != self.run.warmup_tag):
             return True
-        self.ignored += 1
+        if tag != self.run.warmup_tag:             # the run's own warm-up is not another run's
+            self.ignored += 1
         return False
 
     def _step_handler(self, topic: str, cls):

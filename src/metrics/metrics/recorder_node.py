@@ -190,7 +190,8 @@ class RecorderNode(Node):
                     return
                 self._on_status(status)
             elif tagged and raw_run_tag(raw) != run.tag:
-                self.ignored += 1
+                if raw_run_tag(raw) != run.warmup_tag:      # the run's own warm-up is not another run's
+                    self.ignored += 1
                 return
             if self.storage_error is not None:
                 return                       # the recording has ended (module docstring)

@@ -76,7 +76,8 @@ class ScorerNode(Node):
 
     def _on_state(self, msg: TableState) -> None:
         if msg.run != self.run.tag:
-            self.ignored += 1
+            if msg.run != self.run.warmup_tag:          # the run's own warm-up is not another run's
+                self.ignored += 1
             return
         self.received += 1
         if self.received % PROGRESS_EVERY == 0:

@@ -140,6 +140,11 @@ class ControllerProcess:
         child has ended."""
         return self._answer_r if not (self._closed or self._eof) else -1
 
+    def expect(self) -> bool:
+        """The loop is about to wait on :meth:`fileno`: the child writes a byte for every answer, so nothing to
+        arrange; True when an answer is there already (the shared count)."""
+        return self._head[_ANSWERS] > self._taken if not self._closed else False
+
     def send(self, step: int, acceleration: float, displacement: float, command: float, disturbance: float) -> None:
         """Hand the state of ``step`` to the child (never waits)."""
         i = self._sent
@@ -294,6 +299,16 @@ def serve(fds: Sequence[int]) -> int:
                 break
             k, acc, disp, cmd, dist = _STATE.unpack_from(mem, _STATES_AT + (pos % SLOTS) * _STATE.size)
             pos += 1
+            if k < 0:                                     # a warm-up state (-1 - its index): answered as it is
+                _ANSWER.pack_into(mem, _ANSWERS_AT + (answered % SLOTS) * _ANSWER.size, k, time.time_ns(), cmd,
+                                  0.0, 0.0, 0.0, 0.0, 0.0, 0, *((math.nan,) * MAX_DIAGNOSTICS))
+                answered += 1
+                head[_ANSWERS] = answered
+                try:
+                    os.write(answer_w, b'a')
+                except BlockingIOError:
+                    pass
+                continue
             if k < next_step:
                 continue                                  # a duplicate: answered already
             try:

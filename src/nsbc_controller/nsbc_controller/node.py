@@ -21,6 +21,7 @@ from nsbc_controller import registry
 from nsbc_controller.contract import CONTEXT_MODES, ControllerModel, make_context
 from nsbc_controller.controller import PlaybackController, SignalBasedController
 from nsbc_controller.controller_process import ControllerProcess
+from nsbc_controller.controller_thread import ControllerThread
 from nsbc_controller.errors import ControllerRuntimeError
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.settings import ControllerSettings
@@ -32,6 +33,10 @@ from shake_table_graph.runtime import run_node
 from shake_table_graph.topics import COMMAND_TOPIC, FAULT_TOPIC, SIGNALS_TOPIC, STATE_TOPIC
 from shake_table_graph.wire import CONTROLLER_COMMAND
 from shake_table_msgs.msg import ControllerCommand, ControllerSignals, NodeFault
+
+
+#: Where a controller of the contract composed with the plant answers from (``controller_isolation``).
+ISOLATIONS = {'thread': ControllerThread, 'process': ControllerProcess}
 
 
 class NSBCControllerNode(Node):
@@ -63,8 +68,12 @@ class NSBCControllerNode(Node):
                        choices=CONTEXT_MODES)
         params = declare(self, 'controller_params', '{}', 'the params of a controller of the contract, a JSON '
                          'object (--controller-param NAME=VALUE)')
-        #: a controller of the user's composed with the plant answers from a process of its own
-        self.process: ControllerProcess | None = None
+        isolation = declare(self, 'controller_isolation', 'thread', 'a controller of the contract composed with '
+                            'the plant answers from a thread of its own (thread) or a process of its own (process: '
+                            'also for a controller that blocks in C code holding the interpreter)',
+                            choices=tuple(ISOLATIONS))
+        #: a controller of the user's composed with the plant answers from a thread or a process of its own
+        self.process: ControllerThread | ControllerProcess | None = None
         if playback:
             self.controller = PlaybackController(np.load(playback))
             name = f'playback {playback}'
@@ -78,8 +87,8 @@ class NSBCControllerNode(Node):
                     mode, json.loads(params), settings.highpass_hz)
                 if delivered_in_process(STATE_TOPIC, self.get_name()):
                     # The state arrives in the plant's thread: the user's code must not run there (a slow or
-                    # stuck controller would stop the tick and the ramp). nsbc_controller.controller_process.
-                    self.controller = self.process = ControllerProcess(kind, context_args)
+                    # stuck controller would stop the tick and the ramp). nsbc_controller.controller_thread.
+                    self.controller = self.process = ISOLATIONS[isolation](kind, context_args)
                 else:
                     self.controller = registry.make(kind, make_context(*context_args))
             name = reference.name
@@ -100,12 +109,14 @@ class NSBCControllerNode(Node):
         #: how a failure names the controller (``controller my_controller.py``; this node for a built-in)
         self._label = registry.answering_name(kind, self.get_name()) if not playback else self.get_name()
         self._answered = -1                   # the newest state answered (published)
+        self._warmup_tag = 0                  # the run's warm-up tag, once a warm-up state has come
         if self.process is not None:
             add_answer_source(self)
             self.create_timer(0.01, self.take)    # after the run too, when the plant's loop no longer takes them
         self.run = answer_table_states(self, self.pub, self._on_state if self.process is None else self._hand_over,
                                        2, 'table_plant, recorder',
-                                       answered=(lambda: self._answered) if self.process is not None else None)
+                                       answered=(lambda: self._answered) if self.process is not None else None,
+                                       on_warmup=self._on_warmup)
         what = registry.display_name(kind) if registry.is_builtin(kind) else f'controller {kind}'
         self.get_logger().info(f'nsbc_controller ready: {what}, {name}, {self.controller.steps} steps prepared'
                                + (f', peak feed-forward {peak * 1e3:.1f} mm' if ff.size else ''))
@@ -127,6 +138,17 @@ class NSBCControllerNode(Node):
         self._next = k + 1
         self._last_acc = msg.acceleration
         self._publish(k, parts)
+
+    def _on_warmup(self, msg, tag: int) -> None:
+        """Answer a warm-up state with the plant's neutral command (the state's), the controller not stepped; a
+        controller in a process of its own answers it from there (its wake-up is what the warm-up is for)."""
+        self._warmup_tag = tag
+        if self._failed:
+            return
+        if self.process is not None:
+            self.process.send(-1 - msg.step, msg.acceleration, msg.displacement, msg.command, msg.disturbance)
+            return
+        self.pub.publish(self._write(tag, msg.step, msg.command, 0.0, 0.0, 0.0))
 
     def _publish(self, k: int, parts, stamp_ns: int | None = None) -> None:
         if not self._signals_sent:            # the names of the diagnostics, before the first answer carrying them
@@ -150,13 +172,21 @@ class NSBCControllerNode(Node):
         """The controller process's answer pipe (-1 once it has ended or failed)."""
         return self.process.fileno() if not self._failed else -1
 
+    def expect(self) -> bool:
+        """The plant's loop is about to wait on :meth:`fileno`: True when an answer is there already."""
+        return not self._failed and self.process.expect()
+
     def take(self, readable: bool = False) -> None:
         """Publish the answers the controller's process has made; report its failure."""
         process = self.process
         if self._failed:
             return
         for k, parts, stamp_ns in process.poll(readable):
-            self._publish(k, parts, stamp_ns)
+            if k < 0:                         # a warm-up state's answer (_on_warmup)
+                self.pub.publish(self._write(self._warmup_tag, -1 - k, parts.command, 0.0, 0.0, 0.0,
+                                             stamp_ns=stamp_ns))
+            else:
+                self._publish(k, parts, stamp_ns)
         if process.failure is not None:
             step, reason = process.failure
             self._fault(step, reason)

@@ -97,8 +97,13 @@ class NumericalStructureNode(Node):
         self.storey_pub = self.create_publisher(StoreyResponse, STOREYS_TOPIC, step_qos()) \
             if self.storey_every else None
         self.fault_pub = self.create_publisher(NodeFault, FAULT_TOPIC, latched_qos())
-        self.run = answer_table_states(self, self.pub, self._on_state, 2, 'table_plant, recorder')
+        self.run = answer_table_states(self, self.pub, self._on_state, 2, 'table_plant, recorder',
+                                       on_warmup=self._on_warmup)
         self.get_logger().info(f'numerical_structure ready: {what}')
+
+    def _on_warmup(self, msg, tag: int) -> None:
+        """Answer a warm-up state: no disturbance, the structure not stepped (it starts the run at rest)."""
+        self.pub.publish(self._write(tag, msg.step, 0.0, 0.0, 0.0, 0.0, 0.0))
 
     def _on_state(self, msg) -> None:
         """Answer one table state (a :data:`~shake_table_graph.wire.TABLE_STATE` view: step, displacement, ...)."""

@@ -60,6 +60,10 @@ def format_run_summary(s: dict, out: str) -> str:
         f"status    {s.get('status')}{(': ' + s['reason']) if s.get('reason') else ''}; exit codes "
         f"{s.get('exit_codes')}",
     ]
+    if s.get('warmup'):
+        lines.append('warm-up   ' + ', '.join(f"{name} {w['late']} late (best {w['best_in_a_row']} in a row)"
+                                             for name, w in s['warmup'].items())
+                     + ' before step 0, the table at neutral')
     if s.get('external_nodes'):
         lines.append(f"external  {', '.join(s['external_nodes'])}: started by hand (their processes' exit statuses are "
                      "their own; the plant's watchdog and peer checks covered them as any node)")

@@ -8,6 +8,11 @@
 3. At FINISHED, STOPPING (an interlock tripped) or ABORTED at step ``n``, answer the states before ``n`` that are
    still on their way (the status may overtake them), then end once every answer has been acknowledged (the
    recorder may lag), within ``END_WAIT_S``. States the interlock drives (``interlocked``) are never answered.
+
+The warm-up's states (wall clock, before step 0: ``table_plant.loop``) carry the run's warm-up tag
+(``shake_table_graph.topics.warmup_tag``) and go to ``on_warmup``, which answers each by the same path as a step
+(the same publisher, the same process) without stepping the node's model or controller, so that the run itself
+starts from the state it would have had without them.
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ END_WAIT_S = 1.0
 
 
 def answer_table_states(node: Node, publisher: Publisher | StepPublisher, on_state: Callable[[object], None],
-                        subscribers: int, receivers: str, answered: Callable[[], int] | None = None) -> RunBinding:
+                        subscribers: int, receivers: str, answered: Callable[[], int] | None = None,
+                        on_warmup: Callable[[object, int], None] | None = None) -> RunBinding:
     """Set up steps 1-3 on ``node`` (which gets ``done`` and ``exit_code`` attributes).
 
     Parameters
@@ -50,6 +56,9 @@ def answer_table_states(node: Node, publisher: Publisher | StepPublisher, on_sta
     answered : callable, optional
         The newest step whose answer has been published, where that is not the newest state ``on_state`` took (a
         controller answering from a process of its own): the end waits for it.
+    on_warmup : callable, optional
+        Called with each warm-up state (the same view) and the warm-up tag: answer it with that tag and the
+        state's step, without stepping. Without it the warm-up goes unanswered and the plant refuses the run.
 
     Returns
     -------
@@ -80,10 +89,15 @@ def answer_table_states(node: Node, publisher: Publisher | StepPublisher, on_sta
             end['timer'] = node.create_timer(0.01, finish_when_answered)
 
     read = TABLE_STATE.read
+    warm = {'tag': None}
 
     def guarded(raw: bytes) -> None:
         msg = read(raw)                  # the fields in place, not rclpy's message object (shake_table_graph.wire)
-        if msg.run != run.tag or msg.interlocked or (end['step'] is not None and msg.step >= end['step']):
+        if msg.run != run.tag:
+            if msg.run == warm['tag'] and on_warmup is not None and end['step'] is None:
+                on_warmup(msg, msg.run)
+            return
+        if msg.interlocked or (end['step'] is not None and msg.step >= end['step']):
             return
         on_state(msg)
         end['answered'] = max(end['answered'], int(msg.step))
@@ -91,6 +105,7 @@ def answer_table_states(node: Node, publisher: Publisher | StepPublisher, on_sta
     def subscribe_when_matched() -> None:
         if run.bound and publisher.get_subscription_count() >= required:
             timer.cancel()
+            warm['tag'] = run.warmup_tag
             subscribe_step(node, TableState, STATE_TOPIC, guarded, step_qos())   # in the process when composed
             node.get_logger().info('answer subscribers matched: answering the table states')
 

@@ -40,12 +40,17 @@ _sources: list[AnswerSource] = []
 
 
 class AnswerSource(Protocol):
-    """Answers made outside the plant's thread for a node of this process (a controller of the user's in a
-    process of its own, ``nsbc_controller.controller_process``): the plant's clock loop takes them between its
-    ticks, so that they are in before the tick that needs them, and waits on :meth:`fileno` with ``select``."""
+    """Answers made outside the plant's thread for a node of this process (a controller of the user's on a thread
+    or in a process of its own, ``nsbc_controller.controller_thread``, ``controller_process``): the plant's clock
+    loop takes them between its ticks, so that they are in before the tick that needs them, and waits on
+    :meth:`fileno` with ``select`` after :meth:`expect`."""
 
     def fileno(self) -> int:
         """A descriptor that becomes readable when answers arrive; -1 when there is none any more."""
+
+    def expect(self) -> bool:
+        """The loop is about to wait on :meth:`fileno` (a source may signal it only then); True when an answer is
+        already there to take."""
 
     def take(self, readable: bool = False) -> None:
         """Publish the answers that have arrived (cheap when none has); ``readable``: ``select`` said so."""

@@ -48,6 +48,13 @@ def run_tag(run_id: str) -> int:
     return zlib.crc32(run_id.encode())
 
 
+def warmup_tag(run_id: str) -> int:
+    """The tag of the run's warm-up (``table_plant.loop``): states of the neutral table before step 0, answered
+    like the run's and recorded, scored and shown nowhere (every node that is not answering ignores a tag not its
+    run's). The CRC-32 of ``run_id`` + ``#warm-up``."""
+    return zlib.crc32((run_id + '#warm-up').encode())
+
+
 def raw_run_tag(raw: bytes) -> int:
     """The run tag of a serialized message whose first field is ``uint32 run`` (after the 4-byte CDR header).
 
@@ -67,6 +74,11 @@ class RunBinding:
     def __init__(self, run_id: str = '') -> None:
         self.run_id = run_id
         self.tag: int | None = run_tag(run_id) if run_id else None
+
+    @property
+    def warmup_tag(self) -> int | None:
+        """The tag of the run's warm-up states (:func:`warmup_tag`), once the node knows its run."""
+        return warmup_tag(self.run_id) if self.tag is not None else None
 
     @property
     def bound(self) -> bool:

@@ -257,17 +257,18 @@ CONTEXT_FORMAT = 'shake-table-controller-context/1'
 
 def write_controller_context(case: Case, reference, out: Path, run_id: str, clock: str) -> None:
     """What an external controller node is made with (the contract's context, docs/controllers.md), as files of
-    the run directory: ``controller_context.json`` (the run, its tag, the period, the model, the mode, the params,
+    the run directory: ``controller_context.json`` (the run, its tag and its warm-up's, the period, the model, the mode, the params,
     the topics) and ``reference.csv`` (step, acceleration, velocity, displacement, exact decimal floats). The JSON
     is written last, whole (renamed into place): a node that sees it can read both."""
-    from shake_table_graph.topics import STATE_TOPIC, STATUS_TOPIC, run_tag
+    from shake_table_graph.topics import STATE_TOPIC, STATUS_TOPIC, run_tag, warmup_tag
     context = case.controller_context(reference)
     rows = zip(range(context.steps), context.reference_acceleration.tolist(), context.reference_velocity.tolist(),
                context.reference_displacement.tolist())
     with open(out / 'reference.csv', 'w') as f:
         f.write('step,acceleration_m_s2,velocity_m_s,displacement_m\n')
         f.writelines(f'{k},{a!r},{v!r},{d!r}\n' for k, a, v, d in rows)
-    doc = {'format': CONTEXT_FORMAT, 'run_id': run_id, 'run_tag': run_tag(run_id), 'clock': clock,
+    doc = {'format': CONTEXT_FORMAT, 'run_id': run_id, 'run_tag': run_tag(run_id), 'warmup_tag': warmup_tag(run_id),
+           'clock': clock,
            'dt': context.dt, 'steps': context.steps, 'mode': context.mode,
            'model': {'numerator': list(context.model.numerator), 'denominator': list(context.model.denominator),
                      'delay_s': context.model.delay_s},

@@ -63,6 +63,8 @@ def summarize_run(bag: Path, codes: dict[str, int], supervision=None) -> dict:
         end = _plant_end(bag.parent / END_FILE)
         out = {'status': 'aborted', 'steps': 0,
                'reason': fault or (end['reason'] if end else f'no bag was written (exit codes {codes})')}
+        if end is not None and end.get('warmup'):
+            out['warmup'] = end['warmup']       # a run refused by its warm-up: how each node did
         if supervision is not None and supervision.exit_code:
             out['launcher_exit_code'] = supervision.exit_code
         return out
@@ -86,6 +88,8 @@ def summarize_run(bag: Path, codes: dict[str, int], supervision=None) -> dict:
     warnings = summary.setdefault('warnings', [])
     end = _plant_end(bag.parent / END_FILE)
     warnings.extend(end.get('warnings', []) if end else [])      # the plant's (a limit that guards nothing)
+    if end is not None and end.get('warmup'):
+        summary['warmup'] = end['warmup']      # per answering node: its late answers, its longest run in time
     if end is not None and summary['status'] not in ('finished', 'aborted', 'incomplete'):
         # The plant ended the run but its status never reached the recorder (it ended before it was discovered,
         # or the recorder died): the plant's own record of the end.

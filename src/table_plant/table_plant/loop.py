@@ -15,7 +15,13 @@ for every step ``k``:
 * **the interlocks** (``table_plant.safety``): the inputs are checked before they are applied, the measured
   outputs after; a limit with the ``abort`` action, a non-finite value, the stroke, a table fault or an external
   trip (a signal, a lost peer) starts the **ramp to neutral** (STOPPING), after which the run is ABORTED;
-* **the status**: WAITING, RUNNING, then FINISHED after the last step of the reference, or STOPPING and ABORTED.
+* **the status**: WAITING, RUNNING, then FINISHED after the last step of the reference, or STOPPING and ABORTED;
+* **the warm-up** (wall clock, ``warmup_steps`` > 0): before step 0 the loop ticks on its clock through states of
+  the neutral table that are not steps of the run (the table is not stepped; they carry the run's warm-up tag,
+  ``shake_table_graph.topics.warmup_tag``) until every answering node has answered ``warmup_steps`` of them in a
+  row in time; a node that has not within ``warmup_timeout`` is named and the run refused (ABORTED from WAITING,
+  exit 4), the table never moved. A node's cold start - imports, first allocations, the middleware's first
+  deliveries, a process not yet scheduled - is spent there, not in the first steps of the test.
 
 Clocks. ``wall``: tick ``k`` is due at ``t0 + k dt`` (absolute deadlines keep the mean rate exact; a tick that is
 late is taken at once, so the schedule catches up after a stall). An answer missing at the deadline is late only
@@ -95,6 +101,11 @@ class LoopSettings:
         Command of step 0, applied before any answer [m].
     controller_name : str
         How the messages name the controller that answers (``nsbc_controller.registry.answering_name``).
+    warmup_steps : int
+        Wall clock: the states of the neutral table each answering node must answer in a row in time before
+        step 0 (module docstring); 0 = no warm-up. Lockstep has none: it waits for every answer anyway.
+    warmup_timeout : float
+        The longest warm-up [s]: a node that has not answered ``warmup_steps`` in a row by then is refused.
     """
 
     steps: int
@@ -108,6 +119,8 @@ class LoopSettings:
     lockstep_window: int = 500
     initial_command: float = 0.0
     controller_name: str = CONTROLLER
+    warmup_steps: int = 0
+    warmup_timeout: float = 2.0
 
     def validate(self) -> None:
         """Raise TableParameterError naming the setting and its range."""
@@ -123,6 +136,11 @@ class LoopSettings:
             raise TableParameterError(f'progress_timeout must be > 0 s, got {self.progress_timeout}')
         if self.lockstep_window < 1:
             raise TableParameterError(f'lockstep_window must be >= 1 step, got {self.lockstep_window}')
+        if self.warmup_steps < 0:
+            raise TableParameterError(f'warmup_steps must be >= 0, got {self.warmup_steps}')
+        if not self.warmup_steps * self.dt < self.warmup_timeout:
+            raise TableParameterError(f'warmup_timeout must be longer than warmup_steps periods '
+                                      f'({self.warmup_steps * self.dt:g} s), got {self.warmup_timeout:g} s')
         self.safety.validate(self.dt)
 
 
@@ -130,7 +148,7 @@ class StepRecord:
     """One step as the plant reports it (``TableState``). :meth:`ExperimentLoop.tick` reuses one instance: it is
     valid until the next tick."""
 
-    __slots__ = ('step', 'output', 'command', 'disturbance', 'late', 'interlocked')
+    __slots__ = ('step', 'output', 'command', 'disturbance', 'late', 'interlocked', 'warmup')
 
     def __init__(self) -> None:
         self.step = 0
@@ -139,6 +157,7 @@ class StepRecord:
         self.disturbance = 0.0      # u_d applied [m]
         self.late = 0               # answers (and table measurement) missing at the step [-]
         self.interlocked = False    # the interlock drove this step (the ramp to neutral)
+        self.warmup = False         # a state of the warm-up, not a step of the run (step = its index)
 
 
 @dataclass(frozen=True)
@@ -215,6 +234,13 @@ class ExperimentLoop:
         self._progress = {peer: 0 for peer in settings.progress_peers}
         self._progress_seen = {peer: 0.0 for peer in settings.progress_peers}
         self._checked: float | None = None      # when check() last ran (or the run started)
+        # The warm-up: whether it is under way, when it began, and per answering peer its answers in time in a
+        # row, its longest such run and its late ones.
+        self.warming = False
+        self._warm_since = 0.0
+        self._warm_row = [0] * len(self.watchdogs)
+        self._warm_best = [0] * len(self.watchdogs)
+        self._warm_late = [0] * len(self.watchdogs)
 
     # -- what arrives -----------------------------------------------------------------------------------
     def command_answer(self, step: int, command: float, feedforward: float = 0.0, next_feedforward: float = 0.0,
@@ -281,16 +307,82 @@ class ExperimentLoop:
 
     # -- the clock --------------------------------------------------------------------------------------
     def start(self, now: float) -> None:
-        """WAITING -> RUNNING: step 0 is due at ``now``."""
-        if self.state is not RunState.WAITING:
+        """WAITING -> RUNNING: step 0 is due at ``now``; with a warm-up (wall clock, ``warmup_steps``), its first
+        state is, and step 0 follows it (the status stays WAITING, its reason says ``warm-up``)."""
+        if self.state is not RunState.WAITING or self.warming:
             return
         self.state = RunState.RUNNING
         self._next_tick = now
         self._last_tick = now
+        if self._wall and self.settings.warmup_steps:
+            self.warming = True
+            self._warm_since = now
+            self._transitions.append(Transition(
+                RunState.WAITING, f'warm-up: each answering node answers {self.settings.warmup_steps} states of '
+                'the neutral table in a row in time', 0))
+            return
+        self._begin(now)
+
+    def _begin(self, now: float) -> None:
+        """The run proper: step 0 is the next tick; what the warm-up left (answers, counts) is forgotten."""
+        self.warming = False
+        self.k = 0
+        self.late_steps = 0
+        self._first_look = None
+        self._cmd_target, self._cmd = 0, self.settings.initial_command
+        self._cmd_feedback = self._cmd_sigma = 0.0
+        self._cmd_diagnostics = ()
+        self._standin_base = self._standin_slope = 0.0
+        self._dist_target, self._dist = 0, 0.0
         self._checked = now
         for peer in self._progress_seen:
             self._progress_seen[peer] = max(self._progress_seen[peer], now)
         self._transitions.append(Transition(RunState.RUNNING, '', 0))
+
+    def _warmup_step(self, now: float) -> StepRecord:
+        """One state of the warm-up: the neutral table, reported and not stepped; each answering peer's answer to
+        the state before counted in time or late. Ends the warm-up (the run begins) or refuses the run."""
+        k = self.k
+        self._next_tick += self.dt
+        self._first_look = None
+        self._last_tick = now
+        late = 0
+        if k > 0:
+            targets = (self._cmd_target, self._dist_target)
+            for i in range(len(self.watchdogs)):
+                if targets[i] < k:
+                    late += 1
+                    self._warm_late[i] += 1
+                    self._warm_row[i] = 0
+                else:
+                    self._warm_row[i] += 1
+                    self._warm_best[i] = max(self._warm_best[i], self._warm_row[i])
+        rec = self._record
+        rec.step, rec.output, rec.command, rec.disturbance, rec.late, rec.interlocked = (
+            k, self._last_output, self.settings.initial_command, 0.0, late, False)
+        rec.warmup = True
+        self.k = k + 1
+        need = self.settings.warmup_steps
+        if min(self._warm_row) >= need:
+            self._begin(now)
+        elif now - self._warm_since > self.settings.warmup_timeout:
+            self.warming = False
+            self._end(RunState.ABORTED, self._warmup_refusal(), EXIT_PEERS, 0)
+        return rec
+
+    def _warmup_refusal(self) -> str:
+        need, limit = self.settings.warmup_steps, self.settings.warmup_timeout
+        slow = [f'{w.peer} ({self._warm_best[i]} in a row at best, {self._warm_late[i]} of {self.k - 1} late)'
+                for i, w in enumerate(self.watchdogs) if self._warm_row[i] < need]
+        return (f'warm-up: {" and ".join(slow)} did not answer {need} states of the neutral table in a row in time '
+                f'within {limit:g} s: it cannot keep up with the {1.0 / self.dt:g} Hz clock on this machine now; '
+                'the table did not move')
+
+    @property
+    def warmup_summary(self) -> dict[str, dict[str, int]]:
+        """Per answering peer: its late answers in the warm-up and its longest run in time (for the summary)."""
+        return {w.peer: {'late': self._warm_late[i], 'best_in_a_row': self._warm_best[i]}
+                for i, w in enumerate(self.watchdogs)}
 
     @property
     def active(self) -> bool:
@@ -349,7 +441,7 @@ class ExperimentLoop:
         A silence is noticed at the first check after it passed its limit, so at most ``limit`` plus the interval
         since the check before. Where that interval was long (``STALL_S``: the loop's process did not run, or its
         thread was held), the reason says so with its length, so that a late trip tells its cause."""
-        if self.state is not RunState.RUNNING:
+        if self.state is not RunState.RUNNING or self.warming:
             return
         previous, self._checked = self._checked, now
         s = self.settings
@@ -384,7 +476,7 @@ class ExperimentLoop:
             tripped on what was about to be applied, or the run is not being driven.
         """
         if self.state is RunState.RUNNING:
-            return self._run_step(now)
+            return self._warmup_step(now) if self.warming else self._run_step(now)
         if self.state is RunState.STOPPING:
             return self._ramp_step()
         return None
@@ -447,6 +539,7 @@ class ExperimentLoop:
         rec = self._record
         rec.step, rec.output, rec.command, rec.disturbance, rec.late, rec.interlocked = (
             k, out, command, disturbance, late, False)
+        rec.warmup = False
         self.k = k + 1
         trip = None if table_late else self.monitor.check_outputs(k, out.displacement, out.acceleration)
         if trip is not None:
@@ -473,6 +566,7 @@ class ExperimentLoop:
             rec = self._record
             rec.step, rec.output, rec.command, rec.disturbance, rec.late, rec.interlocked = (
                 self.k, self._last_output, u, 0.0, int(late), True)
+            rec.warmup = False
             self.k += 1
         if ramp.done:
             self._ramp = None
@@ -484,9 +578,11 @@ class ExperimentLoop:
     def trip(self, reason: str, code: int, now: float) -> None:
         """The interlock: stop applying answers and ramp the table input to neutral (RUNNING -> STOPPING).
 
-        Before the run (WAITING) the run ends at once as ABORTED. Only the first trip of a run counts.
+        Before the run (WAITING, or the warm-up: the table has not moved) the run ends at once as ABORTED. Only the
+        first trip of a run counts.
         """
-        if self.state is RunState.WAITING:
+        if self.state is RunState.WAITING or self.warming:
+            self.warming = False
             self._end(RunState.ABORTED, reason, code, 0)
             return
         if self.state is not RunState.RUNNING:
@@ -528,6 +624,11 @@ class ExperimentLoop:
     def ramp_time(self) -> float:
         """Duration of the ramp to neutral [s]."""
         return self._ramp_steps * self.dt
+
+    @property
+    def changed(self) -> bool:
+        """True when there are state changes to publish (:meth:`transitions`)."""
+        return bool(self._transitions)
 
     def transitions(self) -> list[Transition]:
         """The state changes since the last call, oldest first (to be published after the step's record)."""

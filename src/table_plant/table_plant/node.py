@@ -37,7 +37,8 @@ from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked, run_node, spin_for
 from shake_table_graph.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, DISTURBANCE_TOPIC, FAULT_TOPIC, PROGRESS_TOPIC,
-                                      SIGNALS_TOPIC, STATE_TOPIC, STATUS_TOPIC, STOREYS_TOPIC, new_run_id, run_tag)
+                                      SIGNALS_TOPIC, STATE_TOPIC, STATUS_TOPIC, STOREYS_TOPIC, new_run_id, run_tag,
+                                      warmup_tag)
 from shake_table_graph.wire import CONTROLLER_COMMAND, STRUCTURE_DISTURBANCE, TABLE_STATE
 from shake_table_msgs.msg import (ControllerCommand, ControllerSignals, ExperimentStatus, NodeFault, RunProgress,
                                   StoreyResponse, StructureDisturbance, TableState)
@@ -73,6 +74,11 @@ def declare_safety(node: Node) -> SafetySettings:
 
 #: How long the plant waits for DDS to name the nodes of two command publishers before it refuses the run [s].
 NAMES_WAIT_S = 2.0
+#: The warm-up (``table_plant.loop``): states of the neutral table each answering node answers in a row in time
+#: before step 0, and the longest it may take [s]. 0.2 s in a row is 200 answers on time: a node's cold start (its
+#: first deliveries, first allocations, a process not yet scheduled) is over by then, or the node is too slow.
+WARMUP_STEPS = 200
+WARMUP_TIMEOUT_S = 3.0
 #: A clock loop behind its schedule ticks back to back; it hands the executor up to SERVICE_EVENTS events every
 #: SERVICE_PERIOD seconds all the same (the interlock timers run at 20-50 ms, the peers report every 20 ms).
 SERVICE_PERIOD = 0.01
@@ -128,6 +134,7 @@ class TablePlantNode(Node):
         self.end_file = declare(self, 'end_file', '', 'where to write the end of the run (state, reason, step, exit '
                                 'status) as JSON, for a launcher that cannot count on hearing it ("" = nowhere)')
         self.tag = run_tag(self.run_id)
+        self.warmup_tag = warmup_tag(self.run_id)
         safety = declare_safety(self)
         backend = declare(self, 'table_backend', 'simulated', 'the table: the model in this process, or a '
                           'real-time target over UDP', choices=BACKENDS)
@@ -158,11 +165,17 @@ class TablePlantNode(Node):
         self.controller_name = declare(self, 'controller_name', 'nsbc_controller', 'how the messages name the '
                                        'controller that answers ("controller my_controller.py"; "" = an external '
                                        'node, named by its own name when the run starts)')
+        warmup_steps = declare(self, 'warmup_steps', WARMUP_STEPS, 'wall clock: before step 0, each answering '
+                               'node answers this many states of the neutral table in a row in time, or the run '
+                               'is refused (0 = no warm-up)', 0, 100000)
+        warmup_timeout = declare(self, 'warmup_timeout', WARMUP_TIMEOUT_S, 'wall clock: the longest warm-up '
+                                 'before a node that has not kept up is refused [s]', 0.01, 600.0)
         self.loop = ExperimentLoop(self.table, LoopSettings(
             steps=self.steps, dt=self.dt, nde=self.nde, clock=self.clock_mode, safety=safety,
             answer_timeout=answer_timeout, progress_peers=tuple(progress_peers), progress_timeout=progress_timeout,
             lockstep_window=window, initial_command=initial_command,
-            controller_name=self.controller_name or 'controller (external node)'))
+            controller_name=self.controller_name or 'controller (external node)', warmup_steps=warmup_steps,
+            warmup_timeout=warmup_timeout))
         self.done = False
         self.exit_code = 0
         self._write_state = TABLE_STATE.writer('table').write   # CDR bytes in place (shake_table_graph.wire)
@@ -226,7 +239,9 @@ class TablePlantNode(Node):
         for change in self.loop.transitions():
             self._publish_status(change.state, change.reason, change.step)
             log = self.get_logger()
-            if change.state is RunState.RUNNING:
+            if change.state is RunState.WAITING:
+                log.info(change.reason)
+            elif change.state is RunState.RUNNING:
                 log.info('all peers matched: running')
                 self._start_run_timers()
             elif change.state is RunState.STOPPING:
@@ -257,7 +272,8 @@ class TablePlantNode(Node):
             with open(path + '.tmp', 'w') as f:
                 json.dump({'run_id': self.run_id, 'state': change.state.name.lower(), 'reason': change.reason,
                            'step': change.step, 'exit_code': self.loop.exit_code,
-                           'late_steps': self.loop.late_steps, 'warnings': self._warnings}, f)
+                           'late_steps': self.loop.late_steps, 'warnings': self._warnings,
+                           'warmup': self.loop.warmup_summary if self.loop.settings.warmup_steps else None}, f)
             os.replace(path + '.tmp', path)
         except OSError as err:
             self.get_logger().error(f'cannot write the end of the run to {path}: {err}')
@@ -428,10 +444,19 @@ class TablePlantNode(Node):
             self.get_logger().warning('messages of another experiment on this ROS domain: ignored (they carry '
                                       'another run tag)')
 
+    def _answer_of_the_run(self, tag: int) -> bool:
+        """Whether an answer with ``tag`` is for the loop: the run's, or the warm-up's while it lasts (a warm-up
+        answer that comes after it is dropped; another run's is counted and ignored)."""
+        if tag == self.tag:
+            return True
+        if tag == self.warmup_tag:
+            return self.loop.warming
+        self._foreign_message()
+        return False
+
     def _on_command(self, raw: bytes) -> None:
         msg = self._read_command(raw)
-        if msg.run != self.tag:
-            self._foreign_message()
+        if not self._answer_of_the_run(msg.run):
             return
         at = self._sigma_at
         sigma = msg.diagnostics[at] if at is not None and at < len(msg.diagnostics) else 0.0
@@ -451,8 +476,7 @@ class TablePlantNode(Node):
 
     def _on_disturbance(self, raw: bytes) -> None:
         msg = self._read_disturbance(raw)
-        if msg.run != self.tag:
-            self._foreign_message()
+        if not self._answer_of_the_run(msg.run):
             return
         self.loop.disturbance_answer(msg.step, msg.disturbance)
 
@@ -512,7 +536,7 @@ class TablePlantNode(Node):
                     record = loop.tick(now)
                     if record is not None:
                         self._publish_state(record)
-                    if loop.state is not running:
+                    if loop.state is not running or loop.changed:
                         self._emit()
                     if now - serviced >= SERVICE_PERIOD:
                         # Behind its clock the loop ticks back to back and would never reach the waits below: the
@@ -552,6 +576,11 @@ class TablePlantNode(Node):
     @staticmethod
     def _wait_for_sources(sources, timeout: float) -> None:
         """Wait up to ``timeout`` s for an answer source's descriptor to become readable, and take its answers."""
+        there = [source.expect() for source in sources]       # every one told, before any wait
+        if any(there):
+            for source in sources:
+                source.take()
+            return
         fds = [fd for fd in (source.fileno() for source in sources) if fd >= 0]
         if not fds:
             time.sleep(timeout)
@@ -568,11 +597,11 @@ class TablePlantNode(Node):
         A further signal during the ramp to neutral never cuts it - a cut ramp is a jump of the table - it is
         answered with a line saying that the ramp is being completed."""
         state = self.loop.state
-        if state is RunState.RUNNING:
+        if state is RunState.RUNNING and not self.loop.warming:
             self.loop.trip(f'{stop.signal_name} received', EXIT_SIGNAL, time.perf_counter())
             self._emit()
             self._signals_seen = stop.count
-        elif state is RunState.WAITING:
+        elif state is RunState.WAITING or self.loop.warming:
             self.loop.trip(f'{stop.signal_name} received before the run started', EXIT_SIGNAL, time.perf_counter())
             self._emit()
             self._signals_seen = stop.count
@@ -589,6 +618,10 @@ class TablePlantNode(Node):
 
     def _publish_state(self, rec: StepRecord) -> None:
         out = rec.output
+        if rec.warmup:                  # not a step of the run: the warm-up's tag, and no timing or storeys
+            self.state_pub.publish(self._write_state(self.warmup_tag, rec.step, out.displacement, out.acceleration,
+                                                     rec.command, 0.0, 0.0, 0.0, 0.0, rec.late, False))
+            return
         self.state_pub.publish(self._write_state(self.tag, rec.step, out.displacement, out.acceleration, rec.command,
                                                  rec.disturbance, out.structure_force, out.drift, out.restoring_force,
                                                  rec.late, rec.interlocked))
