@@ -243,3 +243,21 @@ def make_controller(context):
     done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and 'closed, the thread left' in done.stdout, (done.stdout, done.stderr)
     assert 'its thread did not end within 0.5 s' in done.stderr, done.stderr
+
+
+def test_the_controller_thread_and_its_callers_run_pinned_to_one_cpu_and_the_caller_is_freed_after() -> None:
+    """The plant's thread (here: this one) and the controller's are pinned to the CPU this one was on, so that a
+    pause of that vCPU pauses both (docs/performance.md); close() gives this thread its affinity back."""
+    before = os.sched_getaffinity(0)
+    thread = ControllerThread(str(EXAMPLES / 'nsbc_plugin.py'), _context_args())
+    try:
+        if thread._cpu is None:
+            pytest.skip('this platform cannot pin a thread (no sched_getcpu, or an affinity it may not set)')
+        assert os.sched_getaffinity(0) == {thread._cpu}
+        status = Path(f'/proc/self/task/{thread._thread.native_id}/status').read_text()
+        allowed = next(line.split(':')[1].strip() for line in status.splitlines()
+                       if line.startswith('Cpus_allowed_list'))
+        assert allowed == str(thread._cpu), allowed
+    finally:
+        thread.close()
+    assert os.sched_getaffinity(0) == before

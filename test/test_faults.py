@@ -51,7 +51,8 @@ def test_a_node_that_does_not_answer_the_warmup_is_named_and_the_run_refused_bef
                             overrides={'table_plant': {'warmup_timeout': 1.0}})
     assert codes['table_plant'] == 4 and s['status'] == 'aborted', (codes, s)
     assert s['reason'].startswith('warm-up: ') and f'{named} (0 in a row at best, ' in s['reason'], s['reason']
-    assert 'did not answer 200 states of the neutral table in a row in time within 1 s' in s['reason']
+    assert 'did not answer 200 states of the neutral table in time with at most 5 late in a row between them ' \
+        'within 1 s' in s['reason']
     assert 'the table did not move' in s['reason']
     assert not s.get('steps'), s
     assert s['warmup'][named]['best_in_a_row'] == 0 and s['warmup'][named]['late'] > 0, s['warmup']

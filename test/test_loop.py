@@ -505,16 +505,22 @@ def test_the_warmup_reports_the_neutral_table_without_stepping_it_and_then_begin
                                    'numerical_structure': {'late': 0, 'best_in_a_row': 20}}
 
 
-def test_a_late_warmup_answer_starts_the_count_again():
-    loop, _ = make_loop(warmup_steps=10)
+@pytest.mark.parametrize('missed,ticks', [(5, 46), (6, 57)], ids=['5-late-tolerated', '6-late-start-again'])
+def test_late_warmup_answers_up_to_half_the_watchdogs_limit_in_a_row_are_tolerated(missed, ticks):
+    """The watchdog holds 10 late answers in a row; the warm-up tolerates half: 5 late in a row leave the count of
+    answers in time as it was (40 at the tick of state 45), a 6th starts it again (40 at the tick of state 56)."""
+    loop, _ = make_loop(warmup_steps=40)
+    assert loop.warmup_late_limit == 5
     loop.start(0.0)
 
     def respond(loop, rec):
-        if rec.step != 6:                             # the answer to state 6 never comes: state 7 finds it late
+        if not 10 <= rec.step < 10 + missed:          # the answers to states 10.. never come
             answer(loop, rec.step, 0.0)
-    warm_up(loop, respond)
+    t = warm_up(loop, respond)
+    assert round(t / DT) == ticks
     assert loop.state is RunState.RUNNING and not loop.warming
-    assert loop.warmup_summary['nsbc_controller'] == {'late': 1, 'best_in_a_row': 10}
+    summary = loop.warmup_summary['nsbc_controller']
+    assert summary['late'] == missed and loop.k == 0
     assert [c.state for c in loop.transitions()] == [RunState.WAITING, RunState.RUNNING]
 
 
@@ -522,10 +528,10 @@ def test_a_late_warmup_answer_starts_the_count_again():
 def test_a_node_that_cannot_keep_up_with_the_warmup_is_named_and_the_run_refused(slow):
     loop, table = make_loop(warmup_steps=50, warmup_timeout=0.3, controller_name='controller my_pd.py')
 
-    def respond(loop, rec):                           # the slow node answers one state in three
-        if slow != 'controller' or rec.step % 3 == 0:
+    def respond(loop, rec):                           # the slow node answers one state in ten: 9 late in a row
+        if slow != 'controller' or rec.step % 10 == 0:
             loop.command_answer(rec.step, 0.0)
-        if slow != 'structure' or rec.step % 3 == 0:
+        if slow != 'structure' or rec.step % 10 == 0:
             loop.disturbance_answer(rec.step, 0.0)
     loop.start(0.0)
     warm_up(loop, respond)
@@ -533,7 +539,8 @@ def test_a_node_that_cannot_keep_up_with_the_warmup_is_named_and_the_run_refused
     name = 'controller my_pd.py' if slow == 'controller' else 'numerical_structure'
     other = 'numerical_structure' if slow == 'controller' else 'controller my_pd.py'
     assert loop.reason.startswith(f'warm-up: {name} (1 in a row at best, ') and other not in loop.reason, loop.reason
-    assert 'did not answer 50 states of the neutral table in a row in time within 0.3 s' in loop.reason
+    assert 'did not answer 50 states of the neutral table in time with at most 5 late in a row between them ' \
+        'within 0.3 s' in loop.reason
     assert 'the table did not move' in loop.reason
     assert table.inputs == [] and table.closed == 1
     assert [(c.state, c.step) for c in loop.transitions()][-1] == (RunState.ABORTED, 0)

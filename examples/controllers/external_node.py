@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -111,7 +112,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--name', default='external_controller', help='the node name (default external_controller)')
     parser.add_argument('--readers', type=int, default=2,
                         help='readers of the answers to wait for before taking states (table_plant, recorder: 2)')
+    parser.add_argument('--nice', type=int, default=-12,
+                        help='the priority to answer at: -12, as the project runs its own controller beside the '
+                             'plant (needs root or CAP_SYS_NICE; else normal priority, with a warning)')
     args = parser.parse_args(argv)
+    # A 1 kHz answer on a PC that is doing other work: at normal priority a compile or a browser takes the CPU from
+    # this node often enough for its answers to be late (docs/controllers.md, "Timing").
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, args.nice)
+    except OSError as err:
+        print(f'external_node: cannot run at nice {args.nice} ({err}): at normal priority, beside busy processes '
+              'its answers may be late', file=sys.stderr)
     context, rows = read_context(args.run, args.wait)
     rclpy.init()
     node = ExternalController(context, rows, args.gain, args.name)

@@ -11,9 +11,14 @@ unchanged (``ContractController``, as in the node or offline):
   and never waits on the thread: a late answer is late, stood in for, and ended by the watchdog with the ramp, as
   for any peer. Only while the loop waits for an answer past its deadline (``select`` on :meth:`fileno`, after
   :meth:`expect`) does the thread write a byte down a pipe to wake it: two system calls a step saved on time;
-- no second process is woken each step: the thread wakes within the loop's own process, at its priority. Measured
-  against a child process joined by shared memory and pipes (``nsbc_controller.controller_process``, kept for
-  ``controller_isolation: process``): docs/performance.md, "A controller of the user's at 1 kHz";
+- the thread and the thread that made it (the plant's, which hands it the states) are pinned to the CPU that thread
+  was on: the controller then runs while the plant's thread sleeps to its deadline, on the same CPU (a wake-up
+  without an interprocessor interrupt), and a pause of that vCPU by the hypervisor (1.7-3.8 ms, 1-26 times a second
+  on the project's VMs) pauses the plant too - the plant's own stall, which does not count against its peers -
+  where on another vCPU it made the controller's answers late while the plant ticked on. Measured beside 2 busy
+  processes (5 runs of 20 s): unpinned 421 late steps in 80000 (and a child process 1016 in 100000), pinned 0 in
+  100000, as the built-in; quiet, the loop's CPU 1.13x the built-in's against 1.37-1.41x for the child process
+  (docs/performance.md). The other threads of the process (the middleware's) are left free;
 - while the thread is behind (a state unanswered for :data:`BEHIND_S`), Python's thread switch interval is
   :data:`SWITCH_S`: a controller that spins in Python hands the interpreter back to the plant's thread within that
   time (the default 5 ms would let it hold the tick for 5 ms at a time); on time, the default, whose forced
@@ -46,6 +51,21 @@ STOP_S = 0.5
 SWITCH_S = 1e-4
 #: A state unanswered this long puts the controller behind [s] (two periods at 1 kHz).
 BEHIND_S = 2e-3
+
+
+def _pin_here() -> tuple[int | None, set[int] | None]:
+    """Pin the calling thread to the CPU it is on; (that CPU, its affinity before), or (None, None) where that
+    cannot be done (a platform without ``sched_getcpu``, an affinity this process may not set)."""
+    try:
+        import ctypes
+        cpu = int(ctypes.CDLL(None).sched_getcpu())
+        before = os.sched_getaffinity(0)
+        if cpu < 0 or cpu not in before:
+            return None, None
+        os.sched_setaffinity(0, {cpu})
+        return cpu, before
+    except (OSError, AttributeError):
+        return None, None
 
 
 class ControllerThread:
@@ -90,6 +110,7 @@ class ControllerThread:
         self._behind = False
         self._made = threading.Event()
         self._load_error: str | None = None
+        self._cpu, self._affinity = _pin_here()
         self._thread = threading.Thread(target=self._serve, args=(spec, context_args), daemon=True,
                                         name=f'controller {spec}')
         self._thread.start()
@@ -159,6 +180,11 @@ class ControllerThread:
         self._thread.join(STOP_S)
         if self._behind and not self._thread.is_alive():
             sys.setswitchinterval(self._normal_switch)
+        if self._affinity is not None:
+            try:
+                os.sched_setaffinity(0, self._affinity)   # the caller's thread as it was
+            except OSError:
+                pass
         if self._thread.is_alive():
             print(f'controller {self.name}: its thread did not end within {STOP_S:g} s (held in its update); left '
                   'to end with the process', file=sys.stderr)
@@ -179,6 +205,11 @@ class ControllerThread:
         """Make the controller, then answer every state in order until told to stop."""
         from nsbc_controller import registry
         from nsbc_controller.contract import make_context
+        if self._cpu is not None:
+            try:
+                os.sched_setaffinity(0, {self._cpu})      # beside the plant's thread (module docstring)
+            except OSError:
+                pass
         try:
             controller = registry.make(spec, make_context(*context_args))
         except Exception as err:                         # the registry's message names the controller

@@ -18,9 +18,10 @@ for every step ``k``:
 * **the status**: WAITING, RUNNING, then FINISHED after the last step of the reference, or STOPPING and ABORTED;
 * **the warm-up** (wall clock, ``warmup_steps`` > 0): before step 0 the loop ticks on its clock through states of
   the neutral table that are not steps of the run (the table is not stepped; they carry the run's warm-up tag,
-  ``shake_table_graph.topics.warmup_tag``) until every answering node has answered ``warmup_steps`` of them in a
-  row in time; a node that has not within ``warmup_timeout`` is named and the run refused (ABORTED from WAITING,
-  exit 4), the table never moved. A node's cold start - imports, first allocations, the middleware's first
+  ``shake_table_graph.topics.warmup_tag``) until every answering node has answered ``warmup_steps`` of them in
+  time with never more than half the watchdog's limit late in a row between them (:attr:`ExperimentLoop.warmup_late_limit`: 5 of
+  10) - the run's own tolerance, with a margin; a node that has not within ``warmup_timeout`` is named and the run
+  refused (ABORTED from WAITING, exit 4), the table never moved. A node's cold start - imports, first allocations, the middleware's first
   deliveries, a process not yet scheduled - is spent there, not in the first steps of the test.
 
 Clocks. ``wall``: tick ``k`` is due at ``t0 + k dt`` (absolute deadlines keep the mean rate exact; a tick that is
@@ -102,8 +103,9 @@ class LoopSettings:
     controller_name : str
         How the messages name the controller that answers (``nsbc_controller.registry.answering_name``).
     warmup_steps : int
-        Wall clock: the states of the neutral table each answering node must answer in a row in time before
-        step 0 (module docstring); 0 = no warm-up. Lockstep has none: it waits for every answer anyway.
+        Wall clock: the states of the neutral table each answering node must answer in a row, never more than
+        half the watchdog's limit late in a row, before step 0 (module docstring); 0 = no warm-up. Lockstep has
+        none: it waits for every answer anyway.
     warmup_timeout : float
         The longest warm-up [s]: a node that has not answered ``warmup_steps`` in a row by then is refused.
     """
@@ -234,11 +236,14 @@ class ExperimentLoop:
         self._progress = {peer: 0 for peer in settings.progress_peers}
         self._progress_seen = {peer: 0.0 for peer in settings.progress_peers}
         self._checked: float | None = None      # when check() last ran (or the run started)
-        # The warm-up: whether it is under way, when it began, and per answering peer its answers in time in a
-        # row, its longest such run and its late ones.
+        # The warm-up: whether it is under way, when it began, and per answering peer its states answered in a row
+        # within the tolerance, its longest such run, its late answers in a row now and its late ones in all.
         self.warming = False
         self._warm_since = 0.0
+        #: the most late answers in a row the warm-up tolerates: half the watchdog's limit
+        self.warmup_late_limit = n // 2
         self._warm_row = [0] * len(self.watchdogs)
+        self._warm_streak = [0] * len(self.watchdogs)
         self._warm_best = [0] * len(self.watchdogs)
         self._warm_late = [0] * len(self.watchdogs)
 
@@ -319,7 +324,7 @@ class ExperimentLoop:
             self._warm_since = now
             self._transitions.append(Transition(
                 RunState.WAITING, f'warm-up: each answering node answers {self.settings.warmup_steps} states of '
-                'the neutral table in a row in time', 0))
+                f'the neutral table in time, at most {self.warmup_late_limit} late in a row between them', 0))
             return
         self._begin(now)
 
@@ -349,14 +354,18 @@ class ExperimentLoop:
         late = 0
         if k > 0:
             targets = (self._cmd_target, self._dist_target)
+            limit = self.warmup_late_limit
             for i in range(len(self.watchdogs)):
                 if targets[i] < k:
                     late += 1
                     self._warm_late[i] += 1
-                    self._warm_row[i] = 0
-                else:
-                    self._warm_row[i] += 1
-                    self._warm_best[i] = max(self._warm_best[i], self._warm_row[i])
+                    self._warm_streak[i] += 1
+                    if self._warm_streak[i] > limit:        # more late in a row than tolerated: start again
+                        self._warm_row[i] = 0
+                    continue                                # (a tolerated late one is not counted)
+                self._warm_streak[i] = 0
+                self._warm_row[i] += 1
+                self._warm_best[i] = max(self._warm_best[i], self._warm_row[i])
         rec = self._record
         rec.step, rec.output, rec.command, rec.disturbance, rec.late, rec.interlocked = (
             k, self._last_output, self.settings.initial_command, 0.0, late, False)
@@ -374,9 +383,9 @@ class ExperimentLoop:
         need, limit = self.settings.warmup_steps, self.settings.warmup_timeout
         slow = [f'{w.peer} ({self._warm_best[i]} in a row at best, {self._warm_late[i]} of {self.k - 1} late)'
                 for i, w in enumerate(self.watchdogs) if self._warm_row[i] < need]
-        return (f'warm-up: {" and ".join(slow)} did not answer {need} states of the neutral table in a row in time '
-                f'within {limit:g} s: it cannot keep up with the {1.0 / self.dt:g} Hz clock on this machine now; '
-                'the table did not move')
+        return (f'warm-up: {" and ".join(slow)} did not answer {need} states of the neutral table in time with at '
+                f'most {self.warmup_late_limit} late in a row between them within {limit:g} s: it cannot keep up with the '
+                f'{1.0 / self.dt:g} Hz clock on this machine now; the table did not move')
 
     @property
     def warmup_summary(self) -> dict[str, dict[str, int]]:
