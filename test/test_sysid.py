@@ -111,8 +111,13 @@ def test_table3_with_the_identified_mounted_model(tmp_path, kobe_ns):
     model = tmp_path / 'model.yaml'
     model.write_text(yaml.safe_dump({'numerator': m.num.tolist(), 'denominator': m.den.tolist(),
                                      'model_delay': 0.004}))
-    items = [replace(item, case=with_model(item.case, model)) for item in paper_matrix('table3', str(kobe_ns))]
+    # NSBC's stable feedback peaks at 56 mm at 80 %, past the default 50 mm bound (docs/fidelity.md): the cell
+    # runs to its end with the bound raised, as docs/reproduction.md runs it; an aborted cell is not a score
+    items = [replace(item, case=replace(with_model(item.case, model),
+                                        safety=item.case.safety.with_limit('feedback', bound=0.12)))
+             for item in paper_matrix('table3', str(kobe_ns))]
     rows = {(r['amplitude'], r['controller']): r for r in run_campaign(items, tmp_path / 'c')}
+    assert all(r['status'] == 'finished' and r['steps'] == 40000 for r in rows.values()), rows
     assert rows[(0.5, 'nsbc')]['S_t'] >= 96.0 and rows[(0.8, 'nsbc')]['S_t'] >= 96.0
     assert rows[(0.5, 'ibc')]['S_t'] < rows[(0.5, 'nsbc')]['S_t'] - 15.0
 
