@@ -138,7 +138,10 @@ class ControllerThread:
     def send(self, step: int, acceleration: float, displacement: float, command: float, disturbance: float) -> None:
         """Hand the state of ``step`` to the thread (never waits). A negative ``step`` is a warm-up state
         (``-1 - its index``), answered with its own command and the controller not stepped."""
-        self._sent_at.append((self._sent, time.perf_counter()))
+        sent_at = self._sent_at
+        if sent_at and self._handled == self._sent:
+            sent_at.clear()                        # all handled: none of them is the oldest unanswered
+        sent_at.append((self._sent, time.perf_counter()))
         self._sent += 1
         self._states.put((step, acceleration, displacement, command, disturbance))
 
@@ -147,16 +150,8 @@ class ControllerThread:
         thread answered at: the answer's ``header.stamp``). Cheap when nothing has arrived. A failure of the
         controller is in :attr:`failure` afterwards."""
         answers = self._answers
-        sent_at, handled = self._sent_at, self._handled
-        while sent_at and sent_at[0][0] < handled:
-            sent_at.popleft()
-        if sent_at:
-            if not self._behind and time.perf_counter() - sent_at[0][1] > BEHIND_S:
-                self._behind = True               # spinning, sleeping or blocked: the plant's thread comes first
-                sys.setswitchinterval(SWITCH_S)
-        elif self._behind:
-            self._behind = False
-            sys.setswitchinterval(self._normal_switch)
+        if self._handled != self._sent or self._behind:     # (on time, nothing more to look at)
+            self._look_behind()
         if not answers and not readable:
             return []
         if self._expected or readable:
@@ -169,6 +164,20 @@ class ControllerThread:
         while answers:
             out.append(answers.popleft())
         return out
+
+    def _look_behind(self) -> None:
+        """Behind: a state unanswered for :data:`BEHIND_S`; the short switch interval while it is, the process's
+        own when it is not."""
+        sent_at, handled = self._sent_at, self._handled
+        while sent_at and sent_at[0][0] < handled:
+            sent_at.popleft()
+        if sent_at:
+            if not self._behind and time.perf_counter() - sent_at[0][1] > BEHIND_S:
+                self._behind = True               # spinning, sleeping or blocked: the plant's thread comes first
+                sys.setswitchinterval(SWITCH_S)
+        elif self._behind:
+            self._behind = False
+            sys.setswitchinterval(self._normal_switch)
 
     def close(self) -> None:
         """End the thread (its controller's ``close()``), waiting up to :data:`STOP_S`; a thread held by its
