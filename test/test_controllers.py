@@ -492,3 +492,30 @@ def test_a_controller_is_shown_by_its_name_never_its_path_upper_cased(tmp_path: 
                         'external_nodes': ['structure /numerical_structure', 'controller /external_pd']}) \
         == 'controller /external_pd'
     assert _controller({'settings': {'controller': mine}}) == 'my_controller'
+
+
+@pytest.mark.unit
+def test_the_benchmark_gives_controller_params_to_the_controllers_of_the_contract_only(tmp_path: Path,
+                                                                                       kobe_ns) -> None:
+    """``benchmark --controller-param``: each examined controller of the contract gets them (a case of its own:
+    another key, so a benchmark directory reruns it), IBC and NSBC run as they are; given with the built-ins
+    alone they are refused, naming the built-ins' own options."""
+    from shake_table_bringup.commands import _with_controller_params
+    from shake_table_studies.benchmark import benchmark_matrix, controllers_of
+    from shake_table_studies.campaign import case_key
+    tvc = str(EXAMPLES / 'tvc.py')
+    params = tmp_path / 'p.yaml'
+    params.write_text('kp: 2.5\nka: 0.1\n')
+    controllers = controllers_of([tvc])
+    items = benchmark_matrix(controllers, 2, 1, str(kobe_ns), ('delay',))
+    given = _with_controller_params(items, controllers, ['kp=2'], [str(params)])
+    for before, after in zip(items, given):
+        if after.case.controller == tvc:
+            assert dict(after.case.controller_params) == {'kp': 2, 'ka': 0.1}      # the file, then NAME=VALUE
+            assert case_key(after) != case_key(before)
+        else:
+            assert after == before and not after.case.controller_params
+    assert sum(item.case.controller == tvc for item in given) == 5
+    with pytest.raises(CaseError, match=r'--controller-param is for the controllers of the contract.*'
+                                        r'--feedback-gain G and --model MODEL.yaml'):
+        _with_controller_params(items, controllers_of([]), ['kp=2'], [])

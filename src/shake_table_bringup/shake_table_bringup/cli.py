@@ -78,11 +78,7 @@ def _case_options(p: argparse.ArgumentParser) -> None:
                         'registers (entry-point group shake_table.controllers), a .py file defining '
                         'make_controller(context), or external (run: no controller node is started; a node of '
                         'yours answers, docs/controllers.md) (default nsbc)')
-    p.add_argument('--controller-param', action='append', default=[], metavar='NAME=VALUE',
-                   help='a parameter of a controller of the contract (its context.params), the value read as a '
-                        'YAML scalar; repeatable, after those of --controller-params')
-    p.add_argument('--controller-params', action='append', default=[], metavar='FILE.yaml',
-                   help='a YAML mapping of parameters of a controller of the contract; repeatable')
+    _controller_param_options(p)
     p.add_argument('--actual', action='store_true', help=ACTUAL_HELP + ' (use it with --mode mounted)')
     p.add_argument('--model', metavar='MODEL.yaml',
                    help='controller linear model identified by shake-table sysid (default: Eq. 13 from the '
@@ -341,6 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
                         'graph at 1 kHz, the record\'s own length per case; --wall-jobs at a time)')
     p.add_argument('--out', required=True, metavar='DIR',
                    help='benchmark directory: DIR/cases/<case>/ and the scorecard; an existing one is resumed')
+    _controller_param_options(p, ' (each --controller of the contract gets them; IBC and NSBC run as they are)')
     p.add_argument('--table-model', metavar='FILE.yaml', help='every case on ' + TABLE_MODEL_HELP)
     _engine_options(p)
     p.set_defaults(handler='cmd_benchmark')
@@ -353,6 +350,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--out', required=True, metavar='DIR', help='output directory: report.html and report.md')
     p.set_defaults(handler='cmd_report')
     return parser
+
+
+def _controller_param_options(p: argparse.ArgumentParser, which: str = '') -> None:
+    """``--controller-param NAME=VALUE`` and ``--controller-params FILE.yaml``: the params of a controller of the
+    contract (``nsbc_controller.registry.parse_params``)."""
+    p.add_argument('--controller-param', action='append', default=[], metavar='NAME=VALUE',
+                   help='a parameter of a controller of the contract (its context.params), the value read as a '
+                        f'YAML scalar; repeatable, after those of --controller-params{which}')
+    p.add_argument('--controller-params', action='append', default=[], metavar='FILE.yaml',
+                   help=f'a YAML mapping of parameters of a controller of the contract; repeatable{which}')
 
 
 def _engine_options(p: argparse.ArgumentParser) -> None:

@@ -214,6 +214,23 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def _with_controller_params(items: list, controllers: list[str], pairs: list[str], files: list[str]) -> list:
+    """The benchmark's cases with ``--controller-param``/``--controller-params`` given to each controller of the
+    contract among ``controllers`` (the built-in baselines run as they are); refused when there is none."""
+    from dataclasses import replace
+
+    from nsbc_controller.registry import is_builtin, parse_params
+    contract = [c for c in controllers if not is_builtin(c)]
+    if not contract:
+        raise CaseError('--controller-param is for the controllers of the contract a benchmark examines '
+                        '(--controller FILE.py or an installed name); the built-ins IBC and NSBC are its baselines '
+                        'and run with their defaults (their own settings are simulate\'s and run\'s '
+                        '--feedback-gain G and --model MODEL.yaml)')
+    params = parse_params(pairs, files)
+    return [replace(item, case=replace(item.case, controller_params=params))
+            if item.case.controller in contract else item for item in items]
+
+
 def cmd_benchmark(args: argparse.Namespace) -> int:
     """IBC, NSBC and the named controllers on the benchmark's cases, on the campaign engine (offline, or in the
     graph with ``--runner``); the scorecard."""
@@ -227,6 +244,8 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         raise CaseError(f'--samples must be a whole number >= 1, got {args.samples}')
     controllers = controllers_of(args.controller)
     items = benchmark_matrix(controllers, args.samples, args.seed, args.record, tuple(args.groups), args.runner)
+    if args.controller_param or args.controller_params:
+        items = _with_controller_params(items, controllers, args.controller_param, args.controller_params)
     if args.table_model:
         from dataclasses import replace
         items = [replace(item, case=with_table_model(item.case, args.table_model)) for item in items]
