@@ -74,9 +74,10 @@ def declare_safety(node: Node) -> SafetySettings:
 
 #: How long the plant waits for DDS to name the nodes of two command publishers before it refuses the run [s].
 NAMES_WAIT_S = 2.0
-#: The warm-up (``table_plant.loop``): states of the neutral table each answering node answers in a row in time
-#: before step 0, and the longest it may take [s]. 0.2 s in a row is 200 answers on time: a node's cold start (its
-#: first deliveries, first allocations, a process not yet scheduled) is over by then, or the node is too slow.
+#: The warm-up (``table_plant.loop``): the states of the neutral table each answering node answers in time before
+#: step 0 (never more than half the watchdog's limit late in a row between them), and the longest it may take [s].
+#: 200 answers in time: a node's cold start (its first deliveries, first allocations, a process not yet scheduled)
+#: is over by then, or the node is too slow for the clock on this machine.
 WARMUP_STEPS = 200
 WARMUP_TIMEOUT_S = 3.0
 #: A clock loop behind its schedule ticks back to back; it hands the executor up to SERVICE_EVENTS events every
@@ -166,8 +167,9 @@ class TablePlantNode(Node):
                                        'controller that answers ("controller my_controller.py"; "" = an external '
                                        'node, named by its own name when the run starts)')
         warmup_steps = declare(self, 'warmup_steps', WARMUP_STEPS, 'wall clock: before step 0, each answering '
-                               'node answers this many states of the neutral table in a row in time, or the run '
-                               'is refused (0 = no warm-up)', 0, 100000)
+                               'node answers this many states of the neutral table in time, at most half the '
+                               'watchdog\'s limit late in a row between them, or the run is refused (0 = no '
+                               'warm-up)', 0, 100000)
         warmup_timeout = declare(self, 'warmup_timeout', WARMUP_TIMEOUT_S, 'wall clock: the longest warm-up '
                                  'before a node that has not kept up is refused [s]', 0.01, 600.0)
         self.loop = ExperimentLoop(self.table, LoopSettings(
