@@ -493,9 +493,30 @@ def returned_from_a_stall(summary: dict, bag: Path) -> bool:
     return before >= 0 and not np.isnan(state.stamps[before]) and state.fields['late_answers'][before] >= 1
 
 
+#: A run refused by its warm-up (``table_plant.loop``): the nodes named, each with its best run in time.
+WARMUP_REFUSAL = re.compile(r'^warm-up: (.+?) \(\d+ in a row at best, \d+ of \d+ late\)')
+
+
+def refused_by_the_warmup(summary: dict, bag: Path, plant_exit: int | None = None) -> bool:
+    """Whether the machine kept an answering node from keeping up with the warm-up, so that the run was refused
+    before the table moved - checked in full: exit 4, the reason naming the node(s) and saying the table did not
+    move, no step taken and no state in the bag (where there is one). False when the run did not end so."""
+    reason = summary.get('reason') or ''
+    if summary.get('status') != 'aborted' or not WARMUP_REFUSAL.match(reason):
+        return False
+    assert summary.get('exit_code', 4) == 4 and plant_exit in (None, 4), (summary, plant_exit)
+    assert reason.endswith('the table did not move') and not summary.get('steps'), summary
+    if bag.exists() and (bag / 'metadata.yaml').exists():
+        state = read_run(bag).topics.get('/table/state')
+        assert state is None or state.steps.size == 0, 'a refused run has states in its bag'
+    print(f'a stall of the machine kept a node from the warm-up, handled: {reason}')
+    return True
+
+
 def ended_by_a_stall(summary: dict, bag: Path, complete=('/table/state', '/controller/command'),
                      plant_exit: int | None = None, fault_steps: tuple[int, float] | None = None) -> bool:
-    """Whether the machine ended a wall-clock run through the watchdog (a stall tripped it), checked in full.
+    """Whether the machine ended a wall-clock run through the watchdog (a stall tripped it), checked in full; or
+    kept a node from keeping up with the warm-up (:func:`refused_by_the_warmup`).
 
     True when the summary's reason is a watchdog trip or a peer's silence (:data:`STALL_REASON`), or the
     command-rate interlock on the controller's return from a stall (:func:`returned_from_a_stall`, exit 3), at a step outside
@@ -507,6 +528,8 @@ def ended_by_a_stall(summary: dict, bag: Path, complete=('/table/state', '/contr
     missing only messages the run itself counted (:func:`assert_ramped_bag`). False when the run did not end so
     (nothing else is checked).
     """
+    if refused_by_the_warmup(summary, bag, plant_exit):
+        return True
     node, code = stalled_node(summary.get('reason')), 5
     if node is None and returned_from_a_stall(summary, bag):
         node, code = CONTROLLER_NODE, 3

@@ -58,6 +58,18 @@ def _write(tmp_path: Path, body: str) -> str:
     return str(path)
 
 
+def _hanging(tmp_path: Path, hang: str) -> str:
+    """A controller file whose update hangs with ``hang`` (its body) at the first step."""
+    return _write(tmp_path, f'''
+import os, time
+def make_controller(context):
+    class Hangs:
+        def update(self, step, state):
+            {hang}
+    return Hangs()
+''')
+
+
 @ISOLATIONS
 def test_the_answers_from_the_process_equal_those_made_in_this_one(isolation) -> None:
     spec = str(EXAMPLES / 'nsbc_plugin.py')
@@ -170,14 +182,7 @@ def make_controller(context):
 @pytest.mark.parametrize('hang', ['while True:\n                pass', 'time.sleep(30)'],
                          ids=['endless-loop', 'sleep'])
 def test_a_hung_controller_is_killed_within_the_bound_and_never_blocks_the_sender(tmp_path: Path, hang: str) -> None:
-    spec = _write(tmp_path, f'''
-import time
-def make_controller(context):
-    class Hangs:
-        def update(self, step, state):
-            {hang}
-    return Hangs()
-''')
+    spec = _hanging(tmp_path, hang)
     process = ControllerProcess(spec, _context_args(steps=100_000))
     pid = process._proc.pid
     assert not os.get_blocking(process._state_w)     # else the loop below would wait on the hung child for ever
@@ -227,18 +232,11 @@ def test_a_hung_controller_thread_never_blocks_the_sender_and_the_process_still_
                                                                                     hang: str) -> None:
     """The thread hangs in its first update; the loop's thread goes on sending and polling (once the thread is
     behind, a spinning controller gives the interpreter back within the short switch interval), close() returns
-    leaving the hung thread, and the process exits all the same (a daemon thread). In a process of its own: a thread left spinning would slow
-    every test after it in this one."""
+    leaving the hung thread, and the process exits all the same (a daemon thread). In a process of its own: a
+    thread left spinning would slow every test after it in this one."""
     import subprocess
     import sys
-    spec = _write(tmp_path, f'''
-import os, time
-def make_controller(context):
-    class Hangs:
-        def update(self, step, state):
-            {hang}
-    return Hangs()
-''')
+    spec = _hanging(tmp_path, hang)
     script = HUNG_THREAD.format(test_dir=str(Path(__file__).parent), spec=spec)
     done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and 'closed, the thread left' in done.stdout, (done.stdout, done.stderr)

@@ -196,19 +196,26 @@ def test_two_command_publishers_are_refused_before_the_table_moves(tmp_path: Pat
     assert not s.get('steps'), s
 
 
-@pytest.mark.wallclock
-def test_an_external_controller_node_holds_a_wall_clock_run(tmp_path: Path) -> None:
-    """On the 1 kHz wall clock the example node answers from a process of its own (rclpy's default executor,
-    normal priority): the run finishes with every message in the bag (late answers are counted, not fatal), or a
-    stall of the machine ends it through the watchdog, the table ramped and the bag kept."""
-    run_dir = tmp_path / 'run'
-    node = _external_node(run_dir)
+def _external_wall_run(run_dir: Path, seconds: float, *args: str, script: Path = EXAMPLES / 'external_node.py'):
+    """A wall-clock run of ``seconds`` with ``--controller external`` answered by ``script``: (outcome, its
+    output)."""
+    node = _external_node(run_dir, *args, script=script)
     try:
-        outcome = run_graph(Case(mode='nde', window=(0.0, 4.0), controller='external'), run_dir, clock='wall',
+        outcome = run_graph(Case(mode='nde', window=(0.0, seconds), controller='external'), run_dir, clock='wall',
                             launch='grouped')
         out, _ = node.communicate(timeout=60)
     finally:
         node.kill()
+    return outcome, out
+
+
+@pytest.mark.wallclock
+def test_an_external_controller_node_holds_a_wall_clock_run(tmp_path: Path) -> None:
+    """On the 1 kHz wall clock the example node answers from a process of its own (rclpy's EventsExecutor, nice
+    -12 where it may): after the warm-up the run finishes with every message in the bag (late answers are
+    counted, not fatal), or a stall of the machine ends it through the watchdog, the table ramped and the bag
+    kept, or keeps the node from the warm-up, the table never moved."""
+    outcome, out = _external_wall_run(tmp_path / 'run', 4.0)
     if assert_finished_or_watchdog(outcome.summary, outcome.out_dir / 'bag'):
         assert 'answered 4000 states' in out, out
 
@@ -240,14 +247,7 @@ def test_an_external_node_that_ignores_the_warmup_is_refused_by_its_name_before_
     own node name when the run is refused (exit 4), and no step is taken: whatever the machine does."""
     script = tmp_path / 'cold_node.py'
     script.write_text(COLD_NODE.format(examples=str(EXAMPLES)))
-    run_dir = tmp_path / 'run'
-    node = _external_node(run_dir, '--name', 'cold_pd', script=script)
-    try:
-        outcome = run_graph(Case(mode='nde', window=(0.0, 2.0), controller='external'), run_dir, clock='wall',
-                            launch='grouped')
-        out, _ = node.communicate(timeout=60)
-    finally:
-        node.kill()
+    outcome, out = _external_wall_run(tmp_path / 'run', 2.0, '--name', 'cold_pd', script=script)
     s = outcome.summary
     assert s['status'] == 'aborted' and s['exit_code'] == 4, s
     assert 'warm-up: controller /cold_pd (0 in a row at best, ' in s['reason'], s['reason']

@@ -263,6 +263,22 @@ def _die_with_parent() -> None:
         pass
 
 
+def _answer(mem: mmap.mmap, head: memoryview, answer_w: int, answered: int, k: int, parts: CommandParts) -> int:
+    """The child's answer to state ``k`` into the answer ring, published by the count (written last) and one byte
+    up the pipe; the new count."""
+    diagnostics = parts.diagnostics
+    n = len(diagnostics)
+    _ANSWER.pack_into(mem, _ANSWERS_AT + (answered % SLOTS) * _ANSWER.size, k, time.time_ns(), parts.command,
+                      parts.feedforward, parts.feedback, parts.model_acceleration, parts.nonlinear_signal,
+                      parts.next_feedforward, n, *diagnostics, *((math.nan,) * (MAX_DIAGNOSTICS - n)))
+    head[_ANSWERS] = answered + 1
+    try:
+        os.write(answer_w, b'a')
+    except BlockingIOError:
+        pass
+    return answered + 1
+
+
 def serve(fds: Sequence[int]) -> int:
     """The child's loop: make the controller, then answer every state in order until told to stop."""
     from nsbc_controller import registry
@@ -300,14 +316,7 @@ def serve(fds: Sequence[int]) -> int:
             k, acc, disp, cmd, dist = _STATE.unpack_from(mem, _STATES_AT + (pos % SLOTS) * _STATE.size)
             pos += 1
             if k < 0:                                     # a warm-up state (-1 - its index): answered as it is
-                _ANSWER.pack_into(mem, _ANSWERS_AT + (answered % SLOTS) * _ANSWER.size, k, time.time_ns(), cmd,
-                                  0.0, 0.0, 0.0, 0.0, 0.0, 0, *((math.nan,) * MAX_DIAGNOSTICS))
-                answered += 1
-                head[_ANSWERS] = answered
-                try:
-                    os.write(answer_w, b'a')
-                except BlockingIOError:
-                    pass
+                answered = _answer(mem, head, answer_w, answered, k, CommandParts(cmd, 0.0, 0.0, 0.0, 0.0, 0.0, ()))
                 continue
             if k < next_step:
                 continue                                  # a duplicate: answered already
@@ -321,7 +330,6 @@ def serve(fds: Sequence[int]) -> int:
                 _send(answer_w, {'fault': str(err), 'step': k}, head)
                 break
             next_step, last_acc = k + 1, acc
-            diagnostics = parts.diagnostics
             if not names_sent and controller.diagnostic_names is not None:
                 names_sent = True
                 if len(controller.diagnostic_names) > MAX_DIAGNOSTICS:
@@ -330,16 +338,7 @@ def serve(fds: Sequence[int]) -> int:
                                      f'diagnostics; at most {MAX_DIAGNOSTICS} in the loop', 'step': k}, head)
                     break
                 _send(answer_w, {'names': list(controller.diagnostic_names)}, head)
-            n = len(diagnostics)
-            _ANSWER.pack_into(mem, _ANSWERS_AT + (answered % SLOTS) * _ANSWER.size, k, time.time_ns(), parts.command,
-                              parts.feedforward, parts.feedback, parts.model_acceleration, parts.nonlinear_signal,
-                              parts.next_feedforward, n, *diagnostics, *((math.nan,) * (MAX_DIAGNOSTICS - n)))
-            answered += 1
-            head[_ANSWERS] = answered
-            try:
-                os.write(answer_w, b'a')
-            except BlockingIOError:
-                pass
+            answered = _answer(mem, head, answer_w, answered, k, parts)
     try:
         controller.close()
     except Exception as err:                              # noqa: BLE001 - reported, the run is over
