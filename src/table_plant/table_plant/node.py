@@ -458,7 +458,7 @@ class TablePlantNode(Node):
 
     def _on_command(self, raw: bytes) -> None:
         msg = self._read_command(raw)
-        if not self._answer_of_the_run(msg.run):
+        if msg.run != self.tag and not self._answer_of_the_run(msg.run):     # (the run's own: no call, 1 kHz)
             return
         at = self._sigma_at
         sigma = msg.diagnostics[at] if at is not None and at < len(msg.diagnostics) else 0.0
@@ -478,7 +478,7 @@ class TablePlantNode(Node):
 
     def _on_disturbance(self, raw: bytes) -> None:
         msg = self._read_disturbance(raw)
-        if not self._answer_of_the_run(msg.run):
+        if msg.run != self.tag and not self._answer_of_the_run(msg.run):     # (the run's own: no call, 1 kHz)
             return
         self.loop.disturbance_answer(msg.step, msg.disturbance)
 
