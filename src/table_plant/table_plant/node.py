@@ -328,7 +328,7 @@ class TablePlantNode(Node):
         return None
 
     def _wait_for_peers(self) -> None:
-        if self.loop.state is not RunState.WAITING:
+        if self.loop.state is not RunState.WAITING and not self.loop.warming:
             self._wait_timer.cancel()
             return
         holder = self._domain_holder()
@@ -352,6 +352,8 @@ class TablePlantNode(Node):
                 self._emit()
                 return
         self._two_publishers_since = None
+        if self.loop.warming:        # the warm-up is before the run: another experiment or a second answering
+            return                   # node is refused as before it (exit 4), not tripped as during it
         missing = self._missing_peers()
         if missing:
             self._settle_until = None
@@ -365,7 +367,6 @@ class TablePlantNode(Node):
             return
         if time.monotonic() < self._settle_until:
             return
-        self._wait_timer.cancel()
         if not self.controller_name:         # an external controller: named by its node from now on
             names = self._publisher_names(COMMAND_TOPIC)
             if len(names) == 1 and names[0] != 'an unnamed node':
