@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from discrete_time.baseline import highpass_weight, zero_phase_highpass
+from ground_motion.defaults import BASELINE_HZ
 from ground_motion.errors import RecordError
 from ground_motion.records import (G, prepare_reference, read_at2, read_record, read_two_column, resample,
                                      synthetic_motion, GroundMotion)
@@ -101,7 +103,8 @@ def test_a_window_is_brought_in_from_rest_and_out_to_rest_and_is_the_record_betw
     ended away from neutral (Kobe 80 %, 0-10 s, drove the table 250 mm against the whole record's 162)."""
     dt, taper = 0.001, 1.0
     m = synthetic_motion(duration=10.0, dt=dt)
-    record = m.acceleration * 0.8
+    raw = m.acceleration * 0.8
+    record = zero_phase_highpass(raw, dt, BASELINE_HZ)     # the whole record's baseline removed, then cut
     acc = prepare_reference(m, dt, amplitude=0.8, window=window).acceleration
     i0, i1, k = int(window[0] / dt), int(window[1] / dt), int(taper / dt)
     v, d = _integrals(acc, dt)
@@ -115,17 +118,35 @@ def test_a_window_is_brought_in_from_rest_and_out_to_rest_and_is_the_record_betw
     np.testing.assert_array_equal(acc[middle], record[i0:i1][middle])
     assert acc[0] == record[0] if i0 == 0 else abs(acc[0]) < 1e-2 * np.max(np.abs(record))   # no step at the start
     plain = prepare_reference(m, dt, amplitude=0.8, window=window, taper=0.0).acceleration
-    np.testing.assert_array_equal(plain, record[i0:i1])                                   # --window-taper 0
+    np.testing.assert_array_equal(plain, raw[i0:i1])                                      # --window-taper 0
+
+
+def test_the_baseline_keeps_the_shaking_and_removes_the_drift():
+    """``W(f)`` exactly on a sine the transform holds whole; a constant (the drift of a record's displacement
+    integrated twice) is removed."""
+    dt, n = 0.001, 1 << 14
+    t = np.arange(n) * dt
+    for f_hz in (1000 / n * 32, 1000 / n * 2):              # 1.95 Hz (the shaking), 0.12 Hz (near the corner)
+        out = zero_phase_highpass(np.sin(2 * np.pi * f_hz * t), dt, 0.05, padding=0.0)
+        np.testing.assert_allclose(out, highpass_weight(f_hz, 0.05) * np.sin(2 * np.pi * f_hz * t), atol=1e-9)
+    assert abs(np.mean(zero_phase_highpass(np.full(n, 0.3), dt, 0.05, padding=0.0))) < 1e-12
 
 
 def test_the_windows_of_kobe_the_issue_measured_stay_within_the_whole_records_stroke(kobe_ns):
-    """Kobe 80 %, nonlinear, NSBC, NDE: 0-10 s drove the table 250 mm and 5-15 s 196 mm, against 162 mm for
-    0-40 s (the paper's window); with the window brought in and out, within 5 % of it."""
+    """Kobe 80 %, nonlinear, NSBC, NDE: 0-10 s drove the table 250 mm and 5-15 s 196 mm, against 162 mm for the
+    whole record; brought in and out alone, 0-12 s and 2-12 s still reached 171 (the window's own drift, the
+    whole record's baseline removed 7 mm of it). Every window within 5 % of the whole record."""
     from shake_table_experiment.case import Case
     from shake_table_experiment.simulation import simulate
-    peak = {w: simulate(Case(record=str(kobe_ns), amplitude=0.8, mode='nde', structure='nonlinear', window=w))
-            .summary()['peak_table_displacement'] for w in ((0.0, 40.0), (0.0, 10.0), (5.0, 15.0))}
-    assert max(peak[(0.0, 10.0)], peak[(5.0, 15.0)]) <= 1.05 * peak[(0.0, 40.0)], peak
+
+    def peak(window):
+        return simulate(Case(record=str(kobe_ns), amplitude=0.8, mode='nde', structure='nonlinear',
+                             window=window)).summary()['peak_table_displacement']
+
+    whole = peak(None)
+    windows = [(0.0, 10.0), (5.0, 15.0), (0.0, 12.0), (2.0, 12.0), (4.0, 12.0), (3.0, 11.0), (6.0, 11.0)]
+    peaks = {w: peak(w) for w in windows}
+    assert max(peaks.values()) <= 1.05 * whole, (whole, peaks)
 
 
 @pytest.mark.parametrize('kw,match', [

@@ -32,7 +32,8 @@ from numpy.typing import NDArray
 from discrete_time.butterworth import butter
 from discrete_time.filtering import bilinear, lfilter, sosfiltfilt
 from discrete_time.resampling import resample_poly
-from ground_motion.defaults import WINDOW_TAPER_S
+from discrete_time.baseline import PADDING_S, zero_phase_highpass
+from ground_motion.defaults import BASELINE_HZ, WINDOW_TAPER_S
 from ground_motion.errors import RecordError
 
 G = 9.80665
@@ -312,8 +313,10 @@ def prepare_reference(motion: GroundMotion, dt: float = 0.001, amplitude: float 
         Length [s] of the half-cosine taper applied where the window cuts into the record, so a window that
         ends in strong shaking does not ask the table for a step in velocity, and of the zones in which the
         window is brought in and out as an operator would (:func:`_to_rest`): from rest to the record's own
-        velocity and displacement, and back to rest at the end. 0 = neither: the plain cut. The result is the
-        reference that is realised and scored.
+        velocity and displacement, and back to rest at the end. With a taper the window is cut from the whole
+        record with its baseline removed (``discrete_time.baseline``, the feed-forward's high-pass at
+        ``BASELINE_HZ``), so it asks the table for the displacement the whole record's run realises. 0 = none of
+        these: the plain cut. The result is the reference that is realised and scored.
     """
     if not 0.0 < amplitude <= 10.0:
         raise RecordError(f'{motion.source}: amplitude must be in (0, 10] (1.0 = 100 %), got {amplitude}')
@@ -329,9 +332,13 @@ def prepare_reference(motion: GroundMotion, dt: float = 0.001, amplitude: float 
             raise RecordError(f'{motion.source}: window {t0:g}-{t1:g} s ends after the record, which lasts '
                               f'{out.duration:.3f} s: use T1 <= {out.duration:.3f}')
         i0, i1 = int(round(t0 / dt)), min(int(round(t1 / dt)), acc.size)
+        m = min(int(round(taper / dt)), (i1 - i0) // 2)
+        if m > 0:
+            # The whole record's baseline, not the window's: a window integrated alone keeps the drift the whole
+            # record's feed-forward removes (0-12 s of Kobe 80 % reached 171 mm, the whole record 162).
+            acc = zero_phase_highpass(acc, dt, BASELINE_HZ, PADDING_S)
         record = acc
         acc = acc[i0:i1].copy()
-        m = min(int(round(taper / dt)), acc.size // 2)
         if m > 0:
             ramp = taper_ramp(m)
             if i0 > 0:

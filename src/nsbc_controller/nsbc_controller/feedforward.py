@@ -5,8 +5,8 @@ domain on the discrete model (the same ``G0a(z)`` the online model runs, so the 
 
     U(f) = W(f) R(f) / G0a(exp(j 2 pi f dt))
 
-with ``W`` the squared magnitude of a Butterworth high-pass (a zero-phase baseline treatment equivalent to
-filtering the reference forward and backward; order 2, corner ``highpass_hz``), which removes the DC and the
+with ``W`` the squared magnitude of a Butterworth high-pass (the record's baseline, ``discrete_time.baseline``:
+a zero-phase treatment equivalent to filtering the reference forward and backward; order 2, corner ``highpass_hz``), which removes the DC and the
 drift the double integration would otherwise give. The reference is zero-padded by ``padding`` seconds so the
 slowly decaying response of the inverse (the structure's lightly damped zeros become poles of ``G0a^-1``) does
 not wrap around. The command is advanced by the model delay, ``u[j] = U[j + advance]``, and brought to rest at
@@ -18,18 +18,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from discrete_time.baseline import PADDING_S, highpass_weight
 from nsbc_controller.errors import ModelParameterError
 from nsbc_controller.linear_model import DiscreteAccelerationModel
 from nsbc_controller.settings import DEFAULT_HIGHPASS_HZ
 
-DEFAULT_PADDING_S = 60.0
-
-
-def highpass_weight(freqs: ArrayLike, corner_hz: float, order: int = 2) -> NDArray[np.float64]:
-    """Squared magnitude of an order-``order`` Butterworth high-pass (zero phase), ``W(0) = 0``."""
-    f = np.abs(np.asarray(freqs, dtype=float))
-    ratio = (f / corner_hz) ** (2 * order)
-    return ratio / (1.0 + ratio)
+DEFAULT_PADDING_S = PADDING_S
 
 
 def prepare_feedforward(reference: ArrayLike, model: DiscreteAccelerationModel, advance_steps: int,

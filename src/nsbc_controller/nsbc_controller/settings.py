@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ground_motion.defaults import BASELINE_HZ
 from nsbc_controller.errors import ModelParameterError
 from shake_table_graph.schema import described, param
 from shake_table_paper.values import FEEDBACK_BAND_HZ, TABLE_DELAY
@@ -12,8 +13,8 @@ from shake_table_paper.values import FEEDBACK_BAND_HZ, TABLE_DELAY
 #: The built-in control laws: ``ibc``, the inverse-model feed-forward alone; ``nsbc``, plus the nonlinear-signal
 #: feedback (paper Eq. 7-10). Any other controller comes through ``nsbc_controller.registry``.
 CONTROLLERS = ('ibc', 'nsbc')
-#: Corner of the feed-forward's baseline high-pass [Hz] (``nsbc_controller.feedforward``).
-DEFAULT_HIGHPASS_HZ = 0.05
+#: Corner of the feed-forward's baseline high-pass [Hz] (``nsbc_controller.feedforward``): the record's baseline.
+DEFAULT_HIGHPASS_HZ = BASELINE_HZ
 
 
 @dataclass(frozen=True)

@@ -64,7 +64,8 @@ def _case_options(p: argparse.ArgumentParser) -> None:
     p.add_argument('--window', type=float, nargs=2, metavar=('T0', 'T1'),
                    help='use only T0..T1 seconds of the record, inside it (default: all of it); where the window '
                         'cuts into the record, it is tapered and brought in from rest and out to rest over '
-                        '--window-taper seconds, as an operator would (docs/reproduction.md)')
+                        '--window-taper seconds, and cut from the whole record with its baseline removed, as an '
+                        'operator would (docs/reproduction.md)')
     p.add_argument('--window-taper', type=float, default=WINDOW_TAPER_S, metavar='S',
                    help=f'length of a window\'s taper and of its zones to and from rest, in [0, 10] s (default '
                         f'{WINDOW_TAPER_S:g}; 0 = the plain cut, which can drive the table farther than the whole '

@@ -43,7 +43,7 @@ def _window_text(st: dict) -> str:
     taper = st.get('window_taper', 0.0)
     ends = [name for name, cut in (('start', window[0] > 0.0), ('end', True)) if cut]
     how = (f'tapered and brought {" and ".join({"start": "in from rest", "end": "out to rest"}[e] for e in ends)} '
-           f'over {taper:g} s where it cuts the record' if taper else 'cut plainly (--window-taper 0)')
+           f'over {taper:g} s where it cuts the record, the whole record\'s baseline removed' if taper else 'cut plainly (--window-taper 0)')
     return f', window {window[0]:g}-{window[1]:g} s ({how})'
 
 
