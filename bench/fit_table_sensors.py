@@ -13,8 +13,10 @@ fitted:
 
 The paper's linear IBC shows both signatures: S_f is flat over the amplitudes (99.68 / 99.67 / 99.63) and S_t
 falls towards 50 % (99.18 / 99.11 / 98.77). Linear IBC alone cannot tell a sensitivity above 1 from one below
-(both cost it about alike); nonlinear IBC can: the structure of the NDE is driven by the measured acceleration, so
-the sensitivity scales the disturbance it feeds back. NSBC's 80 % cell is left out of the fit: no parameter of the
+(both cost it about alike); nonlinear IBC can: the NDE's structure is driven by the table's displacement and the
+velocity Eq. 6 fuses from the measured displacement and acceleration (not by the acceleration itself:
+``SDOFStructure.step`` leaves it unused, as Eq. 5-6 do), so the sensitivity changes the velocity its damping and
+hold integrator see, and with it the disturbance it feeds back. NSBC's 80 % cell is left out of the fit: no parameter of the
 model in its range moves it (docs/fidelity.md), and with it the fit would only trade the IBC cells for nothing.
 Every other value stays as the model file has it. The fit is least squares on the four scores
 (scipy.optimize.least_squares, bounded to each field's range); the fitted model is then run on the nine Table 2

@@ -38,11 +38,12 @@ def variants(model) -> dict[str, object]:
     """Name -> table model (None: the equivalent table) of the ablation."""
     from table_plant.physical import TableModel
     out: dict[str, object] = {'equivalent': None, 'none': model.only()}
-    for effect in TableModel.EFFECTS:
+    effects = [e for e in TableModel.EFFECTS if e not in TableModel.PATHS]   # the paths: bench/measurement_path.py
+    for effect in effects:
         out[effect] = model.only(effect)
     out['all'] = model
-    for effect in TableModel.EFFECTS:
-        out[f'all - {effect}'] = model.only(*(e for e in TableModel.EFFECTS if e != effect))
+    for effect in effects:
+        out[f'all - {effect}'] = model.only(*(e for e in model.enabled_effects() if e != effect))
     return out
 
 

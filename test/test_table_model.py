@@ -14,8 +14,8 @@ from conftest import ROOT
 from table_plant.errors import StrokeLimitError, TableModelError
 from table_plant.models import TableParameters, TablePlant
 from table_plant.noise import SensorNoise
-from table_plant.physical import (Accelerometer, PhysicalTable, TableModel, read_table_model,
-                                  write_table_model)
+from table_plant.physical import (Accelerometer, ControllerPath, DisturbancePath, PhysicalTable, TableModel,
+                                  read_table_model, write_table_model)
 
 pytestmark = pytest.mark.unit
 
@@ -196,7 +196,8 @@ def test_the_stroke_is_enforced():
 
 def test_the_example_file_reads_and_round_trips(tmp_path):
     model = read_table_model(EXAMPLE)
-    assert model.enabled_effects() == TableModel.EFFECTS
+    paths = ('controller_path', 'disturbance_path')     # the paper's table: the controller reads the sensors
+    assert model.enabled_effects() == tuple(e for e in TableModel.EFFECTS if e not in paths)
     copy = tmp_path / 'copy.yaml'
     write_table_model(model, copy)
     assert read_table_model(copy) == model
@@ -284,3 +285,84 @@ def test_a_physical_table_carries_a_structure_as_the_inner_loop_level_does():
                                   noise=SensorNoise()))
     assert np.max(np.abs(reference)) > 1e-3            # the structure moves
     assert np.max(np.abs(ours - reference)) < 0.01 * np.max(np.abs(reference))
+
+
+def _paths(controller: ControllerPath | None = None, disturbance: DisturbancePath | None = None) -> TableModel:
+    model = TableModel().only('accelerometer', 'converter')
+    return replace(model, controller_path=controller or ControllerPath(),
+                   disturbance_path=disturbance or DisturbancePath())
+
+
+def test_the_controllers_path_delays_and_filters_what_it_reads_and_leaves_the_sensors_alone():
+    """Issue 39, item 4: latency in steps and a first-order low-pass (held over each step, scipy's lfilter of
+    ``b = [1 - a]``, ``a = [1, -a]``, ``a = exp(-2 pi fc dt)``) between the sensors and the controller only."""
+    u = _sweep()
+    path = ControllerPath(enabled=True, acceleration_latency_steps=10, acceleration_lowpass_hz=12.0,
+                          displacement_latency_steps=3)
+    plain, through = PhysicalTable(_paths(), DT), PhysicalTable(_paths(path), DT)
+    sensors, read = [], []
+    for command in u:
+        y0, y1 = plain.step(float(command)), through.step(float(command))
+        assert (y1.acceleration, y1.displacement) == (y0.acceleration, y0.displacement)   # the scored sensors
+        assert y0.controller_acceleration is None
+        sensors.append((y0.acceleration, y0.displacement))
+        read.append((y1.controller_acceleration, y1.controller_displacement))
+    acc, disp = np.array(sensors).T
+    acc_read, disp_read = np.array(read).T
+    pole = np.exp(-2.0 * np.pi * 12.0 * DT)
+    filtered = signal.lfilter([1.0 - pole], [1.0, -pole], acc)
+    np.testing.assert_allclose(acc_read[10:], filtered[:-10], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(acc_read[:10], 0.0)
+    np.testing.assert_array_equal(disp_read[3:], disp[:-3])
+
+
+def test_a_controller_path_switched_on_with_nothing_in_it_reads_the_sensors():
+    y = PhysicalTable(_paths(ControllerPath(enabled=True)), DT).step(0.001)
+    assert y.controller_acceleration is None
+
+
+def test_the_disturbance_path_delays_the_disturbance_and_not_the_command():
+    u, d = _sweep(seed=4), _sweep(seed=5)
+    late = PhysicalTable(_paths(disturbance=DisturbancePath(enabled=True, latency_steps=7)), DT)
+    plain = PhysicalTable(_paths(), DT)
+    delayed = np.concatenate([np.zeros(7), d[:-7]])
+    for command, now, then in zip(u, d, delayed):
+        assert late.step(float(command), float(now)) == plain.step(float(command), float(then))
+
+
+def test_the_paths_read_from_a_model_file_and_are_refused_outside_their_ranges(tmp_path):
+    path = tmp_path / 'table.yaml'
+    path.write_text('format: shake-table-table-model/1\ncontroller_path:\n  enabled: true\n'
+                    '  acceleration_latency_steps: 10\ndisturbance_path:\n  enabled: true\n  latency_steps: 2\n')
+    model = read_table_model(path)
+    assert model.controller_path.acceleration_latency_steps == 10 and model.disturbance_path.latency_steps == 2
+    path.write_text('format: shake-table-table-model/1\ncontroller_path:\n  acceleration_lowpass_hz: -1\n')
+    with pytest.raises(TableModelError, match=r'controller_path.acceleration_lowpass_hz = -1 Hz is outside'):
+        read_table_model(path)
+
+
+def test_nsbc_reads_through_the_controllers_path_and_ibc_which_reads_nothing_is_unchanged():
+    """The probe of issue 39: a lag on the acceleration NSBC receives moves NSBC, not IBC (a feed-forward)."""
+    from shake_table_experiment.case import Case
+    from shake_table_experiment.simulation import simulate
+    lag = ControllerPath(enabled=True, acceleration_latency_steps=10)
+    scores = {}
+    for controller in ('ibc', 'nsbc'):
+        for name, path in (('sensors', ControllerPath()), ('lag', lag)):
+            model = replace(TableModel(), controller_path=path)
+            case = Case(mode='nde', amplitude=0.5, window=(0.0, 4.0), controller=controller, table_model=model,
+                        noise=None)
+            scores[controller, name] = simulate(case).summary()['S_t']
+    assert scores['ibc', 'lag'] == scores['ibc', 'sensors']
+    assert abs(scores['nsbc', 'lag'] - scores['nsbc', 'sensors']) > 0.01, scores
+
+
+def test_the_graph_refuses_a_controller_path(tmp_path):
+    """On the graph the controller reads the TableState the scorer scores: refused before anything is written."""
+    from shake_table_experiment.case import Case
+    from shake_table_experiment.errors import CaseError
+    from shake_table_launch.launch import run_graph
+    model = replace(TableModel(), controller_path=ControllerPath(enabled=True, acceleration_latency_steps=2))
+    with pytest.raises(CaseError, match='controller_path is offline only'):
+        run_graph(Case(mode='nde', table_model=model, noise=None), tmp_path / 'run', clock='lockstep')
+    assert not (tmp_path / 'run').exists()

@@ -284,13 +284,16 @@ def _run_python(case: Case, ref: np.ndarray, progress: Callable[[int, int], None
                 keep_storeys((plant.carried_response.drifts, plant.carried_response.storey_shears))
         if loop.state is not running:   # finished, or tripped on what the table did: nothing more is answered
             continue
+        # what the controller reads: the sensors, or the table model's own path to it (ControllerPath)
+        acc, disp = ((y.acceleration, y.displacement) if y.controller_acceleration is None
+                     else (y.controller_acceleration, y.controller_displacement))
         try:
             if timed:
                 began = clock()
-                parts = update(k, y.acceleration, y.displacement, rec.command, rec.disturbance)
+                parts = update(k, acc, disp, rec.command, rec.disturbance)
                 update_s += clock() - began
             else:
-                parts = update(k, y.acceleration, y.displacement, rec.command, rec.disturbance)
+                parts = update(k, acc, disp, rec.command, rec.disturbance)
         except ControllerRuntimeError as err:     # as the graph's plant on the controller node's fault report
             loop.trip(f'{loop.controller_name} failed at step {k}: {err}', EXIT_WATCHDOG, 0.0)
             continue

@@ -125,6 +125,10 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
         raise CaseError(f'clock must be one of {CLOCKS}, got {clock!r}')
     if launch not in LAUNCHES:
         raise CaseError(f'launch must be one of {LAUNCHES}, got {launch!r}')
+    if case.table_model is not None and case.table_model.controller_path.enabled:
+        raise CaseError('the table model\'s controller_path is offline only (shake-table simulate, campaign): on '
+                        'the graph the controller reads the one TableState the plant publishes, which the scorer '
+                        'scores; set controller_path.enabled: false to run it here')
     checked = preflight(case, duration)
     steps = checked.steps
     for warning in checked.warnings:                # before anything moves, and again in summary.json

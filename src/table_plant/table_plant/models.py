@@ -134,6 +134,10 @@ class TableOutput:
     structure_force: float       # f_d of a mounted structure at the end of the step [N]
     drift: float                 # drift of a mounted structure [m]
     restoring_force: float       # f_k of a mounted structure [N]
+    #: what the controller reads when its path differs from the sensors' (table_plant.physical.ControllerPath);
+    #: None: it reads ``acceleration`` and ``displacement``
+    controller_acceleration: float | None = None
+    controller_displacement: float | None = None
 
 
 class _NoiseSource:

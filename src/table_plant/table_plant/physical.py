@@ -133,6 +133,30 @@ class Vibration:
 
 
 @dataclass(frozen=True)
+class ControllerPath:
+    """What lies between the sensors and the controller alone (its conditioning and its own converter): the
+    controller reads the measurements through it, while the scored signals and the NDE's structure read the
+    sensors. Off by default (the paper's table: one path)."""
+
+    enabled: bool = False
+    acceleration_latency_steps: int = param(0, 'extra latency of the acceleration the controller reads', 'steps',
+                                            0, 50)
+    acceleration_lowpass_hz: float = param(0.0, 'corner of a first-order low-pass on the acceleration the '
+                                           'controller reads (0 = none)', 'Hz', 0.0, 500.0)
+    displacement_latency_steps: int = param(0, 'extra latency of the displacement the controller reads', 'steps',
+                                            0, 50)
+
+
+@dataclass(frozen=True)
+class DisturbancePath:
+    """The NDE's disturbance ``u_d`` on its way into the table loop: a latency of its own, before the table's delay
+    that it shares with the command. Off by default."""
+
+    enabled: bool = False
+    latency_steps: int = param(0, 'extra latency of the disturbance entering the table loop', 'steps', 0, 50)
+
+
+@dataclass(frozen=True)
 class TableModel:
     """A physical table (module docstring): the mass and suspension, the table's delay, and each effect."""
 
@@ -152,9 +176,14 @@ class TableModel:
     displacement_sensor: DisplacementSensor = field(default_factory=DisplacementSensor)
     converter: Converter = field(default_factory=Converter)
     vibration: Vibration = field(default_factory=Vibration)
+    controller_path: ControllerPath = field(default_factory=ControllerPath)
+    disturbance_path: DisturbancePath = field(default_factory=DisturbancePath)
 
     #: The switchable effects, by their key in a model file.
-    EFFECTS = ('actuator', 'friction', 'accelerometer', 'displacement_sensor', 'converter', 'vibration')
+    EFFECTS = ('actuator', 'friction', 'accelerometer', 'displacement_sensor', 'converter', 'vibration',
+               'controller_path', 'disturbance_path')
+    #: The effects that are paths between the table and the controller or the structure, not parts of the table.
+    PATHS = ('controller_path', 'disturbance_path')
 
     def only(self, *effects: str) -> TableModel:
         """This model with only ``effects`` switched on (none: the inner-loop level, noiseless)."""
@@ -404,6 +433,17 @@ class PhysicalTable:
         conv = model.converter
         lat = conv.latency_steps if conv.enabled else 0
         self._latency: deque[tuple[float, float]] = deque([(0.0, 0.0)] * lat)
+        path = model.controller_path
+        self._controller_path = path.enabled and bool(path.acceleration_latency_steps or path.acceleration_lowpass_hz
+                                                      or path.displacement_latency_steps)
+        self._path_acc: deque[float] = deque([0.0] * path.acceleration_latency_steps)
+        self._path_disp: deque[float] = deque([0.0] * path.displacement_latency_steps)
+        # the first-order low-pass x' = wc (u - x) held over each step: x[k+1] = a x[k] + (1 - a) u[k]
+        self._path_pole = math.exp(-2.0 * math.pi * path.acceleration_lowpass_hz * dt)
+        self._path_x = 0.0
+        dp = model.disturbance_path
+        self._disturbance_line: deque[float] | None = (deque([0.0] * dp.latency_steps)
+                                                       if dp.enabled and dp.latency_steps else None)
         self.step_index = 0
         #: diagnostics of the last step: the amplifier's output and the coil current (0 with the actuator off)
         self.last_voltage = 0.0
@@ -469,6 +509,9 @@ class PhysicalTable:
         """
         model = self.model
         line = self._line
+        if self._disturbance_line is not None:
+            self._disturbance_line.append(disturbance)
+            disturbance = self._disturbance_line.popleft()
         line.append(command + disturbance)
         w = line.popleft()
         idx = self._idx
@@ -503,9 +546,29 @@ class PhysicalTable:
         if self.carried is not None and self.carried_error is None:
             fd, drift, fk = step_carried(self, y0, float(z[v]), rigid)
         measured_acc, measured_disp = self._measure(k, true_acc, y0)
-        return TableOutput(displacement=measured_disp, acceleration=measured_acc, true_displacement=y0,
-                           true_acceleration=rigid, velocity=float(z[v]), structure_force=fd, drift=drift,
-                           restoring_force=fk)
+        out = TableOutput(displacement=measured_disp, acceleration=measured_acc, true_displacement=y0,
+                          true_acceleration=rigid, velocity=float(z[v]), structure_force=fd, drift=drift,
+                          restoring_force=fk)
+        if self._controller_path:
+            out.controller_acceleration, out.controller_displacement = self._controller_reading(measured_acc,
+                                                                                                measured_disp)
+        return out
+
+    def _controller_reading(self, acceleration: float, displacement: float) -> tuple[float, float]:
+        """The measurements through the controller's own path (:class:`ControllerPath`): the low-pass, then the
+        latency."""
+        path = self.model.controller_path
+        if path.acceleration_lowpass_hz:
+            pole = self._path_pole
+            self._path_x = pole * self._path_x + (1.0 - pole) * acceleration
+            acceleration = self._path_x
+        if path.acceleration_latency_steps:
+            self._path_acc.append(acceleration)
+            acceleration = self._path_acc.popleft()
+        if path.displacement_latency_steps:
+            self._path_disp.append(displacement)
+            displacement = self._path_disp.popleft()
+        return acceleration, displacement
 
     def _measure(self, k: int, acceleration: float, displacement: float) -> tuple[float, float]:
         """What the controller reads of step ``k``'s acceleration (with the table mode) and displacement (the
