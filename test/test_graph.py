@@ -118,7 +118,11 @@ def test_run_command_writes_bag_and_summary(tmp_path, capfd):
         assert key in summary
     assert summary['steps'] == 1000 and summary['status'] == 'finished'
     assert (out / 'bag' / 'metadata.yaml').is_file()
-    assert "S_f =" in capfd.readouterr().out
+    captured = capfd.readouterr()
+    assert "S_f =" in captured.out
+    # issue 39, item 12: a run on a machine whose /dev/shm is the project's own prints no red Fast DDS line
+    # (README, "A red Fast DDS line"); the nodes of the composed launch log into this process
+    assert 'RTPS_TRANSPORT_SHM' not in captured.err, captured.err
 
 
 @pytest.mark.unit
