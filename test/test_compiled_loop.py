@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -104,3 +105,130 @@ def test_cases_it_does_not_cover_run_in_python() -> None:
     ref = case.reference().acceleration
     assert compiled.kernel_spec(case, ref, *_parts(case, ref)) is None
     _assert_same(simulate(case, compiled=False), simulate(case))
+
+
+# -- a controller of the contract (a user's file) in the compiled loop ------------------------------------------
+EXAMPLES = Path(__file__).resolve().parents[1] / 'examples' / 'controllers'
+
+
+@pytest.mark.parametrize('mode', ['nde', 'mounted'])
+@pytest.mark.parametrize('name', ['nsbc_plugin', 'tvc', 'ats'])
+def test_a_controller_file_in_the_compiled_loop_equals_the_python_loop(name: str, mode: str,
+                                                                       kernel_runs: list[bool]) -> None:
+    """Issue 40, point 1: the compiled loop calls the controller's own update each step, and its numbers are the
+    Python loop's to the last bit."""
+    case = Case(window=SHORT, mode=mode, controller=str(EXAMPLES / f'{name}.py'))
+    python = simulate(case, compiled=False)
+    fast = simulate(case)
+    assert kernel_runs == [True]
+    assert python.status == 'finished'
+    _assert_same(python, fast)
+    assert fast.extra['controller_update_s_per_step'] > 0.0
+
+
+def _controller_file(tmp_path: Path, answer: str, name: str = 'mine.py') -> str:
+    """A controller of the contract whose update answers ``answer`` (an expression of ``step``, ``state`` and
+    ``np``), around the reference's feed-forward (the IBC-like ``ff`` of the model's series)."""
+    path = tmp_path / name
+    path.write_text(f'''
+import numpy as np
+
+
+class Mine:
+    def __init__(self, context):
+        q0, q1, q2 = context.model.inverse_series(3)
+        d, v, a = context.reference_displacement, context.reference_velocity, context.reference_acceleration
+        self.ff = (q0 * d + q1 * v + q2 * a).tolist() + [0.0]
+
+    def update(self, step, state):
+        ff = self.ff[min(step + 1, len(self.ff) - 1)]
+        fb = 0.1 * (state.command - state.displacement)
+        return {answer}
+
+
+def make_controller(context):
+    return Mine(context)
+''')
+    return str(path)
+
+
+@pytest.mark.parametrize('answer', [
+    pytest.param('ff + fb', id='a-float'),
+    pytest.param('np.float64(ff + fb)', id='a-numpy-float'),
+    pytest.param('0 if step < 5 else ff', id='an-int-at-first'),
+    pytest.param("{'command': ff + fb, 'feedforward': ff, 'feedback': fb, 'nonlinear_signal': 0.5 * fb, "
+                 "'my_error': state.displacement}", id='a-dict-with-diagnostics'),
+    pytest.param("{'command': ff + fb, 'feedback': fb}", id='a-dict-without-feedforward'),
+])
+def test_every_answer_the_contract_takes_runs_in_the_compiled_loop(tmp_path: Path, answer: str,
+                                                                   kernel_runs: list[bool]) -> None:
+    case = Case(window=SHORT, mode='nde', controller=_controller_file(tmp_path, answer))
+    python, fast = simulate(case, compiled=False), simulate(case)
+    assert kernel_runs == [True]
+    assert python.status == 'finished', python.reason
+    _assert_same(python, fast)
+
+
+@pytest.mark.parametrize('answer,reason', [
+    pytest.param('ff if step < 3000 else 1 / 0', 'ZeroDivisionError', id='raises'),
+    pytest.param("ff if step < 3000 else float('nan')", 'not a finite number', id='not-finite'),
+    pytest.param('ff if step < 3000 else True', 'bool', id='a-bool'),
+    pytest.param("ff if step < 3000 else {'feedback': 0.0}", 'no "command"', id='no-command'),
+    pytest.param("ff if step < 3000 else [ff]", 'not a number', id='a-list'),
+    pytest.param("ff if step < 3000 else {'command': ff, 'my_error': 'big'}", 'not a number', id='a-string-value'),
+])
+def test_an_answer_the_contract_refuses_leaves_the_compiled_loop_for_the_python_run(
+        tmp_path: Path, answer: str, reason: str, kernel_runs: list[bool]) -> None:
+    """The compiled loop stops at the answer and the case runs again in Python with a controller made anew, which
+    trips as the graph's plant does, naming the controller and the step."""
+    case = Case(window=SHORT, mode='nde', controller=_controller_file(tmp_path, answer))
+    python, fast = simulate(case, compiled=False), simulate(case)
+    assert kernel_runs == [False]
+    assert python.status == 'aborted' and reason in python.reason and 'at step 3000' in python.reason, python.reason
+    _assert_same(python, fast)
+
+
+def test_a_limit_on_a_controllers_diagnostic_runs_in_python(tmp_path: Path) -> None:
+    from shake_table_experiment.simulation import _parts
+    answer = "{'command': ff, 'my_error': state.displacement}"
+    case = Case(window=SHORT, mode='nde', controller=_controller_file(tmp_path, answer),
+                safety=SafetySettings().with_limit('diagnostic.my_error', 1.0))
+    ref = case.reference().acceleration
+    assert compiled.kernel_spec(case, ref, *_parts(case, ref)) is None
+
+
+def test_the_states_a_controller_keeps_are_the_python_loops(tmp_path: Path) -> None:
+    """The compiled loop fills each TableStateView in place (its slots, no __init__ call): a controller that keeps
+    every state it was given sees the same states, each its own object, as from the Python loop."""
+    path = tmp_path / 'keeper.py'
+    path.write_text('''
+import json
+from nsbc_controller.contract import TableStateView
+
+
+class Keeper:
+    def __init__(self, context):
+        self.out = context.params['out']
+        self.seen = []
+
+    def update(self, step, state):
+        assert type(state) is TableStateView and state.step == step
+        self.seen.append(state)
+        return 0.001 * state.step / 1000.0 - 0.1 * state.displacement
+
+    def close(self):
+        with open(self.out, 'w') as f:
+            json.dump([[s.step, s.displacement, s.acceleration, s.command, s.disturbance] for s in self.seen], f)
+
+
+def make_controller(context):
+    return Keeper(context)
+''')
+    import json
+    kept = {}
+    for name, fast in (('python', False), ('compiled', True)):
+        out = tmp_path / f'{name}.json'
+        case = Case(window=(0.0, 3.0), mode='nde', controller=str(path), controller_params={'out': str(out)})
+        assert simulate(case, compiled=fast).status == 'finished'
+        kept[name] = json.loads(out.read_text())
+    assert len(kept['python']) == 2999 and kept['compiled'] == kept['python']

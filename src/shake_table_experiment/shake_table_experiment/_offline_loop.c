@@ -12,14 +12,24 @@
  * Python loop, which trips, ramps and reports exactly as the graph does. Built with -ffp-contract=off: a fused
  * multiply-add would round differently from Python's float arithmetic.
  *
- * run(spec, out) -> (steps_done, plant_yielded_steps, structure_yielded_steps); spec is a compiled.LoopSpec, out
- * a writable C-contiguous float64 buffer of 10 x steps (the rows of compiled.ROWS).
+ * A controller of the contract (nsbc_controller.contract, a user's file or entry point) is driven here too: its own
+ * update(step, state) is called each step, with the GIL held, on a TableStateView made as ContractController.update
+ * makes it, and its answer is checked as contract.parse_answer checks it (a float, or a dict of str to floats with
+ * "command"). An answer of any other form, one not finite, or an exception leaves the fast path at that step, and
+ * the case is run again in Python with a new controller, which reports it as the graph does.
+ *
+ * run(spec, out) -> (steps_done, plant_yielded_steps, structure_yielded_steps, update_seconds); spec is a
+ * compiled.LoopSpec, out a writable C-contiguous float64 buffer of 10 x steps (the rows of compiled.ROWS);
+ * update_seconds is the time a contract controller's own update calls took (0 for a built-in).
  */
 #include "table_plant/models_kernel.h"
 #include "table_plant/safety_kernel.h"
 #include "numerical_structure/sdof_kernel.h"
 #include "numerical_structure/velocity_kernel.h"
 #include "nsbc_controller/controller_kernel.h"
+
+#include <structmember.h>   /* T_OBJECT_EX: a __slots__ member */
+#include <time.h>          /* after Python.h (in the kernels' headers), which sets the POSIX level */
 
 enum { R_ACC, R_DISP, R_CMD, R_FF, R_FB, R_UD, R_DRIFT, R_FK, R_SIGMA, R_FORCE, N_ROWS };
 
@@ -33,11 +43,38 @@ typedef struct {
     Controller controller;
     Sdof structure;                /* NDE only */
     Fusion structure_fusion;       /* NDE only */
+    PyObject *contract_update;     /* a contract controller's update(step, state), or NULL: the built-in above */
+    PyObject *state_type;          /* contract.TableStateView */
+    Py_ssize_t state_slot[5];      /* where its __slots__ step, displacement, acceleration, command, disturbance are */
+    PyObject *key_command, *key_feedforward, *key_feedback, *key_sigma;
+    double update_seconds;
 } Loop;
 
 static void loop_free(Loop *L) {
     free(L->noise_d); free(L->noise_a);
     plant_free(&L->plant); controller_free(&L->controller); sdof_free(&L->structure);
+    Py_XDECREF(L->contract_update); Py_XDECREF(L->state_type);
+    Py_XDECREF(L->key_command); Py_XDECREF(L->key_feedforward); Py_XDECREF(L->key_feedback); Py_XDECREF(L->key_sigma);
+}
+
+/* The offsets of TableStateView's five __slots__ (its __init__ only stores its arguments there, in this order):
+ * a state is then made as its type allocates it and filled in place, without a Python call. */
+static int state_slots(Loop *L) {
+    static const char *names[5] = {"step", "displacement", "acceleration", "command", "disturbance"};
+    if (!PyType_Check(L->state_type)) {
+        PyErr_SetString(PyExc_TypeError, "compiled loop spec: state_type must be a type");
+        return -1;
+    }
+    for (int i = 0; i < 5; i++) {
+        PyObject *d = PyDict_GetItemString(((PyTypeObject *)L->state_type)->tp_dict, names[i]);   /* borrowed */
+        if (d == NULL || !PyObject_TypeCheck(d, &PyMemberDescr_Type)
+            || ((PyMemberDescrObject *)d)->d_member->type != T_OBJECT_EX) {
+            PyErr_Format(PyExc_TypeError, "compiled loop spec: state_type has no slot %s", names[i]);
+            return -1;
+        }
+        L->state_slot[i] = ((PyMemberDescrObject *)d)->d_member->offset;
+    }
+    return 0;
 }
 
 /* Reads the named part `name` of the spec with `read`. */
@@ -62,12 +99,96 @@ static int loop_read(PyObject *spec, Loop *L) {
     }
     READ_PART(spec, "plant", plant_read, &L->plant);
     READ_PART(spec, "monitor", monitor_read, &L->monitor);
-    READ_PART(spec, "controller", controller_read, &L->controller);
+    PyObject *update = kio_field(spec, "contract_update");
+    if (update == NULL) return -1;
+    if (update == Py_None) {
+        Py_DECREF(update);
+        READ_PART(spec, "controller", controller_read, &L->controller);
+    } else {
+        L->contract_update = update;
+        if ((L->state_type = kio_field(spec, "state_type")) == NULL || state_slots(L) < 0) return -1;
+        if ((L->key_command = PyUnicode_InternFromString("command")) == NULL
+            || (L->key_feedforward = PyUnicode_InternFromString("feedforward")) == NULL
+            || (L->key_feedback = PyUnicode_InternFromString("feedback")) == NULL
+            || (L->key_sigma = PyUnicode_InternFromString("nonlinear_signal")) == NULL)
+            return -1;
+    }
     if (L->nde) {
         READ_PART(spec, "structure", sdof_read, &L->structure);
         READ_PART(spec, "structure_fusion", fusion_read, &L->structure_fusion);
     }
     return 0;
+}
+
+static double now_s(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* A number of an answer as contract._number takes it (a float, a float subclass such as numpy.float64, or an int
+ * that is not a bool), finite: 1; anything else: 0 (the Python loop then says what it is). */
+static int answer_number(PyObject *v, double *out) {
+    if (PyFloat_Check(v)) *out = PyFloat_AS_DOUBLE(v);
+    else if (PyLong_CheckExact(v)) {
+        *out = PyLong_AsDouble(v);
+        if (*out == -1.0 && PyErr_Occurred()) { PyErr_Clear(); return 0; }
+    } else return 0;
+    return isfinite(*out);
+}
+
+/* ContractController.update and contract.parse_answer for one step, on the fast path: 1 with the answer in `a`,
+ * 0 when it leaves it (an exception, an answer of another form, a value not finite). Needs the GIL. */
+static int contract_update(Loop *L, long k, double acceleration, double displacement, double command,
+                           double disturbance, ControllerAnswer *a) {
+    PyObject *step = PyLong_FromLong(k);
+    if (step == NULL) { PyErr_Clear(); return 0; }
+    PyObject *args[5] = {step, PyFloat_FromDouble(displacement), PyFloat_FromDouble(acceleration),
+                         PyFloat_FromDouble(command), PyFloat_FromDouble(disturbance)};
+    PyObject *state = NULL, *answer = NULL;
+    int ok = 0;
+    if (args[1] == NULL || args[2] == NULL || args[3] == NULL || args[4] == NULL) goto done;
+    PyTypeObject *type = (PyTypeObject *)L->state_type;
+    state = type->tp_alloc(type, 0);
+    if (state == NULL) goto done;
+    for (int i = 0; i < 5; i++) {                 /* TableStateView.__init__: each argument into its slot */
+        Py_INCREF(args[i]);
+        *(PyObject **)((char *)state + L->state_slot[i]) = args[i];
+    }
+    PyObject *call[2] = {step, state};
+    double t0 = now_s();
+    answer = PyObject_Vectorcall(L->contract_update, call, 2, NULL);
+    L->update_seconds += now_s() - t0;
+    if (answer == NULL) goto done;
+    double cmd, ff, fb = 0.0, sigma = 0.0;
+    if (PyDict_CheckExact(answer)) {
+        PyObject *key, *value;
+        Py_ssize_t pos = 0;
+        double v;
+        while (PyDict_Next(answer, &pos, &key, &value))       /* every value a finite number, every key a str */
+            if (!PyUnicode_CheckExact(key) || !answer_number(value, &v)) goto done;
+        PyObject *c = PyDict_GetItemWithError(answer, L->key_command);
+        if (c == NULL || !answer_number(c, &cmd)) goto done;
+        PyObject *f = PyDict_GetItemWithError(answer, L->key_feedback);
+        if (f != NULL && !answer_number(f, &fb)) goto done;
+        PyObject *p = PyDict_GetItemWithError(answer, L->key_feedforward);
+        if (p != NULL) { if (!answer_number(p, &ff)) goto done; }
+        else ff = cmd - fb;                     /* what is not feedback (contract._parse) */
+        PyObject *s = PyDict_GetItemWithError(answer, L->key_sigma);
+        if (s != NULL && !answer_number(s, &sigma)) goto done;
+    } else if (answer_number(answer, &cmd)) {
+        ff = cmd;
+    } else goto done;
+    a->command = cmd;
+    a->feedforward = ff;
+    a->feedback = fb;
+    a->nonlinear_signal = sigma;
+    ok = 1;
+done:
+    if (!ok) PyErr_Clear();
+    Py_XDECREF(answer); Py_XDECREF(state);
+    for (int i = 0; i < 5; i++) Py_XDECREF(args[i]);
+    return ok;
 }
 
 /* Steps done: L->steps when the run finished inside the fast path, else the step that would leave it. */
@@ -105,7 +226,9 @@ static long loop_run(Loop *L, double *out) {
         row[R_FK][k] = fk;
         row[R_FORCE][k] = force;
         if (k + 1 >= n) return n;          /* FINISHED: nothing more is answered */
-        ControllerAnswer a = controller_update(&L->controller, k, o.acceleration);
+        ControllerAnswer a;
+        if (L->contract_update == NULL) a = controller_update(&L->controller, k, o.acceleration);
+        else if (!contract_update(L, k, o.acceleration, o.displacement, command, disturbance, &a)) return k;
         command = a.command;
         row[R_SIGMA][k] = a.nonlinear_signal;
         ff_prev = a.feedforward;
@@ -134,11 +257,15 @@ static PyObject *run(PyObject *self, PyObject *args) {
         goto done;
     }
     long done_steps;
-    Py_BEGIN_ALLOW_THREADS
-    done_steps = loop_run(&L, (double *)out.buf);
-    Py_END_ALLOW_THREADS
-    result = Py_BuildValue("(lll)", done_steps, L.plant.integrator.yielded,
-                           L.nde ? L.structure.integrator.yielded : 0L);
+    if (L.contract_update != NULL) {           /* it calls the controller's Python each step: the GIL held */
+        done_steps = loop_run(&L, (double *)out.buf);
+    } else {
+        Py_BEGIN_ALLOW_THREADS
+        done_steps = loop_run(&L, (double *)out.buf);
+        Py_END_ALLOW_THREADS
+    }
+    result = Py_BuildValue("(llld)", done_steps, L.plant.integrator.yielded,
+                           L.nde ? L.structure.integrator.yielded : 0L, L.update_seconds);
 done:
     loop_free(&L);
     PyBuffer_Release(&out);
@@ -147,8 +274,8 @@ done:
 
 static PyMethodDef methods[] = {
     {"run", run, METH_VARARGS,
-     "run(spec, out) -> (steps_done, plant_yielded_steps, structure_yielded_steps): the offline step loop "
-     "(spec: a compiled.LoopSpec; out is float64, 10 x steps)."},
+     "run(spec, out) -> (steps_done, plant_yielded_steps, structure_yielded_steps, update_seconds): the offline "
+     "step loop (spec: a compiled.LoopSpec; out is float64, 10 x steps)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -190,11 +190,19 @@ def simulate(case: Case, progress: Callable[[int, int], None] | None = None, com
         spec = kernel_spec(case, ref, *parts)       # None: a case the compiled loop does not cover
         if spec is not None:
             run = run_kernel(spec)
+            contract = isinstance(parts[0], ContractController)
+            if contract:
+                parts[0].close()
             if run is not None:
                 if progress is not None:
                     progress(ref.size, ref.size)
-                return _compiled_result(case, ref, run.series, run.wall_time, run.yielded_steps)
-            parts = _parts(case, ref)               # it stopped before an interlock: the run again, in Python
+                result = _compiled_result(case, ref, run.series, run.wall_time, run.yielded_steps)
+                if contract:
+                    result.extra['controller_update_s_per_step'] = run.update_time / ref.size
+                return result
+            # it stopped before an interlock, or a controller's answer it does not take: the run again, in
+            # Python, with fresh cores (a controller of the contract made again by its make_controller)
+            parts = _parts(case, ref)
     return _run_python(case, ref, progress, parts)
 
 
