@@ -37,3 +37,10 @@ python3-rosbags-pip:
   ubuntu:
     pip:
       packages: [rosbags]
+python3-optuna-pip:
+  debian:
+    pip:
+      packages: [optuna]
+  ubuntu:
+    pip:
+      packages: [optuna]

@@ -19,6 +19,7 @@ ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
                'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags-pip', 'mcap': 'python3-mcap-pip',
                'openseespy': 'python3-openseespy-pip', 'foxglove': 'python3-foxglove-sdk-pip',
                'websocket': 'python3-websocket', 'distributed': 'python3-distributed-pip',
+               'optuna': 'python3-optuna-pip',
                # distributed's own serializer, a dependency it always brings (engine.check_workers)
                'cloudpickle': 'python3-distributed-pip'}
 #: The ROS packages the code imports as Python modules under their own name.

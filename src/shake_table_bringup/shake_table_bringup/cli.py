@@ -343,6 +343,56 @@ def build_parser() -> argparse.ArgumentParser:
     _engine_options(p)
     p.set_defaults(handler='cmd_benchmark')
 
+    p = sub.add_parser('tune', help='search a controller\'s parameters over the benchmark\'s cases (Optuna)',
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description='Search the parameters of a controller of the contract (its context.params) '
+                                   'with Optuna\'s TPE sampler: each trial runs the benchmark\'s cases of --groups '
+                                   'on the campaign engine (offline, Dask) and scores S_t over them, the worst or '
+                                   'the mean. The study is kept in OUT/study.db (SQLite): --trials is its total, '
+                                   'the same command with a larger N adds trials, and Ctrl-C keeps the finished '
+                                   'ones. A trial in which a case does not finish is infeasible, never the best. '
+                                   'Writes OUT/best.yaml (a --controller-params file), tuning.md, tuning.json, '
+                                   'history.png, params.png, with the default and the best parameters validated '
+                                   'on robustness draws of seed --seed + 1 (docs/tuning.md).',
+                       epilog='space forms (--space):\n'
+                              '  NAME=LOW:HIGH           a float, uniform\n'
+                              '  NAME=LOW:HIGH:log       a float, log-uniform (LOW > 0)\n'
+                              '  NAME=LOW:HIGH:int       an integer\n'
+                              '  NAME=LOW:HIGH:int:log   an integer, log-uniform (LOW >= 1)\n'
+                              '  NAME=A|B|C              one of the values (YAML scalars)\n'
+                              'example:\n'
+                              '  shake-table tune --controller examples/controllers/tvc.py --space kp=0.5:8:log \\\n'
+                              '      --space ka=0:0.5 --space kv_scale=0.8:1.2 --trials 40 --out runs/tune-tvc\n'
+                              'exit status: 0 done; 2 an option or file error (a changed space: another --out); '
+                              '3 no feasible trial; 6 interrupted (the finished trials are kept)')
+    p.add_argument('--controller', required=True, metavar='NAME|FILE.py',
+                   help='the controller of the contract to tune: a .py file defining make_controller(context) or '
+                        'an installed name')
+    p.add_argument('--space', action='append', default=[], metavar='NAME=LOW:HIGH[:log]',
+                   help='a searched parameter and its range (repeatable; forms below)')
+    p.add_argument('--trials', type=int, required=True, metavar='N',
+                   help='trials of the study in all (a resumed study adds the missing ones)')
+    p.add_argument('--out', required=True, metavar='DIR',
+                   help='study directory: study.db and the outputs; an existing study is resumed')
+    p.add_argument('--objective', choices=('worst', 'mean'), default='worst',
+                   help='S_t over the cases: the worst case (default) or the mean')
+    p.add_argument('--groups', nargs='+', metavar='GROUP', default=['table2', 'robustness'],
+                   help='the benchmark\'s groups scored: table2 robustness delay shear3 (default table2 robustness)')
+    p.add_argument('--samples', type=int, default=10, metavar='N', help='robustness draws (default 10)')
+    p.add_argument('--seed', type=int, default=1, metavar='S',
+                   help='seed of the robustness draws and of the sampler (default 1; validation: S + 1)')
+    p.add_argument('--record', metavar='FILE', help='JMA Kobe NS record (default: '
+                                                    '../shared/data/records/kobe_jma_1995/RSN1106_KOBE_KJM000.AT2)')
+    _controller_param_options(p, ' (fixed, not searched)')
+    p.add_argument('--table-model', metavar='FILE.yaml', help='every case on ' + TABLE_MODEL_HELP)
+    engine = p.add_argument_group('engine', 'where the cases run (dask.distributed)')
+    where = engine.add_mutually_exclusive_group()
+    where.add_argument('--jobs', type=int, metavar='N',
+                       help='worker processes of the local cluster (default: one per core)')
+    where.add_argument('--scheduler', metavar='ADDRESS',
+                       help='run on the cluster of a running "dask scheduler" (tcp://host:8786) instead')
+    p.set_defaults(handler='cmd_tune')
+
     p = sub.add_parser('report', help='compare runs side by side, and campaigns (HTML and markdown)',
                        description='One self-contained HTML page (figures embedded) and a markdown summary of '
                                    'the runs, with the paper\'s values where a run is one of the paper\'s cases; '

@@ -269,6 +269,48 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 3 if failed else 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    """An Optuna search of a controller's parameters over the benchmark's cases (shake_table_studies.tuning)."""
+    import time
+    from pathlib import Path
+
+    from nsbc_controller.registry import parse_params
+    from shake_table_studies.tuning import TuneSettings, parse_space, tune
+    check_output_dir(args.out)
+    settings = TuneSettings(controller=args.controller, space=parse_space(args.space), trials=args.trials,
+                            out=Path(args.out), objective=args.objective, groups=tuple(args.groups),
+                            samples=args.samples, seed=args.seed,
+                            fixed=parse_params(args.controller_param, args.controller_params),
+                            table_model=load_table_model(args.table_model) if args.table_model else None,
+                            record=args.record, jobs=args.jobs, scheduler=args.scheduler)
+    t0 = time.monotonic()
+    try:
+        report = tune(settings)
+    except KeyboardInterrupt:
+        print(f'interrupted: the finished trials are kept in {args.out}/study.db and its outputs written; the same '
+              'command resumes', file=sys.stderr)
+        raise
+    out = Path(args.out)
+    best = report['best']
+    if best is None:
+        print(f'no feasible trial: every one has a case that did not finish ({out}/tuning.md)', file=sys.stderr)
+        return 3
+    v = report['validation']
+    print(f'best      trial {best["trial"]}: {report["objective"]} S_t {best["value"]:.3f} % (default parameters: '
+          f'{_pct(report["default"]["value"])} %): {", ".join(f"{k}={v}" for k, v in best["params"].items())}')
+    if v is not None:
+        print(f'validation on robustness draws of seed {v["seed"]}: S_t min / mean default '
+              f'{_pct(v["default"]["S_t_min"])} / {_pct(v["default"]["S_t_mean"])}, tuned '
+              f'{_pct(v["tuned"]["S_t_min"])} / {_pct(v["tuned"]["S_t_mean"])}')
+    print(f'written   {out}/best.yaml, tuning.md, tuning.json, history.png, params.png '
+          f'({time.monotonic() - t0:.0f} s)')
+    return 0
+
+
+def _pct(value: float | None) -> str:
+    return '-' if value is None else f'{value:.3f}'
+
+
 def cmd_campaign(args: argparse.Namespace) -> int:
     """A matrix of cases or a study on the campaign engine, resumable, tabulated."""
     from dataclasses import replace

@@ -58,11 +58,12 @@ def check_output_dir(path: str | Path, option: str = '--out') -> Path:
 #: The file in which an output directory says what it holds.
 MARKER = '.shake-table.json'
 #: What an output directory of an earlier version holds, by kind.
-_KIND_SIGNS = {'run': ('bag', 'params.yaml', 'plant_end.json'), 'campaign': ('cases',)}
+_KIND_SIGNS = {'run': ('bag', 'params.yaml', 'plant_end.json'), 'campaign': ('cases',), 'tune': ('study.db',)}
 
 
 def directory_kind(path: str | Path) -> str | None:
-    """What the directory ``path`` holds: ``run``, ``campaign`` or None (absent, empty or anything else)."""
+    """What the directory ``path`` holds: ``run``, ``campaign``, ``tune`` or None (absent, empty or anything
+    else)."""
     p = Path(path)
     try:
         kind = json.loads((p / MARKER).read_text()).get('kind')
@@ -77,7 +78,8 @@ def directory_kind(path: str | Path) -> str | None:
 
 
 def mark_directory(path: Path, kind: str, identity: str) -> None:
-    """Write the marker that says ``path`` holds a ``kind`` (``run`` or ``campaign``) named ``identity``."""
+    """Write the marker that says ``path`` holds a ``kind`` (``run``, ``campaign`` or ``tune``) named
+    ``identity``."""
     (path / MARKER).write_text(json.dumps({'kind': kind, 'id': identity,
                                            'created': time.strftime('%Y-%m-%d %H:%M:%S')}) + '\n')
 
@@ -87,7 +89,8 @@ def refuse_other_kind(path: str | Path, kind: str, option: str = '--out') -> Non
     held = directory_kind(path)
     if held is not None and held != kind:
         what = {'run': 'a run (shake-table run: bag/, summary.json)',
-                'campaign': 'a campaign (shake-table campaign: cases/, table.csv)'}[held]
+                'campaign': 'a campaign (shake-table campaign: cases/, table.csv)',
+                'tune': 'a tuning study (shake-table tune: study.db, tuning.md)'}[held]
         raise CaseError(f'{option} {path}: the directory holds {what}; a {kind} needs a directory of its own: '
                         f'choose another {option}')
 
