@@ -32,7 +32,7 @@ from metrics import strict_json
 from nsbc_controller.registry import answering_name, check, label
 from shake_table_experiment.case import Case, with_structure_model
 from shake_table_experiment.errors import CaseError
-from shake_table_studies.campaign import RUNNERS, CampaignCase, controller_text, kobe_record
+from shake_table_studies.campaign import RUNNERS, CampaignCase, controller_key, controller_text, kobe_record
 from shake_table_studies.studies import Study, study_matrix
 
 GROUPS = ('table2', 'robustness', 'delay', 'shear3')
@@ -116,7 +116,7 @@ def scorecard(rows: list[dict]) -> dict:
     :data:`COLUMNS` over the finished ones."""
     card: dict = {}
     for r in rows:
-        g = card.setdefault(r['controller'], {}).setdefault(group_of(r['id']), {'rows': []})
+        g = card.setdefault(controller_key(r), {}).setdefault(group_of(r['id']), {'rows': []})
         g['rows'].append(r)
     for groups in card.values():
         for g in groups.values():
@@ -176,13 +176,13 @@ def _figure(rows: list[dict], path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    controllers = list(dict.fromkeys(r['controller'] for r in rows))
+    controllers = list(dict.fromkeys(controller_key(r) for r in rows))
     table2 = [r for r in rows if group_of(r['id']) == 'table2']
     cases = list(dict.fromkeys(r['id'].rsplit('-', 1)[0] for r in table2))
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 4.5))
     width = 0.8 / max(1, len(controllers))
     for i, c in enumerate(controllers):
-        by_case = {r['id'].rsplit('-', 1)[0]: r for r in table2 if r['controller'] == c}
+        by_case = {r['id'].rsplit('-', 1)[0]: r for r in table2 if controller_key(r) == c}
         values = [by_case[k]['S_t'] if k in by_case and by_case[k]['S_t'] is not None else np.nan for k in cases]
         ax1.bar(np.arange(len(cases)) + i * width, values, width, label=controller_text(c))
     ax1.set_xticks(np.arange(len(cases)) + 0.4 - width / 2, [k.removeprefix('table2-') for k in cases],
@@ -193,7 +193,7 @@ def _figure(rows: list[dict], path: Path) -> None:
     ax1.set_ylabel('S_t [%]')
     ax1.set_title('Table 2 grid, NDE (JMA Kobe NS)')
     ax1.legend(fontsize=8, loc='lower left')
-    robust = [[r['S_t'] for r in rows if group_of(r['id']) == 'robustness' and r['controller'] == c
+    robust = [[r['S_t'] for r in rows if group_of(r['id']) == 'robustness' and controller_key(r) == c
                and r['S_t'] is not None and r['status'] == 'finished'] for c in controllers]
     if any(robust):
         ax2.boxplot([v if v else [np.nan] for v in robust], tick_labels=[controller_text(c) for c in controllers])

@@ -11,6 +11,14 @@ from the Eq. 17 parameters until identification provides it), or a YAML file::
       - {amplitude: 0.5, structure: nonlinear, controller: nsbc}
       - {amplitude: 0.8, structure: nonlinear, controller: ibc, runner: lockstep, mode: nde}
       - {amplitude: 0.8, structure_model: ../examples/structures/shear3.yaml, controller: nsbc, mode: nde}
+      - amplitude: 0.8
+        mode: nde
+        controller:                   # a controller with a parameter grid: each combination is a controller of
+          name: ../examples/controllers/tvc.py    # its own in the table, labelled by its values ("tvc kp=2")
+          params: {ka: 0.0}           # fixed
+          grid: {kp: [1, 2, 4]}
+
+A controller with a grid is the same form in a study file's ``controllers:`` list (``shake_table_studies.studies``).
 
 The cases run as tasks on ``dask.distributed`` (:mod:`~shake_table_studies.engine`: a local cluster by default, or a
 running scheduler). Each ended case leaves ``DIR/cases/<id>/result.json`` (and ``case.json``, the case itself:
@@ -25,6 +33,7 @@ import csv
 import functools
 import json
 import os
+import re
 import sys
 import time
 from collections.abc import Callable
@@ -48,6 +57,84 @@ from table_plant.models import ACTUAL_STRUCTURE, ACTUAL_TABLE
 RUNNERS = ('simulate', 'lockstep', 'wall')
 CASE_KEYS = {'amplitude', 'structure', 'controller', 'controller_params', 'mode', 'runner', 'window', 'record',
              'units', 'noise', 'structure_model'}
+#: The fields of a controller given as a mapping (a grid), in a campaign case or a study's controllers.
+VARIANT_KEYS = {'name', 'params', 'grid'}
+
+
+@dataclass(frozen=True)
+class ControllerVariant:
+    """A controller as a campaign or a study names it: its spec (a name or a file) and, for one combination of a
+    parameter grid, its parameters and their text (``kp=2 ka=0.1``, empty for a plain controller)."""
+
+    spec: str
+    params: tuple[tuple[str, object], ...] = ()
+    text: str = ''
+
+    @property
+    def key(self) -> str:
+        """Its name in the tables and the scorecard: the spec, or for a grid's combination its label and values
+        (``tvc kp=2``)."""
+        return f'{label(self.spec)} {self.text}' if self.text else self.spec
+
+    @property
+    def slug(self) -> str:
+        """Its part of a case id."""
+        if not self.text:
+            return label(self.spec)
+        return label(self.spec) + '-' + re.sub(r'[^A-Za-z0-9._=-]+', '_', self.text.replace(' ', '-'))
+
+
+def _value_text(value: object) -> str:
+    return format(value, 'g') if isinstance(value, float) else str(value)
+
+
+def expand_controller(entry: object, where: str, base: Path | None = None) -> list[ControllerVariant]:
+    """A controller of a campaign case or a study: a name or a file (one variant), or a mapping ``{name: SPEC,
+    params: {fixed}, grid: {NAME: [values]}}``, one variant per combination of the grid (the product, in the
+    grid's order); a file relative to ``base``. CaseError naming ``where`` and the field."""
+    import itertools
+
+    def resolved(spec: str) -> str:
+        if base is not None and is_file(spec) and not Path(spec).is_absolute():
+            return str((base / spec).resolve())
+        return spec
+    if isinstance(entry, str):
+        return [ControllerVariant(resolved(entry))]
+    if not isinstance(entry, dict):
+        raise CaseError(f'{where}: a controller is a name, a .py file or a mapping with name, params and grid, got '
+                        f'{entry!r}')
+    unknown = set(entry) - VARIANT_KEYS
+    if unknown or not isinstance(entry.get('name'), str):
+        raise CaseError(f'{where}: a controller mapping has name (required), params and grid; got '
+                        f'{sorted(map(str, entry))}')
+    spec = resolved(entry['name'])
+    fixed, grid = entry.get('params') or {}, entry.get('grid') or {}
+    if not isinstance(fixed, dict) or not isinstance(grid, dict):
+        raise CaseError(f'{where}: {entry["name"]}: params must be a mapping of names to values and grid a mapping '
+                        'of names to lists of values')
+    if is_builtin(spec) and (fixed or grid):
+        raise CaseError(f'{where}: {spec} is a built-in: it takes no params or grid (its settings are options)')
+    for name, values in grid.items():
+        if not isinstance(values, list) or not values or any(isinstance(v, (dict, list)) for v in values):
+            raise CaseError(f'{where}: {entry["name"]}: grid.{name} must be a non-empty list of values, got '
+                            f'{values!r}')
+        if name in fixed:
+            raise CaseError(f'{where}: {entry["name"]}: {name} is both in params and in grid')
+    if not grid:
+        return [ControllerVariant(spec, tuple(sorted(fixed.items())))]
+    names = list(grid)
+    out = []
+    for combo in itertools.product(*(grid[n] for n in names)):
+        values = dict(zip(names, combo))
+        out.append(ControllerVariant(spec, tuple(sorted({**fixed, **values}.items())),
+                                     ' '.join(f'{n}={_value_text(v)}' for n, v in values.items())))
+    return out
+
+
+def controller_key(row: dict) -> str:
+    """A result row's controller as the tables group it (:attr:`ControllerVariant.key`)."""
+    variant = row.get('variant')
+    return f'{label(row["controller"])} {variant}' if variant else row['controller']
 
 
 @dataclass(frozen=True)
@@ -59,14 +146,15 @@ class CampaignCase:
     label: str              # 'linear', 'nonlinear' or 'actual' (the paper's column), or a study's label
     name: str | None = None                     # the case's id when a study names it
     params: tuple[tuple[str, float], ...] = ()  # a study's drawn or swept parameters, written with the result
+    variant: str = ''                           # a grid's combination of the controller (ControllerVariant.text)
 
     @property
     def case_id(self) -> str:
         """Directory name of the case."""
         if self.name:
             return self.name
-        return (f'{int(round(self.case.amplitude * 100))}pct-{self.label}-{label(self.case.controller)}-'
-                f'{self.case.mode}-{self.runner}')
+        who = ControllerVariant(self.case.controller, text=self.variant).slug
+        return f'{int(round(self.case.amplitude * 100))}pct-{self.label}-{who}-{self.case.mode}-{self.runner}'
 
     @property
     def key(self) -> tuple[float, str, str]:
@@ -133,26 +221,28 @@ def file_matrix(path: Path) -> list[CampaignCase]:
         window = spec.pop('window', None)
         noise = spec.pop('noise', True)
         model_file = spec.pop('structure_model', None)
-        controller = spec.get('controller')
-        if isinstance(controller, str) and is_file(controller) and not Path(controller).is_absolute():
-            spec['controller'] = str((path.parent / controller).resolve())   # relative to the campaign file
+        variants = expand_controller(spec.pop('controller', 'nsbc'), f'{path}: case {i}', path.parent)
         if not isinstance(spec.get('controller_params', {}), dict):
             raise CaseError(f'{path}: case {i}: controller_params must be a mapping of names to values')
         if 'amplitude' in spec:
             spec['amplitude'] = float(spec['amplitude'])
-        case = Case(window=tuple(float(v) for v in window) if window else None, **spec)
-        if noise is False:
-            case = replace(case, noise=None)
-        try:
-            if model_file:                  # relative to the campaign file
-                case = with_structure_model(case, (path.parent / model_file) if not Path(model_file).is_absolute()
-                                            else model_file)
-            case.validate()
-        except CaseError as err:
-            raise CaseError(f'{path}: case {i}: {err}') from err
-        except StructureError as err:
-            raise CaseError(f'{path}: case {i}: {err}') from err
-        out.append(CampaignCase(case, runner, Path(model_file).stem if case.structure_file else case.structure))
+        for v in variants:
+            params = {**spec.get('controller_params', {}), **dict(v.params)}
+            case = Case(window=tuple(float(w) for w in window) if window else None,
+                        **{**spec, 'controller': v.spec, 'controller_params': params})
+            if noise is False:
+                case = replace(case, noise=None)
+            try:
+                if model_file:                  # relative to the campaign file
+                    case = with_structure_model(case, (path.parent / model_file)
+                                                if not Path(model_file).is_absolute() else model_file)
+                case.validate()
+            except CaseError as err:
+                raise CaseError(f'{path}: case {i}: {err}') from err
+            except StructureError as err:
+                raise CaseError(f'{path}: case {i}: {err}') from err
+            out.append(CampaignCase(case, runner, Path(model_file).stem if case.structure_file else case.structure,
+                                    variant=v.text))
     return out
 
 
@@ -248,8 +338,8 @@ def describe_result(item: CampaignCase, result: dict) -> dict:
     """``result`` with the case's identity and parameters: what ``table.csv`` and the summaries are built from;
     ``case_key`` (:func:`case_key`) is what a rerun compares to keep it."""
     return {**result, 'id': item.case_id, 'amplitude': item.case.amplitude, 'label': item.label,
-            'controller': item.case.controller, 'mode': item.case.mode, 'runner': item.runner,
-            'params': dict(item.params), 'case_key': case_key(item)}
+            'controller': item.case.controller, 'variant': item.variant, 'mode': item.case.mode,
+            'runner': item.runner, 'params': dict(item.params), 'case_key': case_key(item)}
 
 
 def case_key(item: CampaignCase) -> str:
@@ -433,10 +523,10 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
         # an aborted case is scored up to its trip only: never a cell like the others
         status = ('' if r['status'] == 'finished' else f" ({r['status']} at step {r.get('steps')}: scored up to it)"
                   if r['status'] == 'aborted' and r.get('steps') else f" ({r['status']})")
-        lines.append(f"| {100 * r['amplitude']:g} % | {r['label']} | {controller_text(r['controller'])} | "
+        lines.append(f"| {100 * r['amplitude']:g} % | {r['label']} | {controller_text(controller_key(r))} | "
                      f"{r['mode']} | {r['runner']} | {score_text(r['S_f'])} / {score_text(r['S_t'])}{status} | "
                      f"{f'{p[0]:.2f} / {p[1]:.2f}' if p else '-'} |")
-        table.append((r['amplitude'], r['label'], r['controller'], r['mode'], r['runner'], score_text(r['S_f'], '.4f'),
+        table.append((r['amplitude'], r['label'], controller_key(r), r['mode'], r['runner'], score_text(r['S_f'], '.4f'),
                       score_text(r['S_t'], '.4f'), p[0] if p else '', p[1] if p else '', r['status'],
                       r.get('steps') or ''))
     (out_dir / 'table.md').write_text('\n'.join(lines) + '\n')
@@ -446,7 +536,7 @@ def write_tables(rows: list[dict], out_dir: Path, paper: dict | None) -> None:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, 2, figsize=(12, 0.5 * len(rows) + 2.5), sharey=True)
-    labels = [f"{100 * r['amplitude']:g} % {r['label']} {controller_text(r['controller'])}" for r in rows]
+    labels = [f"{100 * r['amplitude']:g} % {r['label']} {controller_text(controller_key(r))}" for r in rows]
     y = np.arange(len(rows))
     for ax, key, idx in ((axes[0], 'S_f', 0), (axes[1], 'S_t', 1)):
         ax.barh(y - 0.2, [np.nan if r[key] is None else r[key] for r in rows], height=0.4, color='tab:blue',

@@ -44,8 +44,9 @@ import yaml
 
 from metrics import strict_json
 from nsbc_controller.errors import ControllerLoadError
-from nsbc_controller.registry import check, display_name, is_file, label, names
-from shake_table_studies.campaign import RUNNERS, CampaignCase, kobe_record, score_text
+from nsbc_controller.registry import check, display_name, names
+from shake_table_studies.campaign import (RUNNERS, CampaignCase, ControllerVariant, controller_key, expand_controller,
+                                         kobe_record, score_text)
 from shake_table_experiment.case import Case
 from shake_table_experiment.choices import DT, MODES, STRUCTURES
 from shake_table_experiment.errors import CaseError
@@ -79,7 +80,8 @@ class Study:
     structure: str = 'nonlinear'
     mode: str = 'mounted'
     runner: str = 'simulate'
-    controllers: tuple[str, ...] = ('ibc', 'nsbc')
+    #: names, files, or the combinations of a controller's parameter grid (``campaign.expand_controller``)
+    controllers: tuple[str | ControllerVariant, ...] = ('ibc', 'nsbc')
     sigma: dict = field(default_factory=lambda: dict(DEFAULT_SIGMA))
     model_delays_ms: tuple[int, ...] = tuple(range(0, 11))
     table_delays_ms: tuple[int, ...] = (4,)
@@ -104,7 +106,7 @@ class Study:
             (self.structure in STRUCTURES, f'structure must be one of {STRUCTURES}, got {self.structure!r}'),
             (self.mode in MODES, f'mode must be one of {MODES}, got {self.mode!r}'),
             (self.runner in RUNNERS, f'runner must be one of {RUNNERS}, got {self.runner!r}'),
-            (bool(self.controllers) and all(_known_controller(c) for c in self.controllers),
+            (bool(self.controllers) and all(_known_controller(v.spec) for v in self.variants()),
              f'controllers must be a non-empty list of {", ".join(names())} or .py files defining '
              f'make_controller (that exist), got {list(self.controllers)}'),
             (set(self.sigma) <= set(DEFAULT_SIGMA),
@@ -123,6 +125,10 @@ class Study:
         for ok, message in checks:
             if not ok:
                 raise CaseError(f'{where}: {message}')
+
+    def variants(self) -> list[ControllerVariant]:
+        """The study's controllers, each a :class:`~shake_table_studies.campaign.ControllerVariant`."""
+        return [c if isinstance(c, ControllerVariant) else ControllerVariant(c) for c in self.controllers]
 
 
 def _known_controller(spec: object) -> bool:
@@ -160,9 +166,9 @@ def read_study(path: Path) -> Study:
     for key in ('record', 'records'):      # relative to the study file
         if spec.get(key) and not Path(spec[key]).is_absolute():
             spec[key] = str(path.parent / spec[key])
-    if 'controllers' in spec:              # a controller file relative to the study file
-        spec['controllers'] = tuple(str((path.parent / c).resolve()) if isinstance(c, str) and is_file(c)
-                                    and not Path(c).is_absolute() else c for c in spec['controllers'])
+    if 'controllers' in spec:              # a controller file relative to the study file; a grid expanded
+        spec['controllers'] = tuple(v if v.text or v.params else v.spec for c in spec['controllers']
+                                    for v in expand_controller(c, f'{path}: controllers', path.parent))
     try:
         study = Study(kind=kind, **spec)
     except TypeError as err:
@@ -218,10 +224,10 @@ def _robustness(study: Study, nominal: Case) -> list[CampaignCase]:
                        structure_params=replace(s, k1=p['k1'], c1=p['c1'],
                                                 trilinear=replace(s.trilinear, delta11=p['delta11'],
                                                                   delta12=p['delta12'])))
-        for controller in study.controllers:
-            out.append(CampaignCase(replace(case, controller=controller), study.runner, f'sample {i}',
-                                    name=f'robustness-s{i:05d}-{label(controller)}',
-                                    params=(('sample', i), *p.items())))
+        for v in study.variants():
+            out.append(CampaignCase(_with_variant(case, v), study.runner, f'sample {i}',
+                                    name=f'robustness-s{i:05d}-{v.slug}', params=(('sample', i), *p.items()),
+                                    variant=v.text))
     return out
 
 
@@ -231,12 +237,12 @@ def _delay_mismatch(study: Study, nominal: Case) -> list[CampaignCase]:
         for bar_ms in study.model_delays_ms:
             case = replace(nominal, table=replace(nominal.table, delay=tau_ms * 1e-3),
                            settings=replace(nominal.settings, model_delay=bar_ms * 1e-3))
-            for controller in study.controllers:
-                out.append(CampaignCase(replace(case, controller=controller), study.runner,
+            for v in study.variants():
+                out.append(CampaignCase(_with_variant(case, v), study.runner,
                                         f'tau {tau_ms} ms, tau_bar {bar_ms} ms',
-                                        name=f'delay-tau{tau_ms:03d}ms-bar{bar_ms:03d}ms-{label(controller)}',
+                                        name=f'delay-tau{tau_ms:03d}ms-bar{bar_ms:03d}ms-{v.slug}',
                                         params=(('table_delay_ms', tau_ms), ('model_delay_ms', bar_ms),
-                                                ('mismatch_ms', bar_ms - tau_ms))))
+                                                ('mismatch_ms', bar_ms - tau_ms)), variant=v.text))
     return out
 
 
@@ -259,11 +265,16 @@ def _records(study: Study) -> list[CampaignCase]:
                         mode=study.mode)
             if not study.noise:
                 case = replace(case, noise=None)
-            for controller in study.controllers:
-                out.append(CampaignCase(replace(case, controller=controller), study.runner, path.stem,
-                                        name=f'{_slug(path.stem)}-{int(round(amplitude * 100))}pct-{label(controller)}',
-                                        params=(('record', path.name),)))
+            for v in study.variants():
+                out.append(CampaignCase(_with_variant(case, v), study.runner, path.stem,
+                                        name=f'{_slug(path.stem)}-{int(round(amplitude * 100))}pct-{v.slug}',
+                                        params=(('record', path.name),), variant=v.text))
     return out
+
+
+def _with_variant(case: Case, variant: ControllerVariant) -> Case:
+    """``case`` run by ``variant``: its controller and its parameters."""
+    return replace(case, controller=variant.spec, controller_params=dict(variant.params))
 
 
 def _slug(text: str) -> str:
@@ -284,7 +295,8 @@ def statistics(values: list[float | None]) -> dict:
 def group_of(row: dict, by_amplitude: bool = False) -> str:
     """The group a study's row is summarised in: its controller, and its amplitude where the study has several
     (records: a 50 % and a 100 % record are not one population)."""
-    return f"{row['controller']} {100 * row['amplitude']:g} %" if by_amplitude else row['controller']
+    key = controller_key(row)
+    return f"{key} {100 * row['amplitude']:g} %" if by_amplitude else key
 
 
 def summarize(rows: list[dict], by_amplitude: bool = False) -> dict:
@@ -318,7 +330,7 @@ def write_study(study: Study, rows: list[dict], out_dir: Path) -> None:
         w.writerow(head)
         for r in rows:
             p = r.get('params', {})
-            w.writerow([r['id'], r['controller'], r['mode'], r['runner'], r['amplitude'],
+            w.writerow([r['id'], controller_key(r), r['mode'], r['runner'], r['amplitude'],
                         *[p.get(k, '') for k in param_names], score_text(r['S_t'], '.6f'), score_text(r['S_f'], '.6f'),
                         r['status'], r.get('error') or (r.get('reason') if r['status'] != 'finished' else '') or ''])
     summary = {'study': study.kind, 'settings': asdict(study),
@@ -358,13 +370,13 @@ def _save(plt, fig, path: Path, title: str | None = None) -> None:
 
 
 def _finished(rows: list[dict], controller: str) -> list[dict]:
-    return [r for r in rows if r['controller'] == controller and r['status'] == 'finished'
+    return [r for r in rows if controller_key(r) == controller and r['status'] == 'finished'
             and r['S_t'] is not None and math.isfinite(r['S_t'])]
 
 
 def _robustness_figure(rows: list[dict], out_dir: Path) -> None:
     plt = _pyplot()
-    controllers = list(dict.fromkeys(r['controller'] for r in rows))
+    controllers = list(dict.fromkeys(controller_key(r) for r in rows))
     # one panel per score and controller, each on its own range: NSBC's spread is a hundredth of IBC's
     fig, axes = plt.subplots(2, len(controllers), figsize=(5.5 * len(controllers), 7), squeeze=False)
     for row, key in enumerate(('S_t', 'S_f')):
@@ -402,7 +414,7 @@ def _delay_figure(rows: list[dict], out_dir: Path) -> None:
     plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True)
     for ax, key in zip(axes, ('S_t', 'S_f')):
-        for c in dict.fromkeys(r['controller'] for r in rows):
+        for c in dict.fromkeys(controller_key(r) for r in rows):
             for tau in sorted({r['params']['table_delay_ms'] for r in rows}):
                 mine = sorted((r for r in _finished(rows, c) if r['params']['table_delay_ms'] == tau),
                               key=lambda r: r['params']['mismatch_ms'])
@@ -420,14 +432,14 @@ def _delay_figure(rows: list[dict], out_dir: Path) -> None:
 def _records_figure(rows: list[dict], out_dir: Path) -> None:
     plt = _pyplot()
     records = list(dict.fromkeys(r['params']['record'] for r in rows))
-    groups = list(dict.fromkeys((r['controller'], r['amplitude']) for r in rows))
+    groups = list(dict.fromkeys((controller_key(r), r['amplitude']) for r in rows))
     fig, ax = plt.subplots(figsize=(max(8, 0.9 * len(records) * max(1, len(groups)) / 2 + 4), 5))
     width = 0.8 / max(1, len(groups))
     x = np.arange(len(records))
     for j, (c, a) in enumerate(groups):
         values = []
         for rec in records:
-            r = next((r for r in rows if r['params']['record'] == rec and r['controller'] == c
+            r = next((r for r in rows if r['params']['record'] == rec and controller_key(r) == c
                       and r['amplitude'] == a), None)
             values.append(r['S_t'] if r and r['status'] == 'finished' and r['S_t'] is not None else np.nan)
         ax.bar(x + (j - (len(groups) - 1) / 2) * width, values, width, label=f'{display_name(c)} {100 * a:g} %')
