@@ -180,3 +180,47 @@ def test_the_tune_command_writes_best_yaml_that_simulate_takes(tmp_path: Path, k
     other = tmp_path / 'builtin'
     assert main(['tune', '--controller', 'nsbc', '--space', 'kp=1:2', '--trials', '1', '--out', str(other)]) == 2
     assert 'has none' in capsys.readouterr().err and not other.exists()
+
+
+@pytest.mark.graph
+def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path: Path, kobe_ns) -> None:
+    """SIGINT during a trial: exit 6, the finished trials kept and the outputs written for them, the trial cut
+    short not counted; the same command runs the missing ones."""
+    import signal
+    import subprocess
+
+    import threading
+    import time
+    out = tmp_path / 'tune'
+    cmd = [str(ROOT / 'scripts' / 'shake-table'), 'tune', '--controller', TVC, '--space', 'kp=1:6',
+           '--groups', 'table2', '--record', str(kobe_ns), '--jobs', '2', '--trials', '50', '--out', str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, '')), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 120
+    while sum(line.startswith('trial ') for line in lines) < 2 and time.monotonic() < deadline \
+            and proc.poll() is None:
+        time.sleep(0.05)
+    assert sum(line.startswith('trial ') for line in lines) >= 2, (lines, proc.poll())
+    proc.send_signal(signal.SIGINT)
+    try:
+        err = proc.communicate(timeout=60)[1]
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    reader.join(5)
+    assert proc.returncode == 6, err
+    assert 'the finished trials are kept' in err, err
+    trials = _trials(out)
+    finished = [t for t in trials if t['state'] == 'complete']
+    assert len(finished) >= 2 and {t['state'] for t in trials} <= {'complete', 'interrupted'}
+    assert (out / 'best.yaml').is_file()
+    # the same command with --trials one more than kept: one trial runs
+    settings = TuneSettings(controller=TVC, space=parse_space(['kp=1:6']), trials=len(finished) + 1, out=out,
+                            groups=('table2',), record=str(kobe_ns), jobs=2)
+    said: list[str] = []
+    report = tune(settings, said.append)
+    assert sum(line.startswith('trial ') for line in said) == 1, said
+    assert sum(t['state'] == 'complete' for t in report['trials']) == len(finished) + 1
+

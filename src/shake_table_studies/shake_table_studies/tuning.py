@@ -216,7 +216,8 @@ def _refuse_changed(kept: dict, now: dict, out: Path) -> None:
 
 
 def counted(trial) -> bool:
-    """Whether a trial counts towards ``--trials``: finished, or infeasible (not one cut short by Ctrl-C)."""
+    """Whether a trial counts towards ``--trials``: finished, or infeasible (not one cut short by Ctrl-C: failed
+    without an ``infeasible`` reason)."""
     from optuna.trial import TrialState
     return trial.state == TrialState.COMPLETE or (trial.state == TrialState.FAIL
                                                    and 'infeasible' in trial.user_attrs)
@@ -300,6 +301,7 @@ def tune(settings: TuneSettings, say: Callable[[str], None] = print) -> dict:
         else:
             _refuse_changed(kept, identity, out)
         distributions = {d.name: d.distribution() for d in settings.space}
+        _end_running(study)                 # a trial left running by a process that was killed
         done = sum(1 for t in study.get_trials(deepcopy=False) if counted(t))
         todo = max(0, settings.trials - done)
         where = (f'the cluster of {settings.scheduler}' if settings.scheduler
@@ -309,41 +311,49 @@ def tune(settings: TuneSettings, say: Callable[[str], None] = print) -> dict:
             f'{todo} to run on {where}')
         key = json.dumps(identity, sort_keys=True)
         interrupted = False
+        default: dict = {'value': None, 'infeasible': None}           # not run: interrupted before it ended
+        validation = None
         with open_client(settings.jobs or _cores(), settings.scheduler) as client:
-            default = _cached(out / 'default.json', key, lambda: _objective_of(client, items, out, settings))
-            say(f'default parameters: {_value_text(default, settings.objective)}')
-            for n in range(done + 1, settings.trials + 1):
-                t0 = time.monotonic()
-                trial = study.ask(distributions)
-                params = dict(trial.params)
-                try:
+            try:
+                default = _cached(out / 'default.json', key, lambda: _objective_of(client, items, out, settings))
+                say(f'default parameters: {_value_text(default, settings.objective)}')
+                for n in range(done + 1, settings.trials + 1):
+                    t0 = time.monotonic()
+                    trial = study.ask(distributions)
+                    params = dict(trial.params)
                     rows = run_trial_cases(client, with_params(items, {**(settings.fixed or {}), **params}), out)
-                except KeyboardInterrupt:
-                    trial.set_user_attr('interrupted', True)
-                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
-                    interrupted = True
-                    break
-                value, reason = objective_value(rows, settings.objective)
-                if value is None:
-                    trial.set_user_attr('infeasible', reason)
-                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
-                    what = f'infeasible ({reason})'
-                else:
-                    study.tell(trial, value)
-                    what = f'{settings.objective} S_t {value:.3f} %'
+                    value, reason = objective_value(rows, settings.objective)
+                    if value is None:
+                        trial.set_user_attr('infeasible', reason)
+                        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+                        what = f'infeasible ({reason})'
+                    else:
+                        study.tell(trial, value)
+                        what = f'{settings.objective} S_t {value:.3f} %'
+                    best = best_trial(study)
+                    best_text = f'best {best.value:.3f} % (trial {best.number})' if best else 'no feasible trial yet'
+                    say(f'trial {n}/{settings.trials} (#{trial.number}): {what}  [{_params_text(params)}]  '
+                        f'{best_text}  ({time.monotonic() - t0:.1f} s)')
                 best = best_trial(study)
-                best_text = f'best {best.value:.3f} % (trial {best.number})' if best else 'no feasible trial yet'
-                say(f'trial {n}/{settings.trials} (#{trial.number}): {what}  [{_params_text(params)}]  '
-                    f'{best_text}  ({time.monotonic() - t0:.1f} s)')
-            best = best_trial(study)
-            validation = None
-            if best is not None and not interrupted:
-                validation = _cached(out / 'validation.json', f'{key}|{best.number}',
-                                     lambda: _validate(client, settings, best, out))
+                if best is not None:
+                    validation = _cached(out / 'validation.json', f'{key}|{best.number}',
+                                         lambda: _validate(client, settings, best, out))
+            except KeyboardInterrupt:
+                interrupted = True
+                _end_running(study)         # the trial under way, wherever Ctrl-C came (study.ask included)
         report = write_outputs(study, settings, identity, default, validation, out)
         if interrupted:
             raise KeyboardInterrupt
         return report
+
+
+def _end_running(study) -> None:
+    """Every trial still running ends as interrupted (FAIL without an ``infeasible`` reason: not counted). They
+    are this process's, or those of one that was killed: the study's directory is held by one command at a time
+    (``OutputLock``)."""
+    from optuna.trial import TrialState
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        study.tell(t.number, state=TrialState.FAIL)
 
 
 def _cores() -> int:
@@ -357,8 +367,9 @@ def _objective_of(client, items: list, out: Path, settings: TuneSettings) -> dic
 
 
 def _value_text(entry: dict, objective: str) -> str:
-    return (f'{objective} S_t {entry["value"]:.3f} %' if entry.get('value') is not None
-            else f'infeasible ({entry.get("infeasible")})')
+    if entry.get('value') is not None:
+        return f'{objective} S_t {entry["value"]:.3f} %'
+    return f'infeasible ({entry["infeasible"]})' if entry.get('infeasible') else 'not run (interrupted)'
 
 
 def _validate(client, settings: TuneSettings, best, out: Path) -> dict:
@@ -376,10 +387,11 @@ def write_outputs(study, settings: TuneSettings, identity: dict, default: dict, 
     """``best.yaml``, ``tuning.json``, ``tuning.md``, ``history.png`` and ``params.png``; the report
     (``tuning.json``'s content)."""
     import yaml
+    from optuna.trial import TrialState
     trials = []
     for t in study.get_trials(deepcopy=False):
-        state = ('infeasible' if 'infeasible' in t.user_attrs else 'interrupted' if 'interrupted' in t.user_attrs
-                 else t.state.name.lower())
+        state = ('infeasible' if 'infeasible' in t.user_attrs
+                 else 'interrupted' if t.state == TrialState.FAIL else t.state.name.lower())
         trials.append({'number': t.number, 'state': state, 'value': t.value, 'params': dict(t.params),
                        'reason': t.user_attrs.get('infeasible')})
     best = best_trial(study)
