@@ -232,3 +232,13 @@ def make_controller(context):
         assert simulate(case, compiled=fast).status == 'finished'
         kept[name] = json.loads(out.read_text())
     assert len(kept['python']) == 2999 and kept['compiled'] == kept['python']
+
+
+@pytest.mark.parametrize('fast', [False, True], ids=['python-loop', 'compiled-loop'])
+def test_ctrl_c_in_a_controllers_update_is_the_callers(tmp_path: Path, fast: bool) -> None:
+    """A KeyboardInterrupt raised in the controller's code (Ctrl-C while it runs) is not its failure: it ends the
+    simulation as from anywhere else, in both loops (the compiled one does not take it for an answer to rerun)."""
+    case = Case(window=SHORT, mode='nde',
+                controller=_controller_file(tmp_path, 'ff if step < 3000 else (_ for _ in ()).throw(KeyboardInterrupt)'))
+    with pytest.raises(KeyboardInterrupt):
+        simulate(case, compiled=fast)

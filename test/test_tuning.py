@@ -188,13 +188,15 @@ def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path:
     short not counted; the same command runs the missing ones."""
     import signal
     import subprocess
-
     import threading
     import time
     out = tmp_path / 'tune'
     cmd = [str(ROOT / 'scripts' / 'shake-table'), 'tune', '--controller', TVC, '--space', 'kp=1:6',
            '--groups', 'table2', '--record', str(kobe_ns), '--jobs', '2', '--trials', '50', '--out', str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # started with SIGINT ignored, as a script's background job (or a pytest-xdist worker's child) is: the command
+    # takes it back (a CI run of this test once ran all 50 trials through the signal)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, '')), daemon=True)
     reader.start()
@@ -224,3 +226,24 @@ def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path:
     assert sum(line.startswith('trial ') for line in said) == 1, said
     assert sum(t['state'] == 'complete' for t in report['trials']) == len(finished) + 1
 
+
+
+@pytest.mark.unit
+def test_a_signal_is_held_outside_the_waits_and_raised_at_the_next_safe_point() -> None:
+    """Optuna's SQLite is never interrupted: a signal outside a wait on the cluster is held (a KeyboardInterrupt
+    inside a statement left the database locked for the next), raised at the next check or wait."""
+    import os
+    import signal
+    from shake_table_studies.tuning import StudySignals
+    with StudySignals() as signals:
+        os.kill(os.getpid(), signal.SIGINT)            # outside a wait: held
+        assert signals.pending == 'SIGINT'
+        with pytest.raises(KeyboardInterrupt, match='SIGINT'):
+            signals.check()
+        assert signals.pending is None
+        with pytest.raises(KeyboardInterrupt, match='SIGTERM'):
+            with signals.interruptible():              # inside a wait: at once
+                os.kill(os.getpid(), signal.SIGTERM)
+                for _ in range(1000):                  # the handler runs between bytecodes
+                    pass
+    assert signal.getsignal(signal.SIGINT) is not signals._handle     # restored

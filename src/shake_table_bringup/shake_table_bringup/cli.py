@@ -437,8 +437,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         subcommands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
         subcommands.choices[args.command].error(f'unrecognized arguments: {" ".join(rest)}')
     # SIGTERM like SIGINT: before a run's own handling takes over (and after it), a signal ends the command with
-    # exit status 6 and one line, never a traceback.
+    # exit status 6 and one line, never a traceback. SIGINT too, explicitly: a process started with SIGINT ignored
+    # (a background job of a script, a test runner's worker) has no KeyboardInterrupt from Python otherwise, and
+    # Ctrl-C or kill -INT would do nothing.
     previous = signal.signal(signal.SIGTERM, _terminate)
+    previous_int = signal.signal(signal.SIGINT, _terminate)
     try:
         from shake_table_bringup import commands
         return int(getattr(commands, args.handler)(args))
@@ -457,6 +460,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_SIGNAL
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
 
 
 def _terminate(signum: int, _frame) -> None:

@@ -274,10 +274,12 @@ def cmd_tune(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from nsbc_controller.registry import parse_params
+    from nsbc_controller.registry import is_file, parse_params
     from shake_table_studies.tuning import TuneSettings, parse_space, tune
     check_output_dir(args.out)
-    settings = TuneSettings(controller=args.controller, space=parse_space(args.space), trials=args.trials,
+    # a file by its absolute path: the study's cases (its identity) are the same from another directory
+    controller = str(Path(args.controller).resolve()) if is_file(args.controller) else args.controller
+    settings = TuneSettings(controller=controller, space=parse_space(args.space), trials=args.trials,
                             out=Path(args.out), objective=args.objective, groups=tuple(args.groups),
                             samples=args.samples, seed=args.seed,
                             fixed=parse_params(args.controller_param, args.controller_params),

@@ -138,7 +138,9 @@ static int answer_number(PyObject *v, double *out) {
 }
 
 /* ContractController.update and contract.parse_answer for one step, on the fast path: 1 with the answer in `a`,
- * 0 when it leaves it (an exception, an answer of another form, a value not finite). Needs the GIL. */
+ * 0 when it leaves it (an exception, an answer of another form, a value not finite), -1 with the error set for
+ * what is not the controller's failure but the process's (KeyboardInterrupt, SystemExit: not an Exception, which
+ * ContractController.update does not catch either). Needs the GIL. */
 static int contract_update(Loop *L, long k, double acceleration, double displacement, double command,
                            double disturbance, ControllerAnswer *a) {
     PyObject *step = PyLong_FromLong(k);
@@ -185,13 +187,17 @@ static int contract_update(Loop *L, long k, double acceleration, double displace
     a->nonlinear_signal = sigma;
     ok = 1;
 done:
-    if (!ok) PyErr_Clear();
+    if (!ok && PyErr_Occurred()) {
+        if (PyErr_ExceptionMatches(PyExc_Exception)) PyErr_Clear();
+        else ok = -1;                                  /* Ctrl-C in the controller's code: the caller's */
+    }
     Py_XDECREF(answer); Py_XDECREF(state);
     for (int i = 0; i < 5; i++) Py_XDECREF(args[i]);
     return ok;
 }
 
-/* Steps done: L->steps when the run finished inside the fast path, else the step that would leave it. */
+/* Steps done: L->steps when the run finished inside the fast path, else the step that would leave it; -1 with the
+ * error set when a contract controller's call raised what is not an Exception (KeyboardInterrupt). */
 static long loop_run(Loop *L, double *out) {
     const long n = L->steps;
     double *row[N_ROWS];
@@ -228,7 +234,11 @@ static long loop_run(Loop *L, double *out) {
         if (k + 1 >= n) return n;          /* FINISHED: nothing more is answered */
         ControllerAnswer a;
         if (L->contract_update == NULL) a = controller_update(&L->controller, k, o.acceleration);
-        else if (!contract_update(L, k, o.acceleration, o.displacement, command, disturbance, &a)) return k;
+        else {
+            int ok = contract_update(L, k, o.acceleration, o.displacement, command, disturbance, &a);
+            if (ok < 0) return -1;          /* the error is set */
+            if (!ok) return k;
+        }
         command = a.command;
         row[R_SIGMA][k] = a.nonlinear_signal;
         ff_prev = a.feedforward;
@@ -264,6 +274,7 @@ static PyObject *run(PyObject *self, PyObject *args) {
         done_steps = loop_run(&L, (double *)out.buf);
         Py_END_ALLOW_THREADS
     }
+    if (done_steps < 0) goto done;
     result = Py_BuildValue("(llld)", done_steps, L.plant.integrator.yielded,
                            L.nde ? L.structure.integrator.yielded : 0L, L.update_seconds);
 done:

@@ -230,13 +230,70 @@ def best_trial(study):
     return max(done, key=lambda t: (t.value, -t.number)) if done else None
 
 
-def run_trial_cases(client, items: list, out: Path) -> list[dict]:
-    """Every case of ``items`` on the engine's cluster; their rows (``campaign.describe_result``), in order."""
+class StudySignals:
+    """SIGINT and SIGTERM during a study: a KeyboardInterrupt at once where the command waits on its cluster
+    (:meth:`interruptible`), held elsewhere until the next safe point (:meth:`check`). A KeyboardInterrupt inside
+    one of Optuna's SQLite statements leaves the database locked for the next one ("database is locked" on the
+    tell that marks the cut trial: seen once in twelve SIGINTs before this), so the storage is never interrupted.
+    Installed in the main thread only (elsewhere signals are not this thread's)."""
+
+    def __init__(self) -> None:
+        self.pending: str | None = None
+        self._open = False
+        self._previous: dict = {}
+
+    def __enter__(self) -> StudySignals:
+        import signal
+        import threading
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+    def _handle(self, signum: int, _frame) -> None:
+        import signal
+        name = signal.Signals(signum).name
+        if self._open:
+            raise KeyboardInterrupt(name)
+        self.pending = name
+
+    def check(self) -> None:
+        """A safe point: the signal held since, if any, as a KeyboardInterrupt."""
+        if self.pending is not None:
+            name, self.pending = self.pending, None
+            raise KeyboardInterrupt(name)
+
+    def interruptible(self):
+        """A region in which a signal interrupts at once (the waits on the cluster)."""
+        from contextlib import contextmanager
+
+        @contextmanager
+        def region():
+            self.check()
+            self._open = True
+            try:
+                yield
+            finally:
+                self._open = False
+        return region()
+
+
+def run_trial_cases(client, items: list, out: Path, signals: StudySignals | None = None) -> list[dict]:
+    """Every case of ``items`` on the engine's cluster; their rows (``campaign.describe_result``), in order; a
+    signal interrupts the wait (``signals``)."""
+    from contextlib import nullcontext
+
     from shake_table_studies.campaign import describe_result, run_one
     from shake_table_studies.engine import run_cases
     got: dict[str, dict] = {}
-    run_cases(client, items, out, lambda item, result: got.__setitem__(item.case_id, describe_result(item, result)),
-              run=run_one)
+    with signals.interruptible() if signals is not None else nullcontext():
+        run_cases(client, items, out,
+                  lambda item, result: got.__setitem__(item.case_id, describe_result(item, result)), run=run_one)
     return [got[i.case_id] for i in items]
 
 
@@ -288,7 +345,7 @@ def tune(settings: TuneSettings, say: Callable[[str], None] = print) -> dict:
     items = cases(settings, settings.seed, settings.groups)
     identity = _identity(settings, items)
     optuna.logging.set_verbosity(logging.WARNING)
-    with OutputLock(out, 'tune', STUDY_NAME):
+    with OutputLock(out, 'tune', STUDY_NAME), StudySignals() as signals:
         out.mkdir(parents=True, exist_ok=True)
         storage = f'sqlite:///{(out / "study.db").resolve()}'
         sampler = optuna.samplers.TPESampler(seed=settings.seed)
@@ -310,18 +367,20 @@ def tune(settings: TuneSettings, say: Callable[[str], None] = print) -> dict:
             f'{len(items)} cases ({", ".join(settings.groups)}); {done} trial(s) kept in {out}/study.db, '
             f'{todo} to run on {where}')
         key = json.dumps(identity, sort_keys=True)
-        interrupted = False
+        interrupted: str | None = None
         default: dict = {'value': None, 'infeasible': None}           # not run: interrupted before it ended
         validation = None
         with open_client(settings.jobs or _cores(), settings.scheduler) as client:
             try:
-                default = _cached(out / 'default.json', key, lambda: _objective_of(client, items, out, settings))
+                default = _cached(out / 'default.json', key,
+                                  lambda: _objective_of(client, items, out, settings, signals))
                 say(f'default parameters: {_value_text(default, settings.objective)}')
                 for n in range(done + 1, settings.trials + 1):
                     t0 = time.monotonic()
                     trial = study.ask(distributions)
                     params = dict(trial.params)
-                    rows = run_trial_cases(client, with_params(items, {**(settings.fixed or {}), **params}), out)
+                    rows = run_trial_cases(client, with_params(items, {**(settings.fixed or {}), **params}), out,
+                                           signals)
                     value, reason = objective_value(rows, settings.objective)
                     if value is None:
                         trial.set_user_attr('infeasible', reason)
@@ -334,16 +393,18 @@ def tune(settings: TuneSettings, say: Callable[[str], None] = print) -> dict:
                     best_text = f'best {best.value:.3f} % (trial {best.number})' if best else 'no feasible trial yet'
                     say(f'trial {n}/{settings.trials} (#{trial.number}): {what}  [{_params_text(params)}]  '
                         f'{best_text}  ({time.monotonic() - t0:.1f} s)')
+                    signals.check()
                 best = best_trial(study)
                 if best is not None:
                     validation = _cached(out / 'validation.json', f'{key}|{best.number}',
-                                         lambda: _validate(client, settings, best, out))
-            except KeyboardInterrupt:
-                interrupted = True
-                _end_running(study)         # the trial under way, wherever Ctrl-C came (study.ask included)
+                                         lambda: _validate(client, settings, best, out, signals))
+            except KeyboardInterrupt as err:
+                interrupted = err.args[0] if err.args else 'SIGINT'
+                _end_running(study)         # the trial under way: not counted
         report = write_outputs(study, settings, identity, default, validation, out)
+        interrupted = interrupted or signals.pending
         if interrupted:
-            raise KeyboardInterrupt
+            raise KeyboardInterrupt(interrupted)
         return report
 
 
@@ -361,8 +422,8 @@ def _cores() -> int:
     return os.cpu_count() or 1
 
 
-def _objective_of(client, items: list, out: Path, settings: TuneSettings) -> dict:
-    value, reason = objective_value(run_trial_cases(client, items, out), settings.objective)
+def _objective_of(client, items: list, out: Path, settings: TuneSettings, signals: StudySignals) -> dict:
+    value, reason = objective_value(run_trial_cases(client, items, out, signals), settings.objective)
     return {'value': value, 'infeasible': reason}
 
 
@@ -372,14 +433,14 @@ def _value_text(entry: dict, objective: str) -> str:
     return f'infeasible ({entry["infeasible"]})' if entry.get('infeasible') else 'not run (interrupted)'
 
 
-def _validate(client, settings: TuneSettings, best, out: Path) -> dict:
+def _validate(client, settings: TuneSettings, best, out: Path, signals: StudySignals) -> dict:
     """The default and the best parameters on robustness draws of another seed (``--seed`` + 1)."""
     seed = settings.seed + 1
     items = cases(settings, seed, ('robustness',))
     tuned = {**(settings.fixed or {}), **best.params}
     return {'seed': seed, 'samples': settings.samples,
-            'default': _validation_entry(run_trial_cases(client, items, out)),
-            'tuned': _validation_entry(run_trial_cases(client, with_params(items, tuned), out))}
+            'default': _validation_entry(run_trial_cases(client, items, out, signals)),
+            'tuned': _validation_entry(run_trial_cases(client, with_params(items, tuned), out, signals))}
 
 
 def write_outputs(study, settings: TuneSettings, identity: dict, default: dict, validation: dict | None,
