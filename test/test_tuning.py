@@ -205,6 +205,8 @@ def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path:
             and proc.poll() is None:
         time.sleep(0.05)
     assert sum(line.startswith('trial ') for line in lines) >= 2, (lines, proc.poll())
+    # the lines come as the trials end (flushed: a CI run once read them only at the end, after all 50)
+    assert proc.poll() is None, 'the study ended before the signal: its progress lines were not flushed'
     proc.send_signal(signal.SIGINT)
     try:
         err = proc.communicate(timeout=60)[1]

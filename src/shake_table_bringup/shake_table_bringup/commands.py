@@ -287,7 +287,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
                             record=args.record, jobs=args.jobs, scheduler=args.scheduler)
     t0 = time.monotonic()
     try:
-        report = tune(settings)
+        # a line per trial as it ends, also into a pipe or a file (block-buffered otherwise: all at the end)
+        report = tune(settings, lambda line: print(line, flush=True))
     except KeyboardInterrupt:
         print(f'interrupted: the finished trials are kept in {args.out}/study.db and its outputs written; the same '
               'command resumes', file=sys.stderr)
