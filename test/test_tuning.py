@@ -193,8 +193,7 @@ def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path:
     out = tmp_path / 'tune'
     cmd = [str(ROOT / 'scripts' / 'shake-table'), 'tune', '--controller', TVC, '--space', 'kp=1:6',
            '--groups', 'table2', '--record', str(kobe_ns), '--jobs', '2', '--trials', '50', '--out', str(out)]
-    # started with SIGINT ignored, as a script's background job (or a pytest-xdist worker's child) is: the command
-    # takes it back (a CI run of this test once ran all 50 trials through the signal)
+    # started with SIGINT ignored, as a script's background job is: the command takes it back
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     lines: list[str] = []

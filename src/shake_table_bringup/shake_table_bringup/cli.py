@@ -438,8 +438,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         subcommands.choices[args.command].error(f'unrecognized arguments: {" ".join(rest)}')
     # SIGTERM like SIGINT: before a run's own handling takes over (and after it), a signal ends the command with
     # exit status 6 and one line, never a traceback. SIGINT too, explicitly: a process started with SIGINT ignored
-    # (a background job of a script, a test runner's worker) has no KeyboardInterrupt from Python otherwise, and
-    # Ctrl-C or kill -INT would do nothing.
+    # (a background job of a script) has no KeyboardInterrupt from Python otherwise, and kill -INT would do
+    # nothing.
     previous = signal.signal(signal.SIGTERM, _terminate)
     previous_int = signal.signal(signal.SIGINT, _terminate)
     try:
