@@ -41,14 +41,12 @@ from collections import deque
 
 from nsbc_controller.controller import CommandParts
 from nsbc_controller.errors import ControllerLoadError, ControllerRuntimeError
+from shake_table_graph.intra import SWITCH_S
 
 #: How long the thread may take to make the controller [s] (imports, a feed-forward of a long record).
 READY_S = 60.0
 #: How long the thread has to end (its controller's ``close()``) at :meth:`ControllerThread.close` [s].
 STOP_S = 0.5
-#: Python's thread switch interval while the controller is behind [s]: how long a controller spinning in Python
-#: can keep the plant's thread waiting for the interpreter.
-SWITCH_S = 1e-4
 #: A state unanswered this long puts the controller behind [s] (two periods at 1 kHz).
 BEHIND_S = 2e-3
 
@@ -84,6 +82,11 @@ class ControllerThread:
         highpass_hz).
     ready_timeout : float
         How long to wait for the thread to make the controller [s].
+    controller : ContractController, optional
+        A controller made already, which answered the states before ``next_step`` in the plant's thread (one that
+        took longer than its period there, ``nsbc_controller.node``): the thread answers with it from there on.
+    next_step, last_acc : int, float
+        With ``controller``: the step it answers next and the acceleration it was last given.
 
     Raises
     ------
@@ -91,7 +94,8 @@ class ControllerThread:
         The controller could not be made (the registry's message), or was not within ``ready_timeout``.
     """
 
-    def __init__(self, spec: str, context_args: tuple, ready_timeout: float = READY_S) -> None:
+    def __init__(self, spec: str, context_args: tuple, ready_timeout: float = READY_S, controller=None,
+                 next_step: int = 0, last_acc: float = 0.0) -> None:
         self.name = spec
         self.diagnostic_names: tuple[str, ...] | None = None
         self.failure: tuple[int, str] | None = None     # (step, reason) once the controller failed
@@ -111,7 +115,8 @@ class ControllerThread:
         self._made = threading.Event()
         self._load_error: str | None = None
         self._cpu, self._affinity = _pin_here()
-        self._thread = threading.Thread(target=self._serve, args=(spec, context_args), daemon=True,
+        self._next_step, self._last_acc = next_step, last_acc
+        self._thread = threading.Thread(target=self._serve, args=(spec, context_args, controller), daemon=True,
                                         name=f'controller {spec}')
         self._thread.start()
         if not self._made.wait(ready_timeout):
@@ -210,8 +215,8 @@ class ControllerThread:
         except (BlockingIOError, OSError):
             pass                          # the loop is behind in draining (it reads the deque), or closed
 
-    def _serve(self, spec: str, context_args: tuple) -> None:
-        """Make the controller, then answer every state in order until told to stop."""
+    def _serve(self, spec: str, context_args: tuple, controller=None) -> None:
+        """Make the controller (unless given one), then answer every state in order until told to stop."""
         from nsbc_controller import registry
         from nsbc_controller.contract import make_context
         if self._cpu is not None:
@@ -220,7 +225,8 @@ class ControllerThread:
             except OSError:
                 pass
         try:
-            controller = registry.make(spec, make_context(*context_args))
+            if controller is None:
+                controller = registry.make(spec, make_context(*context_args))
         except Exception as err:                         # the registry's message names the controller
             self._load_error = (str(err) if isinstance(err, ControllerLoadError)
                                 else f'controller {spec}: {type(err).__name__}: {err}')
@@ -229,7 +235,6 @@ class ControllerThread:
         self.steps = controller.steps
         self._made.set()
         states = self._states
-        self._next_step, self._last_acc = 0, 0.0
         while True:
             item = states.get()
             if item is None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import sys
+from time import perf_counter
 
 import numpy as np
 from rclpy.node import Node
@@ -26,7 +27,8 @@ from nsbc_controller.errors import ControllerRuntimeError
 from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalModel
 from nsbc_controller.settings import ControllerSettings
 from shake_table_graph.answering import answer_table_states
-from shake_table_graph.intra import StepPublisher, add_answer_source, delivered_in_process
+from shake_table_graph.intra import (TICK, HeldCallReturned, StepPublisher, add_answer_source, add_inline_call,
+                                     delivered_in_process)
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
@@ -35,8 +37,12 @@ from shake_table_graph.wire import CONTROLLER_COMMAND
 from shake_table_msgs.msg import ControllerCommand, ControllerSignals, NodeFault
 
 
-#: Where a controller of the contract composed with the plant answers from (``controller_isolation``).
-ISOLATIONS = {'thread': ControllerThread, 'process': ControllerProcess}
+#: Where a controller of the contract composed with the plant answers from (``controller_isolation``): in the
+#: plant's thread, guarded (``inline``, the default), or from a thread or a process of its own.
+ISOLATIONS = {'inline': None, 'thread': ControllerThread, 'process': ControllerProcess}
+#: In the plant's thread: the updates in a row that return past their period before the controller moves to a thread
+#: of its own (one is a pause of the machine as often as the controller's own).
+MOVE_AFTER_LATE = 2
 
 
 class NSBCControllerNode(Node):
@@ -68,12 +74,16 @@ class NSBCControllerNode(Node):
                        choices=CONTEXT_MODES)
         params = declare(self, 'controller_params', '{}', 'the params of a controller of the contract, a JSON '
                          'object (--controller-param NAME=VALUE)')
-        isolation = declare(self, 'controller_isolation', 'thread', 'a controller of the contract composed with '
-                            'the plant answers from a thread of its own (thread) or a process of its own (process: '
-                            'also for a controller that blocks in C code holding the interpreter)',
-                            choices=tuple(ISOLATIONS))
+        isolation = declare(self, 'controller_isolation', 'inline', 'a controller of the contract composed with '
+                            'the plant answers in the plant\'s thread as the built-in does (inline: an update held '
+                            'past the watchdog\'s time moves the clock to another thread, one past its period moves '
+                            'the controller to a thread of its own), from a thread of its own (thread) or a process '
+                            'of its own (process: also for a controller that blocks in C code holding the '
+                            'interpreter)', choices=tuple(ISOLATIONS))
         #: a controller of the user's composed with the plant answers from a thread or a process of its own
         self.process: ControllerThread | ControllerProcess | None = None
+        #: ... or in the plant's thread, its calls watched by the plant's guard (table_plant.held_call)
+        self._call = None
         if playback:
             self.controller = PlaybackController(np.load(playback))
             name = f'playback {playback}'
@@ -85,12 +95,21 @@ class NSBCControllerNode(Node):
                 context_args = (reference.acceleration, dt, ControllerModel(
                     tuple(float(v) for v in lin.num_s), tuple(float(v) for v in lin.den_s), settings.model_delay),
                     mode, json.loads(params), settings.highpass_hz)
-                if delivered_in_process(STATE_TOPIC, self.get_name()):
-                    # The state arrives in the plant's thread: the user's code must not run there (a slow or
-                    # stuck controller would stop the tick and the ramp). nsbc_controller.controller_thread.
+                composed = delivered_in_process(STATE_TOPIC, self.get_name())
+                if composed and ISOLATIONS[isolation] is not None:
+                    # The state arrives in the plant's thread; the user's code answers from elsewhere
+                    # (nsbc_controller.controller_thread, controller_process).
                     self.controller = self.process = ISOLATIONS[isolation](kind, context_args)
                 else:
                     self.controller = registry.make(kind, make_context(*context_args))
+                    if composed:
+                        # In the plant's thread, as the built-in: the plant's guard watches each call (a call held
+                        # past the watchdog's time moves the clock to another thread), and a call past its period
+                        # moves the controller to a thread of its own (_answer_inline).
+                        self._call = add_inline_call(registry.answering_name(kind))
+                        self._late_in_a_row = 0
+                        self._dt = dt
+                        self._spec, self._context_args = kind, context_args
             name = reference.name
         ff = np.asarray(getattr(self.controller, 'feedforward', ()))
         peak = float(np.max(np.abs(ff))) if ff.size else 0.0
@@ -113,9 +132,10 @@ class NSBCControllerNode(Node):
         if self.process is not None:
             add_answer_source(self)
             self.create_timer(0.01, self.take)    # after the run too, when the plant's loop no longer takes them
-        self.run = answer_table_states(self, self.pub, self._on_state if self.process is None else self._hand_over,
-                                       2, 'table_plant, recorder',
-                                       answered=(lambda: self._answered) if self.process is not None else None,
+        on_state = (self._hand_over if self.process is not None else
+                    self._answer_inline if self._call is not None else self._on_state)
+        self.run = answer_table_states(self, self.pub, on_state, 2, 'table_plant, recorder',
+                                       answered=(lambda: self._answered) if on_state != self._on_state else None,
                                        on_warmup=self._on_warmup)
         what = registry.display_name(kind) if registry.is_builtin(kind) else f'controller {kind}'
         self.get_logger().info(f'nsbc_controller ready: {what}, {name}, {self.controller.steps} steps prepared'
@@ -126,18 +146,72 @@ class NSBCControllerNode(Node):
         k = msg.step
         if k < self._next or self._failed:
             return                                    # a duplicate (answered already), or the controller failed
-        ctrl = self.controller
         try:
-            while self._next < k:                     # missing states: keep the filters in step
-                ctrl.update(self._next, self._last_acc)
-                self._next += 1
-            parts = ctrl.update(k, msg.acceleration, msg.displacement, msg.command, msg.disturbance)
+            parts = self._update(k, msg)
         except ControllerRuntimeError as err:
             self._fault(k, str(err))
             return
+        self._publish(k, parts)
+
+    def _update(self, k: int, msg):
+        """The controller's answer to state ``k`` (ControllerRuntimeError as the controller raised it)."""
+        ctrl = self.controller
+        while self._next < k:                         # missing states: keep the filters in step
+            ctrl.update(self._next, self._last_acc)
+            self._next += 1
+        parts = ctrl.update(k, msg.acceleration, msg.displacement, msg.command, msg.disturbance)
         self._next = k + 1
         self._last_acc = msg.acceleration
+        return parts
+
+    # -- a controller of the contract in the plant's thread (the default composed with it) ------------------
+    def _answer_inline(self, msg) -> None:
+        """Answer one table state in the plant's thread, the call watched by the plant's guard
+        (``shake_table_graph.intra.InlineCall``): :data:`MOVE_AFTER_LATE` calls in a row that return after their
+        period and took half of it or more (each answer published, as a built-in's late one would be) move the
+        controller to a thread of its own for the rest of the run
+        (:class:`~nsbc_controller.controller_thread.ControllerThread`, with this controller), where the
+        watchdog judges its answers while the plant ticks on; a call the guard found held never answers again."""
+        if self.process is not None:
+            self._hand_over(msg)
+            return
+        k = msg.step
+        call = self._call
+        if k < self._next or self._failed or call.held:
+            return                                    # (held: the plant's clock goes on without the controller)
+        call.since = started = perf_counter()
+        parts = error = None
+        try:
+            parts = self._update(k, msg)
+        except ControllerRuntimeError as err:
+            error = err
+        finally:
+            call.since = 0.0
+        if call.held:         # the plant's clock went on on the guard's thread: leave the tick (table_plant.node)
+            raise HeldCallReturned(f'{call.name}: its update of step {k} returned after the clock had moved on')
+        if error is not None:
+            self._fault(k, str(error))
+            return
         self._publish(k, parts)
+        now = perf_counter()
+        if now <= TICK.answer_by or now - started <= 0.5 * self._dt:
+            self._late_in_a_row = 0           # in time, or late by the plant's own work: not the controller's
+            return
+        # Past its period, and the update took half of it or more; twice in a row is the controller's (a pause of
+        # the machine makes one late answer: the plant's next tick, taken at once, gives a full period again).
+        self._late_in_a_row += 1
+        if self._late_in_a_row >= MOVE_AFTER_LATE:
+            self._move_to_thread(k, now - started)
+
+    def _move_to_thread(self, k: int, took_s: float) -> None:
+        """From the next state on, the controller answers from a thread of its own (its update of step ``k``, the
+        last of those past their period, took ``took_s``)."""
+        self.process = ControllerThread(self._spec, self._context_args, controller=self.controller,
+                                        next_step=self._next, last_acc=self._last_acc)
+        add_answer_source(self)
+        self.create_timer(0.01, self.take)        # the last answers come after the plant's loop stopped taking them
+        self.get_logger().warning(f'{self._call.name}: its update of step {k} took {took_s * 1e3:.2f} ms, past its '
+                                  f'period: it answers from a thread of its own from step {k + 1} on')
 
     def _on_warmup(self, msg, tag: int) -> None:
         """Answer a warm-up state with the plant's neutral command (the state's), the controller not stepped; a
@@ -207,7 +281,10 @@ class NSBCControllerNode(Node):
         self.fault_pub.publish(NodeFault(run=self.run.tag, node=self._label, step=step, reason=reason))
 
     def destroy_node(self) -> None:
-        close = getattr(self.controller, 'close', None)     # a controller's process: stopped, or killed
+        # a controller's thread or process: stopped (or left, or killed); a controller held in the plant's former
+        # thread is not called again
+        owner = self.process if self.process is not None else self.controller
+        close = getattr(owner, 'close', None) if self._call is None or not self._call.held else None
         if close is not None:
             close()
         super().destroy_node()

@@ -37,6 +37,7 @@ _loop_only = False                                # ... and no other node
 _callbacks: dict[str, list[Callable[[bytes], None]]] = {}
 _publishers: dict[str, int] = {}
 _sources: list[AnswerSource] = []
+_inline_calls: list[InlineCall] = []
 
 
 class AnswerSource(Protocol):
@@ -54,6 +55,51 @@ class AnswerSource(Protocol):
 
     def take(self, readable: bool = False) -> None:
         """Publish the answers that have arrived (cheap when none has); ``readable``: ``select`` said so."""
+
+
+class InlineCall:
+    """Where a node of this process runs code of the user's inside the plant's thread (a controller of the contract
+    answering in the state's publish, ``nsbc_controller.node``): the node sets :attr:`since` when it calls that
+    code and clears it when the call returns, the plant's guard (``table_plant.held_call``) watches it, and a call
+    held past the guard's limit is marked :attr:`held`: the plant's clock has gone on on another thread, and the
+    node raises :class:`HeldCallReturned` when (if) the call returns."""
+
+    __slots__ = ('name', 'since', 'held')
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        #: ``time.perf_counter()`` when the current call began; 0.0 between calls
+        self.since = 0.0
+        #: set by the guard once the call was held past its limit (never cleared: the run goes on without it)
+        self.held = False
+
+
+class HeldCallReturned(BaseException):
+    """Raised in the plant's former thread when a call the guard found held (:class:`InlineCall`) returns: it
+    unwinds that thread out of the tick it was in, past the user's code and every ``except Exception``, to the
+    plant's :meth:`drive`, which leaves the rest of the run to the thread that took the clock over."""
+
+
+#: Python's thread switch interval while the user's code in this process may keep the plant's clock from the
+#: interpreter (a controller behind on its thread, a call held in the plant's former thread) [s]: a controller
+#: spinning in Python hands the interpreter back within this time (the default 5 ms would let it hold the tick
+#: for 5 ms at a time).
+SWITCH_S = 1e-4
+
+
+class _Tick:
+    """The plant's latest tick, for the nodes answering inside it."""
+
+    __slots__ = ('answer_by',)
+
+    def __init__(self) -> None:
+        #: ``time.perf_counter()`` by which the answers to the latest state are due (its tick + one period; infinite
+        #: where the clock waits for them: lockstep)
+        self.answer_by = float('inf')
+
+
+#: The plant's latest tick (set by ``table_plant.node`` before it publishes each state).
+TICK = _Tick()
 
 
 @contextmanager
@@ -77,6 +123,8 @@ def composed(names: Iterable[str]) -> Iterator[None]:
         _callbacks.clear()
         _publishers.clear()
         _sources.clear()
+        _inline_calls.clear()
+        TICK.answer_by = float('inf')
 
 
 def _local(topic: str, node_name: str) -> bool:
@@ -150,6 +198,19 @@ def add_answer_source(source: AnswerSource) -> None:
 def answer_sources() -> list[AnswerSource]:
     """The answer sources of this process (the list itself: the plant reads it once)."""
     return _sources
+
+
+def add_inline_call(name: str) -> InlineCall:
+    """Register a call of the user's code made in the plant's thread, named ``name`` in the messages; the plant's
+    guard watches it (:class:`InlineCall`)."""
+    call = InlineCall(name)
+    _inline_calls.append(call)
+    return call
+
+
+def inline_calls() -> list[InlineCall]:
+    """The calls of the user's code made in the plant's thread of this process (the list itself)."""
+    return _inline_calls
 
 
 def loop_only() -> bool:

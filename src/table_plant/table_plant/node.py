@@ -20,8 +20,10 @@ during the run), 7 the table target broke the protocol or reported a fault.
 
 from __future__ import annotations
 
+import os
 import select
 import sys
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -31,8 +33,8 @@ from numerical_structure.model_file import read_structure_model
 from numerical_structure.sdof import SDOFStructure, StructureParameters
 from numerical_structure.node import (declare_storey_every, declare_structure, declare_structure_model,
                                       fill_storeys)
-from shake_table_graph.intra import (StepPublisher, answer_sources, in_process, local_subscriptions, loop_only,
-                                    subscribe_step)
+from shake_table_graph.intra import (SWITCH_S, TICK, HeldCallReturned, StepPublisher, answer_sources, in_process,
+                                     inline_calls, local_subscriptions, loop_only, subscribe_step)
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked, run_node, spin_for
@@ -43,6 +45,7 @@ from shake_table_graph.wire import CONTROLLER_COMMAND, STRUCTURE_DISTURBANCE, TA
 from shake_table_msgs.msg import (ControllerCommand, ControllerSignals, ExperimentStatus, NodeFault, RunProgress,
                                   StoreyResponse, StructureDisturbance, TableState)
 from table_plant.backends import BACKENDS, SimulatedTable, UDPTable
+from table_plant.held_call import HeldCallGuard
 from table_plant.loop import (EXIT_PEERS, EXIT_SIGNAL, EXIT_WATCHDOG, ExperimentLoop, LoopSettings, RunState,
                               StepRecord)
 from table_plant.models import TableParameters, TablePlant
@@ -87,6 +90,12 @@ SERVICE_EVENTS = 16
 #: With answers from outside the plant's thread (``shake_table_graph.intra.AnswerSource``) and an executor that
 #: has per-step work (``--launch composed``), how often the loop looks at the sources while it waits [s].
 SOURCE_POLL_S = 0.0002
+#: Once a held call of the user's code moved the clock to the guard's thread (``table_plant.held_call``): the
+#: longest the plant's former thread, come back, waits for that thread to end the run [s] (the watchdog's trip and
+#: the ramp to neutral take well under it), and how long the guard's thread, the run over, waits for the former
+#: thread to come back before it ends the process without it [s].
+HELD_RUN_S = 120.0
+HELD_BACK_S = 0.5
 
 
 class TablePlantNode(Node):
@@ -500,7 +509,68 @@ class TablePlantNode(Node):
         the loop keeps its own absolute deadlines. Before a wall-clock tick
         finds an answer late, the answers already queued (a descheduled process, or the other nodes of a
         composed process) are taken.
+
+        Where nodes of this process answer with the user's code inside the tick (``shake_table_graph.intra
+        .InlineCall``), a :class:`~table_plant.held_call.HeldCallGuard` watches them: a call held past the
+        watchdog's time (lockstep: ``answer_timeout``) moves the clock to the guard's thread
+        (:meth:`_take_the_clock`), and this thread, should the call return, leaves the rest of the run to it.
         """
+        calls = inline_calls()
+        if not calls:
+            self._drive(executor, stop, context)
+            return
+        limit = (self.loop.settings.safety.watchdog_steps * self.dt if self.clock_mode == 'wall'
+                 else self.loop.settings.answer_timeout)
+        self._drive_args = (executor, stop, context)
+        self._clock_moved = threading.Event()     # the guard's thread has the clock and has ended the run
+        self._held_back = threading.Event()       # the held call returned and this thread left the clock
+        guard = HeldCallGuard(calls, limit, self._take_the_clock)
+        try:
+            self._drive(executor, stop, context)
+        except HeldCallReturned:
+            self._held_back.set()
+            # the guard's thread runs the rest of the run (the watchdog trips, the ramp is bounded); then this
+            # thread ends the process as usual
+            if not self._clock_moved.wait(HELD_RUN_S):
+                self.get_logger().error(f'the clock moved to another thread has not ended the run within '
+                                        f'{HELD_RUN_S:g} s')
+        finally:
+            guard.close()
+
+    def _take_the_clock(self, call, held_s: float) -> None:
+        """On the guard's thread: a call of the user's code has held the plant's thread for ``held_s``. This thread
+        runs the clock from here (the held controller's answers are missing: the watchdog trips and the table
+        ramps to neutral); if the held thread has not come back once the run is over, the process ends here."""
+        sys.setswitchinterval(SWITCH_S)          # a controller spinning in Python hands the interpreter over
+        self.get_logger().error(f'{call.name}: its update has not returned for {held_s * 1e3:.0f} ms (step '
+                                f'{self.loop.k - 1}): the clock goes on without it')
+        executor, stop, context = self._drive_args
+        try:
+            self._drive(executor, stop, context)
+        finally:
+            self._clock_moved.set()
+        if self._held_back.wait(HELD_BACK_S):
+            return                              # the plant's thread ends the process
+        # Still held (an endless loop, a blocking call): the run is over, its end published and acknowledged;
+        # the process cannot end through its main thread, so it ends here, after its nodes are closed.
+        from shake_table_graph.runtime import close_nodes
+        import faulthandler
+        code = self.exit_code or EXIT_WATCHDOG
+        self.get_logger().error(f'{call.name}: still held in its update after the run; the process ends without it '
+                                f'(exit {code})')
+        faulthandler.dump_traceback_later(HELD_BACK_S * 10, exit=True)
+        try:
+            close_nodes(list(executor.get_nodes()), executor, stop)
+            if context is not None:
+                context.try_shutdown()
+        except Exception as err:  # noqa: BLE001 - ending anyway
+            print(f'table_plant: teardown after a held call: {type(err).__name__}: {err}', file=sys.stderr)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+
+    def _drive(self, executor, stop, context=None) -> None:
+        """The clock loop of :meth:`drive` (on the guard's thread once a call held the plant's)."""
         import rclpy
         loop = self.loop
         clock = time.perf_counter
@@ -514,6 +584,8 @@ class TablePlantNode(Node):
         # Answers made outside this thread (a controller of the user's in a process of its own): taken before
         # each look at the clock, and waited for with select where the loop would sleep.
         sources = answer_sources()
+        tick = TICK
+        answer_period = self.dt if wall else float('inf')
         iterations = 0
         serviced = clock()
         while not self.done:
@@ -536,6 +608,7 @@ class TablePlantNode(Node):
                                 source.take()
                             drain += 1
                     now = clock()
+                    tick.answer_by = now + answer_period     # (intra.TICK: for the nodes answering inside it)
                     record = loop.tick(now)
                     if record is not None:
                         self._publish_state(record)
