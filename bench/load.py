@@ -81,6 +81,10 @@ def one_run(busy: int, out: Path, duration: float, bound: float, controller: str
                p99_ms=timing.get('period_p99_ms', s.get('period_p99_ms')),
                max_ms=timing.get('period_max_ms', s.get('period_max_ms')),
                cpu_s=s.get('cpu_s'), reason=s.get('reason', ''), steps=s.get('steps'))
+    # a controller of the user's that left the plant's thread says so in the summary (nsbc_controller.node)
+    moved = [w for w in s.get('warnings', []) if 'thread of its own' in w or 'has not returned' in w]
+    if moved:
+        row['reason'] = '; '.join([row['reason']] + moved)
     return row
 
 

@@ -55,7 +55,8 @@ def measure(launch: str, duration: float, out: Path, controller: str = 'nsbc') -
     s = run_graph(case, out, clock='wall', launch=launch, duration=duration).summary
     return ({k: s.get(k) for k, _, _ in COLUMNS} | {'speed_ns': speed_ns, 'cpu_s': s.get('cpu_s'),
                                                     'S_t': s.get('S_t'), 'steps': s.get('steps'),
-                                                    'late_steps': s.get('late_steps'), 'status': s.get('status')})
+                                                    'late_steps': s.get('late_steps'), 'status': s.get('status'),
+                                                    'warnings': s.get('warnings', [])})
 
 
 BASELINE_ROWS = [('loop CPU us/step', lambda r: 1e6 * r['cpu_s']['loop'] / r['steps'], '.0f'),
@@ -84,7 +85,9 @@ def compare(revs: list[str], rounds: int, duration: float, json_path: str | None
                 runs[side.name].append(r)
                 print(f'round {i + 1}/{rounds} {side.name}: {r["status"]}, loop CPU '
                       f'{1e6 * r["cpu_s"]["loop"] / r["steps"]:.0f} us/step, late {r["late_steps"]}, '
-                      f'lost {r["lost_messages"]}, p99 {r["period_p99_ms"]:.3f} ms', file=sys.stderr, flush=True)
+                      f'lost {r["lost_messages"]}, p99 {r["period_p99_ms"]:.3f} ms'
+                      + ''.join(f'; {w}' for w in r['warnings'] if 'thread of its own' in w or 'not returned' in w),
+                      file=sys.stderr, flush=True)
     print(f'machine: {os.cpu_count()} cores, {platform.machine()}, Python {platform.python_version()}; default '
           f'launch (grouped), default case (built-in motion, NDE, NSBC, wall clock), {duration:g} s, medians of '
           f'{rounds} runs each, measured in turn')
@@ -112,7 +115,9 @@ def compare_controllers(controllers: list[str], rounds: int, duration: float, js
                 runs[controller].append(r)
                 print(f'round {i + 1}/{rounds} {Path(controller).name}: {r["status"]}, loop CPU '
                       f'{1e6 * r["cpu_s"]["loop"] / r["steps"]:.0f} us/step, late {r["late_steps"]}, '
-                      f'lost {r["lost_messages"]}, p99 {r["period_p99_ms"]:.3f} ms', file=sys.stderr, flush=True)
+                      f'lost {r["lost_messages"]}, p99 {r["period_p99_ms"]:.3f} ms'
+                      + ''.join(f'; {w}' for w in r['warnings'] if 'thread of its own' in w or 'not returned' in w),
+                      file=sys.stderr, flush=True)
     print(f'machine: {os.cpu_count()} cores, {platform.machine()}, Python {platform.python_version()}; default '
           f'launch (grouped), default case (built-in motion, NDE, wall clock), {duration:g} s, medians of {rounds} '
           f'runs each, measured in turn')

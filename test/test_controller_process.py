@@ -97,6 +97,35 @@ def test_the_answers_from_the_process_equal_those_made_in_this_one(isolation) ->
         process.close()
 
 
+def test_a_thread_adopting_a_controller_mid_run_answers_as_the_caller_would_have_on() -> None:
+    """The controller node moves a controller too slow for the plant's thread to a thread of its own mid-run
+    (nsbc_controller.node): the thread answers from the next step with that controller, as it stands, and keeps
+    its filters in step over a lost state - bit-equal to the controller stepped on in this thread."""
+    spec = str(EXAMPLES / 'nsbc_plugin.py')
+    args = _context_args()
+    moved, local = registry.make(spec, make_context(*args)), registry.make(spec, make_context(*args))
+    rng = np.random.default_rng(11)
+    states = [(k, float(rng.normal()), float(rng.normal()) * 1e-3, 0.0, 0.0) for k in range(800)]
+    for k, acc, disp, cmd, dist in states[:300]:                   # answered in the caller's thread
+        assert moved.update(k, acc, disp, cmd, dist) == local.update(k, acc, disp, cmd, dist)
+    thread = ControllerThread(spec, args, controller=moved, next_step=300, last_acc=states[299][1])
+    try:
+        got = []
+        for k, acc, disp, cmd, dist in states[300:]:
+            if k == 301:                   # a state lost on the way
+                continue
+            thread.send(k, acc, disp, cmd, dist)
+            got.extend(_answers(thread))
+        assert [k for k, *_ in got] == [k for k, *_ in states[300:] if k != 301]
+        for (answered, parts, _), (k, acc, disp, cmd, dist) in zip(got, [s for s in states[300:] if s[0] != 301]):
+            if k == 302:
+                local.update(301, states[300][1])
+            assert parts == local.update(k, acc, disp, cmd, dist), k
+        assert thread.failure is None
+    finally:
+        thread.close()
+
+
 @ISOLATIONS
 def test_the_warmups_states_are_answered_with_their_command_and_the_controller_not_stepped(isolation) -> None:
     """A warm-up state (step -1 - its index) is answered at once with the state's own command; the run that

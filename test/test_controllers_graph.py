@@ -4,6 +4,7 @@ gives the offline simulation, and one that fails mid-run is the interlock's, wit
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -278,6 +279,42 @@ def make_controller(context):
     assert run.topics['/table/state'].steps.size > 0
 
 
+@pytest.mark.wallclock
+def test_a_plugin_slow_twice_moves_to_a_thread_and_the_run_finishes(tmp_path: Path) -> None:
+    """In the plant's thread (the default), two updates in a row past their period move the controller to a thread
+    of its own, the same controller answering on: the run finishes with every answer in the bag."""
+    from fault_nodes import ended_by_a_stall
+    path = tmp_path / 'slow_twice.py'
+    path.write_text('''
+import time
+def make_controller(context):
+    class SlowTwice:
+        def __init__(self):
+            self.steps = []
+        def update(self, step, state):
+            if step in (500, 501):
+                time.sleep(0.002)
+            self.steps.append(step)
+            if self.steps != list(range(len(self.steps))):
+                raise RuntimeError(f'stepped out of order: {self.steps[-3:]}')
+            return 0.0
+    return SlowTwice()
+''')
+    outcome = run_graph(Case(mode='nde', window=(0.0, 2.0), amplitude=0.5, controller=str(path)), tmp_path / 'run',
+                        clock='wall', launch='grouped')
+    s, bag = outcome.summary, outcome.out_dir / 'bag'
+    if ended_by_a_stall(s, bag):
+        return                          # a stall of the machine tripped the watchdog: its handling is checked
+    assert s['status'] == 'finished' and s['exit_code'] == 0 and s['lost_messages'] == 0, s
+    log = (outcome.out_dir / 'logs' / 'loop.log').read_text()
+    moved = re.search(r'controller slow_twice.py: its update of step (\d+) took [\d.]+ ms, past its period: it '
+                      r'answers from a thread of its own from step (\d+) on', log)
+    assert moved and int(moved[1]) <= 501 and int(moved[2]) == int(moved[1]) + 1, log
+    assert moved[0] in s['warnings'], s['warnings']                # and the summary says it
+    commands = read_run(bag).topics['/controller/command'].steps
+    np.testing.assert_array_equal(commands, np.arange(s['steps']))
+
+
 #: Ways a controller of the user's hangs at step HANG_STEP (the body of its update there).
 HANGS = {'endless-loop': 'while True:\n                    pass',
          'sleep-10-s': 'time.sleep(10.0)',
@@ -292,10 +329,10 @@ HANG_STEP = 1000
     ('sleep-10-s', 'grouped', 'udp')])
 def test_a_plugin_that_hangs_cannot_stop_the_tick_or_the_ramp(tmp_path: Path, hang: str, launch: str,
                                                               backend: str) -> None:
-    """A controller that never returns from its update (in the loop's launch it answers from a process of its own,
-    nsbc_controller.controller_process): the plant ticks on, stands in for its answers until the watchdog trips,
-    ramps the table to neutral and keeps the bag; the run exits 5 and the hung process is stopped - on the
-    simulated table and through the UDP path."""
+    """A controller that never returns from its update (in the loop's launch it answers in the plant's thread: the
+    plant's guard moves the clock to another thread; one process per node: the controller node's process is held):
+    the plant ticks on, stands in for its answers until the watchdog trips, ramps the table to neutral and keeps the
+    bag; the run exits 5 - on the simulated table and through the UDP path."""
     from fault_nodes import RAMP_STEPS, assert_ramped_bag, ended_by_a_stall
     path = tmp_path / 'hangs.py'
     path.write_text(f'''
@@ -333,6 +370,15 @@ def make_controller(context):
     run = read_run(bag)
     assert np.count_nonzero(run.topics['/table/state'].fields['interlocked']) == RAMP_STEPS
     assert run.topics['/controller/command'].steps.size >= HANG_STEP      # every answer before it hung
+    if launch == 'grouped':
+        # the guard took the clock over - or, where the machine made two updates in a row late before, the
+        # controller's own thread was the one held (nsbc_controller.node)
+        moved = [w for w in s['warnings'] if 'answers from a thread of its own' in w]
+        held = [w for w in s['warnings'] if 'its update has not returned for' in w]
+        assert held or moved, s['warnings']
+        if held:
+            assert held[0].startswith(f'controller hangs.py: its update has not returned for ') and \
+                f'(step {HANG_STEP}): the clock goes on without it' in held[0], held
 
 
 @pytest.mark.graph

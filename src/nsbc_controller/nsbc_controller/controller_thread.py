@@ -1,10 +1,11 @@
 """A controller of the contract on a thread of its own in the loop's process, which the plant's tick never waits on.
 
 In the loop's process (``--launch grouped``) the plant publishes each state and the answering nodes answer inside
-that call (``shake_table_graph.intra``). A built-in's step is the project's own and bounded; a controller of the
-user's may be slow, spin in an endless loop, sleep or block, and in the plant's thread that would stop the tick
-and the ramp to neutral with it. :class:`ControllerThread` runs it on a thread instead, with the contract
-unchanged (``ContractController``, as in the node or offline):
+that call (``shake_table_graph.intra``); a controller of the user's does too, its calls watched by the plant's guard
+(``nsbc_controller.node``, ``table_plant.held_call``). One that is slower than the period there - two updates in a
+row past it - would hold the plant's tick each step: the node moves it to a :class:`ControllerThread` (the same
+controller, adopted) for the rest of the run, where the plant's tick never waits on it; ``controller_isolation:
+thread`` runs it so from the start. The contract is unchanged (``ContractController``, as in the node or offline):
 
 - the state of each step is put on a queue (``queue.SimpleQueue``, in C) that the thread waits on, and the answer
   appended to a deque; the loop takes the answers that are there at its deadline (:meth:`ControllerThread.poll`)

@@ -28,7 +28,7 @@ from nsbc_controller.linear_model import DiscreteAccelerationModel, PhysicalMode
 from nsbc_controller.settings import ControllerSettings
 from shake_table_graph.answering import answer_table_states
 from shake_table_graph.intra import (TICK, HeldCallReturned, StepPublisher, add_answer_source, add_inline_call,
-                                     delivered_in_process)
+                                     add_warning, delivered_in_process)
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import run_node
@@ -76,10 +76,10 @@ class NSBCControllerNode(Node):
                          'object (--controller-param NAME=VALUE)')
         isolation = declare(self, 'controller_isolation', 'inline', 'a controller of the contract composed with '
                             'the plant answers in the plant\'s thread as the built-in does (inline: an update held '
-                            'past the watchdog\'s time moves the clock to another thread, one past its period moves '
-                            'the controller to a thread of its own), from a thread of its own (thread) or a process '
-                            'of its own (process: also for a controller that blocks in C code holding the '
-                            'interpreter)', choices=tuple(ISOLATIONS))
+                            'past the watchdog\'s time moves the clock to another thread, two in a row past their '
+                            'period move the controller to a thread of its own), from a thread of its own (thread) '
+                            'or a process of its own (process: also for a controller that blocks in C code holding '
+                            'the interpreter)', choices=tuple(ISOLATIONS))
         #: a controller of the user's composed with the plant answers from a thread or a process of its own
         self.process: ControllerThread | ControllerProcess | None = None
         #: ... or in the plant's thread, its calls watched by the plant's guard (table_plant.held_call)
@@ -210,8 +210,10 @@ class NSBCControllerNode(Node):
                                         next_step=self._next, last_acc=self._last_acc)
         add_answer_source(self)
         self.create_timer(0.01, self.take)        # the last answers come after the plant's loop stopped taking them
-        self.get_logger().warning(f'{self._call.name}: its update of step {k} took {took_s * 1e3:.2f} ms, past its '
-                                  f'period: it answers from a thread of its own from step {k + 1} on')
+        said = (f'{self._call.name}: its update of step {k} took {took_s * 1e3:.2f} ms, past its period: it answers '
+                f'from a thread of its own from step {k + 1} on')
+        self.get_logger().warning(said)
+        add_warning(said)
 
     def _on_warmup(self, msg, tag: int) -> None:
         """Answer a warm-up state with the plant's neutral command (the state's), the controller not stepped; a

@@ -38,6 +38,7 @@ _callbacks: dict[str, list[Callable[[bytes], None]]] = {}
 _publishers: dict[str, int] = {}
 _sources: list[AnswerSource] = []
 _inline_calls: list[InlineCall] = []
+_warnings: list[str] = []
 
 
 class AnswerSource(Protocol):
@@ -124,6 +125,7 @@ def composed(names: Iterable[str]) -> Iterator[None]:
         _publishers.clear()
         _sources.clear()
         _inline_calls.clear()
+        _warnings.clear()
         TICK.answer_by = float('inf')
 
 
@@ -211,6 +213,16 @@ def add_inline_call(name: str) -> InlineCall:
 def inline_calls() -> list[InlineCall]:
     """The calls of the user's code made in the plant's thread of this process (the list itself)."""
     return _inline_calls
+
+
+def add_warning(text: str) -> None:
+    """A warning of a loop node for the run's summary (the plant's end record carries those of its process)."""
+    _warnings.append(text)
+
+
+def loop_warnings() -> list[str]:
+    """The warnings the loop nodes of this process gave for the run's summary (:func:`add_warning`)."""
+    return list(_warnings)
 
 
 def loop_only() -> bool:

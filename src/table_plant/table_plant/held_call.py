@@ -2,8 +2,8 @@
 
 A controller of the user's composed with the plant answers inside the state's publish, in the plant's thread, as
 the built-in does (``nsbc_controller.node``): a thread of its own costs a wake-up a step, which measured 1.19x the
-built-in's loop CPU against 1.05x in the plant's thread (docs/performance.md, "A controller of the user's at
-1 kHz"). What a thread bought - a controller that spins, sleeps or blocks cannot stop the tick or the ramp to
+built-in's loop CPU against 1.06x in the plant's thread, guarded (docs/performance.md, "A controller of the user's
+at 1 kHz"). What a thread bought - a controller that spins, sleeps or blocks cannot stop the tick or the ramp to
 neutral - the guard keeps: :class:`HeldCallGuard` looks, every half of its limit, at the calls the process makes
 into the user's code (``shake_table_graph.intra.InlineCall``), and one that has not returned within the limit is
 marked held and handed to ``on_held`` on the guard's own thread, which the plant makes its clock's thread for the
@@ -40,6 +40,10 @@ class HeldCallGuard:
         How long a call may last before it is held [s].
     on_held : callable
         What to do with a held call, on the guard's thread.
+    name : str
+        The guard thread's name.
+    clock : callable
+        The clock of ``InlineCall.since`` [s] (``time.perf_counter``).
 
     Notes
     -----
@@ -48,13 +52,14 @@ class HeldCallGuard:
     """
 
     def __init__(self, calls: Sequence[InlineCall], limit_s: float, on_held: Callable[[InlineCall, float], None],
-                 name: str = 'held-call guard') -> None:
+                 name: str = 'held-call guard', clock: Callable[[], float] = time.perf_counter) -> None:
         if not limit_s > 0.0:
             raise ValueError(f'held-call guard: limit_s must be > 0, not {limit_s!r}')
         self.calls = calls
         self.limit_s = float(limit_s)
         self.look_s = min(self.limit_s / 2.0, LONGEST_LOOK_S)
         self._on_held = on_held
+        self._clock = clock
         self._stop = threading.Lock()
         self._stop.acquire()                 # released by close(): the guard's wait is a timed acquire of it
         #: the call found held, once one was
@@ -63,7 +68,7 @@ class HeldCallGuard:
         self._thread.start()
 
     def _watch(self) -> None:
-        clock, limit, stop = time.perf_counter, self.limit_s, self._stop
+        clock, limit, stop = self._clock, self.limit_s, self._stop
         while not stop.acquire(timeout=self.look_s):
             now = clock()
             for call in self.calls:

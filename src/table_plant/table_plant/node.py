@@ -34,7 +34,7 @@ from numerical_structure.sdof import SDOFStructure, StructureParameters
 from numerical_structure.node import (declare_storey_every, declare_structure, declare_structure_model,
                                       fill_storeys)
 from shake_table_graph.intra import (SWITCH_S, TICK, HeldCallReturned, StepPublisher, answer_sources, in_process,
-                                     inline_calls, local_subscriptions, loop_only, subscribe_step)
+                                     inline_calls, local_subscriptions, loop_only, loop_warnings, subscribe_step)
 from shake_table_graph.parameters import declare, declare_fields
 from shake_table_graph.qos import latched_qos, step_qos
 from shake_table_graph.runtime import finish_when_acked, run_node, spin_for
@@ -283,7 +283,7 @@ class TablePlantNode(Node):
             with open(path + '.tmp', 'w') as f:
                 json.dump({'run_id': self.run_id, 'state': change.state.name.lower(), 'reason': change.reason,
                            'step': change.step, 'exit_code': self.loop.exit_code,
-                           'late_steps': self.loop.late_steps, 'warnings': self._warnings,
+                           'late_steps': self.loop.late_steps, 'warnings': self._warnings + loop_warnings(),
                            'warmup': self.loop.warmup_summary if self.loop.settings.warmup_steps else None}, f)
             os.replace(path + '.tmp', path)
         except OSError as err:
@@ -542,8 +542,10 @@ class TablePlantNode(Node):
         runs the clock from here (the held controller's answers are missing: the watchdog trips and the table
         ramps to neutral); if the held thread has not come back once the run is over, the process ends here."""
         sys.setswitchinterval(SWITCH_S)          # a controller spinning in Python hands the interpreter over
-        self.get_logger().error(f'{call.name}: its update has not returned for {held_s * 1e3:.0f} ms (step '
-                                f'{self.loop.k - 1}): the clock goes on without it')
+        said = (f'{call.name}: its update has not returned for {held_s * 1e3:.0f} ms (step {self.loop.k - 1}): the '
+                'clock goes on without it')
+        self.get_logger().error(said)
+        self._warnings.append(said)
         executor, stop, context = self._drive_args
         try:
             self._drive(executor, stop, context)
