@@ -382,6 +382,33 @@ def make_controller(context):
 
 
 @pytest.mark.graph
+def test_a_plugin_that_hangs_in_lockstep_is_lockstep_watchdogs_named_alone(tmp_path: Path) -> None:
+    """Lockstep waits for every answer; a controller held in its update in the plant's thread hands the clock to the
+    guard's thread after 2 s, whose loop keeps the status going and trips at answer_timeout, naming the controller
+    alone (the structure had the state before it: the user's code takes it last)."""
+    path = tmp_path / 'hangs.py'
+    path.write_text(f'''
+def make_controller(context):
+    class Hangs:
+        def update(self, step, state):
+            if step == {HANG_STEP}:
+                while True:
+                    pass
+            return 0.0
+    return Hangs()
+''')
+    outcome = run_graph(Case(mode='nde', window=(0.0, 2.0), amplitude=0.5, controller=str(path)), tmp_path / 'run',
+                        clock='lockstep', launch='grouped')
+    s = outcome.summary
+    assert s['status'] == 'aborted' and s['exit_code'] == 5, s
+    assert s['reason'] == f'watchdog: no answer to step {HANG_STEP} within 5 s (from controller hangs.py)', s['reason']
+    assert any(w.startswith('controller hangs.py: its update has not returned for ') for w in s['warnings']), s
+    run = read_run(outcome.out_dir / 'bag')
+    assert run.topics['/controller/command'].steps.size == HANG_STEP
+    assert run.topics['/structure/disturbance'].steps.max() == HANG_STEP
+
+
+@pytest.mark.graph
 def test_a_plugins_initial_command_is_step_0s_in_the_graph_as_offline(tmp_path: Path) -> None:
     path = tmp_path / 'first.py'
     path.write_text('''

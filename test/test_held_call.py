@@ -10,6 +10,7 @@ import threading
 
 import pytest
 
+from shake_table_graph import intra
 from shake_table_graph.intra import InlineCall
 from table_plant.held_call import LONGEST_LOOK_S, HeldCallGuard
 
@@ -116,3 +117,20 @@ def test_the_guard_looks_every_half_limit_at_most_half_a_second(limit, look):
 def test_a_limit_not_above_zero_is_refused(limit):
     with pytest.raises(ValueError, match='limit_s must be > 0'):
         HeldCallGuard([], limit, lambda call, held_s: None)
+
+
+def test_in_the_plants_process_the_users_code_takes_the_state_after_the_projects_nodes():
+    """A call of the user's code that holds the plant's publish must not keep the state from the others there (the
+    structure answers it: only the held controller's answer is missing)."""
+    order = []
+    topic = '/test/held_call/order'
+    try:
+        intra._LocalSubscription(topic, lambda raw: order.append('structure'))
+        intra._LocalSubscription(topic, lambda raw: order.append('users controller'), last=True)
+        intra._LocalSubscription(topic, lambda raw: order.append('another of the project'))
+        for callback in intra._callbacks[topic]:
+            callback(b'')
+        assert order == ['structure', 'another of the project', 'users controller']
+    finally:
+        intra._callbacks.pop(topic, None)
+        intra._last.pop(topic, None)

@@ -136,7 +136,7 @@ class NSBCControllerNode(Node):
                     self._answer_inline if self._call is not None else self._on_state)
         self.run = answer_table_states(self, self.pub, on_state, 2, 'table_plant, recorder',
                                        answered=(lambda: self._answered) if on_state != self._on_state else None,
-                                       on_warmup=self._on_warmup)
+                                       on_warmup=self._on_warmup, last=self._call is not None)
         what = registry.display_name(kind) if registry.is_builtin(kind) else f'controller {kind}'
         self.get_logger().info(f'nsbc_controller ready: {what}, {name}, {self.controller.steps} steps prepared'
                                + (f', peak feed-forward {peak * 1e3:.1f} mm' if ff.size else ''))

@@ -37,7 +37,7 @@ END_WAIT_S = 1.0
 
 def answer_table_states(node: Node, publisher: Publisher | StepPublisher, on_state: Callable[[object], None],
                         subscribers: int, receivers: str, answered: Callable[[], int] | None = None,
-                        on_warmup: Callable[[object, int], None] | None = None) -> RunBinding:
+                        on_warmup: Callable[[object, int], None] | None = None, last: bool = False) -> RunBinding:
     """Set up steps 1-3 on ``node`` (which gets ``done`` and ``exit_code`` attributes).
 
     Parameters
@@ -59,6 +59,9 @@ def answer_table_states(node: Node, publisher: Publisher | StepPublisher, on_sta
     on_warmup : callable, optional
         Called with each warm-up state (the same view) and the warm-up tag: answer it with that tag and the
         state's step, without stepping. Without it the warm-up goes unanswered and the plant refuses the run.
+    last : bool
+        In the plant's process: take each state after the other nodes there (``on_state`` runs the user's code in
+        the plant's thread, which may hold the call: the others have had the state).
 
     Returns
     -------
@@ -106,7 +109,7 @@ def answer_table_states(node: Node, publisher: Publisher | StepPublisher, on_sta
         if run.bound and publisher.get_subscription_count() >= required:
             timer.cancel()
             warm['tag'] = run.warmup_tag
-            subscribe_step(node, TableState, STATE_TOPIC, guarded, step_qos())   # in the process when composed
+            subscribe_step(node, TableState, STATE_TOPIC, guarded, step_qos(), last)   # in the process when composed
             node.get_logger().info('answer subscribers matched: answering the table states')
 
     node.create_subscription(ExperimentStatus, STATUS_TOPIC, on_status, latched_qos())

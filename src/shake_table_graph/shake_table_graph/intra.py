@@ -39,6 +39,7 @@ _publishers: dict[str, int] = {}
 _sources: list[AnswerSource] = []
 _inline_calls: list[InlineCall] = []
 _warnings: list[str] = []
+_last: dict[str, set[int]] = {}                    # the callbacks called after the others, by topic
 
 
 class AnswerSource(Protocol):
@@ -126,6 +127,7 @@ def composed(names: Iterable[str]) -> Iterator[None]:
         _sources.clear()
         _inline_calls.clear()
         _warnings.clear()
+        _last.clear()
         TICK.answer_by = float('inf')
 
 
@@ -161,22 +163,32 @@ class StepPublisher:
 
 
 class _LocalSubscription:
-    """A subscription served by this process's :class:`StepPublisher` (no middleware subscription)."""
+    """A subscription served by this process's :class:`StepPublisher` (no middleware subscription); ``last``: called
+    after every other (the user's code, which may hold the call: the project's own nodes have their message)."""
 
-    def __init__(self, topic: str, callback: Callable[[bytes], None]) -> None:
+    def __init__(self, topic: str, callback: Callable[[bytes], None], last: bool = False) -> None:
         self.topic_name = topic
-        _callbacks.setdefault(topic, []).append(callback)
+        callbacks = _callbacks.setdefault(topic, [])
+        if last:
+            _last.setdefault(topic, set()).add(id(callback))
+            callbacks.append(callback)
+        else:
+            at = len(callbacks)
+            while at and id(callbacks[at - 1]) in _last.get(topic, ()):
+                at -= 1
+            callbacks.insert(at, callback)
 
     def get_publisher_count(self) -> int:
         """The publishers of this process (the middleware's are not subscribed)."""
         return _publishers.get(self.topic_name, 0)
 
 
-def subscribe_step(node: Node, msg_type, topic: str, callback: Callable[[bytes], None], qos):
+def subscribe_step(node: Node, msg_type, topic: str, callback: Callable[[bytes], None], qos, last: bool = False):
     """A raw (CDR bytes) subscription of ``node`` to the per-step ``topic``: in the process when its publisher is
-    composed with ``node``, else the middleware's."""
+    composed with ``node`` (``last``: called after the others, :class:`_LocalSubscription`), else the
+    middleware's."""
     if _local(topic, node.get_name()):
-        return _LocalSubscription(topic, callback)
+        return _LocalSubscription(topic, callback, last)
     return node.create_subscription(msg_type, topic, callback, qos, raw=True)
 
 

@@ -96,6 +96,11 @@ SOURCE_POLL_S = 0.0002
 #: thread to come back before it ends the process without it [s].
 HELD_RUN_S = 120.0
 HELD_BACK_S = 0.5
+#: Lockstep: the longest call of the user's code in the plant's thread before the guard takes the clock over [s]
+#: (``answer_timeout`` where shorter): the plant's status goes out every second from that thread, and the launcher
+#: takes 5 s without one for a plant that is gone; on the guard's thread the run then ends as lockstep's watchdog
+#: says (no answer within ``answer_timeout``).
+HELD_LOCKSTEP_S = 2.0
 
 
 class TablePlantNode(Node):
@@ -512,7 +517,7 @@ class TablePlantNode(Node):
 
         Where nodes of this process answer with the user's code inside the tick (``shake_table_graph.intra
         .InlineCall``), a :class:`~table_plant.held_call.HeldCallGuard` watches them: a call held past the
-        watchdog's time (lockstep: ``answer_timeout``) moves the clock to the guard's thread
+        watchdog's time (lockstep: :data:`HELD_LOCKSTEP_S`) moves the clock to the guard's thread
         (:meth:`_take_the_clock`), and this thread, should the call return, leaves the rest of the run to it.
         """
         calls = inline_calls()
@@ -520,7 +525,7 @@ class TablePlantNode(Node):
             self._drive(executor, stop, context)
             return
         limit = (self.loop.settings.safety.watchdog_steps * self.dt if self.clock_mode == 'wall'
-                 else self.loop.settings.answer_timeout)
+                 else min(self.loop.settings.answer_timeout, HELD_LOCKSTEP_S))
         self._drive_args = (executor, stop, context)
         self._clock_moved = threading.Event()     # the guard's thread has the clock and has ended the run
         self._held_back = threading.Event()       # the held call returned and this thread left the clock
