@@ -182,6 +182,10 @@ def test_an_external_controller_that_reports_a_wrong_reference_gets_the_true_sco
 
 @pytest.mark.graph
 def test_two_command_publishers_are_refused_before_the_table_moves(tmp_path: Path) -> None:
+    """Two nodes answering the states: refused before the table moves, naming both - or, where the machine started
+    the second node's process after the run had begun (the plant starts once one answers and its peers are there;
+    seen once under the CI's load, at step 501), tripped at the step it appeared, the table ramped to neutral."""
+    from fault_nodes import assert_ramped_bag
     run_dir = tmp_path / 'run'
     nodes = [_external_node(run_dir, '--name', name, '--readers', '1') for name in ('mine', 'forgotten')]
     try:
@@ -192,6 +196,12 @@ def test_two_command_publishers_are_refused_before_the_table_moves(tmp_path: Pat
             node.kill()
             node.wait(timeout=30)
     s = outcome.summary
+    late = re.fullmatch(r'a second publisher of /controller/command appeared at step (\d+) \([^)]+\): a run takes '
+                        r'one; the interlock ramps the table', s['reason'])
+    if late is not None:                # the machine's order: the trip's handling is checked instead
+        assert s['status'] == 'aborted' and s['exit_code'] == 5 and int(late[1]) == s['steps'] > 0, s
+        assert_ramped_bag(outcome.out_dir / 'bag', s['steps'], complete=('/table/state',))
+        return
     assert s['exit_code'] == 4, s
     assert '2 nodes publish /controller/command (/forgotten, /mine)' in s['reason'], s['reason']
     assert not s.get('steps'), s
