@@ -332,6 +332,23 @@ HANGS = {'endless-loop': 'while True:\n                    pass',
 HANG_STEP = 1000
 
 
+def _hanging_controller(tmp_path: Path, hang: str) -> Path:
+    """``hangs.py``: a controller of the contract that answers 0.0 until it hangs at HANG_STEP in the way ``hang``
+    (a key of HANGS)."""
+    path = tmp_path / 'hangs.py'
+    path.write_text(f'''
+import os, time
+def make_controller(context):
+    class Hangs:
+        def update(self, step, state):
+            if step == {HANG_STEP}:
+                {HANGS[hang]}
+            return 0.0
+    return Hangs()
+''')
+    return path
+
+
 @pytest.mark.wallclock
 @pytest.mark.parametrize('hang,launch,backend', [
     ('endless-loop', 'grouped', 'simulated'), ('sleep-10-s', 'grouped', 'simulated'),
@@ -344,17 +361,7 @@ def test_a_plugin_that_hangs_cannot_stop_the_tick_or_the_ramp(tmp_path: Path, ha
     the plant ticks on, stands in for its answers until the watchdog trips, ramps the table to neutral and keeps the
     bag; the run exits 5 - on the simulated table and through the UDP path."""
     from fault_nodes import RAMP_STEPS, assert_ramped_bag, ended_by_a_stall
-    path = tmp_path / 'hangs.py'
-    path.write_text(f'''
-import os, time
-def make_controller(context):
-    class Hangs:
-        def update(self, step, state):
-            if step == {HANG_STEP}:
-                {HANGS[hang]}
-            return 0.0
-    return Hangs()
-''')
+    path = _hanging_controller(tmp_path, hang)
     case = Case(mode='nde', window=(0.0, 4.0), amplitude=0.5, controller=str(path))
     target = None
     options = {}
@@ -396,17 +403,7 @@ def test_a_plugin_that_hangs_in_lockstep_is_lockstep_watchdogs_named_alone(tmp_p
     """Lockstep waits for every answer; a controller held in its update in the plant's thread hands the clock to the
     guard's thread after 2 s, whose loop keeps the status going and trips at answer_timeout, naming the controller
     alone (the structure had the state before it: the user's code takes it last)."""
-    path = tmp_path / 'hangs.py'
-    path.write_text(f'''
-def make_controller(context):
-    class Hangs:
-        def update(self, step, state):
-            if step == {HANG_STEP}:
-                while True:
-                    pass
-            return 0.0
-    return Hangs()
-''')
+    path = _hanging_controller(tmp_path, 'endless-loop')
     outcome = run_graph(Case(mode='nde', window=(0.0, 2.0), amplitude=0.5, controller=str(path)), tmp_path / 'run',
                         clock='lockstep', launch='grouped')
     s = outcome.summary
