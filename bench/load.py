@@ -11,9 +11,11 @@ CPU of the loop and metrics processes, and the reason of a run that did not fini
 say ``finished``: the line says ``LOST DATA`` if it does. With ``--controllers``, each count runs each controller
 (a name or a file) in turn, ``--runs`` times, and a last line per count sums each one's runs side by side;
 ``external`` is ``--controller external`` answered by ``examples/controllers/external_node.py``, started beside
-the run as docs/controllers.md says:
+the run as docs/controllers.md says (on the plant's clock CPU, as the run's context names it); ``external:any`` is
+the same node started with ``--cpu any`` (where the scheduler puts it, as a node of another machine or one that
+ignores the context's ``cpu`` would run):
 
-    scripts/bench bench/load.py --busy 2 --controllers external --runs 5 --duration 20
+    scripts/bench bench/load.py --busy 2 --controllers external external:any --runs 5 --duration 20
 """
 
 from __future__ import annotations
@@ -37,18 +39,19 @@ EXTERNAL_NODE = ROOT / 'examples' / 'controllers' / 'external_node.py'
 
 
 def one_run(busy: int, out: Path, duration: float, bound: float, controller: str = 'nsbc') -> dict:
-    """The default run (with ``controller``; ``external``: answered by the example external node, started by hand
-    as docs/controllers.md says) beside ``busy`` spinning processes; its outcome."""
+    """The default run (with ``controller``; ``external`` or ``external:any``: answered by the example external
+    node, started by hand as docs/controllers.md says) beside ``busy`` spinning processes; its outcome."""
+    external_cpu = {'external': 'plant', 'external:any': 'any'}.get(controller)
     spinners = [subprocess.Popen([sys.executable, '-c', SPINNER, str(bound)]) for _ in range(busy)]
     try:
         time.sleep(0.5 if busy else 0.0)          # the load is there before the run starts
         t0 = time.monotonic()
         proc = subprocess.Popen([str(ROOT / 'scripts' / 'shake-table'), 'run', '--duration', f'{duration:g}',
-                                 '--controller', controller, '--out', str(out)],
+                                 '--controller', 'external' if external_cpu else controller, '--out', str(out)],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        node = (subprocess.Popen([sys.executable, str(EXTERNAL_NODE), '--run', str(out), '--wait', '60'],
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-                if controller == 'external' else None)
+        node = (subprocess.Popen([sys.executable, str(EXTERNAL_NODE), '--run', str(out), '--wait', '60',
+                                  '--cpu', external_cpu], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                if external_cpu else None)
         try:
             _, err = proc.communicate(timeout=bound)
             hung = False

@@ -229,6 +229,17 @@ def test_an_external_controller_node_holds_a_wall_clock_run(tmp_path: Path) -> N
     outcome, out = _external_wall_run(tmp_path / 'run', 4.0)
     if assert_finished_or_watchdog(outcome.summary, outcome.out_dir / 'bag'):
         assert 'answered 4000 states' in out, out
+    # the node runs on the CPU of the plant's clock, as the run's context names it (shake_table_graph.cpu)
+    from shake_table_graph.cpu import machine_id, shared_cpu
+    context = json.loads((outcome.out_dir / 'controller_context.json').read_text())
+    shared = shared_cpu()
+    if shared is None:                       # one CPU allowed: nothing to choose
+        assert context['cpu'] is None and "the run names no CPU" in out, (context, out)
+    else:
+        assert context['cpu'] == {'index': shared, 'boot_id': machine_id()}, context
+        assert f"external_node: on CPU {shared}, the plant's clock" in out, out
+        assert outcome.summary['clock_cpu'] == shared, outcome.summary
+        assert not [w for w in outcome.summary.get('warnings', []) if 'clock_cpu' in w], outcome.summary['warnings']
 
 
 COLD_NODE = """

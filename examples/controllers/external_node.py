@@ -56,6 +56,29 @@ def read_context(run_dir: Path, timeout: float) -> tuple[dict, list[list[float]]
     return context, rows
 
 
+def run_beside_the_plant(context: dict) -> str:
+    """Run this process (every thread it starts from here: call it before ``rclpy.init()``) on the CPU of the
+    plant's clock, where the run names one and this is the plant's machine (the same ``boot_id``); what was done.
+
+    On a VM the hypervisor pauses one vCPU at a time for a few ms: on another vCPU than the plant's, such a pause
+    leaves the plant ticking with no answer from this node, and 10 in a row trip the watchdog; on the plant's, it
+    pauses both (docs/controllers.md, "Timing")."""
+    cpu = context.get('cpu')
+    if not cpu:
+        return 'the run names no CPU'
+    try:
+        here = Path('/proc/sys/kernel/random/boot_id').read_text().strip()
+    except OSError:
+        here = ''
+    if here != cpu['boot_id']:
+        return 'another machine than the plant\'s: any CPU'
+    try:
+        os.sched_setaffinity(0, {cpu['index']})
+    except (OSError, AttributeError) as err:
+        return f'cannot run on CPU {cpu["index"]} ({err}): any CPU'
+    return f'on CPU {cpu["index"]}, the plant\'s clock'
+
+
 class ExternalController(Node):
     """Answers the table states of one run with the displacement-tracking law."""
 
@@ -115,6 +138,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--nice', type=int, default=-12,
                         help='the priority to answer at: -12, as the project runs its own controller beside the '
                              'plant (needs root or CAP_SYS_NICE; else normal priority, with a warning)')
+    parser.add_argument('--cpu', choices=('plant', 'any'), default='plant',
+                        help="plant: run on the plant's clock CPU where the run names one and this is its machine "
+                             '(the default); any: where the scheduler puts it')
     args = parser.parse_args(argv)
     # A 1 kHz answer on a PC that is doing other work: at normal priority a compile or a browser takes the CPU from
     # this node often enough for its answers to be late (docs/controllers.md, "Timing").
@@ -124,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f'external_node: cannot run at nice {args.nice} ({err}): at normal priority, beside busy processes '
               'its answers may be late', file=sys.stderr)
     context, rows = read_context(args.run, args.wait)
+    if args.cpu == 'plant':
+        print(f'external_node: {run_beside_the_plant(context)}', file=sys.stderr)
     rclpy.init()
     node = ExternalController(context, rows, args.gain, args.name)
     # rclpy's EventsExecutor: the default executor's spin_once cannot keep up with 1000 states a second in Python.

@@ -42,6 +42,7 @@ from collections import deque
 
 from nsbc_controller.controller import CommandParts
 from nsbc_controller.errors import ControllerLoadError, ControllerRuntimeError
+from shake_table_graph.cpu import pin_here
 from shake_table_graph.intra import SWITCH_S
 
 #: How long the thread may take to make the controller [s] (imports, a feed-forward of a long record).
@@ -50,21 +51,6 @@ READY_S = 60.0
 STOP_S = 0.5
 #: A state unanswered this long puts the controller behind [s] (two periods at 1 kHz).
 BEHIND_S = 2e-3
-
-
-def _pin_here() -> tuple[int | None, set[int] | None]:
-    """Pin the calling thread to the CPU it is on; (that CPU, its affinity before), or (None, None) where that
-    cannot be done (a platform without ``sched_getcpu``, an affinity this process may not set)."""
-    try:
-        import ctypes
-        cpu = int(ctypes.CDLL(None).sched_getcpu())
-        before = os.sched_getaffinity(0)
-        if cpu < 0 or cpu not in before:
-            return None, None
-        os.sched_setaffinity(0, {cpu})
-        return cpu, before
-    except (OSError, AttributeError):
-        return None, None
 
 
 class ControllerThread:
@@ -115,7 +101,7 @@ class ControllerThread:
         self._behind = False
         self._made = threading.Event()
         self._load_error: str | None = None
-        self._cpu, self._affinity = _pin_here()
+        self._cpu, self._affinity = pin_here()
         self._next_step, self._last_acc = next_step, last_acc
         self._thread = threading.Thread(target=self._serve, args=(spec, context_args, controller), daemon=True,
                                         name=f'controller {spec}')

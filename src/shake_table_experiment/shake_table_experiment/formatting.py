@@ -56,7 +56,9 @@ def format_run_summary(s: dict, out: str) -> str:
         f"scores    {format_scores(s)}   ({s.get('steps')} steps, {(s.get('steps') or 0) * DT:g} s)",
         f"timing    rate {fmt(s.get('mean_rate_hz'), '.2f')} Hz, period p50 {fmt(s.get('period_p50_ms'), '.3f')} ms"
         f" p99 {fmt(s.get('period_p99_ms'), '.3f')} ms, late steps {s.get('late_steps')}, "
-        f"lost messages {s.get('lost_messages')}",
+        f"lost messages {s.get('lost_messages')}"
+        + (f", the clock pinned to CPU {s['clock_cpu']}" if s.get('clock_cpu') is not None
+           else ''),
         f"status    {s.get('status')}{(': ' + s['reason']) if s.get('reason') else ''}; exit codes "
         f"{s.get('exit_codes')}",
     ]

@@ -33,6 +33,7 @@ from shake_table_experiment.domain import DomainLock
 from shake_table_experiment.errors import CaseError
 from shake_table_experiment.outputs import OutputLock, check_free_space, check_new_run_dir, mark_directory
 from shake_table_experiment.preflight import preflight
+from shake_table_graph.cpu import machine_id, shared_cpu
 from shake_table_graph.registry import EXTERNAL_CAPABLE, NODES, spec
 from shake_table_graph.topics import COMMAND_TOPIC
 from shake_table_launch.node_parameters import graph_parameters, write_params
@@ -173,11 +174,16 @@ def run_graph(case: Case, out_dir: str | Path, clock: str = 'wall', launch: str 
             write_table_model(case.table_model, out / 'table_model.yaml')
             params['table_plant']['table_model'] = str(out / 'table_model.yaml')
         params['table_plant']['initial_command'] = initial_command
+        # An external controller node of this machine runs on the plant's clock CPU (shake_table_graph.cpu): a
+        # pause of that vCPU then holds both, where on another it made the node's answers late
+        shared = shared_cpu() if own_controller_node and clock == 'wall' else None
+        if shared is not None:
+            params['table_plant']['clock_cpu'] = shared
         params_file = out / 'params.yaml'
         write_params(params, params_file)
         nodes = [node.name for node in NODES if node.name in params and node.name not in external]
         if own_controller_node:
-            write_controller_context(case, checked.prepared[0], out, run_id, clock)
+            write_controller_context(case, checked.prepared[0], out, run_id, clock, shared)
             print(f'external  waiting up to {peer_timeout:g} s for your controller node to answer on '
                   f'{COMMAND_TOPIC} (run {run_id}): start it now, e.g. python examples/controllers/external_node.py '
                   f'--run {out} (its context: {out}/controller_context.json, {out}/reference.csv; '
@@ -259,11 +265,14 @@ def start_command(name: str, params_file: Path) -> str:
 CONTEXT_FORMAT = 'shake-table-controller-context/1'
 
 
-def write_controller_context(case: Case, reference, out: Path, run_id: str, clock: str) -> None:
+def write_controller_context(case: Case, reference, out: Path, run_id: str, clock: str,
+                             cpu: int | None = None) -> None:
     """What an external controller node is made with (the contract's context, docs/controllers.md), as files of
-    the run directory: ``controller_context.json`` (the run, its tag and its warm-up's, the period, the model, the mode, the params,
-    the topics) and ``reference.csv`` (step, acceleration, velocity, displacement, exact decimal floats). The JSON
-    is written last, whole (renamed into place): a node that sees it can read both."""
+    the run directory: ``controller_context.json`` (the run, its tag and its warm-up's, the period, the model, the
+    mode, the params, the topics, and ``cpu``: the plant's clock CPU, ``{"index": cpu, "boot_id": ...}`` for a
+    node of the same machine to run on, or null) and ``reference.csv`` (step, acceleration, velocity,
+    displacement, exact decimal floats). The JSON is written last, whole (renamed into place): a node that sees it
+    can read both."""
     from shake_table_graph.topics import STATE_TOPIC, STATUS_TOPIC, run_tag, warmup_tag
     context = case.controller_context(reference)
     rows = zip(range(context.steps), context.reference_acceleration.tolist(), context.reference_velocity.tolist(),
@@ -277,7 +286,8 @@ def write_controller_context(case: Case, reference, out: Path, run_id: str, cloc
            'model': {'numerator': list(context.model.numerator), 'denominator': list(context.model.denominator),
                      'delay_s': context.model.delay_s},
            'params': dict(context.params), 'reference': 'reference.csv',
-           'topics': {'state': STATE_TOPIC, 'command': COMMAND_TOPIC, 'status': STATUS_TOPIC}}
+           'topics': {'state': STATE_TOPIC, 'command': COMMAND_TOPIC, 'status': STATUS_TOPIC},
+           'cpu': None if cpu is None else {'index': cpu, 'boot_id': machine_id()}}
     tmp = out / 'controller_context.json.tmp'
     tmp.write_text(json.dumps(doc, indent=1))
     tmp.replace(out / 'controller_context.json')

@@ -19,6 +19,17 @@ from shake_table_experiment.choices import DT
 END_FILE = 'plant_end.json'
 
 
+def _from_the_plants_end(summary: dict, end: dict | None) -> None:
+    """What only the plant's end record knows, into ``summary``: ``warmup`` (per answering node: its late answers,
+    its longest run in time) and ``clock_cpu`` (the CPU the plant's clock was pinned to, parameter ``clock_cpu``)."""
+    if end is None:
+        return
+    if end.get('warmup'):
+        summary['warmup'] = end['warmup']
+    if end.get('clock_cpu') is not None:
+        summary['clock_cpu'] = end['clock_cpu']
+
+
 def _plant_end(path: Path) -> dict | None:
     """The plant's record of the end of the run (``END_FILE``), or None."""
     try:
@@ -63,8 +74,7 @@ def summarize_run(bag: Path, codes: dict[str, int], supervision=None) -> dict:
         end = _plant_end(bag.parent / END_FILE)
         out = {'status': 'aborted', 'steps': 0,
                'reason': fault or (end['reason'] if end else f'no bag was written (exit codes {codes})')}
-        if end is not None and end.get('warmup'):
-            out['warmup'] = end['warmup']       # a run refused by its warm-up: how each node did
+        _from_the_plants_end(out, end)         # a run refused by its warm-up: how each node did
         if supervision is not None and supervision.exit_code:
             out['launcher_exit_code'] = supervision.exit_code
         return out
@@ -88,8 +98,7 @@ def summarize_run(bag: Path, codes: dict[str, int], supervision=None) -> dict:
     warnings = summary.setdefault('warnings', [])
     end = _plant_end(bag.parent / END_FILE)
     warnings.extend(end.get('warnings', []) if end else [])      # the plant's (a limit that guards nothing)
-    if end is not None and end.get('warmup'):
-        summary['warmup'] = end['warmup']      # per answering node: its late answers, its longest run in time
+    _from_the_plants_end(summary, end)
     if end is not None and summary['status'] not in ('finished', 'aborted', 'incomplete'):
         # The plant ended the run but its status never reached the recorder (it ended before it was discovered,
         # or the recorder died): the plant's own record of the end.

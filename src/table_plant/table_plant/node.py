@@ -33,6 +33,7 @@ from numerical_structure.model_file import read_structure_model
 from numerical_structure.sdof import SDOFStructure, StructureParameters
 from numerical_structure.node import (declare_storey_every, declare_structure, declare_structure_model,
                                       fill_storeys)
+from shake_table_graph.cpu import pin_thread
 from shake_table_graph.intra import (SWITCH_S, TICK, HeldCallReturned, StepPublisher, answer_sources, in_process,
                                      inline_calls, local_subscriptions, loop_only, loop_warnings, subscribe_step)
 from shake_table_graph.parameters import declare, declare_fields
@@ -184,6 +185,10 @@ class TablePlantNode(Node):
                                'node answers this many states of the neutral table in time, at most half the '
                                'watchdog\'s limit late in a row between them, or the run is refused (0 = no '
                                'warm-up)', 0, 100000)
+        self.clock_cpu = declare(self, 'clock_cpu', -1, 'wall clock: the CPU the clock loop\'s thread runs on (-1 = '
+                                 'where the scheduler puts it); the launcher names one for an external controller '
+                                 'node of this machine, which runs there too (controller_context.json "cpu")',
+                                 -1, 4095)
         warmup_timeout = declare(self, 'warmup_timeout', WARMUP_TIMEOUT_S, 'wall clock: the longest warm-up '
                                  'before a node that has not kept up is refused [s]', 0.01, 600.0)
         self.loop = ExperimentLoop(self.table, LoopSettings(
@@ -203,6 +208,7 @@ class TablePlantNode(Node):
         self._others: dict[int, ExperimentStatus] = {}      # the latest status of every other run seen
         self._foreign = 0                                    # messages of other runs ignored
         self._warnings: list[str] = []                       # for the run's summary
+        self._clock_pinned: int | None = None                # the CPU the clock loop was pinned to (clock_cpu)
         self._signals_seen = 0                               # SIGINT/SIGTERM already answered
         self._graph_publishers: dict[str, int] = {}          # of each answer topic when the run started
         self._settle_until: float | None = None
@@ -289,7 +295,8 @@ class TablePlantNode(Node):
                 json.dump({'run_id': self.run_id, 'state': change.state.name.lower(), 'reason': change.reason,
                            'step': change.step, 'exit_code': self.loop.exit_code,
                            'late_steps': self.loop.late_steps, 'warnings': self._warnings + loop_warnings(),
-                           'warmup': self.loop.warmup_summary if self.loop.settings.warmup_steps else None}, f)
+                           'warmup': self.loop.warmup_summary if self.loop.settings.warmup_steps else None,
+                           'clock_cpu': self._clock_pinned}, f)
             os.replace(path + '.tmp', path)
         except OSError as err:
             self.get_logger().error(f'cannot write the end of the run to {path}: {err}')
@@ -594,6 +601,8 @@ class TablePlantNode(Node):
         tick = TICK
         answer_period = self.dt if wall else float('inf')
         iterations = 0
+        if wall and self.clock_cpu >= 0:
+            self._pin_clock()
         serviced = clock()
         while not self.done:
             # rclpy.ok takes a lock and calls into rcl: 5 % of this thread's Python at two iterations a step
@@ -655,6 +664,18 @@ class TablePlantNode(Node):
                 executor.spin_once(timeout_sec=0.01)
         self.get_logger().info(f'clock loop: {spins} spins for {loop.k} steps, '
                                f'{time.process_time() - cpu0:.2f} s CPU')
+
+    def _pin_clock(self) -> None:
+        """Pin the thread that drives the clock to ``clock_cpu`` (``shake_table_graph.cpu``: an answering node
+        there is paused with the plant, not behind it); where it cannot be, the run goes on unpinned and says so."""
+        if pin_thread(self.clock_cpu) is None:
+            said = (f'clock_cpu {self.clock_cpu}: the clock loop cannot be pinned there (not a CPU this process may '
+                    'run on, or no affinity on this platform): it runs where the scheduler puts it')
+            self.get_logger().warning(said)
+            self._warnings.append(said)
+        else:
+            self._clock_pinned = self.clock_cpu
+            self.get_logger().info(f'clock loop pinned to CPU {self.clock_cpu}')
 
     @staticmethod
     def _wait_for_sources(sources, timeout: float) -> None:
