@@ -108,11 +108,24 @@ def pytest_configure(config) -> None:
     import os
     for name, text in TIERS.items():
         config.addinivalue_line('markers', f'{name}: {text}')
+    _build_the_font_cache()
     worker = os.environ.get('PYTEST_XDIST_WORKER')
     if worker:
         # tmp_path is already the worker's own; the temporary directory stays the machine's, since the domain
         # locks in it (a run's, a Dask worker's) must be seen by every process of the machine
         os.environ['ROS_DOMAIN_ID'] = str(worker_domain(int(os.environ.get('ROS_DOMAIN_ID', '101')), worker))
+
+
+def _build_the_font_cache() -> None:
+    """Matplotlib's font cache, built here where it is missing (a new machine, a new interpreter's matplotlib):
+    building it runs ``fc-list``, a process the unit tier refuses - the first plot of a unit test failed on a
+    fresh machine, where every machine run before had the cache in ~/.cache/matplotlib."""
+    try:
+        import matplotlib
+    except ImportError:
+        return
+    matplotlib.use('Agg')
+    import matplotlib.font_manager  # noqa: F401  (its import builds the cache)
 
 
 def pytest_collection_modifyitems(config, items) -> None:
