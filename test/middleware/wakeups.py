@@ -1,8 +1,9 @@
 """Helper of test_middleware.py, one process each:
 
-- ``wakeups.py sub N`` takes std_msgs/String on /wakeups until N have come (30 s at most) and prints how many came;
-- ``wakeups.py pub N`` publishes N reliable messages at ~1 kHz to it and prints how many times Fast DDS's event
-  thread of this process was woken per message (its voluntary context switches, from /proc).
+- ``wakeups.py sub N TOPIC`` takes std_msgs/String on TOPIC until N have come (30 s at most) and prints how many
+  came;
+- ``wakeups.py pub N TOPIC`` publishes N reliable messages at ~1 kHz to it and prints how many times Fast DDS's
+  event thread of this process was woken per message (its voluntary context switches, from /proc).
 """
 
 from __future__ import annotations
@@ -12,13 +13,11 @@ import time
 from pathlib import Path
 
 import rclpy
+from rclpy.duration import Duration
 from std_msgs.msg import String
 
 from shake_table_graph.qos import step_qos
 from shake_table_graph.runtime import Runtime
-
-TOPIC = '/wakeups'
-
 
 def event_thread_switches() -> int:
     """The voluntary context switches of this process's Fast DDS event threads (``dds.ev.*``)."""
@@ -31,19 +30,19 @@ def event_thread_switches() -> int:
     return total
 
 
-def main(role: str, amount: str) -> int:
+def main(role: str, amount: str, topic: str) -> int:
     with Runtime(handle_signals=False) as rt:
         node = rclpy.create_node(f'wakeups_{role}', context=rt.context)
         if role == 'sub':
             received = []
-            node.create_subscription(String, TOPIC, received.append, step_qos())
+            node.create_subscription(String, topic, received.append, step_qos())
             rt.executor.add_node(node)
             end = time.monotonic() + 30.0
             while len(received) < int(amount) and time.monotonic() < end:
                 rt.spin_once(0.05)
             print(len(received))
         else:
-            pub = node.create_publisher(String, TOPIC, step_qos())
+            pub = node.create_publisher(String, topic, step_qos())
             deadline = time.monotonic() + 20.0
             while pub.get_subscription_count() < 1:
                 if time.monotonic() > deadline:
@@ -57,10 +56,16 @@ def main(role: str, amount: str) -> int:
             for _ in range(n):
                 pub.publish(msg)
                 time.sleep(0.001)
-            print(f'{(event_thread_switches() - before) / n:.3f}')
+            woken = event_thread_switches() - before
+            # the reader may still ask for a sample again (a NACK within the suppression is answered after it):
+            # the writer stays until every sample is acknowledged, or a sample lost at the end is never sent again
+            if not pub.wait_for_all_acked(Duration(seconds=20)):
+                print('the reader did not acknowledge every sample within 20 s', file=sys.stderr)
+                return 1
+            print(f'{woken / n:.3f}')
         node.destroy_node()
     return 0
 
 
 if __name__ == '__main__':
-    sys.exit(main(*sys.argv[1:3]))
+    sys.exit(main(*sys.argv[1:4]))
