@@ -19,6 +19,7 @@ from std_msgs.msg import String
 from shake_table_graph.qos import step_qos
 from shake_table_graph.runtime import Runtime
 
+
 def event_thread_switches() -> int:
     """The voluntary context switches of this process's Fast DDS event threads (``dds.ev.*``)."""
     total = 0
@@ -32,7 +33,7 @@ def event_thread_switches() -> int:
 
 def main(role: str, amount: str, topic: str) -> int:
     with Runtime(handle_signals=False) as rt:
-        node = rclpy.create_node(f'wakeups_{role}', context=rt.context)
+        node = rclpy.create_node(f'wakeups_{role}{topic.replace("/", "_")}', context=rt.context)   # one name each
         if role == 'sub':
             received = []
             node.create_subscription(String, topic, received.append, step_qos())
